@@ -1,0 +1,127 @@
+"""The ``collector`` command line: parse options, call the library, map errors to exit codes.
+
+Exit codes: 0 success, 1 the data failed a check, 2 bad input or usage. Known errors
+(:class:`~collector.errors.CollectorError`) print one line on stderr; anything else is a bug and
+keeps its traceback. Heavy imports happen inside the commands so ``collector --help`` is instant.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+
+app = typer.Typer(
+    name="collector",
+    help="Turn phone IMU + ARCore/Tango recordings into clean, synchronised training datasets.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+T = TypeVar("T")
+
+EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+Force = Annotated[
+    bool, typer.Option("--force", help="Replace an existing output instead of refusing.")
+]
+
+
+def _guard(fn: Callable[[], T]) -> T:
+    """Run ``fn``; a known error becomes one line on stderr and exit code 2."""
+    from collector.errors import CollectorError
+
+    try:
+        return fn()
+    except CollectorError as exc:
+        typer.echo(f"collector: error: {exc.one_line()}", err=True)
+        raise typer.Exit(exc.exit_code) from None
+
+
+@app.command()
+def ingest(
+    dump: Annotated[Path, typer.Argument(help="Raw dump folder (one recording).")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Canonical recording folder to write.")],
+    layout: Annotated[
+        str,
+        typer.Option(help="Input layout: auto, arcore-android, tango or ronin-android."),
+    ] = "auto",
+    force: Force = False,
+) -> None:
+    """Parse a raw phone dump into a canonical recording (Parquet per stream + manifest.json).
+
+    Example: collector ingest phone_dump/ -o recordings/walk1
+    """
+    from collector.ingest import ingest as run_ingest
+    from collector.summary import ingest_summary
+
+    rec = _guard(lambda: run_ingest(dump, out, layout=layout, force=force))
+    typer.echo(ingest_summary(rec.manifest, out))
+
+
+@app.command()
+def simulate(
+    out: Annotated[Path, typer.Argument(help="Folder to write the simulated raw dump into.")],
+    minutes: Annotated[float, typer.Option(help="Length of the walk in minutes.", min=0.2)] = 3.0,
+    layout: Annotated[str, typer.Option(help="arcore-android or tango.")] = "arcore-android",
+    seed: Annotated[int, typer.Option(help="Random seed; the same seed gives the same bytes.")] = 0,
+    pose_hz: Annotated[
+        float, typer.Option("--pose-hz", help="ARCore pose rate (30 or 60); Tango uses ~200.")
+    ] = 30.0,
+    time_offset_ms: Annotated[
+        float | None,
+        typer.Option(
+            "--time-offset-ms",
+            help="Pose clock minus IMU clock, ms (default: the simulator's non-zero default).",
+        ),
+    ] = None,
+    gap_s: Annotated[
+        float, typer.Option("--gap-s", help="Length of one tracking gap in the poses, s.", min=0)
+    ] = 0.0,
+    force: Force = False,
+) -> None:
+    """Write a realistic raw dump with known truth (in OUT/truth/) for tests and benchmarks.
+
+    Example: collector simulate sim_walk --minutes 3 --layout arcore-android --seed 1
+    """
+    from collector import simulate as sim
+    from collector.fsutil import check_output
+
+    def run() -> Any:
+        check_output(out, force=force)
+        if out.exists():
+            shutil.rmtree(out)
+        offset = sim.DEFAULT_TIME_OFFSET_MS if time_offset_ms is None else time_offset_ms
+        return sim.simulate(
+            out,
+            minutes=minutes,
+            layout=layout,
+            seed=seed,
+            pose_hz=pose_hz,
+            time_offset_ms=offset,
+            gap_s=gap_s,
+        )
+
+    truth = _guard(run)
+    typer.echo(
+        f"simulated {truth.minutes:g} min {truth.layout} walk into {out} "
+        f"(truth in {out / 'truth'}, time offset {truth.time_offset_ns / 1e6:+.1f} ms)"
+    )
+
+
+def main() -> None:
+    try:
+        app()
+    except KeyboardInterrupt:
+        typer.echo("collector: interrupted", err=True)
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,71 @@
+"""One error tree for every stage.
+
+Known errors are *bad input or usage*: the CLI prints them as one line and exits with code 2.
+Anything else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class CollectorError(Exception):
+    """A problem with the user's input or request, explained in one line.
+
+    ``path`` names the file or folder at fault; ``expected`` says what would have been right;
+    ``hint`` names the flag or action that fixes it.
+    """
+
+    exit_code = 2
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        path: Path | str | None = None,
+        expected: str | None = None,
+        hint: str | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.message = message
+        self.path = Path(path) if path is not None else None
+        self.expected = expected
+        self.hint = hint
+
+    def one_line(self) -> str:
+        parts = []
+        if self.path is not None:
+            parts.append(f"{self.path}: ")
+        parts.append(self.message)
+        if self.expected:
+            parts.append(f" (expected {self.expected})")
+        if self.hint:
+            parts.append(f"; {self.hint}")
+        return "".join(parts).replace("\n", " ")
+
+    def __str__(self) -> str:
+        return self.one_line()
+
+
+class UsageError(CollectorError):
+    """Bad command-line usage: an option value out of range, an output that exists, ..."""
+
+
+class IngestError(CollectorError):
+    """A raw dump that cannot be ingested."""
+
+
+class RecordingError(CollectorError):
+    """An ingested or compiled recording that cannot be read."""
+
+
+class SyncError(CollectorError):
+    """Ground truth and IMU that cannot be synchronised or resampled."""
+
+
+class ValidationError(CollectorError):
+    """A path that cannot be validated (not a recording, unreadable report inputs)."""
+
+
+class BuildError(CollectorError):
+    """A dataset build that cannot start (bad raw root, bad list file)."""

@@ -1,0 +1,189 @@
+"""``collector ingest``: a raw phone dump in, a canonical recording out.
+
+:func:`read_dump` parses a dump into memory (used by ``collector run`` directly);
+:func:`ingest` also writes it as a canonical recording folder, atomically.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from collector import __version__
+from collector import quat
+from collector.errors import IngestError
+from collector.fsutil import atomic_dir
+from collector.layouts import detect_layout, get_layout
+from collector.models import Manifest, StreamManifest
+from collector.recording import Recording, Stream, write_stream
+from collector.streams import IMU_REQUIRED, STREAMS, Kind, StreamKind
+from collector.textparse import ParsedText, parse_stream_text
+from collector.timing import clean_times, detect_unit, timing_stats, to_ns
+
+#: Rotation-vector and pose quaternions further than this from unit norm are corrupt rows.
+QUATERNION_NORM_TOLERANCE = 0.05
+
+
+def check_dump_folder(dump: Path) -> None:
+    if not dump.exists():
+        raise IngestError("no such folder", path=dump, expected="a raw dump folder")
+    if not dump.is_dir():
+        raise IngestError(
+            "not a folder", path=dump, expected="a raw dump folder holding acce.txt, gyro.txt, ..."
+        )
+    if not any(dump.iterdir()):
+        raise IngestError(
+            "empty folder", path=dump, expected="a raw dump folder holding acce.txt, gyro.txt, ..."
+        )
+
+
+def read_dump(dump: Path, layout: str = "auto") -> Recording:
+    """Parse every stream of ``dump`` into memory; the manifest's ``parquet`` names are planned."""
+    dump = Path(dump)
+    check_dump_folder(dump)
+    chosen = detect_layout(dump) if layout == "auto" else get_layout(layout, dump)
+    files = chosen.resolve(dump)
+    warnings: list[str] = []
+    streams: dict[str, Stream] = {}
+    infos: dict[str, StreamManifest] = {}
+    absent: list[str] = []
+    for name in chosen.files:
+        path = files.get(name)
+        if path is None:
+            absent.append(name)
+            continue
+        result = _read_stream(name, STREAMS[name], path, dump)
+        if result is None:
+            absent.append(name)
+            warnings.append(f"{path.name}: no usable rows, stream {name} treated as absent")
+            continue
+        streams[name], infos[name] = result
+    for name in IMU_REQUIRED:
+        if name not in streams:
+            file = chosen.files[name][0]
+            reason = "is missing" if name not in files else "holds no usable rows"
+            raise IngestError(
+                f"required stream {name} {reason}",
+                path=dump / file,
+                expected=f"{file} with rows 't x y z'",
+                hint="this dump cannot be used for inertial navigation without it",
+            )
+    warnings += _unit_warnings(infos)
+    warnings += _clock_warnings(infos)
+    used = {p.name for p in files.values()}
+    ignored = sorted(p.name for p in dump.iterdir() if p.name not in used)
+    unknown = [n for n in ignored if n not in chosen.byproducts]
+    if unknown:
+        warnings.append("ignored files not part of layout " + chosen.name + ": " + ", ".join(unknown))
+    manifest = Manifest(
+        tool_version=__version__,
+        name=dump.resolve().name,
+        source=str(dump.resolve()),
+        layout=chosen.name,
+        layout_detected=layout == "auto",
+        streams=infos,
+        ignored_files=ignored,
+        absent_streams=absent,
+        warnings=warnings,
+    )
+    return Recording(dump, manifest, streams)
+
+
+def ingest(dump: Path, out: Path, *, layout: str = "auto", force: bool = False) -> Recording:
+    """Ingest ``dump`` into the canonical recording folder ``out``."""
+    rec = read_dump(dump, layout)
+    with atomic_dir(Path(out), force=force) as tmp:
+        write_recording_files(rec, tmp)
+    return Recording(Path(out), rec.manifest, rec.streams)
+
+
+def write_recording_files(rec: Recording, folder: Path) -> None:
+    for name, stream in rec.streams.items():
+        write_stream(folder, stream, rec.manifest.streams[name].unit)
+    rec.manifest.save(folder)
+
+
+def _read_stream(
+    name: str, kind: StreamKind, path: Path, dump: Path
+) -> tuple[Stream, StreamManifest] | None:
+    n_keep = len(kind.columns)
+    parsed = parse_stream_text(path, kind.value_counts, n_keep)
+    dropped = Counter(parsed.dropped)
+    input_rows = parsed.rows + sum(v for k, v in dropped.items() if k != "truncated_line")
+    t_int, t_frac, values = parsed.t_int, parsed.t_frac_e9, parsed.values
+
+    keep = np.all(np.isfinite(values), axis=1)
+    dropped["non_finite"] += int(np.count_nonzero(~keep))
+    if kind.kind is not Kind.VECTOR:
+        values, norm_ok = _reorder_quaternion(kind.kind, values)
+        bad = keep & ~norm_ok
+        dropped["bad_norm"] += int(np.count_nonzero(bad))
+        keep &= norm_ok
+    t_int, t_frac, values = t_int[keep], t_frac[keep], values[keep]
+    if len(t_int) == 0:
+        return None
+
+    unit = detect_unit(ParsedText(t_int, t_frac, values).t_float(), kind.nominal_hz)
+    t_ns = to_ns(t_int, t_frac, unit)
+    cleaned = clean_times(t_ns, values)
+    values = values[cleaned.order]
+    t_ns = cleaned.t_ns
+    dropped["duplicate"] += cleaned.duplicate
+    dropped["duplicate_timestamp"] += cleaned.duplicate_timestamp
+    stats = timing_stats(t_ns)
+    stream = Stream(name, t_ns, values, kind.columns)
+    info = StreamManifest(
+        file=str(path.relative_to(dump)),
+        parquet=f"{name}.parquet",
+        kind=kind.kind.value,
+        columns=list(kind.columns),
+        unit=kind.unit,
+        rows=len(t_ns),
+        input_rows=input_rows,
+        dropped={k: v for k, v in sorted(dropped.items()) if v},
+        time_unit=unit,  # type: ignore[arg-type]
+        reordered=cleaned.reordered,
+        clock_resolution_ns=cleaned.clock_resolution_ns,
+        coarse_clock=cleaned.coarse_clock,
+        timestamps_reconstructed=cleaned.reconstructed,
+        start_ns=stats.start_ns,
+        end_ns=stats.end_ns,
+        duration_s=stats.duration_s,
+        rate_hz=stats.rate_hz,
+        jitter_ms=stats.jitter_ms,
+        longest_gap_s=stats.longest_gap_s,
+    )
+    return stream, info
+
+
+def _reorder_quaternion(kind: Kind, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x y z w -> w x y z (the only place this happens), normalise, flag bad norms."""
+    q_slice = slice(0, 4) if kind is Kind.QUATERNION else slice(3, 7)
+    q = quat.xyzw_to_wxyz(values[:, q_slice])
+    norm = np.linalg.norm(q, axis=1)
+    ok = np.abs(norm - 1.0) <= QUATERNION_NORM_TOLERANCE
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = q / norm[:, None]
+    out = values.copy()
+    out[:, q_slice] = q
+    return out, ok
+
+
+def _unit_warnings(infos: dict[str, StreamManifest]) -> list[str]:
+    imu_units = {n: i.time_unit for n, i in infos.items() if not n.startswith("pose")}
+    if len(set(imu_units.values())) > 1:
+        shown = ", ".join(f"{n}={u}" for n, u in sorted(imu_units.items()))
+        return [f"IMU streams disagree on the timestamp unit ({shown}); check the files"]
+    return []
+
+
+def _clock_warnings(infos: dict[str, StreamManifest]) -> list[str]:
+    return [
+        f"{i.file}: clock resolution {i.clock_resolution_ns / 1e6:g} ms is coarse for "
+        f"{i.rate_hz:.0f} Hz; {i.timestamps_reconstructed} stamps reconstructed from sample order"
+        for i in infos.values()
+        if i.timestamps_reconstructed
+    ]
+

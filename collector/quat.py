@@ -1,0 +1,168 @@
+"""Vectorised quaternion helpers on plain ``(..., 4)`` float arrays in **w x y z** order.
+
+Every quaternion inside the project is w x y z. A quaternion ``q`` describing an orientation maps
+vectors from the body frame to the world frame: ``v_world = q * v_body * conj(q)``.
+
+The arithmetic is delegated to numpy-quaternion; this module only fixes the array convention and
+adds the few operations the pipeline needs (slerp onto new times, hemisphere continuity, angles).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import quaternion as npq
+
+from collector.errors import CollectorError
+
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def _as_q(q: np.ndarray) -> np.ndarray:
+    return npq.as_quat_array(np.ascontiguousarray(q, dtype=np.float64))
+
+
+def _as_f(q: np.ndarray) -> np.ndarray:
+    return npq.as_float_array(q)
+
+
+def xyzw_to_wxyz(q_xyzw: np.ndarray) -> np.ndarray:
+    """Reorder Android/ARCore x y z w quaternions to w x y z (used by the readers only)."""
+    q_xyzw = np.asarray(q_xyzw, dtype=np.float64)
+    return np.concatenate([q_xyzw[..., 3:4], q_xyzw[..., 0:3]], axis=-1)
+
+
+def wxyz_to_xyzw(q_wxyz: np.ndarray) -> np.ndarray:
+    """Reorder w x y z quaternions to x y z w (used by the simulator when writing raw dumps)."""
+    q_wxyz = np.asarray(q_wxyz, dtype=np.float64)
+    return np.concatenate([q_wxyz[..., 1:4], q_wxyz[..., 0:1]], axis=-1)
+
+
+def normalize(q: np.ndarray) -> np.ndarray:
+    q = np.asarray(q, dtype=np.float64)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` with broadcasting."""
+    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+    return _as_f(_as_q(a) * _as_q(b))
+
+
+def conjugate(q: np.ndarray) -> np.ndarray:
+    q = np.array(q, dtype=np.float64, copy=True)
+    q[..., 1:] *= -1.0
+    return q
+
+
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4): ``q * v * conj(q)``."""
+    q = np.asarray(q, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    q, _ = np.broadcast_arrays(q, np.empty(v.shape[:-1] + (4,)))
+    w = q[..., :1]
+    u = q[..., 1:]
+    # v' = v + 2w (u x v) + 2 u x (u x v), valid for unit q
+    uv = np.cross(u, v)
+    return v + 2.0 * (w * uv + np.cross(u, uv))
+
+
+def from_rotvec(rotvec: np.ndarray) -> np.ndarray:
+    """Quaternions from rotation vectors (axis * angle in radians)."""
+    return _as_f(npq.from_rotation_vector(np.asarray(rotvec, dtype=np.float64)))
+
+
+def to_rotvec(q: np.ndarray) -> np.ndarray:
+    return npq.as_rotation_vector(_as_q(make_positive_w(q)))
+
+
+def from_axis_angle(axis: np.ndarray | list[float], angle_rad: float) -> np.ndarray:
+    axis = np.asarray(axis, dtype=np.float64)
+    return from_rotvec(axis / np.linalg.norm(axis) * angle_rad)
+
+
+def from_matrix(m: np.ndarray) -> np.ndarray:
+    return _as_f(npq.from_rotation_matrix(np.asarray(m, dtype=np.float64)))
+
+
+def to_matrix(q: np.ndarray) -> np.ndarray:
+    return npq.as_rotation_matrix(_as_q(normalize(q)))
+
+
+def make_positive_w(q: np.ndarray) -> np.ndarray:
+    q = np.asarray(q, dtype=np.float64)
+    return np.where(q[..., :1] < 0, -q, q)
+
+
+def unflip(q: np.ndarray) -> np.ndarray:
+    """Sign continuity along axis 0: flip each quaternion into the hemisphere of its predecessor."""
+    q = np.asarray(q, dtype=np.float64)
+    if len(q) < 2:
+        return q.copy()
+    dots = np.einsum("ij,ij->i", q[1:], q[:-1])
+    flips = np.concatenate([[False], dots < 0])
+    sign = np.where(np.logical_xor.accumulate(flips), -1.0, 1.0)
+    return q * sign[:, None]
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation angle in degrees between orientations ``a`` and ``b`` (sign-insensitive)."""
+    dot = np.abs(np.sum(normalize(a) * normalize(b), axis=-1))
+    return np.degrees(2.0 * np.arccos(np.clip(dot, -1.0, 1.0)))
+
+
+def slerp(t_src: np.ndarray, q_src: np.ndarray, t_dst: np.ndarray) -> np.ndarray:
+    """Spherical linear interpolation of ``q_src`` sampled at sorted ``t_src`` onto ``t_dst``.
+
+    Vectorised: one ``searchsorted``, then a closed-form slerp per output sample along the
+    shorter arc. ``t_dst`` must lie within ``[t_src[0], t_src[-1]]``: there is no extrapolation.
+    Times may be int64 nanoseconds or floats; they are differenced in float64 relative to
+    ``t_src[0]`` so nanosecond stamps keep their precision.
+    """
+    t_src = np.asarray(t_src)
+    t_dst = np.asarray(t_dst)
+    q_src = normalize(q_src)
+    if len(t_src) == 0:
+        raise CollectorError("slerp needs at least one source sample")
+    if len(t_dst) and (t_dst[0] < t_src[0] or t_dst[-1] > t_src[-1]):
+        raise CollectorError("slerp target times leave the source span; refusing to extrapolate")
+    if len(t_src) == 1:
+        return np.repeat(q_src, len(t_dst), axis=0)
+    ref = t_src[0]
+    ts = (t_src - ref).astype(np.float64)
+    td = (t_dst - ref).astype(np.float64)
+    i = np.clip(np.searchsorted(ts, td, side="right") - 1, 0, len(ts) - 2)
+    span = ts[i + 1] - ts[i]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.where(span > 0, (td - ts[i]) / span, 0.0)
+    qa = q_src[i]
+    qb = q_src[i + 1]
+    dot = np.einsum("ij,ij->i", qa, qb)
+    qb = np.where(dot[:, None] < 0, -qb, qb)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin_theta = np.sin(theta)
+    small = sin_theta < 1e-9
+    with np.errstate(invalid="ignore", divide="ignore"):
+        wa = np.where(small, 1.0 - u, np.sin((1.0 - u) * theta) / sin_theta)
+        wb = np.where(small, u, np.sin(u * theta) / sin_theta)
+    return normalize(wa[:, None] * qa + wb[:, None] * qb)
+
+
+def angular_velocity_body(t_s: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Body-frame angular velocity (rad/s) at the midpoints of consecutive orientations.
+
+    Uses the exact relative rotation between neighbours, ``conj(q_i) * q_{i+1}``, divided by the
+    time step: returns ``(len(q) - 1, 3)`` values valid at ``(t_s[:-1] + t_s[1:]) / 2``.
+    """
+    q = unflip(normalize(q))
+    rel = multiply(conjugate(q[:-1]), q[1:])
+    dt = np.diff(np.asarray(t_s, dtype=np.float64))
+    return to_rotvec(rel) / dt[:, None]
+
+
+def angular_velocity_world(t_s: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """World-frame angular velocity (rad/s) at midpoints; see :func:`angular_velocity_body`."""
+    q = unflip(normalize(q))
+    rel = multiply(q[1:], conjugate(q[:-1]))
+    dt = np.diff(np.asarray(t_s, dtype=np.float64))
+    return to_rotvec(rel) / dt[:, None]

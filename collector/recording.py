@@ -1,0 +1,98 @@
+"""The canonical recording: one Parquet file per stream plus ``manifest.json``.
+
+Every stream is int64 ``t_ns`` plus float64 value columns (quaternions w x y z, poses
+``px py pz qw qx qy qz``). This is what ingest writes and what every later stage reads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from collector.errors import RecordingError
+from collector.models import MANIFEST_NAME, Manifest
+
+
+@dataclass
+class Stream:
+    name: str
+    t_ns: np.ndarray  # (N,) int64, strictly increasing
+    values: np.ndarray  # (N, C) float64
+    columns: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+    def to_table(self, unit: str) -> pa.Table:
+        arrays = [pa.array(self.t_ns, pa.int64())]
+        arrays += [pa.array(self.values[:, i], pa.float64()) for i in range(self.values.shape[1])]
+        table = pa.table(arrays, names=["t_ns", *self.columns])
+        return table.replace_schema_metadata({"stream": self.name, "unit": unit})
+
+    @classmethod
+    def from_table(cls, name: str, table: pa.Table) -> Stream:
+        columns = tuple(c for c in table.column_names if c != "t_ns")
+        t_ns = table.column("t_ns").to_numpy().astype(np.int64, copy=False)
+        values = np.column_stack([table.column(c).to_numpy() for c in columns])
+        return cls(name, t_ns, values.reshape(len(t_ns), len(columns)), columns)
+
+
+@dataclass
+class Recording:
+    path: Path
+    manifest: Manifest
+    streams: dict[str, Stream]
+
+    @property
+    def name(self) -> str:
+        return self.manifest.name
+
+    def get(self, name: str) -> Stream | None:
+        return self.streams.get(name)
+
+
+def write_stream(folder: Path, stream: Stream, unit: str) -> str:
+    file = f"{stream.name}.parquet"
+    pq.write_table(stream.to_table(unit), folder / file, compression="zstd")
+    return file
+
+
+def is_recording(folder: Path) -> bool:
+    return (folder / MANIFEST_NAME).is_file()
+
+
+def load_recording(folder: Path, streams: tuple[str, ...] | None = None) -> Recording:
+    """Read an ingested recording (all streams, or only ``streams`` when given)."""
+    if not folder.is_dir() or not is_recording(folder):
+        raise RecordingError(
+            "not an ingested recording",
+            path=folder,
+            expected=f"a folder with {MANIFEST_NAME} written by 'collector ingest'",
+            hint="run 'collector ingest DUMP -o FOLDER' first",
+        )
+    try:
+        manifest = Manifest.load(folder)
+    except ValueError as exc:
+        raise RecordingError(
+            f"unreadable {MANIFEST_NAME}: {str(exc).splitlines()[0]}",
+            path=folder / MANIFEST_NAME,
+            hint="re-run 'collector ingest' with --force",
+        ) from None
+    loaded = {}
+    for name, info in manifest.streams.items():
+        if streams is not None and name not in streams:
+            continue
+        file = folder / info.parquet
+        try:
+            loaded[name] = Stream.from_table(name, pq.read_table(file))
+        except (OSError, pa.ArrowException) as exc:
+            raise RecordingError(
+                f"unreadable stream file: {exc}",
+                path=file,
+                hint="re-run 'collector ingest' with --force",
+            ) from None
+    return Recording(folder, manifest, loaded)

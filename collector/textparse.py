@@ -1,0 +1,257 @@
+"""Whole-file parsing of ``<timestamp> v1 v2 ...`` text streams with pyarrow.
+
+Two paths produce the same result:
+
+* the fast path hands the whole file to pyarrow's multi-threaded CSV reader with a fixed column
+  count; rows with another number of values reach a small callback that counts and skips them
+  (real pose files interleave thousands of such junk rows);
+* the robust path, taken only when the fast one cannot express the file (a value that is not a
+  number, mixed accepted widths, fractional timestamps, odd whitespace, comments between rows),
+  splits every line into tokens with Arrow compute kernels and validates them with regular
+  expressions. It is several times slower but still free of per-row Python.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.csv as pacsv
+
+_SNIFF_LINES = 200
+_NUMBER_RE = r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$|^[+-]?(?:nan|inf|infinity)$"
+_INTEGER_RE = r"^[+-]?\d+$"
+_DECIMAL_RE = r"^[+-]?\d+(?:\.\d*)?$"
+
+
+@dataclass
+class ParsedText:
+    """What a stream file holds, before any timing logic.
+
+    ``t_int`` and ``t_frac_e9`` together are the raw timestamps exactly: the integer part and the
+    fractional part scaled by 1e9 (zero for the integer stamps every known recorder writes).
+    """
+
+    t_int: np.ndarray
+    t_frac_e9: np.ndarray
+    values: np.ndarray
+    dropped: Counter[str] = field(default_factory=Counter)
+    comment_lines: int = 0
+
+    @property
+    def rows(self) -> int:
+        return len(self.t_int)
+
+    def t_float(self) -> np.ndarray:
+        return self.t_int.astype(np.float64) + self.t_frac_e9 / 1e9
+
+
+class _Fallback(Exception):
+    """The fast path met something only the robust path handles."""
+
+
+def parse_stream_text(path: Path, value_counts: tuple[int, ...], n_keep: int) -> ParsedText:
+    """Parse ``path``, keeping rows with ``value_counts`` values after the timestamp.
+
+    Only the first ``n_keep`` values of each kept row are returned. Comment (``#``) and blank lines
+    are skipped; rows of another width are counted as ``wrong_column_count``; a last line cut off
+    mid-write as ``truncated_line``; rows whose tokens are not numbers as ``unparseable``.
+    """
+    data = path.read_bytes()
+    dropped: Counter[str] = Counter()
+    end = _complete_end(data)
+    if end < len(data):
+        dropped["truncated_line"] += 1
+    start, comments, sample = _first_data_line(data, end)
+    if start >= end:
+        return _empty(n_keep, dropped, comments)
+    delimiter = "," if "," in sample[0] else ("\t" if "\t" in sample[0] else " ")
+    counts = Counter(len(line.replace(",", " ").split()) - 1 for line in sample)
+    accepted = [c for c in value_counts if counts.get(c)]
+    width = max(accepted, key=lambda c: counts[c]) if accepted else max(value_counts)
+    buf = pa.py_buffer(memoryview(data)[start:end])
+    try:
+        if any(c != width for c in counts):
+            buf, dropped_junk, junk_comments = _keep_width(buf, delimiter, width, value_counts)
+            dropped.update(dropped_junk)
+            comments += junk_comments
+        parsed = _fast(buf, delimiter, width, value_counts, n_keep)
+    except (_Fallback, pa.ArrowInvalid):
+        parsed = _robust(buf, value_counts, n_keep)
+    parsed.dropped.update(dropped)
+    parsed.comment_lines += comments
+    return parsed
+
+
+def _empty(n_keep: int, dropped: Counter[str], comments: int) -> ParsedText:
+    return ParsedText(
+        np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, n_keep)), dropped, comments
+    )
+
+
+def _complete_end(data: bytes) -> int:
+    """Length of ``data`` without a last line that was cut off mid-write.
+
+    Recorders terminate every row with a newline, so a final line without one was interrupted.
+    It is still kept when it has as many tokens as the row before it and no value shorter in
+    decimals than that row's (a file written by a tool that omits the final newline).
+    """
+    if not data or data.endswith(b"\n"):
+        return len(data)
+    cut = data.rfind(b"\n") + 1
+    last = data[cut:].decode("utf-8", "replace").split()
+    prev_start = data.rfind(b"\n", 0, max(cut - 1, 0)) + 1
+    prev = data[prev_start:cut].decode("utf-8", "replace").split()
+    if not last:
+        return len(data)
+    if len(last) != len(prev) or prev[0].startswith("#"):
+        return cut
+    for a, b in zip(last[1:], prev[1:], strict=True):
+        if len(a.partition(".")[2]) < len(b.partition(".")[2]):
+            return cut
+    return len(data)
+
+
+def _first_data_line(data: bytes, end: int) -> tuple[int, int, list[str]]:
+    """Offset of the first data line, the number of comment lines before it, and a sample."""
+    pos = 0
+    comments = 0
+    while pos < end:
+        nl = data.find(b"\n", pos, end)
+        stop = end if nl < 0 else nl
+        line = data[pos:stop].strip()
+        if line and not line.startswith(b"#"):
+            break
+        comments += bool(line)
+        pos = stop + 1
+    if pos >= end:
+        return end, comments, []
+    head = data[pos : min(end, pos + 64 * _SNIFF_LINES)].decode("utf-8", "replace").splitlines()
+    sample = [ln for ln in head[:_SNIFF_LINES] if ln.strip() and not ln.lstrip().startswith("#")]
+    return pos, comments, sample
+
+
+def _keep_width(
+    buf: pa.Buffer, delimiter: str, width: int, value_counts: tuple[int, ...]
+) -> tuple[pa.Buffer, Counter[str], int]:
+    """Drop the rows of another width from an interleaved file with byte-level numpy.
+
+    pyarrow calls back into Python for every row of the wrong width, which costs more than the
+    whole parse when junk rows outnumber data rows (real pose files). Counting delimiters per
+    line on the raw bytes selects the rows of the expected width at memory speed instead.
+    """
+    raw = np.frombuffer(buf, dtype=np.uint8)
+    if len(raw) == 0:
+        return buf, Counter(), 0
+    ends = np.flatnonzero(raw == 10)
+    if len(ends) == 0 or ends[-1] != len(raw) - 1:
+        ends = np.append(ends, len(raw))
+    starts = np.concatenate([[0], ends[:-1] + 1])
+    is_delim = raw == ord(delimiter)
+    cum = np.concatenate([[0], np.cumsum(is_delim)])
+    n_delims = cum[ends] - cum[starts]
+    lengths = ends - starts
+    first = raw[np.minimum(starts, len(raw) - 1)]
+    blank = lengths == 0
+    comment = ~blank & (first == ord("#"))
+    keep = ~blank & ~comment & (n_delims == width)
+    other = ~blank & ~comment & ~keep
+    if np.any(np.isin(n_delims[other], value_counts)):
+        raise _Fallback  # another accepted width: needs the robust path
+    # A delimiter at either end or doubled would make the delimiter count lie about the width.
+    last = raw[np.maximum(ends - 1, 0)]
+    if np.any((first == ord(delimiter)) | (last == ord(delimiter)) | (last == 13)):
+        raise _Fallback
+    if np.any(is_delim[1:] & is_delim[:-1]):
+        raise _Fallback
+    byte_keep = np.repeat(keep, lengths + 1)[: len(raw)]
+    kept = pa.py_buffer(raw[byte_keep].tobytes())
+    return kept, Counter({"wrong_column_count": int(other.sum())}), int(comment.sum())
+
+
+def _fast(
+    buf: pa.Buffer, delimiter: str, width: int, value_counts: tuple[int, ...], n_keep: int
+) -> ParsedText:
+    names = ["t", *(f"v{i}" for i in range(width))]
+    dropped: Counter[str] = Counter()
+    comments = 0
+
+    def on_invalid(row: pacsv.InvalidRow) -> str:
+        nonlocal comments
+        text = row.text or ""
+        if text.lstrip().startswith("#"):
+            comments += 1
+        elif len(text.replace(",", " ").split()) - 1 in value_counts:
+            raise _Fallback  # accepted width the fixed-width reader cannot hold
+        else:
+            dropped["wrong_column_count"] += 1
+        return "skip"
+
+    table = pacsv.read_csv(
+        pa.BufferReader(buf),
+        read_options=pacsv.ReadOptions(column_names=names, block_size=1 << 24),
+        parse_options=pacsv.ParseOptions(
+            delimiter=delimiter, quote_char=False, invalid_row_handler=on_invalid
+        ),
+        convert_options=pacsv.ConvertOptions(
+            column_types={"t": pa.int64(), **{n: pa.float64() for n in names[1:]}},
+            null_values=[],
+            strings_can_be_null=False,
+        ),
+    )
+    t = table.column("t").to_numpy()
+    values = np.column_stack([table.column(n).to_numpy() for n in names[1 : 1 + n_keep]])
+    return ParsedText(t, np.zeros(len(t), np.int64), values.reshape(len(t), n_keep), dropped, comments)
+
+
+def _robust(buf: pa.Buffer, value_counts: tuple[int, ...], n_keep: int) -> ParsedText:
+    lines = pacsv.read_csv(
+        pa.BufferReader(buf),
+        read_options=pacsv.ReadOptions(column_names=["line"], block_size=1 << 24),
+        parse_options=pacsv.ParseOptions(delimiter="\x1f", quote_char=False),
+        convert_options=pacsv.ConvertOptions(
+            column_types={"line": pa.string()}, null_values=[], strings_can_be_null=False
+        ),
+    ).column("line")
+    dropped: Counter[str] = Counter()
+    stripped = pc.utf8_trim_whitespace(lines)
+    is_comment = pc.starts_with(stripped, "#")
+    is_blank = pc.equal(pc.utf8_length(stripped), 0)
+    comments = int(pc.sum(is_comment).as_py() or 0)
+    tokens = pc.utf8_split_whitespace(pc.replace_substring(stripped, ",", " "))
+    n_values = pc.subtract(pc.list_value_length(tokens), 1)
+    data_rows = pc.invert(pc.or_(is_comment, is_blank))
+    width_ok = pc.is_in(n_values, value_set=pa.array(value_counts, pa.int32()))
+    dropped["wrong_column_count"] += int(pc.sum(pc.and_(data_rows, pc.invert(width_ok))).as_py() or 0)
+    kept = pc.filter(tokens, pc.and_(data_rows, width_ok))
+    t_tok = pc.list_element(kept, 0)
+    v_tok = [pc.list_element(kept, i + 1) for i in range(n_keep)]
+    ok = pc.match_substring_regex(t_tok, _DECIMAL_RE)
+    for col in v_tok:
+        ok = pc.and_(ok, pc.match_substring_regex(col, _NUMBER_RE, ignore_case=True))
+    dropped["unparseable"] += int(pc.sum(pc.invert(ok)).as_py() or 0)
+    t_tok = pc.filter(t_tok, ok)
+    values = np.column_stack(
+        [np.asarray(pc.cast(pc.filter(c, ok), pa.float64())) for c in v_tok]
+    ).reshape(-1, n_keep)
+    t_int, t_frac = _exact_decimal(t_tok)
+    return ParsedText(t_int, t_frac, values, dropped, comments)
+
+
+def _exact_decimal(tokens: pa.ChunkedArray | pa.Array) -> tuple[np.ndarray, np.ndarray]:
+    """Split decimal strings into an int64 integer part and the fraction in units of 1e-9."""
+    if len(tokens) == 0:
+        return np.empty(0, np.int64), np.empty(0, np.int64)
+    if pc.all(pc.match_substring_regex(tokens, _INTEGER_RE)).as_py():
+        return np.asarray(pc.cast(tokens, pa.int64())), np.zeros(len(tokens), np.int64)
+    parts = pc.extract_regex(tokens, r"^(?P<whole>[+-]?\d+)(?:\.(?P<frac>\d*))?$")
+    whole = pc.struct_field(parts, "whole")
+    frac = pc.utf8_slice_codeunits(pc.utf8_rpad(pc.struct_field(parts, "frac"), 9, "0"), 0, 9)
+    t_int = np.asarray(pc.cast(whole, pa.int64()))
+    t_frac = np.asarray(pc.cast(frac, pa.int64()))
+    t_frac = np.where(np.asarray(pc.starts_with(whole, "-")), -t_frac, t_frac)
+    return t_int, t_frac.astype(np.int64)

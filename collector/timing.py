@@ -1,0 +1,182 @@
+"""Timestamps: their unit, their order, repeats, and sub-resolution reconstruction.
+
+All functions work on whole arrays; nothing loops over samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Nanoseconds per unit for the units recorders are known to write.
+UNIT_NS: dict[str, int] = {"ns": 1, "us": 1_000, "ms": 1_000_000, "s": 1_000_000_000}
+
+#: A clock whose resolution is at least this fraction of the sampling interval cannot separate
+#: jittered neighbours: two real samples land on one stamp (epoch milliseconds at 200-500 Hz).
+COARSE_CLOCK_FRACTION = 0.05
+
+
+def median_interval(t: np.ndarray) -> float:
+    """Median step between distinct stamps, robust to runs of repeated stamps.
+
+    On a coarse clock most steps can be zero, so the median of raw steps would be zero: a run of
+    ``k`` samples sharing a stamp counts as ``k`` steps over the gap to the next distinct stamp.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    if len(t) < 2:
+        return float("nan")
+    distinct, counts = np.unique(t, return_counts=True)
+    if len(distinct) < 2:
+        return float("nan")
+    per_sample = np.diff(distinct) / counts[:-1]
+    return float(np.median(np.repeat(per_sample, counts[:-1])))
+
+
+def detect_unit(t: np.ndarray, nominal_hz: float) -> str:
+    """The unit whose reading of the median sampling interval is closest to ``nominal_hz``.
+
+    The magnitude of the stamps says nothing reliable (a boot clock in ns can be ~1e12, like
+    epoch ms); the sampling interval does: a 500 Hz stream steps by ~2e6 in ns and ~2 in ms.
+    """
+    dt = median_interval(t)
+    if not np.isfinite(dt) or dt <= 0:
+        return "ns"
+    scores = {
+        unit: abs(np.log10(dt * scale * 1e-9 * nominal_hz)) for unit, scale in UNIT_NS.items()
+    }
+    return min(scores, key=lambda u: scores[u])
+
+
+def to_ns(t_int: np.ndarray, t_frac_e9: np.ndarray, unit: str) -> np.ndarray:
+    """Exact conversion of raw (integer part, fraction * 1e9) stamps to int64 nanoseconds."""
+    scale = UNIT_NS[unit]
+    t_ns = np.asarray(t_int, dtype=np.int64) * scale
+    if np.any(t_frac_e9):
+        t_ns = t_ns + (np.asarray(t_frac_e9, dtype=np.int64) * scale) // 1_000_000_000
+    return t_ns
+
+
+@dataclass
+class CleanedTimes:
+    order: np.ndarray  # indices into the input rows, in output order
+    t_ns: np.ndarray  # int64, strictly increasing
+    reordered: int  # backward steps found in the input
+    duplicate: int  # exact repeats of a row (stamp and values)
+    duplicate_timestamp: int  # repeated stamp with other values, on a fine clock
+    clock_resolution_ns: int
+    coarse_clock: bool
+    reconstructed: int  # samples whose stamp was reconstructed below the clock resolution
+
+
+def clean_times(t_ns: np.ndarray, values: np.ndarray) -> CleanedTimes:
+    """Sort stably, drop exact duplicates, then resolve repeated stamps.
+
+    On a fine clock a repeated stamp is a duplicate delivery: the first row is kept. On a coarse
+    clock (see :data:`COARSE_CLOCK_FRACTION`) every row is a real sample, and the samples sharing
+    a stamp are spread at the local sampling interval, never past the next distinct stamp.
+    """
+    n = len(t_ns)
+    steps = np.diff(t_ns)
+    reordered = int(np.count_nonzero(steps < 0))
+    order = np.argsort(t_ns, kind="stable") if reordered else np.arange(n)
+    t = t_ns[order]
+
+    same = np.concatenate([[False], t[1:] == t[:-1]])
+    exact = np.zeros(n, dtype=bool)
+    if same.any():
+        exact = _exact_repeats(t, values[order], same)
+    keep = ~exact
+    order, t, same = order[keep], t[keep], same[keep]
+    if len(t) > 1:
+        same = np.concatenate([[False], t[1:] == t[:-1]])
+
+    pos = np.diff(np.unique(t))
+    resolution = int(np.gcd.reduce(pos)) if len(pos) else 0
+    interval = median_interval(t)
+    coarse = bool(
+        np.isfinite(interval) and resolution > 0 and resolution >= COARSE_CLOCK_FRACTION * interval
+    )
+    n_same = int(np.count_nonzero(same))
+    if not n_same:
+        t_out = t
+        dup_ts = 0
+        reconstructed = 0
+    elif coarse:
+        t_out = _spread_repeats(t, interval)
+        dup_ts = 0
+        reconstructed = n_same
+    else:
+        order, t_out = order[~same], t[~same]
+        dup_ts = n_same
+        reconstructed = 0
+    return CleanedTimes(
+        order=order,
+        t_ns=t_out,
+        reordered=reordered,
+        duplicate=int(np.count_nonzero(exact)),
+        duplicate_timestamp=dup_ts,
+        clock_resolution_ns=resolution,
+        coarse_clock=coarse,
+        reconstructed=reconstructed,
+    )
+
+
+def _exact_repeats(t: np.ndarray, values: np.ndarray, same: np.ndarray) -> np.ndarray:
+    """Rows (of time-sorted ``t``) equal in stamp and values to an earlier row."""
+    n = len(t)
+    in_group = same.copy()
+    in_group[:-1] |= same[1:]
+    idx = np.flatnonzero(in_group)
+    keys = [values[idx, k] for k in range(values.shape[1] - 1, -1, -1)]
+    sub = np.lexsort([idx, *keys, t[idx]])  # equal rows end up adjacent, earliest first
+    srt = idx[sub]
+    equal_prev = np.concatenate(
+        [[False], (t[srt[1:]] == t[srt[:-1]]) & np.all(values[srt[1:]] == values[srt[:-1]], axis=1)]
+    )
+    exact = np.zeros(n, dtype=bool)
+    exact[srt[equal_prev]] = True
+    return exact
+
+
+def _spread_repeats(t: np.ndarray, interval: float) -> np.ndarray:
+    """Reconstruct stamps for runs of samples that share a coarse stamp.
+
+    The k-th sample of a run at stamp T gets ``T + k * step``, with ``step`` the local sampling
+    interval: the run's share of the time to the next distinct stamp, capped at the median
+    interval so a run before a real gap is not stretched across it.
+    """
+    distinct, first, counts = np.unique(t, return_index=True, return_counts=True)
+    next_gap = np.append(np.diff(distinct).astype(np.float64), interval * counts[-1])
+    step = np.minimum(next_gap / counts, interval)
+    run = np.repeat(np.arange(len(distinct)), counts)
+    k = np.arange(len(t)) - first[run]
+    return (t + np.round(k * step[run])).astype(np.int64)
+
+
+@dataclass
+class TimingStats:
+    start_ns: int
+    end_ns: int
+    duration_s: float
+    rate_hz: float
+    jitter_ms: float
+    longest_gap_s: float
+
+
+def timing_stats(t_ns: np.ndarray) -> TimingStats:
+    """Span, measured rate (median interval) and jitter (std of the interval about its median)."""
+    if len(t_ns) < 2:
+        start = int(t_ns[0]) if len(t_ns) else 0
+        return TimingStats(start, start, 0.0, 0.0, 0.0, 0.0)
+    dt = np.diff(t_ns).astype(np.float64)
+    med = float(np.median(dt))
+    mad = float(np.median(np.abs(dt - med)))
+    return TimingStats(
+        start_ns=int(t_ns[0]),
+        end_ns=int(t_ns[-1]),
+        duration_s=float(t_ns[-1] - t_ns[0]) / 1e9,
+        rate_hz=1e9 / med if med > 0 else 0.0,
+        jitter_ms=1.4826 * mad / 1e6,
+        longest_gap_s=float(dt.max()) / 1e9,
+    )

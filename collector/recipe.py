@@ -49,7 +49,7 @@ class ResampleSettings(Strict):
     time_offset_s: float | None = Field(None, description="Known pose-minus-IMU clock offset")
 
 
-class ValidateSettings(Strict):
+class CheckSettings(Strict):
     rate_tolerance: float = Field(0.15, description="Relative rate deviation that warns")
     jitter_warn_ms: float = 2.0
     imu_gap_fail_s: float = 0.1
@@ -72,7 +72,7 @@ class Recipe(Strict):
     device: str = "unknown"
     rates: StreamRates = StreamRates()
     resample: ResampleSettings = ResampleSettings()
-    validate: ValidateSettings = ValidateSettings()  # type: ignore[assignment]
+    checks: CheckSettings = CheckSettings()
 
 
 def load_recipe(path: Path) -> Recipe:

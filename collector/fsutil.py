@@ -19,7 +19,9 @@ def check_output(out: Path, *, force: bool) -> None:
     """Refuse an existing output unless ``force``; call before doing any work."""
     if out.exists() and not force:
         raise UsageError(
-            "output already exists", path=out, hint="choose another -o, or pass --force to replace it"
+            "output already exists",
+            path=out,
+            hint="choose another -o, or pass --force to replace it",
         )
 
 

@@ -11,8 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from collector import __version__
-from collector import quat
+from collector import __version__, quat
 from collector.errors import IngestError
 from collector.fsutil import atomic_dir
 from collector.layouts import detect_layout, get_layout
@@ -20,7 +19,7 @@ from collector.models import Manifest, StreamManifest
 from collector.recording import Recording, Stream, write_stream
 from collector.streams import IMU_REQUIRED, STREAMS, Kind, StreamKind
 from collector.textparse import ParsedText, parse_stream_text
-from collector.timing import clean_times, detect_unit, timing_stats, to_ns
+from collector.timing import UNIT_NS, clean_times, detect_unit, timing_stats, to_ns
 
 #: Rotation-vector and pose quaternions further than this from unit norm are corrupt rows.
 QUATERNION_NORM_TOLERANCE = 0.05
@@ -76,7 +75,9 @@ def read_dump(dump: Path, layout: str = "auto") -> Recording:
     ignored = sorted(p.name for p in dump.iterdir() if p.name not in used)
     unknown = [n for n in ignored if n not in chosen.byproducts]
     if unknown:
-        warnings.append("ignored files not part of layout " + chosen.name + ": " + ", ".join(unknown))
+        warnings.append(
+            "ignored files not part of layout " + chosen.name + ": " + ", ".join(unknown)
+        )
     manifest = Manifest(
         tool_version=__version__,
         name=dump.resolve().name,
@@ -127,7 +128,7 @@ def _read_stream(
 
     unit = detect_unit(ParsedText(t_int, t_frac, values).t_float(), kind.nominal_hz)
     t_ns = to_ns(t_int, t_frac, unit)
-    cleaned = clean_times(t_ns, values)
+    cleaned = clean_times(t_ns, values, UNIT_NS[unit])
     values = values[cleaned.order]
     t_ns = cleaned.t_ns
     dropped["duplicate"] += cleaned.duplicate
@@ -186,4 +187,3 @@ def _clock_warnings(infos: dict[str, StreamManifest]) -> list[str]:
         for i in infos.values()
         if i.timestamps_reconstructed
     ]
-

@@ -62,7 +62,13 @@ LAYOUTS: dict[str, Layout] = {
                 "pose_display": ("display_oriented_pose.txt",),
             },
             markers=("acce.txt", "gyro.txt", "android_sensor_pose.txt"),
-            byproducts=("step.txt", "estimated.txt", "acce_down.txt", "gyro_down.txt", "ori_down.txt"),
+            byproducts=(
+                "step.txt",
+                "estimated.txt",
+                "acce_down.txt",
+                "gyro_down.txt",
+                "ori_down.txt",
+            ),
         ),
         Layout(
             name="tango",

@@ -58,7 +58,7 @@ def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4): ``q * v * conj(q)``."""
     q = np.asarray(q, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
-    q, _ = np.broadcast_arrays(q, np.empty(v.shape[:-1] + (4,)))
+    q, _ = np.broadcast_arrays(q, np.empty((*v.shape[:-1], 4)))
     w = q[..., :1]
     u = q[..., 1:]
     # v' = v + 2w (u x v) + 2 u x (u x v), valid for unit q

@@ -205,7 +205,9 @@ def _fast(
     )
     t = table.column("t").to_numpy()
     values = np.column_stack([table.column(n).to_numpy() for n in names[1 : 1 + n_keep]])
-    return ParsedText(t, np.zeros(len(t), np.int64), values.reshape(len(t), n_keep), dropped, comments)
+    return ParsedText(
+        t, np.zeros(len(t), np.int64), values.reshape(len(t), n_keep), dropped, comments
+    )
 
 
 def _robust(buf: pa.Buffer, value_counts: tuple[int, ...], n_keep: int) -> ParsedText:
@@ -226,7 +228,9 @@ def _robust(buf: pa.Buffer, value_counts: tuple[int, ...], n_keep: int) -> Parse
     n_values = pc.subtract(pc.list_value_length(tokens), 1)
     data_rows = pc.invert(pc.or_(is_comment, is_blank))
     width_ok = pc.is_in(n_values, value_set=pa.array(value_counts, pa.int32()))
-    dropped["wrong_column_count"] += int(pc.sum(pc.and_(data_rows, pc.invert(width_ok))).as_py() or 0)
+    dropped["wrong_column_count"] += int(
+        pc.sum(pc.and_(data_rows, pc.invert(width_ok))).as_py() or 0
+    )
     kept = pc.filter(tokens, pc.and_(data_rows, width_ok))
     t_tok = pc.list_element(kept, 0)
     v_tok = [pc.list_element(kept, i + 1) for i in range(n_keep)]

@@ -16,6 +16,10 @@ UNIT_NS: dict[str, int] = {"ns": 1, "us": 1_000, "ms": 1_000_000, "s": 1_000_000
 #: jittered neighbours: two real samples land on one stamp (epoch milliseconds at 200-500 Hz).
 COARSE_CLOCK_FRACTION = 0.05
 
+#: More repeated stamps than this fraction of the rows means the clock does not resolve the
+#: samples (whatever its nominal resolution); fewer are duplicate deliveries on a fine clock.
+REPEATED_STAMP_FRACTION = 0.005
+
 
 def median_interval(t: np.ndarray) -> float:
     """Median step between distinct stamps, robust to runs of repeated stamps.
@@ -69,12 +73,13 @@ class CleanedTimes:
     reconstructed: int  # samples whose stamp was reconstructed below the clock resolution
 
 
-def clean_times(t_ns: np.ndarray, values: np.ndarray) -> CleanedTimes:
+def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> CleanedTimes:
     """Sort stably, drop exact duplicates, then resolve repeated stamps.
 
     On a fine clock a repeated stamp is a duplicate delivery: the first row is kept. On a coarse
-    clock (see :data:`COARSE_CLOCK_FRACTION`) every row is a real sample, and the samples sharing
-    a stamp are spread at the local sampling interval, never past the next distinct stamp.
+    clock (see :data:`COARSE_CLOCK_FRACTION`, :data:`REPEATED_STAMP_FRACTION`) every row is a
+    real sample, and the samples sharing a stamp are spread at the local sampling interval, never
+    past the next distinct stamp. ``unit_ns`` is the tick of the raw stamps (1e6 for ms).
     """
     n = len(t_ns)
     steps = np.diff(t_ns)
@@ -91,13 +96,13 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray) -> CleanedTimes:
     if len(t) > 1:
         same = np.concatenate([[False], t[1:] == t[:-1]])
 
-    pos = np.diff(np.unique(t))
-    resolution = int(np.gcd.reduce(pos)) if len(pos) else 0
     interval = median_interval(t)
-    coarse = bool(
-        np.isfinite(interval) and resolution > 0 and resolution >= COARSE_CLOCK_FRACTION * interval
-    )
+    resolution = clock_resolution(t, interval, unit_ns)
     n_same = int(np.count_nonzero(same))
+    coarse = bool(
+        n_same > REPEATED_STAMP_FRACTION * len(t)
+        or (np.isfinite(interval) and resolution >= COARSE_CLOCK_FRACTION * interval)
+    )
     if not n_same:
         t_out = t
         dup_ts = 0
@@ -120,6 +125,20 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray) -> CleanedTimes:
         coarse_clock=coarse,
         reconstructed=reconstructed,
     )
+
+
+def clock_resolution(t: np.ndarray, interval: float, unit_ns: int) -> int:
+    """The smallest step the clock can express, in ns.
+
+    The common divisor of all steps reveals a clock tick (1 ms for epoch milliseconds, 1 us for a
+    microsecond clock written in ns) unless sampling is so regular that every step is the sampling
+    interval itself; then only the unit's tick is known.
+    """
+    steps = np.diff(np.unique(t))
+    if len(steps) == 0:
+        return unit_ns
+    gcd = int(np.gcd.reduce(steps))
+    return unit_ns if gcd >= 0.5 * interval else gcd
 
 
 def _exact_repeats(t: np.ndarray, values: np.ndarray, same: np.ndarray) -> np.ndarray:

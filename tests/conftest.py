@@ -1,0 +1,81 @@
+"""Shared fixtures: the real recordings (skipped when absent) and crafted raw dumps."""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REAL_ROOT = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "arcore-android"
+REAL_NS = "20240829041605"  # boot-clock nanoseconds
+REAL_MS = "20240829_225513"  # epoch milliseconds
+HEADER = "# Created at 1724919365238\n"
+
+
+def real_recording(name: str) -> Path:
+    path = REAL_ROOT / name
+    if not path.is_dir():
+        pytest.skip(f"shared real recording {name} not present at {path}")
+    return path
+
+
+@pytest.fixture(params=[REAL_NS, REAL_MS])
+def real_dump(request: pytest.FixtureRequest) -> Path:
+    return real_recording(request.param)
+
+
+def write_rows(path: Path, rows: Iterable[Sequence[object]], header: str = HEADER) -> Path:
+    """Write a stream file the way recorder apps do: header line, one row per line."""
+    lines = [" ".join(_fmt(v) for v in row) for row in rows]
+    path.write_text(header + "".join(line + "\n" for line in lines))
+    return path
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, float):
+        return f"{v:.6f}"
+    return str(v)
+
+
+def imu_rows(n: int, t0: int = 1_092_750_236_807_054, period: int = 2_000_000) -> list[list]:
+    rng = np.random.default_rng(n)
+    vals = rng.normal(size=(n, 3))
+    return [[t0 + i * period, *map(float, vals[i])] for i in range(n)]
+
+
+def pose_rows(n: int, t0: int = 1_092_750_236_807_054, period: int = 33_333_333) -> list[list]:
+    q = np.array([0.1, 0.2, 0.3, 0.927362])  # x y z w, unit norm to 1e-6
+    return [[t0 + i * period, 0.01 * i, 0.0, -0.02 * i, *map(float, q)] for i in range(n)]
+
+
+def make_dump(folder: Path, **files: Iterable[Sequence[object]] | str) -> Path:
+    """A minimal arcore-android dump; keyword arguments replace or add files (name without .txt).
+
+    A string value is written verbatim as the file's content.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    content: dict[str, Iterable[Sequence[object]] | str] = {
+        "acce": imu_rows(500),
+        "gyro": imu_rows(500),
+        "android_sensor_pose": pose_rows(30),
+    }
+    content.update(files)
+    for name, rows in content.items():
+        path = folder / f"{name}.txt"
+        if isinstance(rows, str):
+            path.write_text(rows)
+        else:
+            write_rows(path, rows)
+    return folder
+
+
+def tree_digest(folder: Path) -> dict[str, str]:
+    """Relative path -> sha256 of every file under ``folder`` (to prove inputs are untouched)."""
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }

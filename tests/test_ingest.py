@@ -1,0 +1,425 @@
+"""Ingest input rules, each on a crafted file, plus the shared real recordings."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from collector.cli import app
+from collector.errors import IngestError, UsageError
+from collector.ingest import QUATERNION_NORM_TOLERANCE, ingest, read_dump
+from collector.recording import load_recording
+from tests.conftest import (
+    HEADER,
+    REAL_MS,
+    REAL_NS,
+    imu_rows,
+    make_dump,
+    pose_rows,
+    real_recording,
+    tree_digest,
+)
+
+runner = CliRunner()
+
+#: Rebuilt sub-millisecond stamps stay within this of the true sample times (1 tick + jitter).
+REBUILT_STAMP_TOLERANCE_MS = 1.5
+
+
+def stream_info(dump: Path, name: str):
+    return read_dump(dump).manifest.streams[name]
+
+
+# --- comments, blank lines, column counts -------------------------------------------------
+
+
+def test_comment_and_blank_lines_are_skipped(tmp_path: Path) -> None:
+    rows = imu_rows(10)
+    text = HEADER + "# another comment\n\n"
+    text += "".join(
+        " ".join(map(str, r)) + "\n" + ("\n" if i == 3 else "") for i, r in enumerate(rows)
+    )
+    text += "# trailing comment\n"
+    dump = make_dump(tmp_path / "d", acce=text)
+    info = stream_info(dump, "acce")
+    assert info.rows == 10
+    assert info.dropped == {}
+
+
+def test_rows_with_wrong_value_count_are_dropped_and_counted(tmp_path: Path) -> None:
+    rows = imu_rows(20)
+    rows[5] = rows[5][:3]  # 2 values
+    rows[9] = [*rows[9], 1.0]  # 4 values
+    dump = make_dump(tmp_path / "d", gyro=rows)
+    info = stream_info(dump, "gyro")
+    assert info.rows == 18
+    assert info.dropped == {"wrong_column_count": 2}
+
+
+def test_pose_keeps_exactly_the_eight_value_rows(tmp_path: Path) -> None:
+    poses = pose_rows(40)
+    junk = imu_rows(60)
+    mixed: list[list] = []
+    for i, p in enumerate(poses):
+        mixed.append(p)
+        mixed.extend(junk[i * 3 // 2 : (i + 1) * 3 // 2])  # ~1.5 junk rows per pose row
+    dump = make_dump(tmp_path / "d", pose=mixed)
+    rec = read_dump(dump)
+    info = rec.manifest.streams["pose"]
+    n_junk = len(mixed) - len(poses)
+    assert info.rows == len(poses)
+    assert info.dropped == {"wrong_column_count": n_junk}
+    kept = rec.streams["pose"]
+    np.testing.assert_array_equal(kept.t_ns, [p[0] for p in poses])
+    np.testing.assert_allclose(kept.values[:, :3], [p[1:4] for p in poses], atol=1e-6)
+
+
+def test_values_that_are_not_numbers_are_dropped_as_unparseable(tmp_path: Path) -> None:
+    rows = imu_rows(12)
+    rows[4] = [rows[4][0], "abc", 1.0, 2.0]
+    dump = make_dump(tmp_path / "d", acce=rows)
+    info = stream_info(dump, "acce")
+    assert info.rows == 11
+    assert info.dropped == {"unparseable": 1}
+
+
+# --- quaternions -----------------------------------------------------------------------------
+
+
+def _rv_rows(n: int, extra: bool) -> tuple[list[list], np.ndarray]:
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)  # x y z w
+    rows = [
+        [1_000_000_000_000 + i * 5_000_000, *map(float, q[i]), *([2.0] if extra else [])]
+        for i in range(n)
+    ]
+    return rows, q
+
+
+@pytest.mark.parametrize("extra", [False, True], ids=["4-values", "5-values-with-accuracy"])
+def test_rotation_vectors_are_reordered_to_wxyz(tmp_path: Path, extra: bool) -> None:
+    rows, q_xyzw = _rv_rows(20, extra)
+    rec = read_dump(make_dump(tmp_path / "d", orientation=rows))
+    got = rec.streams["game_rv"].values
+    assert rec.streams["game_rv"].columns == ("w", "x", "y", "z")
+    np.testing.assert_allclose(got[:, 0], q_xyzw[:, 3], atol=2e-6)
+    np.testing.assert_allclose(got[:, 1:], q_xyzw[:, :3], atol=2e-6)
+
+
+def test_quaternion_rows_far_from_unit_norm_are_dropped_the_rest_normalised(tmp_path: Path) -> None:
+    rows, _ = _rv_rows(20, False)
+    rows[3][1:5] = [0.5, 0.5, 0.5, 0.9]  # norm 1.17
+    rows[7][1:5] = [v * (1 + QUATERNION_NORM_TOLERANCE / 2) for v in rows[7][1:5]]  # slightly off
+    rec = read_dump(make_dump(tmp_path / "d", orientation=rows))
+    assert rec.manifest.streams["game_rv"].dropped == {"bad_norm": 1}
+    np.testing.assert_allclose(
+        np.linalg.norm(rec.streams["game_rv"].values, axis=1), 1.0, atol=1e-12
+    )
+
+
+# --- bad rows, truncation, duplicates, order --------------------------------------------------
+
+
+def test_non_finite_rows_are_dropped_and_counted(tmp_path: Path) -> None:
+    rows = imu_rows(15)
+    rows[2][1] = "nan"
+    rows[6][3] = "inf"
+    rows[8][2] = "-Infinity"
+    info = stream_info(make_dump(tmp_path / "d", acce=rows), "acce")
+    assert info.rows == 12
+    assert info.dropped == {"non_finite": 3}
+
+
+def test_truncated_last_line_is_dropped_and_counted(tmp_path: Path) -> None:
+    rows = imu_rows(10)
+    text = HEADER + "".join(" ".join(map(str, r)) + "\n" for r in rows)
+    text += f"{rows[-1][0] + 2_000_000} 0.12345"  # the app died mid-line
+    info = stream_info(make_dump(tmp_path / "d", acce=text), "acce")
+    assert info.rows == 10
+    assert info.dropped == {"truncated_line": 1}
+
+
+def test_last_line_cut_inside_a_number_is_truncated(tmp_path: Path) -> None:
+    rows = imu_rows(10)
+    text = HEADER + "".join(
+        " ".join(f"{v:.6f}" if isinstance(v, float) else str(v) for v in r) + "\n" for r in rows
+    )
+    text += f"{rows[-1][0] + 2_000_000} 0.123456 0.654321 1.2"  # right count, last value cut
+    info = stream_info(make_dump(tmp_path / "d", acce=text), "acce")
+    assert info.rows == 10
+    assert info.dropped == {"truncated_line": 1}
+
+
+def test_complete_last_line_without_newline_is_kept(tmp_path: Path) -> None:
+    rows = imu_rows(10)
+    text = HEADER + "\n".join(
+        " ".join(f"{v:.6f}" if isinstance(v, float) else str(v) for v in r) for r in rows
+    )
+    info = stream_info(make_dump(tmp_path / "d", acce=text), "acce")
+    assert info.rows == 10
+    assert info.dropped == {}
+
+
+def test_exact_duplicate_rows_are_dropped_and_counted(tmp_path: Path) -> None:
+    rows = imu_rows(20)
+    rows.insert(5, list(rows[4]))
+    rows.insert(12, list(rows[11]))
+    rows.insert(13, list(rows[11]))
+    info = stream_info(make_dump(tmp_path / "d", gyro=rows), "gyro")
+    assert info.rows == 20
+    assert info.dropped == {"duplicate": 3}
+
+
+def test_out_of_order_rows_are_stably_sorted_and_counted(tmp_path: Path) -> None:
+    rows = imu_rows(20)
+    rows[6], rows[7] = rows[7], rows[6]
+    rows[15], rows[16] = rows[16], rows[15]
+    rec = read_dump(make_dump(tmp_path / "d", acce=rows))
+    assert rec.manifest.streams["acce"].reordered == 2
+    expected = sorted(rows, key=lambda r: r[0])
+    np.testing.assert_array_equal(rec.streams["acce"].t_ns, [r[0] for r in expected])
+    np.testing.assert_allclose(rec.streams["acce"].values, [r[1:] for r in expected], atol=1e-6)
+
+
+def test_repeated_stamp_on_a_fine_clock_keeps_the_first(tmp_path: Path) -> None:
+    rows = imu_rows(500)
+    rows.insert(10, [rows[9][0], 9.0, 9.0, 9.0])  # same ns stamp, other values
+    rec = read_dump(make_dump(tmp_path / "d", gyro=rows))
+    info = rec.manifest.streams["gyro"]
+    assert info.rows == 500
+    assert info.dropped == {"duplicate_timestamp": 1}
+    assert not info.coarse_clock
+    assert 9.0 not in rec.streams["gyro"].values
+
+
+def _epoch_ms_rows(n: int, hz: float, seed: int = 0) -> tuple[list[list], np.ndarray]:
+    """Samples at ``hz`` with small jitter, stamped on an epoch-millisecond clock."""
+    rng = np.random.default_rng(seed)
+    t_true = 1_724_943_314_324.0 + np.arange(n) * 1000.0 / hz + rng.normal(0, 0.05, n)
+    vals = rng.normal(size=(n, 3))
+    return [[int(np.floor(t)), *map(float, vals[i])] for i, t in enumerate(t_true)], t_true
+
+
+def test_coarse_clock_keeps_every_sample_and_rebuilds_stamps(tmp_path: Path) -> None:
+    rows, t_true_ms = _epoch_ms_rows(2000, 1250.0)
+    n_repeats = sum(rows[i][0] == rows[i - 1][0] for i in range(1, len(rows)))
+    assert n_repeats > 100  # epoch ms at 1250 Hz: many stamps carry two samples
+    acce_rows, _ = _epoch_ms_rows(2000, 1250.0, seed=1)
+    pose = [[1_724_943_314_324 + 33 * i, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0] for i in range(60)]
+    rec = read_dump(make_dump(tmp_path / "d", gyro=rows, acce=acce_rows, android_sensor_pose=pose))
+    info = rec.manifest.streams["gyro"]
+    assert info.time_unit == "ms"
+    assert info.rows == 2000 and info.dropped == {}
+    assert info.coarse_clock
+    assert info.clock_resolution_ns == 1_000_000
+    assert info.timestamps_reconstructed == n_repeats
+    t = rec.streams["gyro"].t_ns
+    assert np.all(np.diff(t) > 0)
+    # Rebuilt stamps stay within one clock tick (plus the jitter) of the true sample times.
+    err_ms = (t - t[0]) / 1e6 - (t_true_ms - t_true_ms[0])
+    assert np.max(np.abs(err_ms - np.median(err_ms))) < REBUILT_STAMP_TOLERANCE_MS
+    assert any("reconstructed" in w for w in rec.manifest.warnings)
+
+
+# --- timestamp units -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("unit", "scale", "t0"),
+    [
+        ("ns", 1, 1_000_000_000_000),  # boot clock in ns, as small as epoch ms in magnitude
+        ("us", 1_000, 5_000_000_000),
+        ("ms", 1_000_000, 1_724_943_314_324),
+        ("s", 1_000_000_000, 1_724_943_314),
+    ],
+)
+def test_time_unit_comes_from_the_sampling_interval(
+    tmp_path: Path, unit: str, scale: int, t0: int
+) -> None:
+    n = 400
+    period_ns = 5_000_000  # 200 Hz
+    t_ns = np.arange(n) * period_ns
+    if unit == "s":
+        stamps = [f"{t0 + t / 1e9:.6f}" for t in t_ns]
+    else:
+        stamps = [str(t0 + t // scale) for t in t_ns]
+    rows = [[s, 0.1, 0.2, 9.8] for s in stamps]
+    rec = read_dump(make_dump(tmp_path / "d", acce=rows, gyro=rows))
+    info = rec.manifest.streams["acce"]
+    assert info.time_unit == unit
+    assert info.rate_hz == pytest.approx(200.0, rel=1e-3)
+    assert rec.streams["acce"].t_ns[0] == t0 * scale
+
+
+def test_real_recordings_time_units() -> None:
+    assert stream_info(real_recording(REAL_NS), "acce").time_unit == "ns"
+    assert stream_info(real_recording(REAL_MS), "acce").time_unit == "ms"
+
+
+# --- absent streams and bad input ------------------------------------------------------------
+
+
+@pytest.mark.parametrize("content", ["", HEADER], ids=["empty", "header-only"])
+def test_header_only_or_empty_file_means_absent(tmp_path: Path, content: str) -> None:
+    rec = read_dump(make_dump(tmp_path / "d", magnet=content))
+    assert "magnet" in rec.manifest.absent_streams
+    assert "magnet" not in rec.streams
+    assert any("magnet.txt" in w for w in rec.manifest.warnings)
+
+
+def _cli(args: list[str]):
+    return runner.invoke(app, args)
+
+
+def _assert_one_line_error(result, *needles: str) -> None:
+    assert result.exit_code == 2, result.output
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, result.stderr
+    assert "Traceback" not in result.stderr
+    for needle in needles:
+        assert needle in lines[0]
+
+
+def test_missing_required_stream_is_bad_input(tmp_path: Path) -> None:
+    dump = make_dump(tmp_path / "d")
+    (dump / "gyro.txt").unlink()
+    before = tree_digest(dump)
+    result = _cli(["ingest", str(dump), "-o", str(tmp_path / "out"), "--layout", "arcore-android"])
+    _assert_one_line_error(result, "gyro.txt", "missing")
+    assert tree_digest(dump) == before
+    assert not (tmp_path / "out").exists()
+
+
+def test_required_stream_without_rows_is_bad_input(tmp_path: Path) -> None:
+    dump = make_dump(tmp_path / "d", acce=HEADER)
+    _assert_one_line_error(_cli(["ingest", str(dump), "-o", str(tmp_path / "o")]), "acce.txt")
+
+
+def test_empty_folder_is_bad_input(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    _assert_one_line_error(
+        _cli(["ingest", str(tmp_path / "empty"), "-o", str(tmp_path / "o")]), "empty"
+    )
+
+
+def test_path_that_is_not_a_folder_is_bad_input(tmp_path: Path) -> None:
+    f = tmp_path / "acce.txt"
+    f.write_text(HEADER)
+    _assert_one_line_error(_cli(["ingest", str(f), "-o", str(tmp_path / "o")]), "not a folder")
+
+
+def test_unrecognised_layout_lists_what_is_registered(tmp_path: Path) -> None:
+    d = tmp_path / "d"
+    d.mkdir()
+    (d / "notes.txt").write_text("hello\n")
+    _assert_one_line_error(_cli(["ingest", str(d), "-o", str(tmp_path / "o")]), "arcore-android")
+    _assert_one_line_error(
+        _cli(["ingest", str(d), "-o", str(tmp_path / "o"), "--layout", "nope"]), "unknown layout"
+    )
+
+
+def test_existing_output_is_refused_without_force(tmp_path: Path) -> None:
+    dump = make_dump(tmp_path / "d")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    _assert_one_line_error(_cli(["ingest", str(dump), "-o", str(out)]), "--force")
+    assert (out / "keep.txt").read_text() == "mine"
+    with pytest.raises(UsageError):
+        ingest(dump, out)
+    result = _cli(["ingest", str(dump), "-o", str(out), "--force"])
+    assert result.exit_code == 0, result.output
+    assert not (out / "keep.txt").exists()
+    assert (out / "manifest.json").is_file()
+
+
+def test_failed_ingest_leaves_no_partial_output(tmp_path: Path) -> None:
+    dump = make_dump(tmp_path / "d", acce=HEADER)
+    with pytest.raises(IngestError):
+        ingest(dump, tmp_path / "out")
+    assert list(tmp_path.iterdir()) == [dump]
+
+
+def test_bad_input_from_a_real_process_has_no_traceback(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "collector.cli",
+            "ingest",
+            str(tmp_path / "missing"),
+            "-o",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert "missing" in proc.stderr
+
+
+# --- the written recording -------------------------------------------------------------------
+
+
+def test_written_recording_round_trips(tmp_path: Path) -> None:
+    dump = make_dump(tmp_path / "d", orientation=_rv_rows(40, True)[0])
+    mem = read_dump(dump)
+    out = tmp_path / "rec"
+    ingest(dump, out)
+    disk = load_recording(out)
+    assert disk.manifest == mem.manifest
+    for name, stream in mem.streams.items():
+        table = pq.read_table(out / f"{name}.parquet")
+        assert table.schema.field("t_ns").type == "int64"
+        assert all(table.schema.field(c).type == "double" for c in stream.columns)
+        np.testing.assert_array_equal(disk.streams[name].t_ns, stream.t_ns)
+        np.testing.assert_array_equal(disk.streams[name].values, stream.values)
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["layout"] == "arcore-android"
+    assert set(manifest["streams"]) == {"acce", "gyro", "game_rv", "pose_sensor"}
+
+
+# --- the shared real recordings --------------------------------------------------------------
+
+
+def _independent_counts(path: Path) -> tuple[int, int]:
+    """(8-value rows, other data rows) of a pose file, counted with plain Python."""
+    widths = [
+        len(ln.split())
+        for ln in path.read_text().splitlines()
+        if ln.strip() and not ln.startswith("#")
+    ]
+    return sum(w == 8 for w in widths), sum(w != 8 for w in widths)
+
+
+@pytest.mark.parametrize("name", [REAL_NS, REAL_MS])
+def test_real_recordings_ingest(tmp_path: Path, name: str) -> None:
+    dump = real_recording(name)
+    before = tree_digest(dump)
+    result = _cli(["ingest", str(dump), "-o", str(tmp_path / "rec")])
+    assert result.exit_code == 0, result.output
+    assert tree_digest(dump) == before
+    manifest = load_recording(tmp_path / "rec").manifest
+    assert manifest.layout == "arcore-android" and manifest.layout_detected
+    for stream, file in [
+        ("pose", "pose.txt"),
+        ("pose_sensor", "android_sensor_pose.txt"),
+        ("pose_display", "display_oriented_pose.txt"),
+    ]:
+        good, junk = _independent_counts(dump / file)
+        info = manifest.streams[stream]
+        assert info.rows == good
+        assert info.dropped == {"wrong_column_count": junk}
+    unit = "ns" if name == REAL_NS else "ms"
+    assert {i.time_unit for i in manifest.streams.values()} == {unit}
+    assert "step.txt" in manifest.ignored_files

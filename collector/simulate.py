@@ -28,10 +28,9 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import BinaryIO, Literal
+from typing import BinaryIO, Literal, cast
 
 import numpy as np
 import pandas as pd
@@ -140,11 +139,15 @@ class FileRows(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    rows: int = Field(description="lines with the stream's own number of values, duplicates included")
-    junk: int = Field(0, description="lines with a wrong number of values (copies of other streams)")
-    duplicates: int = Field(0, description="lines that exactly repeat the line before")
-    dropped: int = Field(0, description="samples left out (sensor drops; poses in tracking gaps)")
-    swapped: int = Field(0, description="adjacent pairs of lines written in swapped order")
+    rows: int = Field(description="lines with the stream's own value count, duplicates included")
+    junk: int = Field(
+        default=0, description="lines with another value count (copies of other streams)"
+    )
+    duplicates: int = Field(default=0, description="lines that exactly repeat the line before")
+    dropped: int = Field(
+        default=0, description="samples left out (sensor drops; poses in tracking gaps)"
+    )
+    swapped: int = Field(default=0, description="adjacent pairs of lines written in swapped order")
 
 
 class SimulationTruth(BaseModel):
@@ -266,7 +269,9 @@ def _check_args(
         if not (math.isfinite(value) and lo <= value <= hi):
             raise UsageError(f"{name}={value} out of range", expected=f"{lo} to {hi}", hint=flag)
     if not (isinstance(seed, int) and seed >= 0):
-        raise UsageError(f"seed={seed!r} is invalid", expected="a non-negative integer", hint="--seed")
+        raise UsageError(
+            f"seed={seed!r} is invalid", expected="a non-negative integer", hint="--seed"
+        )
     walk_s = minutes * 60.0 - STATIC_S
     if gap_s > 0 and GAP_AT * walk_s + gap_s > walk_s - 1.0:
         raise UsageError(
@@ -369,7 +374,9 @@ def _simulate_into(
     written["magnet.txt"] = (t_mag, mag)
 
     rate = pose_hz if layout == "arcore-android" else TANGO_POSE_HZ
-    t_pose = _sample_times(r_pose, t0 + int(r_pose.uniform(0.3e9, 0.8e9)), t_end, rate, POSE_JITTER_NS)
+    t_pose = _sample_times(
+        r_pose, t0 + int(r_pose.uniform(0.3e9, 0.8e9)), t_end, rate, POSE_JITTER_NS
+    )
     in_gap = np.zeros(len(t_pose), dtype=bool)
     for start, end in gaps:
         in_gap |= (t_pose >= start) & (t_pose < end)
@@ -381,7 +388,11 @@ def _simulate_into(
     del k
     stamps = t_pose + offset_ns
     pose_frames = (
-        {"pose.txt": Q_SC, "android_sensor_pose.txt": quat.IDENTITY, "display_oriented_pose.txt": Q_SD}
+        {
+            "pose.txt": Q_SC,
+            "android_sensor_pose.txt": quat.IDENTITY,
+            "display_oriented_pose.txt": Q_SD,
+        }
         if layout == "arcore-android"
         else {"pose.txt": Q_SC}
     )
@@ -404,7 +415,7 @@ def _simulate_into(
         rows[name] = FileRows(rows=len(t_pose), junk=len(junk), dropped=int(in_gap.sum()))
 
     truth = SimulationTruth(
-        layout=layout,  # type: ignore[arg-type]
+        layout=cast(Layout, layout),
         seed=seed,
         minutes=minutes,
         imu_hz=imu_hz,
@@ -454,10 +465,10 @@ def _sample_times(
     """
     period = 1e9 / rate_hz
     clip = min(3.0 * jitter_ns, 0.4 * period)
-    first = t_from + clip + rng.uniform(0.0, period)
-    n = int((t_to - clip - first) // period) + 1
+    first = clip + rng.uniform(0.0, period)  # relative to t_from, so float64 keeps the ns
+    n = int((t_to - t_from - clip - first) // period) + 1
     jitter = np.clip(rng.normal(0.0, jitter_ns, n), -clip, clip)
-    return np.rint(first + np.arange(n) * period + jitter).astype(np.int64)
+    return t_from + np.rint(first + np.arange(n) * period + jitter).astype(np.int64)
 
 
 def _defects(rng: np.random.Generator, n: int) -> tuple[np.ndarray, FileRows]:
@@ -465,8 +476,10 @@ def _defects(rng: np.random.Generator, n: int) -> tuple[np.ndarray, FileRows]:
     kept = np.flatnonzero(rng.random(n) >= DROP_FRACTION)
     twice = rng.random(len(kept)) < DUPLICATE_FRACTION
     order = np.repeat(kept, np.where(twice, 2, 1))
-    # swap pairs of distinct, non-neighbouring rows so each makes one backward step
-    candidates = np.flatnonzero(order[1:] != order[:-1])
+    # swap i, i+1 only inside a strictly increasing run i-1 .. i+2, so no duplicate pair is
+    # broken, and only at i % 4 == 0, so swaps never touch each other
+    rising = np.diff(order) > 0
+    candidates = 1 + np.flatnonzero(rising[:-2] & rising[1:-1] & rising[2:])
     candidates = candidates[candidates % 4 == 0]
     swaps = rng.choice(candidates, min(SWAPPED_PAIRS, len(candidates)), replace=False)
     order[swaps], order[swaps + 1] = order[swaps + 1], order[swaps].copy()
@@ -484,7 +497,7 @@ def _rotation_vector(rng: np.random.Generator, q_ws: np.ndarray, yaw: np.ndarray
 
 
 def _axis_quat(axis: int, angle: np.ndarray) -> np.ndarray:
-    q = np.zeros(np.shape(angle) + (4,))
+    q = np.zeros((*np.shape(angle), 4))
     q[..., 0] = np.cos(angle / 2)
     q[..., axis + 1] = np.sin(angle / 2)
     return q
@@ -521,7 +534,9 @@ class _Wiggle:
     stride_phase: float
 
     @classmethod
-    def random(cls, rng: np.random.Generator, total_deg: float, mult: int, amp_deg: float) -> _Wiggle:
+    def random(
+        cls, rng: np.random.Generator, total_deg: float, mult: int, amp_deg: float
+    ) -> _Wiggle:
         w = rng.uniform(0.5, 1.0, WIGGLE_COMPONENTS)
         return cls(
             hz=rng.uniform(*WIGGLE_HZ, WIGGLE_COMPONENTS),
@@ -580,7 +595,9 @@ class _Walk:
         turns = rng.random(n) < HEADING_KNOT_S / TURN_EVERY_S
         steps += turns * np.radians(rng.uniform(*TURN_DEG, n)) * rng.choice([-1.0, 1.0], n)
         steps[: int((STATIC_S + RAMP_S) / HEADING_KNOT_S) + k + 1] = 0.0  # still while standing
-        heading = _uniform_spline(rng.uniform(-math.pi, math.pi) + np.cumsum(steps), HEADING_KNOT_S, k)
+        heading = _uniform_spline(
+            rng.uniform(-math.pi, math.pi) + np.cumsum(steps), HEADING_KNOT_S, k
+        )
         speed = _uniform_spline(
             rng.uniform(*SPEED_RANGE, _n_controls(duration_s, SPEED_KNOT_S, k)), SPEED_KNOT_S, k
         )
@@ -599,7 +616,7 @@ class _Walk:
         edges = np.arange(0.0, duration_s + 2 * POSITION_ANCHOR_S, POSITION_ANCHOR_S)
         pieces = walk._integrate(edges[:-1], edges[1:])
         anchors = np.vstack([np.zeros((1, 2)), np.cumsum(pieces, axis=0)])
-        return cls(**{**walk.__dict__, "anchors": anchors})
+        return replace(walk, anchors=anchors)
 
     def _base_velocity(self, tau: np.ndarray) -> np.ndarray:
         s = _ramp(tau, STATIC_S)[0] * self.speed(tau)
@@ -617,20 +634,22 @@ class _Walk:
     def evaluate(self, tau: np.ndarray, *, position: bool) -> dict[str, np.ndarray]:
         """Kinematics at ``tau`` (blocked to bound memory): acc, q, omega, and vel/pos if asked."""
         out: dict[str, np.ndarray] = {}
-        for lo in range(0, len(tau), BLOCK):
+        for lo in range(0, max(len(tau), 1), BLOCK):
             part = self._evaluate_block(tau[lo : lo + BLOCK], position)
             for key, value in part.items():
                 if key not in out:
-                    out[key] = np.empty((len(tau),) + value.shape[1:])
+                    out[key] = np.empty((len(tau), *value.shape[1:]))
                 out[key][lo : lo + BLOCK] = value
-        if not out:
-            out = {key: np.empty((0, 4 if key == "q" else 3)) for key in ("acc", "q", "omega")}
         return out
 
     def _evaluate_block(self, tau: np.ndarray, position: bool) -> dict[str, np.ndarray]:
         ramp = _ramp(tau, STATIC_S)
         psi, dpsi, ddpsi = (self.heading(tau, nu) for nu in range(3))
-        phi = tuple(math.pi * self.phase(tau, nu) + (self.phase0 if nu == 0 else 0.0) for nu in range(3))
+        phi = (
+            math.pi * self.phase(tau) + self.phase0,
+            math.pi * self.phase(tau, 1),
+            math.pi * self.phase(tau, 2),
+        )
         s = ramp[0] * self.speed(tau)
         ds = ramp[1] * self.speed(tau) + ramp[0] * self.speed(tau, 1)
         u = np.stack([np.cos(psi), np.sin(psi)], axis=-1)
@@ -656,22 +675,20 @@ class _Walk:
 
         # q_WS = q_z(yaw) * hold * q_x(-pitch) * q_y(twist) * q_z(roll), factors right to left
         angles = {name: wiggle(tau, ramp, phi) for name, wiggle in self.wiggles.items()}
-        factors = [
-            (2, angles["roll"][0], angles["roll"][1]),
-            (1, angles["twist"][0], angles["twist"][1]),
-            (0, -(self.tilt + angles["pitch"][0]), -angles["pitch"][1]),
-            (None, None, None),
-            (2, psi + angles["yaw"][0], dpsi + angles["yaw"][1]),
+        roll, twist, pitch, yaw = (angles[a] for a in ("roll", "twist", "pitch", "yaw"))
+        factors = [  # (factor, its rotation axis in its own frame, angle rate)
+            (_axis_quat(2, roll[0]), 2, roll[1]),
+            (_axis_quat(1, twist[0]), 1, twist[1]),
+            (_axis_quat(0, -(self.tilt + pitch[0])), 0, -pitch[1]),
+            (_Q_HOLD, 0, np.zeros(len(tau))),
+            (_axis_quat(2, psi + yaw[0]), 2, dpsi + yaw[1]),
         ]
         q = np.broadcast_to(quat.IDENTITY, (len(tau), 4))
         omega = np.zeros((len(tau), 3))
-        for axis, angle, rate in factors:
-            if axis is None:
-                q = quat.multiply(_Q_HOLD, q)
-                continue
-            # a rotation about a fixed axis adds its rate, seen from the frame to its right
+        for factor, axis, rate in factors:
+            # body rate of a chain: each factor's rate, seen from the frame to its right
             omega += quat.rotate(quat.conjugate(q), _AXES[axis] * rate[:, None])
-            q = quat.multiply(_axis_quat(axis, angle), q)
+            q = quat.multiply(factor, q)
         out["q"] = q
         out["omega"] = omega
         return out
@@ -690,7 +707,8 @@ def _write_truth_table(path: Path, walk: _Walk, t0: int, t_end: int) -> None:
         for lo in range(0, len(t_ns), BLOCK):
             t = t_ns[lo : lo + BLOCK]
             k = walk.evaluate((t - t0).astype(np.float64) / 1e9, position=True)
-            cols = [t] + [k[g][:, i] for g in ("pos", "vel", "acc", "q", "omega") for i in range(k[g].shape[1])]
+            values = np.hstack([k["pos"], k["vel"], k["acc"], k["q"], k["omega"]])
+            cols = [pa.array(t)] + [pa.array(values[:, i]) for i in range(values.shape[1])]
             writer.write_table(pa.table(cols, schema=schema))
 
 
@@ -727,6 +745,3 @@ def _write_stream(path: Path, header: bytes, t_ns: np.ndarray, values: np.ndarra
         fh.write(header)
         for lo in range(0, len(t_ns), BLOCK):
             _append(fh, _lines(t_ns[lo : lo + BLOCK], values[lo : lo + BLOCK]))
-
-
-_ = Callable  # noqa: F841

@@ -179,14 +179,15 @@ def _fast(
     names = ["t", *(f"v{i}" for i in range(width))]
     dropped: Counter[str] = Counter()
     comments = 0
+    needs_robust = False
 
     def on_invalid(row: pacsv.InvalidRow) -> str:
-        nonlocal comments
+        nonlocal comments, needs_robust
         text = row.text or ""
         if text.lstrip().startswith("#"):
             comments += 1
         elif len(text.replace(",", " ").split()) - 1 in value_counts:
-            raise _Fallback  # accepted width the fixed-width reader cannot hold
+            needs_robust = True  # an accepted width the fixed-width reader cannot hold
         else:
             dropped["wrong_column_count"] += 1
         return "skip"
@@ -203,6 +204,8 @@ def _fast(
             strings_can_be_null=False,
         ),
     )
+    if needs_robust:
+        raise _Fallback
     t = table.column("t").to_numpy()
     values = np.column_stack([table.column(n).to_numpy() for n in names[1 : 1 + n_keep]])
     return ParsedText(

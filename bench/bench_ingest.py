@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import WORK, best_of, dump_megabytes, ensure_dump, report, text_files, timed  # noqa: E402
+from common import WORK, best_of, dump_megabytes, ensure_dump, report, text_files, timed
 
 
 def main() -> None:
@@ -34,7 +34,7 @@ def main() -> None:
     )
     print(f"dump: {dump} ({dump_megabytes(dump):.0f} MB of text in {len(files)} files)")
     report(
-        "ingest benchmark (best of %d)" % args.repeat,
+        f"ingest benchmark (best of {args.repeat})",
         [
             ("bare pyarrow parse", base, base["seconds"]),
             ("collector ingest", ingest, base["seconds"]),

@@ -22,10 +22,16 @@ def main() -> None:
     dump = ensure_dump(args.minutes)
     files = [str(p) for p in text_files(dump)]
     out = WORK / "ingested"
+    clean = [p for p in files if "pose" not in Path(p).name]
     base = best_of(
         args.repeat,
         "from pathlib import Path\nfrom common import bare_parse\n"
         + timed(f"bare_parse([Path(p) for p in {files!r}])"),
+    )
+    base_clean = best_of(
+        args.repeat,
+        "from pathlib import Path\nfrom common import bare_parse\n"
+        + timed(f"bare_parse([Path(p) for p in {clean!r}])"),
     )
     ingest = best_of(
         args.repeat,
@@ -37,8 +43,13 @@ def main() -> None:
         f"ingest benchmark (best of {args.repeat})",
         [
             ("bare pyarrow parse", base, base["seconds"]),
+            ("bare parse, files without junk rows", base_clean, base["seconds"]),
             ("collector ingest", ingest, base["seconds"]),
         ],
+    )
+    report(
+        "the same against the junk-free files only (a lower bound of any parse of this dump)",
+        [("collector ingest", ingest, base_clean["seconds"])],
     )
 
 

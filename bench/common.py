@@ -15,9 +15,9 @@ from pathlib import Path
 WORK = Path(__file__).resolve().parent / "_work"
 
 
-def ensure_dump(minutes: float = 60.0, seed: int = 7) -> Path:
-    """Simulate the benchmark dump once; later runs reuse it."""
-    dump = WORK / f"arcore_{minutes:g}min_seed{seed}"
+def ensure_dump(minutes: float = 60.0, seed: int = 7, imu_hz: float = 500.0) -> Path:
+    """Simulate the benchmark dump once (IMU at 500 Hz like real phones); later runs reuse it."""
+    dump = WORK / f"arcore_{minutes:g}min_{imu_hz:g}hz_seed{seed}"
     if not (dump / "truth" / "truth.json").is_file():
         WORK.mkdir(parents=True, exist_ok=True)
         subprocess.run(

@@ -84,6 +84,9 @@ def simulate(
     gap_s: Annotated[
         float, typer.Option("--gap-s", help="Length of one tracking gap in the poses, s.", min=0)
     ] = 0.0,
+    imu_hz: Annotated[
+        float, typer.Option("--imu-hz", help="Accelerometer and gyroscope rate, Hz.", min=50)
+    ] = 400.0,
     force: Force = False,
 ) -> None:
     """Write a realistic raw dump with known truth (in OUT/truth/) for tests and benchmarks.
@@ -106,6 +109,7 @@ def simulate(
             pose_hz=pose_hz,
             time_offset_ms=offset,
             gap_s=gap_s,
+            imu_hz=imu_hz,
         )
 
     truth = _guard(run)

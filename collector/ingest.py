@@ -72,8 +72,9 @@ def read_dump(dump: Path, layout: str = "auto") -> Recording:
     warnings += _unit_warnings(infos)
     warnings += _clock_warnings(infos)
     used = {p.name for p in files.values()}
-    ignored = sorted(p.name for p in dump.iterdir() if p.name not in used)
-    unknown = [n for n in ignored if n not in chosen.byproducts]
+    others = [p for p in dump.iterdir() if p.name not in used]
+    ignored = sorted(p.name + ("/" if p.is_dir() else "") for p in others)
+    unknown = sorted(p.name for p in others if p.is_file() and p.name not in chosen.byproducts)
     if unknown:
         warnings.append(
             "ignored files not part of layout " + chosen.name + ": " + ", ".join(unknown)

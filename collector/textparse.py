@@ -152,8 +152,8 @@ def _keep_width(
         ends = np.append(ends, len(raw))
     starts = np.concatenate([[0], ends[:-1] + 1])
     is_delim = raw == ord(delimiter)
-    cum = np.concatenate([[0], np.cumsum(is_delim)])
-    n_delims = cum[ends] - cum[starts]
+    delims = np.flatnonzero(is_delim)
+    n_delims = np.bincount(np.searchsorted(ends, delims), minlength=len(ends))
     lengths = ends - starts
     first = raw[np.minimum(starts, len(raw) - 1)]
     blank = lengths == 0

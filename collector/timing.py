@@ -27,14 +27,27 @@ def median_interval(t: np.ndarray) -> float:
     On a coarse clock most steps can be zero, so the median of raw steps would be zero: a run of
     ``k`` samples sharing a stamp counts as ``k`` steps over the gap to the next distinct stamp.
     """
-    t = np.asarray(t, dtype=np.float64)
+    t = np.asarray(t)
     if len(t) < 2:
         return float("nan")
-    distinct, counts = np.unique(t, return_counts=True)
-    if len(distinct) < 2:
+    steps = np.diff(t)
+    if np.any(steps < 0):
+        t = np.sort(t)
+        steps = np.diff(t)
+    if np.all(steps > 0):
+        return float(np.median(steps))
+    first, counts = _runs(t)
+    if len(first) < 2:
         return float("nan")
-    per_sample = np.diff(distinct) / counts[:-1]
+    per_sample = np.diff(t[first]).astype(np.float64) / counts[:-1]
     return float(np.median(np.repeat(per_sample, counts[:-1])))
+
+
+def _runs(t_sorted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start index and length of each run of equal values in a sorted array."""
+    first = np.flatnonzero(np.concatenate([[True], t_sorted[1:] != t_sorted[:-1]]))
+    counts = np.diff(np.append(first, len(t_sorted)))
+    return first, counts
 
 
 def detect_unit(t: np.ndarray, nominal_hz: float) -> str:
@@ -134,7 +147,8 @@ def clock_resolution(t: np.ndarray, interval: float, unit_ns: int) -> int:
     microsecond clock written in ns) unless sampling is so regular that every step is the sampling
     interval itself; then only the unit's tick is known.
     """
-    steps = np.diff(np.unique(t))
+    steps = np.diff(t)
+    steps = steps[steps > 0]
     if len(steps) == 0:
         return unit_ns
     gcd = int(np.gcd.reduce(steps))
@@ -165,10 +179,10 @@ def _spread_repeats(t: np.ndarray, interval: float) -> np.ndarray:
     interval: the run's share of the time to the next distinct stamp, capped at the median
     interval so a run before a real gap is not stretched across it.
     """
-    distinct, first, counts = np.unique(t, return_index=True, return_counts=True)
-    next_gap = np.append(np.diff(distinct).astype(np.float64), interval * counts[-1])
+    first, counts = _runs(t)
+    next_gap = np.append(np.diff(t[first]).astype(np.float64), interval * counts[-1])
     step = np.minimum(next_gap / counts, interval)
-    run = np.repeat(np.arange(len(distinct)), counts)
+    run = np.repeat(np.arange(len(first)), counts)
     k = np.arange(len(t)) - first[run]
     return (t + np.round(k * step[run])).astype(np.int64)
 

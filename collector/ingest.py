@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -48,12 +49,19 @@ def read_dump(dump: Path, layout: str = "auto") -> Recording:
     streams: dict[str, Stream] = {}
     infos: dict[str, StreamManifest] = {}
     absent: list[str] = []
+    # Streams are independent; pyarrow and numpy release the GIL, so two threads overlap the
+    # parse of one file with the post-processing of another.
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {
+            name: pool.submit(_read_stream, name, STREAMS[name], path, dump)
+            for name, path in files.items()
+        }
     for name in chosen.files:
         path = files.get(name)
         if path is None:
             absent.append(name)
             continue
-        result = _read_stream(name, STREAMS[name], path, dump)
+        result = futures[name].result()
         if result is None:
             absent.append(name)
             warnings.append(f"{path.name}: no usable rows, stream {name} treated as absent")
@@ -123,14 +131,16 @@ def _read_stream(
         bad = keep & ~norm_ok
         dropped["bad_norm"] += int(np.count_nonzero(bad))
         keep &= norm_ok
-    t_int, t_frac, values = t_int[keep], t_frac[keep], values[keep]
+    if not keep.all():
+        t_int, t_frac, values = t_int[keep], t_frac[keep], values[keep]
     if len(t_int) == 0:
         return None
 
     unit = detect_unit(ParsedText(t_int, t_frac, values).t_float(), kind.nominal_hz)
     t_ns = to_ns(t_int, t_frac, unit)
     cleaned = clean_times(t_ns, values, UNIT_NS[unit])
-    values = values[cleaned.order]
+    if len(cleaned.order) != len(values) or cleaned.reordered:
+        values = values[cleaned.order]
     t_ns = cleaned.t_ns
     dropped["duplicate"] += cleaned.duplicate
     dropped["duplicate_timestamp"] += cleaned.duplicate_timestamp
@@ -161,16 +171,18 @@ def _read_stream(
 
 
 def _reorder_quaternion(kind: Kind, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """x y z w -> w x y z (the only place this happens), normalise, flag bad norms."""
+    """x y z w -> w x y z (the only place this happens), normalise, flag bad norms.
+
+    Works in place: ``values`` is the freshly parsed array, owned by the caller.
+    """
     q_slice = slice(0, 4) if kind is Kind.QUATERNION else slice(3, 7)
     q = quat.xyzw_to_wxyz(values[:, q_slice])
     norm = np.linalg.norm(q, axis=1)
     ok = np.abs(norm - 1.0) <= QUATERNION_NORM_TOLERANCE
     with np.errstate(invalid="ignore", divide="ignore"):
         q = q / norm[:, None]
-    out = values.copy()
-    out[:, q_slice] = q
-    return out, ok
+    values[:, q_slice] = q
+    return values, ok
 
 
 def _unit_warnings(infos: dict[str, StreamManifest]) -> list[str]:

@@ -57,7 +57,7 @@ class Recording:
 
 def write_stream(folder: Path, stream: Stream, unit: str) -> str:
     file = f"{stream.name}.parquet"
-    pq.write_table(stream.to_table(unit), folder / file, compression="snappy")
+    pq.write_table(stream.to_table(unit), folder / file, compression="snappy", use_dictionary=False)
     return file
 
 

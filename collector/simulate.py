@@ -344,6 +344,7 @@ def _simulate_into(
         written[name] = (t_w, v_w)
     del t_imu
 
+    # fused virtual sensors: gravity, linacce, rotation vectors on one 200 Hz series
     t_fused = _sample_times(r_fused, t0, t_end, FUSED_HZ, SENSOR_JITTER_NS)
     k = walk.evaluate(tau_of(t_fused), position=False)
     n = len(t_fused)
@@ -365,6 +366,7 @@ def _simulate_into(
     written["linacce.txt"] = (t_fused, fused["linacce.txt"])
     del fused
 
+    # magnetometer: a constant world field seen from the sensor frame
     t_mag = _sample_times(r_mag, t0, t_end, MAGNET_HZ, SENSOR_JITTER_NS)
     q_mag = walk.evaluate(tau_of(t_mag), position=False)["q"]
     mag = quat.rotate(quat.conjugate(q_mag), np.array(MAGNET_WORLD_UT))
@@ -373,6 +375,7 @@ def _simulate_into(
     rows["magnet.txt"] = FileRows(rows=len(t_mag))
     written["magnet.txt"] = (t_mag, mag)
 
+    # poses: one noisy sensor pose per camera frame; the files differ by a fixed frame rotation
     rate = pose_hz if layout == "arcore-android" else TANGO_POSE_HZ
     t_pose = _sample_times(
         r_pose, t0 + int(r_pose.uniform(0.3e9, 0.8e9)), t_end, rate, POSE_JITTER_NS

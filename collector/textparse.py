@@ -207,10 +207,10 @@ def _fast(
     if needs_robust:
         raise _Fallback
     t = table.column("t").to_numpy()
-    values = np.column_stack([table.column(n).to_numpy() for n in names[1 : 1 + n_keep]])
-    return ParsedText(
-        t, np.zeros(len(t), np.int64), values.reshape(len(t), n_keep), dropped, comments
-    )
+    values = np.empty((len(t), n_keep))
+    for i, name in enumerate(names[1 : 1 + n_keep]):
+        values[:, i] = table.column(name).to_numpy()
+    return ParsedText(t, np.zeros(len(t), np.int64), values, dropped, comments)
 
 
 def _robust(buf: pa.Buffer, value_counts: tuple[int, ...], n_keep: int) -> ParsedText:

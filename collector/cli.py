@@ -119,6 +119,161 @@ def simulate(
     )
 
 
+# --- resample / run (sync stage) ---------------------------------------------------------------
+
+SyncHz = Annotated[
+    float | None,
+    typer.Option("--hz", help="Output grid rate in Hz (default: the recipe's, 200)."),
+]
+SyncOffset = Annotated[
+    float | None,
+    typer.Option(
+        "--time-offset",
+        help="Known clock offset in seconds, pose clock minus IMU clock (positive when pose "
+        "stamps run ahead); skips the estimate. Default: estimated from the data.",
+    ),
+]
+SyncSkipFront = Annotated[
+    float | None,
+    typer.Option("--skip-front", help="Seconds trimmed at the start of each segment."),
+]
+SyncSkipEnd = Annotated[
+    float | None,
+    typer.Option("--skip-end", help="Seconds trimmed at the end of each segment."),
+]
+SyncRecipe = Annotated[
+    Path | None,
+    typer.Option("--recipe", help="Pipeline recipe TOML (default: pipelines/<layout>.toml)."),
+]
+SyncOut = Annotated[
+    Path,
+    typer.Option(
+        "-o", "--out", help="Dataset folder; each recording becomes DATASET/<name>[_s<k>]/."
+    ),
+]
+
+
+def _sync_recipe(recipe: Path | None) -> Any:
+    from collector.recipe import load_recipe
+
+    return load_recipe(recipe) if recipe is not None else None
+
+
+@app.command()
+def resample(
+    recording: Annotated[
+        Path, typer.Argument(help="Ingested recording folder (from 'collector ingest').")
+    ],
+    out: SyncOut,
+    hz: SyncHz = None,
+    time_offset: SyncOffset = None,
+    skip_front: SyncSkipFront = None,
+    skip_end: SyncSkipEnd = None,
+    recipe: SyncRecipe = None,
+    force: Force = False,
+) -> None:
+    """Synchronise and resample an ingested recording into compiled recordings.
+
+    Writes data.hdf5 + info.json (RoNIN), data.parquet, processed/data.csv (IMUNet), sync.json
+    and manifest.json into DATASET/<name>/ (DATASET/<name>_s0/, _s1/, ... when gaps split it).
+
+    Example: collector resample recordings/walk1 -o dataset --hz 200
+    """
+    from collector.pipeline import resample_recording
+
+    result = _guard(
+        lambda: resample_recording(
+            recording, out, recipe=_sync_recipe(recipe), hz=hz, time_offset_s=time_offset,
+            skip_front_s=skip_front, skip_end_s=skip_end, force=force,
+        )  # fmt: skip
+    )
+    typer.echo(result.summary())
+
+
+@app.command()
+def run(
+    dump: Annotated[Path, typer.Argument(help="Raw dump folder (one recording).")],
+    out: SyncOut,
+    layout: Annotated[
+        str, typer.Option(help="Input layout: auto, arcore-android, tango or ronin-android.")
+    ] = "auto",
+    hz: SyncHz = None,
+    time_offset: SyncOffset = None,
+    skip_front: SyncSkipFront = None,
+    skip_end: SyncSkipEnd = None,
+    recipe: SyncRecipe = None,
+    force: Force = False,
+) -> None:
+    """Ingest, synchronise, resample and write a raw dump in one go (the main job).
+
+    Example: collector run phone_dump/20240829041605 -o dataset
+    """
+    from collector.pipeline import run_pipeline
+
+    result = _guard(
+        lambda: run_pipeline(
+            dump, out, layout=layout, recipe=_sync_recipe(recipe), hz=hz,
+            time_offset_s=time_offset, skip_front_s=skip_front, skip_end_s=skip_end,
+            force=force,
+        )  # fmt: skip
+    )
+    typer.echo(result.summary())
+    # The validation report of each folder in result.outputs is added here by the validation
+    # stage (see collector.validate).
+
+
+@app.command()
+def validate(
+    path: Annotated[
+        Path,
+        typer.Argument(
+            help="Raw dump, ingested recording, compiled recording, or a dataset folder of "
+            "compiled recordings."
+        ),
+    ],
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "-o",
+            "--out",
+            metavar="REPORT_DIR",
+            help="Folder for report.json and report.html (default: the recording or dataset "
+            "folder; ./<dump name>_report for a raw dump, which is never written to).",
+        ),
+    ] = None,
+    recipe: Annotated[
+        Path | None,
+        typer.Option(
+            "--recipe",
+            help="Recipe TOML whose check thresholds and nominal rates apply (default: "
+            "pipelines/<layout>.toml).",
+        ),
+    ] = None,
+) -> None:
+    """Run every quality check, write report.json + report.html, print a summary table.
+
+    Exit code 0 when nothing failed (warnings allowed), 1 when a check failed, 2 for bad input.
+
+    Examples: collector validate phone_dump/ -o reports/walk1 ;
+    collector validate dataset/ (one summary page linking every recording's report)
+    """
+    from collector.validate.api import default_report_dir, detect_kind, validate_path
+    from collector.validate.models import DatasetReport
+    from collector.validate.report import dataset_summary_text, summary_text
+
+    def run() -> Any:
+        report_dir = out if out is not None else default_report_dir(path, detect_kind(path))
+        return validate_path(path, report_dir, recipe), report_dir
+
+    report, report_dir = _guard(run)
+    if isinstance(report, DatasetReport):
+        typer.echo(dataset_summary_text(report, report_dir))
+    else:
+        typer.echo(summary_text(report, report_dir, width=shutil.get_terminal_size().columns))
+    if report.status == "fail":
+        raise typer.Exit(EXIT_CHECK_FAILED)
+
+
 def main() -> None:
     try:
         app()

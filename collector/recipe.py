@@ -50,19 +50,45 @@ class ResampleSettings(Strict):
 
 
 class CheckSettings(Strict):
+    """Thresholds of ``collector validate`` (see :mod:`collector.validate.checks` for each id)."""
+
     rate_tolerance: float = Field(0.15, description="Relative rate deviation that warns")
+    rate_fail_fraction: float = Field(
+        0.5, description="An IMU stream slower than this fraction of its nominal rate fails"
+    )
     jitter_warn_ms: float = 2.0
     imu_gap_fail_s: float = 0.1
     pose_gap_warn_s: float = 0.5
     duplicate_warn_fraction: float = 0.01
+    duplicate_fail_fraction: float = Field(0.05, description="Duplicated input rows that fail")
+    backwards_warn_fraction: float = Field(0.001, description="Backward time steps that warn")
     dropped_warn_fraction: float = 0.01
+    saturation_min_run: int = Field(5, description="Samples in a row at the extreme = stuck")
+    saturation_fail_fraction: float = Field(0.01, description="Stuck samples that fail")
+    quaternion_norm_tolerance: float = Field(1e-3, description="|norm - 1| of written quaternions")
     gravity_norm_tolerance: float = Field(0.3, description="m/s^2 off 9.81 at rest that warns")
+    gravity_norm_fail_tolerance: float = Field(1.5, description="m/s^2 off 9.81 at rest: fail")
+    static_window_s: float = Field(0.5, gt=0, description="Window of the still-phone detector")
+    static_gyro_std: float = Field(0.05, description="rad/s; steadier windows count as still")
+    static_acce_std: float = Field(0.25, description="m/s^2 std of |acce| in a still window")
     static_min_s: float = Field(1.0, description="Static stretch at the start needed for biases")
     gyro_bias_warn: float = Field(0.05, description="rad/s")
     max_speed_mps: float = Field(3.0, description="Faster ground truth is a jump (walking)")
+    jump_window_s: float = Field(0.1, gt=0, description="Baseline over which jumps are measured")
+    gt_coverage_warn: float = Field(0.9, description="Fraction of the IMU span with ground truth")
+    min_path_length_m: float = Field(5.0, description="Shorter ground-truth paths warn")
+    world_gravity_warn_deg: float = 2.5
     world_gravity_fail_deg: float = 5.0
+    world_gyro_warn_rad_s: float = Field(0.1, description="RMS world gyro - GT angular velocity")
+    world_gyro_fail_rad_s: float = 0.3
     offset_confidence_warn: float = 0.5
+    camera_to_imu_warn_deg: float = Field(10.0, description="Camera-to-IMU rotation residual")
     grv_drift_warn_deg_per_min: float = 5.0
+    resample_residual_warn: float = Field(
+        0.5, description="RMS resampling residual that warns (stream units)"
+    )
+    resample_residual_warn_deg: float = Field(1.0, description="Same, for orientations (deg)")
+    resample_residual_warn_m: float = Field(0.02, description="Same, for positions (m)")
 
 
 class Recipe(Strict):

@@ -17,10 +17,17 @@ def registry() -> dict[str, type[BaseModel]]:
     """Schema file name -> model. Each file format we write has one entry."""
     from collector.models import Manifest
     from collector.sync.models import SyncDiagnostics
+    from collector.validate.models import DatasetReport, Report
+    from collector.writers.info import RoninInfo
+    from collector.writers.parquet import CompiledParquetRow
 
     return {
         "manifest.schema.json": Manifest,
         "sync.schema.json": SyncDiagnostics,
+        "info.schema.json": RoninInfo,
+        "compiled_parquet.schema.json": CompiledParquetRow,
+        "report.schema.json": Report,
+        "dataset_report.schema.json": DatasetReport,
     }
 
 

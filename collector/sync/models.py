@@ -5,6 +5,7 @@ The validation report reads it (offset curve, frame estimates, segments); RoNIN'
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -38,6 +39,7 @@ class SplitPoint(Strict):
 
 class SyncDiagnostics(Strict):
     recording: str
+    segment: str | None = Field(None, description="The folder this file sits in (one segment)")
     grid_hz: float
     time_offset_s: float = Field(description="t_pose_clock - t_imu_clock for the same instant")
     time_offset_method: Literal["xcorr", "override", "fallback_zero", "none"]
@@ -69,4 +71,40 @@ class SyncDiagnostics(Strict):
         default_factory=dict,
         description="Per stream: RMS of (output grid interpolated back to the input times - input)",
     )
+    time_offset_estimate_s: float | None = Field(
+        None, description="What the data suggest (s), also when overridden or not trusted"
+    )
+    time_offset_peak: float | None = Field(None, description="Correlation at the chosen peak")
+    time_offset_second_peak: float | None = Field(
+        None, description="Best correlation outside the main lobe"
+    )
+    rotation_std_rad_s: float | None = Field(
+        None, description="Std of the ground-truth angular speed (rotation energy for alignment)"
+    )
+    rate_fit_rms_rad_s: float | None = Field(
+        None, description="RMS of ground-truth body rate - R (gyro - bias) at the chosen offset"
+    )
+    sensor_frame_check_deg: float | None = Field(
+        None,
+        description="pose_sensor only: rotation the gyro needs to match its rates (about 0 when "
+        "the sensor-frame pose really is the IMU frame)",
+    )
+    gyro_bias: list[float] | None = Field(None, description="rad/s, imu_init_gyro_bias")
+    gyro_bias_source: Literal["gyro_uncalib", "static", "ground_truth", "none"] = "none"
+    gyro_bias_ground_truth: list[float] | None = Field(
+        None, description="rad/s, bias fitted from gyro against the ground-truth rates"
+    )
+    static_stretch_ns: list[int] | None = Field(
+        None, description="[start, end] of the static stretch used for the gyro bias"
+    )
+    dropped_streams: list[str] = Field(
+        default_factory=list, description="Optional streams left out (too short, see notices)"
+    )
     notices: list[str] = Field(default_factory=list)
+
+    def save(self, folder: Path) -> None:
+        (folder / SYNC_NAME).write_text(self.model_dump_json(indent=2) + "\n")
+
+    @classmethod
+    def load(cls, folder: Path) -> SyncDiagnostics:
+        return cls.model_validate_json((folder / SYNC_NAME).read_text())

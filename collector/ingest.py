@@ -155,7 +155,7 @@ def _read_stream(
         rows=len(t_ns),
         input_rows=input_rows,
         dropped={k: v for k, v in sorted(dropped.items()) if v},
-        time_unit=unit,  # type: ignore[arg-type]
+        time_unit=unit,
         reordered=cleaned.reordered,
         clock_resolution_ns=cleaned.clock_resolution_ns,
         coarse_clock=cleaned.coarse_clock,

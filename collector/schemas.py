@@ -15,6 +15,7 @@ SCHEMAS_DIR = Path(__file__).resolve().parent.parent / "schemas"
 
 def registry() -> dict[str, type[BaseModel]]:
     """Schema file name -> model. Each file format we write has one entry."""
+    from collector.build_models import BuildStamp, DatasetIndex
     from collector.models import Manifest
     from collector.sync.models import SyncDiagnostics
     from collector.validate.models import DatasetReport, Report
@@ -28,6 +29,8 @@ def registry() -> dict[str, type[BaseModel]]:
         "compiled_parquet.schema.json": CompiledParquetRow,
         "report.schema.json": Report,
         "dataset_report.schema.json": DatasetReport,
+        "dataset.schema.json": DatasetIndex,
+        "build_stamp.schema.json": BuildStamp,
     }
 
 

@@ -1,0 +1,302 @@
+"""The main jobs: ``collector run`` (dump to dataset) and ``collector resample`` (recording).
+
+Both are pure functions of their arguments returning a picklable :class:`PipelineResult`, so a
+dataset builder can call :func:`run_pipeline` from worker processes. Outputs go to
+``DATASET_DIR/<name>/`` (or ``<name>_s0/``, ``<name>_s1/``, ... when gaps split the recording),
+each holding ``data.hdf5``, ``info.json``, ``data.parquet``, ``processed/data.csv``,
+``sync.json`` and a copy of the ingest ``manifest.json``. Every folder is built under a temporary
+name and renamed into place only when all segments are complete; existing outputs of the same
+recording are refused without ``force`` (checked before any work) and replaced with it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+from collections.abc import Callable, Sequence
+from contextlib import ExitStack
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyarrow as pa
+from pydantic import ValidationError
+
+from collector.errors import UsageError
+from collector.fsutil import atomic_dir
+from collector.recipe import Recipe, ResampleSettings, default_recipe
+from collector.recording import Recording
+from collector.sync.compile import CompiledRecording, compile_recording
+from collector.writers import DEFAULT_FORMATS
+from collector.writers.info import INFO_NAME
+
+#: Permissions of the output folders (a temporary folder is created private).
+OUTPUT_DIR_MODE = 0o755
+SYNC_FLAGS = {
+    "hz": "--hz",
+    "time_offset_s": "--time-offset",
+    "skip_front_s": "--skip-front",
+    "skip_end_s": "--skip-end",
+}
+
+
+@dataclass(frozen=True)
+class PipelineResult:
+    """What one recording produced (picklable: plain values only)."""
+
+    recording: str
+    source: str
+    dataset_dir: str
+    outputs: tuple[str, ...]  # folders written, absolute
+    segments: int
+    rows: int
+    hours: float
+    dropped_segments: int
+    ground_truth_source: str | None
+    time_offset_s: float
+    time_offset_method: str
+    time_offset_confidence: float
+    time_offset_reliable: bool
+    formats: tuple[str, ...]
+    warnings: tuple[str, ...]  # ingest warnings, then sync notices
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(Path(p).name for p in self.outputs)
+
+    def summary(self) -> str:
+        lines = [
+            f"compiled {self.recording} -> {self.dataset_dir}: {self.segments} segment(s), "
+            f"{self.rows} rows, {self.hours * 60:.2f} min ({', '.join(self.formats)})",
+        ]
+        if self.ground_truth_source is None:
+            lines.append("ground truth: none (IMU-only)")
+        else:
+            lines.append(
+                f"ground truth: {self.ground_truth_source}; clock offset (pose - IMU) "
+                f"{self.time_offset_s * 1e3:+.2f} ms, {self.time_offset_method}, confidence "
+                f"{self.time_offset_confidence:.2f}"
+            )
+        lines += [f"  {name}" for name in self.names]
+        if self.dropped_segments:
+            lines.append(f"dropped segments: {self.dropped_segments}")
+        lines += [f"warning: {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+
+def run_pipeline(
+    dump: Path,
+    dataset_dir: Path,
+    *,
+    layout: str = "auto",
+    recipe: Recipe | None = None,
+    hz: float | None = None,
+    time_offset_s: float | None = None,
+    skip_front_s: float | None = None,
+    skip_end_s: float | None = None,
+    formats: Sequence[str] = DEFAULT_FORMATS,
+    force: bool = False,
+) -> PipelineResult:
+    """Ingest ``dump`` in memory, synchronise and resample it, write every format."""
+    from collector.ingest import check_dump_folder, read_dump
+
+    dump = Path(dump)
+    check_dump_folder(dump)
+    dataset_dir = Path(dataset_dir)
+    name = dump.resolve().name
+    writers = _writers(formats)
+    _check_not_input(dataset_dir, [dataset_dir / name], dump)
+    _check_outputs(dataset_dir, name, force=force)
+    return _compile_and_write(
+        lambda: read_dump(dump, layout), dump, dataset_dir, recipe, writers, force,
+        hz=hz, time_offset_s=time_offset_s, skip_front_s=skip_front_s, skip_end_s=skip_end_s,
+    )  # fmt: skip
+
+
+def resample_recording(
+    recording_dir: Path,
+    dataset_dir: Path,
+    *,
+    recipe: Recipe | None = None,
+    hz: float | None = None,
+    time_offset_s: float | None = None,
+    skip_front_s: float | None = None,
+    skip_end_s: float | None = None,
+    formats: Sequence[str] = DEFAULT_FORMATS,
+    force: bool = False,
+) -> PipelineResult:
+    """Synchronise and resample an ingested recording folder, write every format."""
+    from collector.recording import load_recording
+
+    recording_dir = Path(recording_dir)
+    manifest = load_recording(recording_dir, streams=()).manifest  # validates the folder
+    dataset_dir = Path(dataset_dir)
+    writers = _writers(formats)
+    _check_not_input(dataset_dir, [dataset_dir / manifest.name], recording_dir)
+    _check_outputs(dataset_dir, manifest.name, force=force)
+    return _compile_and_write(
+        lambda: load_recording(recording_dir), recording_dir, dataset_dir, recipe, writers, force,
+        hz=hz, time_offset_s=time_offset_s, skip_front_s=skip_front_s, skip_end_s=skip_end_s,
+    )  # fmt: skip
+
+
+def with_overrides(recipe: Recipe, **overrides: float | None) -> Recipe:
+    """``recipe`` with the given resample settings replaced (``None`` keeps the recipe's)."""
+    given = {k: v for k, v in overrides.items() if v is not None}
+    if not given:
+        return recipe
+    try:
+        settings = ResampleSettings.model_validate({**recipe.resample.model_dump(), **given})
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        key = str(first["loc"][0])
+        raise UsageError(
+            f"{SYNC_FLAGS.get(key, key)} {given.get(key)!r}: {first['msg']}",
+            hint=f"check {SYNC_FLAGS.get(key, key)}",
+        ) from None
+    return recipe.model_copy(update={"resample": settings})
+
+
+def write_compiled(
+    compiled: CompiledRecording,
+    dataset_dir: Path,
+    formats: Sequence[str] = DEFAULT_FORMATS,
+    *,
+    force: bool = False,
+    protect: Path | None = None,
+) -> list[Path]:
+    """Write every segment of ``compiled`` into ``dataset_dir``; all folders appear together.
+
+    ``protect`` (the input folder) is never written into or replaced.
+    """
+    writers = _writers(formats)
+    dataset_dir = Path(dataset_dir)
+    outputs = [dataset_dir / seg.name for seg in compiled.segments]
+    if protect is not None:
+        _check_not_input(dataset_dir, outputs, protect)
+    stale = _existing_outputs(dataset_dir, compiled.name)
+    if stale and not force:
+        _refuse(stale)
+    with ExitStack() as stack:  # every folder is renamed into place only if all succeed
+        for seg, out in zip(compiled.segments, outputs, strict=True):
+            tmp = stack.enter_context(atomic_dir(out, force=force))
+            os.chmod(tmp, OUTPUT_DIR_MODE)  # mkdtemp makes it private; datasets are shared
+            for writer in writers:
+                writer.write(seg, tmp)
+            seg.info.save(tmp)
+            seg.sync.save(tmp)
+            seg.manifest.save(tmp)
+    for old in stale:
+        if old not in outputs:
+            shutil.rmtree(old, ignore_errors=True)
+    return outputs
+
+
+# --- internals ---------------------------------------------------------------------------------
+
+
+def _compile_and_write(
+    load: Callable[[], Recording],
+    source: Path,
+    dataset_dir: Path,
+    recipe: Recipe | None,
+    writers: list,
+    force: bool,
+    **overrides: float | None,
+) -> PipelineResult:
+    rec = load()
+    pa.default_memory_pool().release_unused()  # the parser's buffers, before the next peak
+    manifest = rec.manifest
+    recipe = with_overrides(recipe or default_recipe(manifest.layout), **overrides)
+    compiled = compile_recording(rec, recipe)
+    del rec  # the raw streams are no longer needed: lower the writers' peak memory
+    formats = tuple(w.name for w in writers)
+    outputs = write_compiled(compiled, dataset_dir, formats, force=force, protect=source)
+    sync = compiled.sync
+    return PipelineResult(
+        recording=manifest.name,
+        source=manifest.source,
+        dataset_dir=str(dataset_dir.resolve()),
+        outputs=tuple(str(p.resolve()) for p in outputs),
+        segments=len(compiled.segments),
+        rows=sum(len(s.t_ns) for s in compiled.segments),
+        hours=compiled.hours,
+        dropped_segments=len(sync.dropped_segments),
+        ground_truth_source=sync.ground_truth_source,
+        time_offset_s=sync.time_offset_s,
+        time_offset_method=sync.time_offset_method,
+        time_offset_confidence=sync.time_offset_confidence,
+        time_offset_reliable=sync.time_offset_reliable,
+        formats=formats,
+        warnings=tuple(manifest.warnings) + tuple(compiled.notices),
+    )
+
+
+def _writers(formats: Sequence[str]) -> list:
+    from collector.writers.base import get_writer
+
+    if not formats:
+        raise UsageError("no output format given", hint="pass at least one --format")
+    return [get_writer(name) for name in dict.fromkeys(formats)]
+
+
+def _existing_outputs(dataset_dir: Path, name: str) -> list[Path]:
+    """Folders of ``dataset_dir`` holding a compiled output of recording ``name``."""
+    if not dataset_dir.is_dir():
+        return []
+    pattern = re.compile(re.escape(name) + r"(_s\d+)?")
+    found = []
+    for p in sorted(dataset_dir.iterdir()):
+        if not p.is_dir() or not pattern.fullmatch(p.name):
+            continue
+        if p.name == name:
+            found.append(p)  # the exact name is ours whatever it holds: refuse or replace
+            continue
+        try:
+            owner = json.loads((p / INFO_NAME).read_text()).get("recording")
+        except (OSError, ValueError, AttributeError):
+            continue  # not known to be ours: a folder that merely looks like a segment name
+        if owner == name:
+            found.append(p)
+    return found
+
+
+def _check_not_input(dataset_dir: Path, outputs: list[Path], source: Path) -> None:
+    """Refuse outputs that are, contain or sit inside the input folder (never destroy data)."""
+    src = source.resolve()
+    for out in [dataset_dir, *outputs]:
+        o = out.resolve()
+        inside = o == src or src in o.parents
+        if inside or (out is not dataset_dir and o in src.parents):
+            raise UsageError(
+                "the output would overwrite or write into the input",
+                path=out,
+                expected=f"a dataset folder outside {source}",
+                hint="choose another -o",
+            )
+
+
+def _check_outputs(dataset_dir: Path, name: str, *, force: bool) -> None:
+    existing = _existing_outputs(dataset_dir, name)
+    if existing and not force:
+        _refuse(existing)
+
+
+def _refuse(existing: list[Path]) -> None:
+    shown = ", ".join(p.name for p in existing)
+    raise UsageError(
+        f"output already exists ({shown})",
+        path=existing[0].parent,
+        hint="choose another -o, or pass --force to replace it",
+    )
+
+
+__all__ = [
+    "INFO_NAME",
+    "PipelineResult",
+    "resample_recording",
+    "run_pipeline",
+    "with_overrides",
+    "write_compiled",
+]

@@ -1,0 +1,390 @@
+"""Clock offset between the pose clock and the IMU clock, estimated from the data.
+
+The offset is ``d = t_pose_clock - t_imu_clock`` for the same instant (positive when pose stamps
+run ahead): a pose stamped ``t`` happened at ``t - d`` on the IMU clock.
+
+Method. Both sides are reduced to the same quantity, the magnitude of the *mean* angular velocity
+over short windows (frame-free, so it also works for a camera pose before its rotation to the IMU
+is known):
+
+* ground truth: windows of ~:data:`WINDOW_S` between pose ``i`` and pose ``i + k``, the rotation
+  angle of ``conj(q_i) * q_{i+k}`` over the window length;
+* IMU: the same windows shifted by ``-d``, the gyro's exact mean over them from its cumulative
+  (trapezoid) integral.
+
+A coarse search evaluates the masked normalised cross-correlation of the two signals on a
+:data:`GRID_HZ` grid for every lag in ``+-search_s`` (FFT). The refinement maximises the Pearson
+correlation of the window pairs as a *continuous* function of ``d`` (bounded Brent) around the
+coarse peak, so the estimate is not tied to any sample grid.
+
+Confidence combines the peak height with its margin over the best separated secondary peak (gait
+is periodic, so secondary peaks exist). Too little rotation, too little data, a peak at the edge
+of the search range, a low or flat peak: the estimate is unreliable and the caller falls back to 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from scipy import fft as sfft
+from scipy.optimize import minimize_scalar
+
+from collector import quat
+from collector.sync import rotations
+
+NS_PER_S = 1_000_000_000
+
+#: Ground-truth angular velocity is taken over windows of about this length (noise averaging).
+WINDOW_S = 0.1
+#: Coarse correlation grid rate.
+GRID_HZ = 200.0
+#: Pose pairs further apart than this many median pose intervals span a gap and are not used.
+WINDOW_GAP_FACTOR = 1.5
+#: Less valid ground-truth data than this gives no estimate.
+MIN_DATA_S = 5.0
+#: Standard deviation of the ground-truth angular speed (rad/s) below which rotation is too weak.
+MIN_ROTATION_STD = 0.05
+#: Correlation peak below this is not trusted (a right alignment correlates above 0.9).
+MIN_PEAK_CORRELATION = 0.6
+#: The correlation is also evaluated this many times further out than the search range: a
+#: higher peak out there means the true offset lies beyond the search.
+OUTER_FACTOR = 2.0
+#: Peak margin over the best separated secondary peak below this is a flat correlation.
+MIN_PEAK_MARGIN = 0.05
+#: Margin at which the confidence saturates.
+CONFIDENCE_MARGIN = 0.2
+#: The refinement uses at most this many windows, evenly spread (an hour at 30 Hz has 108 000;
+#: 3 minutes already pin the offset to a few hundredths of a millisecond).
+MAX_REFINE_WINDOWS = 20_000
+#: Refinement tolerance, seconds.
+REFINE_TOLERANCE_S = 2e-6
+
+Method = Literal["xcorr", "override", "fallback_zero", "none"]
+
+
+@dataclass
+class RateFit:
+    """``w_gt ~ rotation @ (gyro - bias)``: the ground-truth frame seen from the IMU, the bias."""
+
+    rotation: np.ndarray  # (3, 3), IMU-frame vectors into the ground-truth body frame
+    bias: np.ndarray  # (3,), rad/s
+    rms: float  # rad/s, RMS vector misfit
+    windows: int
+
+
+@dataclass
+class OffsetEstimate:
+    offset_ns: int
+    method: Method
+    confidence: float
+    reliable: bool
+    note: str = ""
+    lags_s: list[float] = field(default_factory=list)
+    values: list[float] = field(default_factory=list)
+    peak: float = float("nan")
+    second_peak: float = float("nan")
+    fit: RateFit | None = None  # rotation and gyro bias at the chosen offset
+    rotation_std: float = float("nan")
+    estimate_ns: int | None = None  # what the data said, even when not used
+
+    @property
+    def offset_s(self) -> float:
+        return self.offset_ns / NS_PER_S
+
+
+@dataclass
+class RateWindows:
+    """Mean body angular velocity of the ground truth over pose windows ``[a, b]`` (pose clock)."""
+
+    a_ns: np.ndarray
+    b_ns: np.ndarray
+    w: np.ndarray  # (M, 3), rad/s, in the pose's own frame
+
+    def __len__(self) -> int:
+        return len(self.a_ns)
+
+
+def pose_rate_windows(t_ns: np.ndarray, q: np.ndarray, window_s: float = WINDOW_S) -> RateWindows:
+    """Windows ``(i, i + k)`` of ``k`` poses spanning about ``window_s``; none across gaps."""
+    if len(t_ns) < 3:
+        z = np.zeros(0, dtype=np.int64)
+        return RateWindows(z, z, np.zeros((0, 3)))
+    dt_med = float(np.median(np.diff(t_ns)))
+    k = max(1, round(window_s * NS_PER_S / dt_med))
+    k = min(k, len(t_ns) - 1)
+    a, b = t_ns[:-k], t_ns[k:]
+    ok = (b - a) <= WINDOW_GAP_FACTOR * k * dt_med
+    q = quat.unflip(quat.normalize(q))
+    rel = quat.multiply(quat.conjugate(q[:-k][ok]), q[k:][ok])
+    w = quat.to_rotvec(rel) / ((b[ok] - a[ok]).astype(np.float64) / NS_PER_S)[:, None]
+    return RateWindows(a[ok], b[ok], w)
+
+
+class GyroIntegral:
+    """Cumulative trapezoid integral of a gyro: exact means over arbitrary windows."""
+
+    def __init__(self, t_ns: np.ndarray, w: np.ndarray, max_gap_s: float) -> None:
+        self.ref_ns = int(t_ns[0])
+        self.t = (t_ns - self.ref_ns).astype(np.float64) / NS_PER_S
+        dt = np.diff(self.t)
+        inc = 0.5 * (w[1:] + w[:-1]) * dt[:, None]
+        self.g = np.vstack([np.zeros((1, 3)), np.cumsum(inc, axis=0)])
+        big = np.flatnonzero(dt > max_gap_s)
+        self.gap_a = self.t[big]
+        self.gap_b = self.t[big + 1]
+
+    def rel_s(self, t_ns: np.ndarray) -> np.ndarray:
+        return (np.asarray(t_ns) - self.ref_ns).astype(np.float64) / NS_PER_S
+
+    def covered(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Windows (relative seconds) inside the gyro span and clear of its gaps."""
+        ok = (a >= self.t[0]) & (b <= self.t[-1])
+        if len(self.gap_a):
+            # a window touches gap j when a < gap_b[j] and b > gap_a[j]
+            j = np.searchsorted(self.gap_a, b, side="left")  # gaps starting before b
+            jb = np.clip(j - 1, 0, len(self.gap_a) - 1)
+            hit = (j > 0) & (self.gap_b[jb] > a)
+            ok &= ~hit
+        return ok
+
+    def at(self, t: np.ndarray) -> np.ndarray:
+        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2)
+        u = (t - self.t[i]) / (self.t[i + 1] - self.t[i])
+        return self.g[i] + (self.g[i + 1] - self.g[i]) * u[:, None]
+
+    def mean(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return (self.at(b) - self.at(a)) / (b - a)[:, None]
+
+
+def estimate_offset(
+    gyro_t_ns: np.ndarray,
+    gyro_w: np.ndarray,
+    pose_t_ns: np.ndarray,
+    pose_q: np.ndarray,
+    *,
+    search_s: float,
+    imu_gap_s: float,
+) -> OffsetEstimate:
+    """Estimate ``t_pose - t_imu`` from gyro angular speed against ground-truth angular speed."""
+    windows = pose_rate_windows(pose_t_ns, pose_q)
+    gyro = GyroIntegral(gyro_t_ns, gyro_w, imu_gap_s)
+    speed_gt = np.linalg.norm(windows.w, axis=1)
+    a = gyro.rel_s(windows.a_ns)
+    b = gyro.rel_s(windows.b_ns)
+    outer_s = OUTER_FACTOR * search_s
+    # windows that stay inside the gyro for every lag evaluated
+    usable = gyro.covered(a - outer_s, b + outer_s) if len(a) else np.zeros(0, bool)
+    data_s = float(np.sum(b[usable] - a[usable])) / max(1.0, _overlap_factor(windows))
+    rotation_std = float(np.std(speed_gt[usable])) if usable.any() else 0.0
+
+    def fallback(note: str, **extra: object) -> OffsetEstimate:
+        est = OffsetEstimate(0, "fallback_zero", 0.0, False, note, rotation_std=rotation_std)
+        for key, value in extra.items():
+            setattr(est, key, value)
+        return est
+
+    if data_s < MIN_DATA_S:
+        return fallback(
+            f"only {data_s:.1f} s of ground truth overlap the gyro within the +-{outer_s:g} s "
+            f"lags evaluated (need {MIN_DATA_S:g} s); offset set to 0"
+        )
+    if rotation_std < MIN_ROTATION_STD:
+        return fallback(
+            f"too little rotation to align clocks (angular speed std {rotation_std:.3f} rad/s < "
+            f"{MIN_ROTATION_STD} rad/s); offset set to 0"
+        )
+
+    lags_all, curve_all = _coarse_curve(gyro, a[usable], b[usable], speed_gt[usable], outer_s)
+    inner = np.abs(lags_all) <= search_s + 1e-9
+    lags_s, curve = lags_all[inner], curve_all[inner]
+    finite = np.isfinite(curve)
+    if not finite.any():
+        return fallback("cross-correlation undefined (constant signals); offset set to 0")
+    ipk = int(np.nanargmax(curve))
+    peak = float(curve[ipk])
+    outside = np.where(inner, -np.inf, np.nan_to_num(curve_all, nan=-np.inf))
+    beyond = int(np.argmax(outside))
+    second = _second_peak(curve, ipk)
+    margin = peak - second
+    confidence = float(np.clip(peak, 0.0, 1.0) * np.clip(margin / CONFIDENCE_MARGIN, 0.0, 1.0))
+    shown: dict[str, Any] = {
+        "lags_s": [round(float(x), 6) for x in lags_s],
+        "values": _rounded(curve),
+    }
+    shown.update(peak=peak, second_peak=second)
+    if outside[beyond] > peak + MIN_PEAK_MARGIN:
+        return fallback(
+            f"correlation is higher ({outside[beyond]:.2f}) at {lags_all[beyond] * 1e3:+.0f} ms, "
+            f"beyond the +-{search_s:g} s search (peak inside {peak:.2f}); raise "
+            "resample.time_offset_search_s in the recipe or pass --time-offset; offset set to 0",
+            **shown,
+        )
+    if ipk in (0, len(curve) - 1):
+        return fallback(
+            f"correlation peaks at the edge of the +-{search_s:g} s search; the offset may be "
+            "larger (raise resample.time_offset_search_s in the recipe); offset set to 0",
+            **shown,
+        )
+    step = lags_s[1] - lags_s[0]
+    d_s, fit = _refine(gyro, a[usable], b[usable], windows.w[usable], float(lags_s[ipk]), step)
+    estimate_ns = round(d_s * NS_PER_S)
+    shown.update(fit=fit, estimate_ns=estimate_ns)
+    if peak < MIN_PEAK_CORRELATION:
+        return fallback(
+            f"correlation peak {peak:.2f} below {MIN_PEAK_CORRELATION} (data suggest "
+            f"{d_s * 1e3:+.1f} ms); offset set to 0",
+            **shown,
+        )
+    if margin < MIN_PEAK_MARGIN:
+        return fallback(
+            f"flat correlation: peak {peak:.2f} vs secondary peak {second:.2f} (data suggest "
+            f"{d_s * 1e3:+.1f} ms); offset set to 0",
+            **shown,
+        )
+    est = OffsetEstimate(estimate_ns, "xcorr", confidence, True, rotation_std=rotation_std)
+    for key, value in shown.items():
+        setattr(est, key, value)
+    est.note = (
+        f"pose clock {'ahead of' if estimate_ns >= 0 else 'behind'} the IMU clock by "
+        f"{abs(d_s) * 1e3:.2f} ms (peak {peak:.2f}, secondary {second:.2f})"
+    )
+    return est
+
+
+def _overlap_factor(windows: RateWindows) -> float:
+    """How many windows cover each instant (windows overlap when they span several poses)."""
+    if len(windows) < 2:
+        return 1.0
+    span = float(windows.b_ns[-1] - windows.a_ns[0])
+    total = float(np.sum(windows.b_ns - windows.a_ns))
+    return max(1.0, total / span) if span > 0 else 1.0
+
+
+def _rounded(values: np.ndarray) -> list[float]:
+    return [round(float(v), 5) if np.isfinite(v) else 0.0 for v in values]
+
+
+def _coarse_curve(
+    gyro: GyroIntegral, a: np.ndarray, b: np.ndarray, speed_gt: np.ndarray, search_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Masked normalised cross-correlation for lags ``-search_s .. +search_s`` on a uniform grid.
+
+    Lag ``d`` pairs the ground truth at pose time ``u`` with the gyro at IMU time ``u - d``.
+    """
+    h = 1.0 / GRID_HZ
+    length = float(np.median(b - a))
+    mid = 0.5 * (a + b)
+    nlag = int(np.ceil(search_s / h))
+    j0 = int(np.floor(mid[0] / h)) - nlag - 1
+    j1 = int(np.ceil(mid[-1] / h)) + nlag + 1
+    u = (j0 + np.arange(j1 - j0 + 1)) * h
+
+    # ground truth on the grid: linear between window midpoints, masked across gaps
+    gt = np.interp(u, mid, speed_gt)
+    k = np.clip(np.searchsorted(mid, u, side="right") - 1, 0, len(mid) - 2)
+    dmid = np.diff(mid)
+    max_step = WINDOW_GAP_FACTOR * float(np.median(dmid)) if len(dmid) else 0.0
+    m_gt = (u >= mid[0]) & (u <= mid[-1]) & (dmid[k] <= max_step)
+
+    # gyro on the grid (IMU clock): box mean over the same window length
+    ga, gb = u - length / 2, u + length / 2
+    m_gy = gyro.covered(ga, gb)
+    gy = np.zeros_like(u)
+    if m_gy.any():
+        gy[m_gy] = np.linalg.norm(gyro.mean(ga[m_gy], gb[m_gy]), axis=1)
+
+    x = np.where(m_gt, gt - gt[m_gt].mean(), 0.0)
+    y = np.where(m_gy, gy - gy[m_gy].mean(), 0.0)
+    mx, my = m_gt.astype(np.float64), m_gy.astype(np.float64)
+    n = len(u)
+    nfft = sfft.next_fast_len(2 * n - 1, real=True)
+
+    def spec(v: np.ndarray) -> np.ndarray:
+        return sfft.rfft(v, nfft)
+
+    fx, fxx, fmx = spec(x), spec(x * x), spec(mx)
+    fy, fyy, fmy = spec(y), spec(y * y), spec(my)
+
+    def corr(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        # sum_j P[j] Q[j - lag], for lag = -nlag .. nlag
+        c = sfft.irfft(p * np.conj(q), nfft)
+        return np.concatenate([c[-nlag:], c[: nlag + 1]])
+
+    s1 = corr(fmx, fmy)
+    sx, sy = corr(fx, fmy), corr(fmx, fy)
+    sxx, syy, sxy = corr(fxx, fmy), corr(fmx, fyy), corr(fx, fy)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s1 = np.where(s1 > 0.5, s1, np.nan)
+        cov = sxy - sx * sy / s1
+        vx = sxx - sx * sx / s1
+        vy = syy - sy * sy / s1
+        r = cov / np.sqrt(vx * vy)
+    lags = np.arange(-nlag, nlag + 1) * h
+    return lags, r
+
+
+def _second_peak(curve: np.ndarray, ipk: int) -> float:
+    """Highest local maximum outside the main lobe (the run around the peak above half of it).
+
+    Search-range ends count as maxima when the curve rises towards them. A curve that never
+    drops below half the peak has no separated peak: the peak itself is returned (flat).
+    """
+    c = np.nan_to_num(curve, nan=-1.0)
+    peak = c[ipk]
+    below = c < 0.5 * peak
+    left = np.flatnonzero(below[:ipk])
+    right = np.flatnonzero(below[ipk:])
+    if not len(left) and not len(right):
+        return float(peak)
+    lo = int(left[-1]) if len(left) else -1
+    hi = ipk + int(right[0]) if len(right) else len(c)
+    padded = np.concatenate([[-np.inf], c, [-np.inf]])
+    is_max = (padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:])
+    idx = np.flatnonzero(is_max)
+    idx = idx[(idx <= lo) | (idx >= hi)]
+    return float(c[idx].max()) if len(idx) else 0.0
+
+
+def fit_rates(
+    gyro: GyroIntegral, a: np.ndarray, b: np.ndarray, w_gt: np.ndarray, d_s: float
+) -> RateFit:
+    """Fit ``w_gt ~ R (gyro_mean - bias)`` over the windows shifted by the offset ``d_s``."""
+    g = gyro.mean(a - d_s, b - d_s)
+    r, bias = rotations.fit_rotation_bias(g, w_gt)
+    err = w_gt - (g - bias) @ r.T
+    return RateFit(r, bias, float(np.sqrt(np.mean(np.sum(err**2, axis=1)))), len(a))
+
+
+def _refine(
+    gyro: GyroIntegral,
+    a: np.ndarray,
+    b: np.ndarray,
+    w_gt: np.ndarray,
+    d0: float,
+    step: float,
+) -> tuple[float, RateFit]:
+    """Minimise the vector misfit of the body rates as a continuous function of the offset.
+
+    The rotation and bias are fitted at the current offset and held while Brent searches ``d``;
+    two rounds, the second in a narrower bracket, make the result independent of the coarse grid.
+    """
+    lo, hi = d0 - 1.5 * step, d0 + 1.5 * step
+    keep = np.flatnonzero(gyro.covered(a - hi, b - lo))
+    keep = keep[:: max(1, len(keep) // MAX_REFINE_WINDOWS)]
+    a, b, w_gt = a[keep], b[keep], w_gt[keep]
+    d = d0
+    for half in (1.5 * step, 0.25 * step):
+        fit = fit_rates(gyro, a, b, w_gt, d)
+        rt, bias = fit.rotation.T, fit.bias
+
+        def misfit(x: float, rt: np.ndarray = rt, bias: np.ndarray = bias) -> float:
+            return float(np.sum((w_gt - (gyro.mean(a - x, b - x) - bias) @ rt) ** 2))
+
+        bounds = (max(lo, d - half), min(hi, d + half))
+        res = minimize_scalar(
+            misfit, bounds=bounds, method="bounded", options={"xatol": REFINE_TOLERANCE_S}
+        )
+        d = float(res.x)
+    return d, fit_rates(gyro, a, b, w_gt, d)

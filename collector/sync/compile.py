@@ -1,0 +1,602 @@
+"""Compile a recording in memory: clock offset, frames, gaps, exact grid, calibration figures.
+
+:func:`compile_recording` takes an ingested (or freshly parsed) recording and a recipe and
+returns one :class:`CompiledSegment` per continuous span, ready for the writers. Nothing here
+touches the file system.
+
+Conventions of the result:
+
+* ``t_ns``: the grid, exact int64 multiples of the period on the IMU clock;
+* ``synced``: RoNIN's ``synced/`` datasets, IMU in the device frame (``grav`` is the gravity
+  sensor; ``gyro_uncalib`` the raw gyro, ``gyro`` the calibrated one);
+* ``tango_pos`` / ``tango_ori``: the ground-truth position and the IMU's orientation in a Z-up
+  world (``start_calibration`` is therefore identity).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from collector import __version__, quat
+from collector.errors import SyncError
+from collector.models import Manifest
+from collector.recipe import Recipe
+from collector.recording import Recording, Stream
+from collector.streams import POSE_STREAMS
+from collector.sync import calibration, clock, frames
+from collector.sync.models import DroppedSpan, SegmentSpan, SplitPoint, SyncDiagnostics
+from collector.sync.resample import (
+    interp_linear,
+    interp_slerp,
+    period_ns,
+    residual_linear,
+    residual_slerp_deg,
+)
+from collector.sync.segments import Plan, plan_segments
+from collector.writers.info import RoninInfo
+
+NS_PER_S = 1_000_000_000
+GRAVITY_M_S2 = 9.80665
+
+REQUIRED_IMU = ("acce", "gyro")
+OPTIONAL_IMU = ("gyro_uncalib", "game_rv", "rv", "linacce", "gravity", "magnet")
+QUATERNION_STREAMS = ("game_rv", "rv")
+#: RoNIN ``synced/`` name of each canonical stream.
+SYNCED_NAME = {
+    "acce": "acce",
+    "gyro": "gyro",
+    "gyro_uncalib": "gyro_uncalib",
+    "game_rv": "game_rv",
+    "rv": "rv",
+    "linacce": "linacce",
+    "gravity": "grav",
+    "magnet": "magnet",
+}
+#: An optional stream covering less than this fraction of the span of the required streams is
+#: left out (with a notice) rather than allowed to cut the recording short.
+OPTIONAL_MIN_COVERAGE = 0.9
+#: A camera pose needs at least this many rate windows to fit its rotation to the IMU.
+MIN_CAMERA_FIT_WINDOWS = 50
+#: Static-stretch and ground-truth gyro biases further apart than this (rad/s) get a notice.
+GYRO_BIAS_DISAGREE = 0.01
+#: Resampling residuals are evaluated on at most this many source samples per stream.
+RESIDUAL_MAX_SAMPLES = 100_000
+IDENTITY = [1.0, 0.0, 0.0, 0.0]
+BiasSource = Literal["gyro_uncalib", "static", "ground_truth", "none"]
+
+
+@dataclass
+class CompiledSegment:
+    name: str
+    t_ns: np.ndarray
+    synced: dict[str, np.ndarray]
+    tango_pos: np.ndarray | None
+    tango_ori: np.ndarray | None
+    info: RoninInfo
+    sync: SyncDiagnostics
+    manifest: Manifest
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """``synced/time``: seconds since ``info.imu_reference_time`` (exact for the grid)."""
+        return (self.t_ns - self.info.imu_reference_time).astype(np.float64) / NS_PER_S
+
+    @property
+    def has_ground_truth(self) -> bool:
+        return self.tango_pos is not None
+
+
+@dataclass
+class CompiledRecording:
+    name: str
+    segments: list[CompiledSegment]
+    sync: SyncDiagnostics
+    notices: list[str] = field(default_factory=list)
+
+    @property
+    def hours(self) -> float:
+        return sum(s.info.length for s in self.segments) / 3600.0
+
+
+@dataclass
+class _Piece:
+    """One span resampled onto the grid, before the writers' conventions are applied."""
+
+    t: np.ndarray
+    values: dict[str, np.ndarray]  # canonical stream -> (N, C), device frame
+    residual: dict[str, float]
+    pos: np.ndarray | None = None  # pose world, then output world
+    q_ws: np.ndarray | None = None  # IMU orientation, pose world
+    q_out: np.ndarray | None = None  # IMU orientation, Z-up output world
+    gravity_derived: bool = False
+
+
+@dataclass
+class _GroundTruth:
+    source: str
+    t_ns: np.ndarray  # IMU clock
+    pos: np.ndarray  # pose world
+    q_ws: np.ndarray  # IMU orientation in the pose world
+    fit: clock.RateFit | None
+
+
+def ground_truth_source(rec: Recording) -> str | None:
+    """The preferred pose stream present: the sensor-frame pose, else the camera pose."""
+    for name in POSE_STREAMS:
+        s = rec.get(name)
+        if s is not None and len(s) >= 3:
+            return name
+    return None
+
+
+def compile_recording(rec: Recording, recipe: Recipe) -> CompiledRecording:
+    """Synchronise, split and resample ``rec`` into compiled segments (in memory)."""
+    rs = recipe.resample
+    step = period_ns(rs.hz)
+    for name in REQUIRED_IMU:
+        if rec.get(name) is None or len(rec.streams[name]) < 2:
+            raise SyncError(f"stream {name} is missing or empty", path=rec.path)
+    gyro = rec.streams["gyro"]
+    source = ground_truth_source(rec)
+    diag = SyncDiagnostics(
+        recording=rec.name,
+        grid_hz=NS_PER_S / step,
+        time_offset_s=0.0,
+        time_offset_method="none",
+        time_offset_confidence=0.0,
+        time_offset_reliable=False,
+        ground_truth_source=source,
+    )
+    notices: list[str] = []
+    gt = None
+    if source is None:
+        notices.append(
+            "no ground-truth pose in this recording: wrote an IMU-only compiled recording "
+            "(no pose/ datasets; RoNIN's GlobSpeedSequence needs pose/tango_pos to train)"
+        )
+    else:
+        gt = _synchronise(rec, source, gyro, recipe, diag, notices)
+
+    plan, used = _plan(rec, gt, recipe, step, notices, diag)
+    pieces = [_resample_span(rec, used, gt, span.start_ns, span.end_ns, step) for span in plan.kept]
+
+    if gt is not None:
+        total = np.zeros(3)
+        count = 0
+        for p in pieces:
+            assert p.q_ws is not None
+            total += frames.world_acce_sum(p.q_ws, p.values["acce"])
+            count += len(p.t)
+        up = frames.find_up(total, count)
+        diag.up_axis_pose_world = [round(float(x), 6) for x in up.measured]
+        diag.up_axis_tilt_deg = round(up.tilt_deg, 4)
+        diag.pose_world_to_output_wxyz = [float(x) for x in up.q_out_from_pose]
+        if not up.snapped:
+            notices.append(
+                "measured up direction is more than "
+                f"{frames.AXIS_SNAP_DEG:g} deg from every pose-world axis; used it as measured"
+            )
+        for p in pieces:
+            assert p.pos is not None and p.q_ws is not None  # every piece has ground truth here
+            p.pos = quat.rotate(up.q_out_from_pose, p.pos)
+            p.q_out = quat.unflip(quat.multiply(up.q_out_from_pose, p.q_ws))
+            p.q_ws = None  # the pose-world copy is no longer needed
+
+    bias, bias_source = _gyro_bias(rec, used, gt, recipe, diag, notices)
+    _derive_gravity(pieces, used, notices)
+
+    names = [rec.name] if len(pieces) == 1 else [f"{rec.name}_s{k}" for k in range(len(pieces))]
+    diag.segments = [
+        SegmentSpan(name=n, start_ns=int(p.t[0]), end_ns=int(p.t[-1]), rows=len(p.t))
+        for n, p in zip(names, pieces, strict=True)
+    ]
+    diag.dropped_segments = [
+        DroppedSpan(start_ns=s.start_ns, end_ns=s.end_ns, reason=r) for s, r in plan.dropped
+    ]
+    diag.splits = [
+        SplitPoint(stream=g.stream, start_ns=g.start_ns, end_ns=g.end_ns, gap_s=round(g.gap_s, 6))
+        for g in plan.splits
+    ]
+    for g in plan.splits:
+        notices.append(
+            f"{g.stream} gap of {g.gap_s:.2f} s ([{g.start_ns}, {g.end_ns}] ns, IMU clock) "
+            "not bridged: the recording is split there"
+        )
+    for span, reason in plan.dropped:
+        notices.append(
+            f"dropped {span.duration_s:.2f} s at [{span.start_ns}, {span.end_ns}] ns: {reason}"
+        )
+    diag.notices = notices
+    date = _recording_date(rec)
+    segments = [
+        _finish(rec, recipe, n, k, len(pieces), p, bias, bias_source, diag, date)
+        for k, (n, p) in enumerate(zip(names, pieces, strict=True))
+    ]
+    return CompiledRecording(rec.name, segments, diag, notices)
+
+
+# --- synchronisation ---------------------------------------------------------------------------
+
+
+def _synchronise(
+    rec: Recording,
+    source: str,
+    gyro: Stream,
+    recipe: Recipe,
+    diag: SyncDiagnostics,
+    notices: list[str],
+) -> _GroundTruth:
+    rs = recipe.resample
+    pose = rec.streams[source]
+    q_raw = quat.unflip(quat.normalize(pose.values[:, 3:7]))
+    est = clock.estimate_offset(
+        gyro.t_ns, gyro.values, pose.t_ns, q_raw, search_s=rs.time_offset_search_s,
+        imu_gap_s=rs.imu_gap_s,
+    )  # fmt: skip
+    if est.estimate_ns is not None:
+        diag.time_offset_estimate_s = est.estimate_ns / NS_PER_S
+    if rs.time_offset_s is not None:
+        offset_ns = round(rs.time_offset_s * NS_PER_S)
+        suggested = (
+            f"; the data suggest {est.estimate_ns / 1e6:+.2f} ms (confidence {est.confidence:.2f})"
+            if est.estimate_ns is not None
+            else ""
+        )
+        diag.time_offset_method = "override"
+        diag.time_offset_confidence = 1.0
+        diag.time_offset_reliable = True
+        diag.time_offset_note = f"given by --time-offset {rs.time_offset_s:g} s{suggested}"
+    else:
+        offset_ns = est.offset_ns
+        diag.time_offset_method = est.method
+        diag.time_offset_confidence = round(est.confidence, 4)
+        diag.time_offset_reliable = est.reliable
+        diag.time_offset_note = est.note
+        if not est.reliable:
+            notices.append(f"clock offset not estimated reliably: {est.note}")
+    diag.time_offset_s = offset_ns / NS_PER_S
+    diag.xcorr_lags_s = est.lags_s
+    diag.xcorr_values = est.values
+    diag.time_offset_peak = _finite_or_none(est.peak)
+    diag.time_offset_second_peak = _finite_or_none(est.second_peak)
+    diag.rotation_std_rad_s = _finite_or_none(est.rotation_std)
+
+    t_imu = pose.t_ns - np.int64(offset_ns)
+    lo, hi = max(int(t_imu[0]), int(gyro.t_ns[0])), min(int(t_imu[-1]), int(gyro.t_ns[-1]))
+    if hi <= lo:
+        raise SyncError(
+            f"ground truth {source} never overlaps the IMU: poses span "
+            f"[{int(t_imu[0])}, {int(t_imu[-1])}] ns, gyro [{int(gyro.t_ns[0])}, "
+            f"{int(gyro.t_ns[-1])}] ns on the IMU clock (offset {offset_ns / 1e6:+.1f} ms)",
+            path=rec.path,
+            expected="poses recorded while the IMU was running",
+            hint="check that the files belong to one recording, or pass --time-offset",
+        )
+
+    fit: clock.RateFit | None
+    if source == "pose_sensor" and est.fit is not None and offset_ns == est.estimate_ns:
+        fit = est.fit  # fitted at this very offset by the estimator
+    else:
+        fit, g_rates, gt_rates = _rate_fit(gyro, pose.t_ns, q_raw, offset_ns, rs.imu_gap_s)
+    if fit is not None:
+        diag.rate_fit_rms_rad_s = round(fit.rms, 6)
+        diag.gyro_bias_ground_truth = [float(x) for x in fit.bias]
+    if source == "pose_sensor":
+        q_cs = quat.IDENTITY.copy()
+        if fit is not None:
+            check = float(quat.angle_deg(quat.from_matrix(fit.rotation), quat.IDENTITY))
+            diag.sensor_frame_check_deg = round(check, 4)
+            if check > frames.SENSOR_FRAME_WARN_DEG:
+                notices.append(
+                    f"the sensor-frame pose needs a {check:.1f} deg rotation to match the gyro; "
+                    "it may not be the IMU frame"
+                )
+    else:
+        if fit is None or fit.windows < MIN_CAMERA_FIT_WINDOWS:
+            raise SyncError(
+                f"cannot estimate the camera-to-IMU rotation of {source}: too little "
+                "overlapping rotation",
+                path=rec.path,
+                expected=f"at least {MIN_CAMERA_FIT_WINDOWS} pose windows with rotation",
+            )
+        cam = frames.camera_to_imu(fit, g_rates, gt_rates)
+        q_cs = cam.q_cs_wxyz
+        diag.camera_to_imu_wxyz = [float(x) for x in q_cs]
+        diag.camera_to_imu_residual_deg = _finite_or_none(round(cam.residual_deg, 4))
+        if cam.residual_deg > frames.CAMERA_RESIDUAL_WARN_DEG:
+            notices.append(
+                f"the camera pose's rates match the rotated gyro only to {cam.residual_deg:.1f} "
+                "deg RMS: the camera-to-IMU rotation may not be fixed (display rotation?)"
+            )
+        notices.append(
+            f"ground truth is the camera pose {source}: IMU orientation = camera orientation * "
+            f"q_CS, q_CS estimated from angular velocities "
+            f"({float(quat.angle_deg(q_cs, quat.IDENTITY)):.1f} deg)"
+        )
+    q_ws = quat.unflip(quat.multiply(q_raw, q_cs))
+    return _GroundTruth(source, t_imu, pose.values[:, :3], q_ws, fit)
+
+
+def _rate_fit(
+    gyro: Stream, pose_t_ns: np.ndarray, q: np.ndarray, offset_ns: int, imu_gap_s: float
+) -> tuple[clock.RateFit | None, np.ndarray, np.ndarray]:
+    windows = clock.pose_rate_windows(pose_t_ns, q)
+    gi = clock.GyroIntegral(gyro.t_ns, gyro.values, imu_gap_s)
+    d = offset_ns / NS_PER_S
+    a, b = gi.rel_s(windows.a_ns) - d, gi.rel_s(windows.b_ns) - d
+    ok = gi.covered(a, b)
+    if np.count_nonzero(ok) < 10:
+        return None, np.zeros((0, 3)), np.zeros((0, 3))
+    fit = clock.fit_rates(gi, a[ok] + d, b[ok] + d, windows.w[ok], d)
+    return fit, gi.mean(a[ok], b[ok]), windows.w[ok]
+
+
+# --- segments ----------------------------------------------------------------------------------
+
+
+def _plan(
+    rec: Recording,
+    gt: _GroundTruth | None,
+    recipe: Recipe,
+    step: int,
+    notices: list[str],
+    diag: SyncDiagnostics,
+) -> tuple[Plan, list[str]]:
+    rs = recipe.resample
+    imu_gap = round(rs.imu_gap_s * NS_PER_S)
+    times = {name: rec.streams[name].t_ns for name in REQUIRED_IMU}
+    gaps = dict.fromkeys(REQUIRED_IMU, imu_gap)
+    if gt is not None:
+        times["pose"] = gt.t_ns
+        gaps["pose"] = round(rs.pose_gap_s * NS_PER_S)
+    lo = max(int(t[0]) for t in times.values())
+    hi = min(int(t[-1]) for t in times.values())
+    if hi <= lo:
+        raise SyncError(
+            "the ground truth and the IMU streams share no time span", path=rec.path,
+            hint="check that the files belong to one recording",
+        )  # fmt: skip
+    used = list(REQUIRED_IMU)
+    for name in OPTIONAL_IMU:
+        s = rec.get(name)
+        if s is None or len(s) < 2:
+            continue
+        cover = (min(int(s.t_ns[-1]), hi) - max(int(s.t_ns[0]), lo)) / (hi - lo)
+        if cover < OPTIONAL_MIN_COVERAGE:
+            diag.dropped_streams.append(name)
+            notices.append(
+                f"stream {name} covers only {max(cover, 0.0):.0%} of the recording; left out"
+            )
+            continue
+        times[name] = s.t_ns
+        gaps[name] = imu_gap
+        used.append(name)
+    if "game_rv" not in used:
+        notices.append(
+            "no game rotation vector: synced/game_rv is not written, and RoNIN's and IMUNet's "
+            "loaders need it for the device orientation"
+        )
+    plan = plan_segments(
+        times,
+        gaps,
+        step_ns=step,
+        margin_ns=round(rs.margin_s * NS_PER_S),
+        skip_front_ns=round(rs.skip_front_s * NS_PER_S),
+        skip_end_ns=round(rs.skip_end_s * NS_PER_S),
+        min_length_ns=round(rs.min_segment_s * NS_PER_S),
+    )
+    if plan.common is None:
+        raise SyncError("the streams share no time span", path=rec.path)
+    if not plan.kept:
+        longest = max((s.duration_s for s, _ in plan.dropped), default=0.0)
+        raise SyncError(
+            f"no segment of at least {rs.min_segment_s:g} s: the longest continuous span of all "
+            f"needed streams is {longest:.2f} s ({len(plan.splits)} gaps split the recording)",
+            path=rec.path,
+            expected=f"a continuous span of {rs.min_segment_s:g} s after trims",
+            hint="lower resample.min_segment_s or the trims in a recipe (--recipe)",
+        )
+    return plan, used
+
+
+def _resample_span(
+    rec: Recording,
+    used: list[str],
+    gt: _GroundTruth | None,
+    start_ns: int,
+    end_ns: int,
+    step: int,
+) -> _Piece:
+    t = start_ns + np.arange((end_ns - start_ns) // step + 1, dtype=np.int64) * np.int64(step)
+    piece = _Piece(t, {}, {})
+    res = piece.residual
+    for name in used:
+        s = rec.streams[name]
+        ts, vs = _subsample(s.t_ns, s.values, t)
+        if name in QUATERNION_STREAMS:
+            piece.values[name] = interp_slerp(s.t_ns, s.values, t, what=name)
+            res[f"{name}_deg"] = residual_slerp_deg(ts, vs, t, piece.values[name])
+        else:
+            piece.values[name] = interp_linear(s.t_ns, s.values, t, what=name)
+            res[name] = residual_linear(ts, vs, t, piece.values[name])
+    if gt is not None:
+        piece.pos = interp_linear(gt.t_ns, gt.pos, t, what=gt.source)
+        piece.q_ws = interp_slerp(gt.t_ns, gt.q_ws, t, what=gt.source)
+        ts, ps = _subsample(gt.t_ns, gt.pos, t)
+        res["pose_pos_m"] = residual_linear(ts, ps, t, piece.pos)
+        ts, qs = _subsample(gt.t_ns, gt.q_ws, t)
+        res["pose_ori_deg"] = residual_slerp_deg(ts, qs, t, piece.q_ws)
+    piece.residual = {k: round(v, 8) for k, v in res.items() if np.isfinite(v)}
+    return piece
+
+
+def _subsample(t: np.ndarray, v: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    i0, i1 = np.searchsorted(t, [grid[0], grid[-1]], side="left")
+    stride = max(1, (i1 - i0) // RESIDUAL_MAX_SAMPLES)
+    return t[i0:i1:stride], v[i0:i1:stride]
+
+
+# --- calibration -------------------------------------------------------------------------------
+
+
+def _gyro_bias(
+    rec: Recording,
+    used: list[str],
+    gt: _GroundTruth | None,
+    recipe: Recipe,
+    diag: SyncDiagnostics,
+    notices: list[str],
+) -> tuple[np.ndarray | None, BiasSource]:
+    """The recording's gyro bias (``None`` when each segment takes it from gyro_uncalib)."""
+    if "gyro_uncalib" in used:
+        diag.gyro_bias_source = "gyro_uncalib"
+        return None, "gyro_uncalib"
+    gyro, acce = rec.streams["gyro"], rec.streams["acce"]
+    static = calibration.find_static_stretch(
+        gyro.t_ns, gyro.values, acce.t_ns, acce.values, recipe.checks.static_min_s
+    )
+    gt_bias = gt.fit.bias if gt is not None and gt.fit is not None else None
+    source: BiasSource
+    if static is not None:
+        bias, source = static.gyro_mean, "static"
+        diag.static_stretch_ns = [static.start_ns, static.end_ns]
+        if gt_bias is not None and np.max(np.abs(gt_bias - bias)) > GYRO_BIAS_DISAGREE:
+            notices.append(
+                "gyro bias from the static stretch and from the ground truth differ by "
+                f"{np.max(np.abs(gt_bias - bias)):.4f} rad/s"
+            )
+    elif gt_bias is not None:
+        bias, source = gt_bias, "ground_truth"
+    else:
+        bias, source = np.zeros(3), "none"
+        notices.append(
+            "no gyro_uncalib, no static stretch and no ground truth: imu_init_gyro_bias is zero"
+        )
+    diag.gyro_bias = [float(x) for x in bias]
+    diag.gyro_bias_source = source
+    return bias, source
+
+
+def _derive_gravity(pieces: list[_Piece], used: list[str], notices: list[str]) -> None:
+    if "gravity" in used or not pieces:
+        return
+    if "game_rv" in used:
+        for p in pieces:
+            g = np.array([0.0, 0.0, GRAVITY_M_S2])
+            p.values["gravity"] = quat.rotate(quat.conjugate(p.values["game_rv"]), g)
+            p.gravity_derived = True
+        notices.append("no gravity stream: synced/grav derived from the game rotation vector")
+    else:
+        notices.append("no gravity stream and no game rotation vector: synced/grav not written")
+
+
+def _finish(
+    rec: Recording,
+    recipe: Recipe,
+    name: str,
+    index: int,
+    count: int,
+    p: _Piece,
+    bias: np.ndarray | None,
+    bias_source: BiasSource,
+    diag: SyncDiagnostics,
+    date: str | None,
+) -> CompiledSegment:
+    t, v = p.t, p.values
+    synced: dict[str, np.ndarray] = {}
+    if bias is None:  # gyro_uncalib present: RoNIN's own definition, at the segment start
+        seg_bias = calibration.uncalib_bias(t, v["gyro_uncalib"], v["gyro"])
+        synced["gyro_uncalib"] = v["gyro_uncalib"]
+        synced["gyro"] = v["gyro"]
+    else:
+        seg_bias = bias
+        synced["gyro_uncalib"] = v["gyro"]
+        synced["gyro"] = v["gyro"] - bias
+    for canon in ("acce", "game_rv", "rv", "linacce", "magnet", "gravity"):
+        if canon in v:
+            synced[SYNCED_NAME[canon]] = v[canon]
+    derived = (
+        {"grav": "gravity rotated from the game rotation vector: conj(game_rv) * (0, 0, g)"}
+        if p.gravity_derived
+        else {}
+    )
+    if bias is not None:
+        derived["gyro"] = "gyro_uncalib - imu_init_gyro_bias (the recorder wrote one gyro only)"
+
+    tango_ori = p.q_out
+    tango_pos = p.pos if tango_ori is not None else None
+    grv_err = gyro_err = None
+    if tango_ori is not None:
+        calib = np.array(IDENTITY)
+        if "game_rv" in synced:
+            grv_err = round(calibration.grv_ori_error(tango_ori, synced["game_rv"], calib), 4)
+        gyro_cal = synced["gyro_uncalib"] - seg_bias
+        gyro_err = round(calibration.gyro_integration_error(t, gyro_cal, tango_ori, calib), 4)
+
+    seg_diag = diag.model_copy(deep=True)
+    seg_diag.segment = name
+    seg_diag.resample_residual = dict(p.residual)
+    info = RoninInfo(
+        imu_init_gyro_bias=[float(x) for x in seg_bias],
+        imu_acce_bias=[0.0, 0.0, 0.0],
+        imu_acce_scale=[1.0, 1.0, 1.0],
+        start_calibration=IDENTITY,
+        gyro_integration_error=gyro_err,
+        grv_ori_error=grv_err,
+        ekf_ori_error=calibration.EKF_ABSENT_ERROR_DEG,
+        device=recipe.device,
+        start_frame=0,
+        imu_reference_time=int(t[0]),
+        imu_time_offset=diag.time_offset_s,
+        imu_time_offset_confidence=diag.time_offset_confidence,
+        imu_time_offset_method=diag.time_offset_method,
+        imu_time_offset_reliable=diag.time_offset_reliable,
+        length=(int(t[-1]) - int(t[0])) / NS_PER_S,
+        date=date,
+        type=rec.manifest.layout,
+        tool_version=__version__,
+        recording=rec.name,
+        segment=index,
+        segments=count,
+        grid_hz=diag.grid_hz,
+        rows=len(t),
+        ground_truth_source=diag.ground_truth_source,
+        camera_to_imu_rotation=diag.camera_to_imu_wxyz,
+        pose_world_to_output=diag.pose_world_to_output_wxyz,
+        up_axis_tilt_deg=diag.up_axis_tilt_deg,
+        gyro_bias_source=bias_source,
+        synced_streams=["time", *synced],
+        derived_streams=derived,
+        notices=list(diag.notices),
+    )
+    return CompiledSegment(name, t, synced, tango_pos, tango_ori, info, seg_diag, rec.manifest)
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    return float(x) if x is not None and np.isfinite(x) else None
+
+
+def _recording_date(rec: Recording) -> str | None:
+    """UTC start from the recorder's ``# Created at <epoch ms>`` header, when the dump is there."""
+    info = rec.manifest.streams.get("acce")
+    if info is None:
+        return None
+    path = Path(rec.manifest.source) / info.file
+    try:
+        with path.open("rb") as fh:
+            first = fh.readline(200).decode("ascii", "replace").strip()
+    except OSError:
+        return None
+    prefix = "# Created at "
+    if not first.startswith(prefix):
+        return None
+    try:
+        ms = int(first[len(prefix) :].split()[0])
+        return datetime.fromtimestamp(ms / 1000.0, tz=UTC).isoformat()
+    except (ValueError, OverflowError, OSError, IndexError):
+        return None

@@ -1,0 +1,40 @@
+"""What RoNIN's ``GlobSpeedSequence`` computes from a compiled recording (FORMATS.md section 3).
+
+Used by the Parquet writer to store the world-frame IMU directly. The tests deliberately do not
+use this module: they re-read the written files the way the loader does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from collector import quat
+from collector.sync.compile import CompiledSegment
+
+
+@dataclass
+class LoaderView:
+    ori: np.ndarray  # (N, 4) w x y z: init_rotor * game_rv
+    gyro: np.ndarray  # (N, 3) world frame
+    acce: np.ndarray  # (N, 3) world frame
+
+
+def ronin_loader_view(segment: CompiledSegment) -> LoaderView | None:
+    """``ori = tango_ori[0] * start_calibration * conj(game_rv[0]) * game_rv`` and the IMU rotated
+    by it; ``None`` without ground truth or game rotation vector."""
+    if segment.tango_ori is None or "game_rv" not in segment.synced:
+        return None
+    info = segment.info
+    grv = segment.synced["game_rv"]
+    gyro = segment.synced["gyro_uncalib"] - np.asarray(info.imu_init_gyro_bias)
+    acce = np.asarray(info.imu_acce_scale) * (
+        segment.synced["acce"] - np.asarray(info.imu_acce_bias)
+    )
+    rotor = quat.multiply(
+        quat.multiply(segment.tango_ori[0], np.asarray(info.start_calibration)),
+        quat.conjugate(grv[0]),
+    )
+    ori = quat.multiply(rotor, grv)
+    return LoaderView(ori, quat.rotate(ori, gyro), quat.rotate(ori, acce))

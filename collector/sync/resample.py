@@ -1,0 +1,117 @@
+"""Resampling onto an exact integer-nanosecond grid, without extrapolation.
+
+The grid is ``t_k = t0 + k * period_ns`` in int64, with ``t0`` a multiple of the period on the
+IMU clock (so grids of one recording's segments line up). Vectors are interpolated linearly,
+quaternions by slerp (vectorised, shorter arc, sign-continuous output). Every interpolator finds
+its brackets with one ``searchsorted`` and refuses target times outside the source span.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from collector import quat
+from collector.errors import SyncError
+
+NS_PER_S = 1_000_000_000
+
+
+def period_ns(hz: float) -> int:
+    """The grid period in integer nanoseconds for a rate in Hz (200 Hz -> 5 000 000 ns)."""
+    if not np.isfinite(hz) or hz <= 0:
+        raise SyncError(f"grid rate {hz} Hz is not positive", hint="check --hz")
+    period = round(NS_PER_S / hz)
+    if period < 1:
+        raise SyncError(f"grid rate {hz} Hz is above 1 GHz", hint="check --hz")
+    return int(period)
+
+
+def grid(start_ns: int, end_ns: int, step_ns: int) -> np.ndarray:
+    """Every multiple of ``step_ns`` in ``[start_ns, end_ns]``, as exact int64 nanoseconds."""
+    first = -(-int(start_ns) // step_ns) * step_ns  # ceil to a multiple of the period
+    last = (int(end_ns) // step_ns) * step_ns
+    if last < first:
+        return np.zeros(0, dtype=np.int64)
+    n = (last - first) // step_ns + 1
+    return first + np.arange(n, dtype=np.int64) * np.int64(step_ns)
+
+
+def _check_span(t_src: np.ndarray, t_dst: np.ndarray, what: str) -> None:
+    if len(t_src) == 0:
+        raise SyncError(f"cannot resample {what}: it has no samples")
+    if len(t_dst) and (t_dst[0] < t_src[0] or t_dst[-1] > t_src[-1]):
+        raise SyncError(
+            f"cannot resample {what}: target times "
+            f"[{int(t_dst[0])}, {int(t_dst[-1])}] ns leave its span "
+            f"[{int(t_src[0])}, {int(t_src[-1])}] ns; refusing to extrapolate"
+        )
+
+
+def brackets(t_src: np.ndarray, t_dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Left source index and weight of the right neighbour for each target time (one search).
+
+    Times are int64 nanoseconds; the weights are exact ratios of integer differences.
+    """
+    n = len(t_src)
+    if n == 1:
+        return np.zeros(len(t_dst), dtype=np.int64), np.zeros(len(t_dst))
+    i = np.searchsorted(t_src, t_dst, side="right") - 1
+    np.clip(i, 0, n - 2, out=i)
+    left = t_src[i]
+    span = (t_src[i + 1] - left).astype(np.float64)
+    u = (t_dst - left).astype(np.float64) / span
+    return i, u
+
+
+def interp_linear(
+    t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray, *, what: str = "stream"
+) -> np.ndarray:
+    """Linear interpolation of ``values`` (N, C) at sorted int64 ``t_src`` onto ``t_dst``."""
+    t_src = np.asarray(t_src, dtype=np.int64)
+    t_dst = np.asarray(t_dst, dtype=np.int64)
+    _check_span(t_src, t_dst, what)
+    values = np.asarray(values, dtype=np.float64)
+    if len(t_src) == 1:
+        return np.repeat(values[:1], len(t_dst), axis=0)
+    i, u = brackets(t_src, t_dst)
+    a = values[i]
+    out = values[i + 1] - a
+    out *= u[:, None]
+    out += a
+    return out
+
+
+def interp_slerp(
+    t_src: np.ndarray, q_src: np.ndarray, t_dst: np.ndarray, *, what: str = "stream"
+) -> np.ndarray:
+    """Slerp of w x y z quaternions onto ``t_dst``; unit norm, sign-continuous along the output."""
+    t_src = np.asarray(t_src, dtype=np.int64)
+    t_dst = np.asarray(t_dst, dtype=np.int64)
+    _check_span(t_src, t_dst, what)
+    return quat.unflip(quat.slerp(t_src, q_src, t_dst))
+
+
+def residual_linear(
+    t_src: np.ndarray, values: np.ndarray, t_grid: np.ndarray, resampled: np.ndarray
+) -> float:
+    """RMS of (the grid interpolated back to the source times inside the grid - the source)."""
+    if len(t_grid) < 2:
+        return float("nan")
+    inside = (t_src >= t_grid[0]) & (t_src <= t_grid[-1])
+    if not inside.any():
+        return float("nan")
+    back = interp_linear(t_grid, resampled, t_src[inside])
+    return float(np.sqrt(np.mean((back - values[inside]) ** 2)))
+
+
+def residual_slerp_deg(
+    t_src: np.ndarray, q_src: np.ndarray, t_grid: np.ndarray, resampled: np.ndarray
+) -> float:
+    """RMS angle (degrees) between the grid slerped back to the source times and the source."""
+    if len(t_grid) < 2:
+        return float("nan")
+    inside = (t_src >= t_grid[0]) & (t_src <= t_grid[-1])
+    if not inside.any():
+        return float("nan")
+    back = quat.slerp(t_grid, resampled, t_src[inside])
+    return float(np.sqrt(np.mean(quat.angle_deg(back, q_src[inside]) ** 2)))

@@ -1,0 +1,108 @@
+"""Gaps and segments: the spans of a recording where every needed stream is continuous.
+
+A gap longer than its stream's threshold is never bridged: the recording is split there. Each
+piece is shrunk by the margin and the requested trims, snapped inward to the grid, and dropped
+when shorter than the minimum segment length. Everything works on whole arrays; the only loops
+run over streams.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+NS_PER_S = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class Gap:
+    stream: str
+    start_ns: int  # last sample before the gap
+    end_ns: int  # first sample after the gap
+
+    @property
+    def gap_s(self) -> float:
+        return (self.end_ns - self.start_ns) / NS_PER_S
+
+
+@dataclass(frozen=True)
+class Span:
+    start_ns: int  # first grid time
+    end_ns: int  # last grid time
+
+    @property
+    def duration_s(self) -> float:
+        return (self.end_ns - self.start_ns) / NS_PER_S
+
+
+@dataclass
+class Plan:
+    common: Span | None  # the span shared by every stream, before gaps and trims
+    kept: list[Span] = field(default_factory=list)
+    dropped: list[tuple[Span, str]] = field(default_factory=list)
+    splits: list[Gap] = field(default_factory=list)
+
+
+def find_gaps(stream: str, t_ns: np.ndarray, max_gap_ns: int) -> list[Gap]:
+    """Every interval between consecutive samples longer than ``max_gap_ns``."""
+    if len(t_ns) < 2:
+        return []
+    idx = np.flatnonzero(np.diff(t_ns) > max_gap_ns)
+    return [Gap(stream, int(t_ns[i]), int(t_ns[i + 1])) for i in idx]
+
+
+def plan_segments(
+    streams: dict[str, np.ndarray],
+    max_gap_ns: dict[str, int],
+    *,
+    step_ns: int,
+    margin_ns: int,
+    skip_front_ns: int,
+    skip_end_ns: int,
+    min_length_ns: int,
+) -> Plan:
+    """Split the common span of ``streams`` (name -> sorted int64 stamps) at their gaps."""
+    if not streams or any(len(t) == 0 for t in streams.values()):
+        return Plan(None)
+    start = max(int(t[0]) for t in streams.values())
+    end = min(int(t[-1]) for t in streams.values())
+    if end <= start:
+        return Plan(None)
+    common = Span(start, end)
+    gaps = [g for name, t in streams.items() for g in find_gaps(name, t, max_gap_ns[name])]
+    gaps = [g for g in gaps if g.end_ns > start and g.start_ns < end]
+    gaps.sort(key=lambda g: (g.start_ns, g.end_ns))
+    plan = Plan(common, splits=gaps)
+
+    # merge overlapping gaps (vectorised running maximum of the ends)
+    if gaps:
+        a = np.array([g.start_ns for g in gaps], dtype=np.int64)
+        b = np.maximum.accumulate(np.array([g.end_ns for g in gaps], dtype=np.int64))
+        new = np.concatenate([[True], a[1:] > b[:-1]])
+        group = np.cumsum(new) - 1
+        ga = a[new]
+        gb = np.zeros(len(ga), dtype=np.int64)
+        np.maximum.at(gb, group, b)
+        piece_a = np.concatenate([[start], gb])
+        piece_b = np.concatenate([ga, [end]])
+    else:
+        piece_a = np.array([start], dtype=np.int64)
+        piece_b = np.array([end], dtype=np.int64)
+
+    lo = piece_a + margin_ns + skip_front_ns
+    hi = piece_b - margin_ns - skip_end_ns
+    first = -(-lo // step_ns) * step_ns
+    last = (hi // step_ns) * step_ns
+    for p0, p1, f, la in zip(piece_a, piece_b, first, last, strict=True):
+        length = int(la - f)
+        if length >= max(min_length_ns, 0) and la >= f:
+            plan.kept.append(Span(int(f), int(la)))
+        else:
+            reason = (
+                f"shorter than min_segment_s ({max(length, 0) / NS_PER_S:.2f} s of "
+                f"{(p1 - p0) / NS_PER_S:.2f} s left after margin and trims, minimum "
+                f"{min_length_ns / NS_PER_S:g} s)"
+            )
+            plan.dropped.append((Span(int(p0), int(p1)), reason))
+    return plan

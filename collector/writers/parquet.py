@@ -1,0 +1,122 @@
+"""``data.parquet``: one table per compiled segment, every synced stream plus the ground truth.
+
+Columns (see ``schemas/compiled_parquet.schema.json``): ``t_ns`` (int64, IMU clock), each synced
+stream as ``<name>_x..z`` (quaternions ``_w..z``) in the device frame, the ground truth as
+``pos_*`` / ``ori_*`` (Z-up world), and the IMU rotated into the world the way RoNIN's loader
+computes it (``world_gyro_*``, ``world_acce_*`` with its orientation ``world_ori_*``). The
+``info.json`` content is stored in the file's metadata under ``collector.info``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from pydantic import BaseModel, ConfigDict, Field, create_model
+
+from collector.sync.compile import CompiledSegment
+from collector.sync.loader_view import ronin_loader_view
+from collector.writers.base import Arrays, Writer, register, vector_columns
+
+PARQUET_NAME = "data.parquet"
+INFO_KEY = b"collector.info"
+FORMAT_KEY = b"collector.format"
+
+#: group -> (width, unit, description, required). Column names are ``<group>_<axis>``.
+GROUPS: dict[str, tuple[int, str, str, bool]] = {
+    "gyro_uncalib": (3, "rad/s", "raw gyroscope, device frame", True),
+    "gyro": (3, "rad/s", "calibrated gyroscope (gyro_uncalib - imu_init_gyro_bias)", True),
+    "acce": (3, "m/s^2", "accelerometer including gravity, device frame", True),
+    "game_rv": (4, "1", "game rotation vector, w x y z", False),
+    "rv": (4, "1", "rotation vector, w x y z", False),
+    "linacce": (3, "m/s^2", "linear acceleration, device frame", False),
+    "magnet": (3, "uT", "magnetic field, device frame", False),
+    "grav": (3, "m/s^2", "gravity, device frame", False),
+    "pos": (3, "m", "ground-truth position, Z-up world (RoNIN pose/tango_pos)", False),
+    "ori": (4, "1", "ground-truth IMU orientation, Z-up world, w x y z (pose/tango_ori)", False),
+    "world_ori": (4, "1", "RoNIN loader orientation tango_ori[0] conj(game_rv[0]) game_rv", False),
+    "world_gyro": (3, "rad/s", "calibrated gyroscope rotated by world_ori (RoNIN feature)", False),
+    "world_acce": (3, "m/s^2", "accelerometer rotated by world_ori (RoNIN feature)", False),
+}  # fmt: skip
+
+
+def _row_model() -> type[BaseModel]:
+    fields: dict[str, Any] = {
+        "t_ns": (int, Field(description="int64 nanoseconds, IMU clock; the exact grid"))
+    }
+    for group, (width, unit, text, required) in GROUPS.items():
+        for col in vector_columns(group, width):
+            desc = f"{text} [{unit}]"
+            if required:
+                fields[col] = (float, Field(description=desc))
+            else:
+                fields[col] = (float | None, Field(None, description=desc))
+    return create_model(
+        "CompiledParquetRow",
+        __config__=ConfigDict(extra="forbid"),
+        __doc__="One row of data.parquet (all float64 but t_ns). Optional columns are absent, "
+        "not null, when a recording lacks the stream or the ground truth.",
+        **fields,
+    )
+
+
+CompiledParquetRow = _row_model()
+
+
+@register
+class ParquetWriter(Writer):
+    name: ClassVar[str] = "parquet"
+    description: ClassVar[str] = "One Parquet table per segment (t_ns, synced, truth, world IMU)"
+    files: ClassVar[tuple[str, ...]] = (PARQUET_NAME,)
+
+    def write(self, segment: CompiledSegment, folder: Path) -> list[Path]:
+        names, arrays = ["t_ns"], [pa.array(segment.t_ns, pa.int64())]
+
+        def add(group: str, values: np.ndarray) -> None:
+            for i, col in enumerate(vector_columns(group, values.shape[1])):
+                names.append(col)
+                arrays.append(pa.array(np.ascontiguousarray(values[:, i]), pa.float64()))
+
+        for key, values in segment.synced.items():
+            add(key, values)
+        if segment.tango_pos is not None and segment.tango_ori is not None:
+            add("pos", segment.tango_pos)
+            add("ori", segment.tango_ori)
+            view = ronin_loader_view(segment)
+            if view is not None:
+                add("world_ori", view.ori)
+                add("world_gyro", view.gyro)
+                add("world_acce", view.acce)
+        table = pa.table(arrays, names=names)
+        table = table.replace_schema_metadata(
+            {
+                FORMAT_KEY: b"collector-compiled parquet 1",
+                INFO_KEY: segment.info.model_dump_json().encode(),
+            }
+        )
+        path = folder / PARQUET_NAME
+        # no dictionary encoding: it never pays off for float signals and doubles the time
+        pq.write_table(table, path, compression="zstd", compression_level=1, use_dictionary=False)
+        return [path]
+
+    def read(self, folder: Path) -> Arrays:
+        table = pq.read_table(folder / PARQUET_NAME)
+        out: Arrays = {"t_ns": table.column("t_ns").to_numpy()}
+        rename = {"pos": "tango_pos", "ori": "tango_ori"}
+        for group, (width, *_rest) in GROUPS.items():
+            cols = vector_columns(group, width)
+            if all(c in table.column_names for c in cols):
+                out[rename.get(group, group)] = np.column_stack(
+                    [table.column(c).to_numpy() for c in cols]
+                )
+        return out
+
+
+def read_info(path: Path) -> dict[str, Any]:
+    """The ``info.json`` content stored in a data.parquet's metadata."""
+    meta = pq.read_schema(path).metadata or {}
+    return json.loads(meta[INFO_KEY])

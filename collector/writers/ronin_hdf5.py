@@ -1,0 +1,106 @@
+"""RoNIN compiled recording: ``data.hdf5`` (FORMATS.md section 3); ``info.json`` sits beside it.
+
+Datasets are written whole and contiguous (no chunking, no compression), like RoNIN's own files.
+``synced/gravity`` is a hard link to ``synced/grav`` (one dataset, both names RoNIN's writers
+used). ``pose/ekf_ori`` is written because RoNIN's ``select_orientation_source`` opens it
+unconditionally when ``grv_ori_error`` exceeds its threshold in training mode; we compute no EKF,
+so it is a copy of ``synced/game_rv`` marked as a placeholder, and ``ekf_ori_error`` is set far
+above any angle so the loader never selects it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import ClassVar
+
+import h5py
+import numpy as np
+
+from collector.sync.compile import CompiledSegment
+from collector.writers.base import Arrays, Writer, register
+
+DATA_NAME = "data.hdf5"
+
+UNITS = {
+    "time": "s",
+    "gyro_uncalib": "rad/s",
+    "gyro": "rad/s",
+    "acce": "m/s^2",
+    "linacce": "m/s^2",
+    "grav": "m/s^2",
+    "magnet": "uT",
+    "game_rv": "1 (w x y z)",
+    "rv": "1 (w x y z)",
+    "tango_pos": "m",
+    "tango_ori": "1 (w x y z)",
+    "ekf_ori": "1 (w x y z)",
+}
+DESCRIPTIONS = {
+    "time": "grid, seconds since info.json imu_reference_time (IMU clock)",
+    "gyro_uncalib": "raw gyroscope, device frame",
+    "gyro": "calibrated gyroscope (gyro_uncalib - imu_init_gyro_bias), device frame",
+    "acce": "accelerometer including gravity, device frame",
+    "linacce": "linear acceleration, device frame",
+    "grav": "gravity, device frame",
+    "magnet": "magnetic field, device frame",
+    "game_rv": "game rotation vector (device to its own gravity-aligned world)",
+    "rv": "rotation vector",
+    "tango_pos": "ground-truth position of the device, Z-up world",
+    "tango_ori": "ground-truth orientation of the IMU (device) frame, Z-up world",
+    "ekf_ori": "placeholder: copy of synced/game_rv; no EKF orientation is computed "
+    "(ekf_ori_error is set so the loader never selects it)",
+}
+
+
+@register
+class RoninHdf5Writer(Writer):
+    name: ClassVar[str] = "ronin"
+    description: ClassVar[str] = "RoNIN compiled recording (data.hdf5 + info.json)"
+    files: ClassVar[tuple[str, ...]] = (DATA_NAME,)
+
+    def write(self, segment: CompiledSegment, folder: Path) -> list[Path]:
+        path = folder / DATA_NAME
+        with h5py.File(path, "w") as f:
+            f.attrs["format"] = "collector-compiled RoNIN"
+            f.attrs["recording"] = segment.info.recording
+            f.attrs["imu_reference_time_ns"] = segment.info.imu_reference_time
+            synced = f.create_group("synced")
+            _put(synced, "time", segment.time_s)
+            for key, values in segment.synced.items():
+                _put(synced, key, values)
+            if "grav" in synced:
+                synced["gravity"] = synced["grav"]  # hard link: the same dataset, both names
+            if segment.tango_pos is not None and segment.tango_ori is not None:
+                pose = f.create_group("pose")
+                _put(pose, "tango_pos", segment.tango_pos)
+                _put(pose, "tango_ori", segment.tango_ori)
+                if "game_rv" in segment.synced:
+                    _put(pose, "ekf_ori", segment.synced["game_rv"])
+                    pose["ekf_ori"].attrs["placeholder"] = True
+        return [path]
+
+    def read(self, folder: Path) -> Arrays:
+        import json
+
+        from collector.writers.info import INFO_NAME
+
+        ref = int(json.loads((folder / INFO_NAME).read_text())["imu_reference_time"])
+        out: Arrays = {}
+        with h5py.File(folder / DATA_NAME, "r") as f:
+            time_s = np.asarray(f["synced/time"])
+            out["t_ns"] = ref + np.round(time_s * 1e9).astype(np.int64)
+            for key in f["synced"]:
+                if key not in ("time", "gravity"):
+                    out[key] = np.asarray(f["synced"][key])
+            if "pose" in f:
+                out["tango_pos"] = np.asarray(f["pose/tango_pos"])
+                out["tango_ori"] = np.asarray(f["pose/tango_ori"])
+        return out
+
+
+def _put(group: h5py.Group, key: str, values: np.ndarray) -> None:
+    ds = group.create_dataset(key, data=np.ascontiguousarray(values, dtype=np.float64))
+    if key in UNITS:
+        ds.attrs["unit"] = UNITS[key]
+    if key in DESCRIPTIONS:
+        ds.attrs["description"] = DESCRIPTIONS[key]

@@ -1,0 +1,295 @@
+"""``run_pipeline`` / ``resample_recording`` and the ``run`` / ``resample`` commands."""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+import shutil
+import stat
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from collector import quat
+from collector.cli import app
+from collector.errors import SyncError, UsageError
+from collector.ingest import ingest
+from collector.models import Manifest
+from collector.pipeline import PipelineResult, resample_recording, run_pipeline
+from collector.simulate import simulate
+from collector.sync.models import SyncDiagnostics
+from tests.conftest import REAL_NS, real_recording, tree_digest, write_rows
+
+runner = CliRunner()
+NS = 1_000_000_000
+OUTPUT_FILES = {
+    "data.hdf5",
+    "info.json",
+    "data.parquet",
+    "processed/data.csv",
+    "sync.json",
+    "manifest.json",
+}
+
+
+@pytest.fixture(scope="module")
+def dump(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("pipeline") / "walk"
+    simulate(path, minutes=0.5, seed=41, pose_hz=30, time_offset_ms=-25.0)
+    return path
+
+
+def cli(args: list[str]):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def assert_one_line_error(result, *needles: str) -> None:
+    assert result.exit_code == 2, result.output
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("collector: error:") and "Traceback" not in result.stderr
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+
+
+def files_in(folder: Path) -> set[str]:
+    return {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
+
+
+# --- crafted dumps -----------------------------------------------------------------------------
+
+
+def crafted(
+    folder: Path,
+    *,
+    seconds: float = 20.0,
+    imu_hz: float = 200.0,
+    pose_span: tuple[float, float] | None = (0.5, 19.5),
+    rotating: bool = True,
+    ronin: bool = False,
+) -> Path:
+    """A small consistent dump: the phone yaws back and forth (or stays still)."""
+    folder.mkdir(parents=True)
+    t0 = 1_092_750_000_000_000
+    t = t0 + np.arange(0, round(seconds * NS), round(NS / imu_hz), dtype=np.int64)
+    tau = (t - t0) / NS
+    amp = 0.6 if rotating else 0.0
+    yaw = amp * np.sin(2 * math.pi * 0.7 * tau) + 0.3 * amp * np.sin(2 * math.pi * 1.9 * tau)
+    rate = amp * 2 * math.pi * (0.7 * np.cos(2 * math.pi * 0.7 * tau) + 0.57 * np.cos(
+        2 * math.pi * 1.9 * tau
+    ))  # fmt: skip
+    zeros = np.zeros_like(tau)
+    gyro = np.column_stack([zeros, zeros, rate])
+    acce = np.column_stack([zeros, zeros, zeros + 9.81])
+    q = quat.from_rotvec(np.column_stack([zeros, zeros, yaw]))
+    rows = lambda v: [[int(a), *map(float, b)] for a, b in zip(t, v, strict=True)]  # noqa: E731
+    write_rows(folder / "acce.txt", rows(acce))
+    write_rows(folder / "gyro.txt", rows(gyro))
+    write_rows(folder / "gravity.txt", rows(acce))
+    write_rows(folder / "game_rv.txt" if ronin else folder / "orientation.txt",
+               rows(quat.wxyz_to_xyzw(q)))  # fmt: skip
+    if ronin:
+        write_rows(folder / "gyro_uncalib.txt", rows(gyro + np.array([0.01, -0.02, 0.03])))
+    if pose_span is not None:
+        tp = t0 + np.arange(round(pose_span[0] * NS), round(pose_span[1] * NS), 33_333_333)
+        taup = (tp - t0) / NS
+        yp = amp * np.sin(2 * math.pi * 0.7 * taup) + 0.3 * amp * np.sin(2 * math.pi * 1.9 * taup)
+        # Y-up pose world: the device's Z-up world rotated by -90 deg about X
+        q_aw = quat.from_axis_angle([1, 0, 0], -math.pi / 2)
+        qp = quat.multiply(q_aw, quat.from_rotvec(np.column_stack([0 * yp, 0 * yp, yp])))
+        pos = np.column_stack([0.5 * taup, 0 * taup, 0 * taup])
+        write_rows(
+            folder / "android_sensor_pose.txt",
+            [[int(a), *map(float, p), *map(float, qq)]
+             for a, p, qq in zip(tp, pos, quat.wxyz_to_xyzw(qp), strict=True)],
+        )  # fmt: skip
+    return folder
+
+
+# --- library -----------------------------------------------------------------------------------
+
+
+def test_run_writes_every_output_and_a_picklable_result(dump: Path, tmp_path: Path) -> None:
+    before = tree_digest(dump)
+    result = run_pipeline(dump, tmp_path / "ds")
+    assert isinstance(pickle.loads(pickle.dumps(result)), PipelineResult)
+    assert result.names == ("walk",) and result.segments == 1
+    assert result.hours == pytest.approx(result.rows / 200 / 3600, rel=1e-3)
+    assert result.ground_truth_source == "pose_sensor" and result.time_offset_method == "xcorr"
+    folder = Path(result.outputs[0])
+    assert folder == (tmp_path / "ds" / "walk").resolve()
+    assert files_in(folder) == OUTPUT_FILES
+    assert stat.S_IMODE(folder.stat().st_mode) == 0o755
+    assert Manifest.load(folder).name == "walk"
+    assert SyncDiagnostics.load(folder).segment == "walk"
+    assert tree_digest(dump) == before  # inputs untouched
+    assert not [p for p in (tmp_path / "ds").iterdir() if p.name.startswith(".")]
+
+
+def test_resample_of_an_ingested_recording_equals_run(dump: Path, tmp_path: Path) -> None:
+    rec = tmp_path / "rec"
+    ingest(dump, rec)
+    before = tree_digest(rec)
+    a = resample_recording(rec, tmp_path / "a")
+    b = run_pipeline(dump, tmp_path / "b")
+    assert tree_digest(rec) == before
+    with (
+        h5py.File(Path(a.outputs[0]) / "data.hdf5") as fa,
+        h5py.File(Path(b.outputs[0]) / "data.hdf5") as fb,
+    ):
+        for key in ("synced/time", "synced/acce", "pose/tango_pos", "pose/tango_ori"):
+            np.testing.assert_array_equal(fa[key], fb[key])
+
+
+def test_existing_output_is_refused_before_any_work(dump: Path, tmp_path: Path) -> None:
+    ds = tmp_path / "ds"
+    (ds / "walk").mkdir(parents=True)
+    (ds / "walk" / "mine.txt").write_text("keep")
+    with pytest.raises(UsageError, match="already exists"):
+        run_pipeline(dump, ds)
+    assert (ds / "walk" / "mine.txt").read_text() == "keep"
+    run_pipeline(dump, ds, force=True)
+    assert files_in(ds / "walk") == OUTPUT_FILES
+
+
+def test_force_removes_stale_segments_of_the_same_recording_only(
+    dump: Path, tmp_path: Path
+) -> None:
+    ds = tmp_path / "ds"
+    for name, owner in (("walk_s0", "walk"), ("walk_s1", "walk"), ("walk_s7", "other")):
+        (ds / name).mkdir(parents=True)
+        (ds / name / "info.json").write_text(json.dumps({"recording": owner}))
+    (ds / "walk_s2").mkdir()  # no info.json: not known to be ours, left alone
+    with pytest.raises(UsageError, match="walk_s0, walk_s1"):
+        run_pipeline(dump, ds)
+    run_pipeline(dump, ds, force=True)
+    assert sorted(p.name for p in ds.iterdir()) == ["walk", "walk_s2", "walk_s7"]
+
+
+def test_output_never_replaces_or_enters_the_input(dump: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "raw" / "walk"
+    shutil.copytree(dump, copy)
+    before = tree_digest(copy)
+    for out in (copy.parent, copy, copy / "dataset"):  # dataset/walk would be the dump itself
+        with pytest.raises(UsageError, match="input"):
+            run_pipeline(copy, out, force=True)
+    assert_one_line_error(cli(["run", copy, "-o", copy.parent, "--force"]), "input")
+    assert tree_digest(copy) == before
+
+
+def test_time_offset_override_is_used_and_recorded(dump: Path, tmp_path: Path) -> None:
+    result = run_pipeline(dump, tmp_path / "ds", time_offset_s=-0.02)
+    info = json.loads((Path(result.outputs[0]) / "info.json").read_text())
+    assert info["imu_time_offset"] == pytest.approx(-0.02)
+    assert info["imu_time_offset_method"] == "override"
+    sync = SyncDiagnostics.load(Path(result.outputs[0]))
+    assert "--time-offset" in sync.time_offset_note and "suggest" in sync.time_offset_note
+    assert sync.time_offset_estimate_s == pytest.approx(-0.025, abs=1e-3)
+
+
+def test_rate_and_trims(dump: Path, tmp_path: Path) -> None:
+    plain = run_pipeline(dump, tmp_path / "a")
+    other = run_pipeline(dump, tmp_path / "b", hz=100, skip_front_s=2.0, skip_end_s=3.0)
+    with h5py.File(Path(other.outputs[0]) / "data.hdf5") as f:
+        np.testing.assert_allclose(np.diff(f["synced/time"]), 0.01, atol=1e-12)
+    assert plain.rows / 200 - other.rows / 100 == pytest.approx(5.0, abs=0.02)
+
+
+def test_imu_only_dump_gives_an_imu_only_recording(tmp_path: Path) -> None:
+    dump = crafted(tmp_path / "imu", pose_span=None, ronin=True)
+    result = run_pipeline(dump, tmp_path / "ds")
+    assert result.ground_truth_source is None
+    assert any("IMU-only" in w for w in result.warnings)
+    folder = Path(result.outputs[0])
+    info = json.loads((folder / "info.json").read_text())
+    assert info["type"] == "ronin-android" and info["gyro_bias_source"] == "gyro_uncalib"
+    np.testing.assert_allclose(info["imu_init_gyro_bias"], [0.01, -0.02, 0.03], atol=1e-6)
+    with h5py.File(folder / "data.hdf5") as f:
+        assert "pose" not in f
+        diff = np.asarray(f["synced/gyro_uncalib"]) - f["synced/gyro"]
+    np.testing.assert_allclose(diff, np.tile([0.01, -0.02, 0.03], (len(diff), 1)), atol=1e-6)
+
+
+def test_ground_truth_that_never_overlaps_is_a_sync_error(tmp_path: Path) -> None:
+    dump = crafted(tmp_path / "far", pose_span=(100.0, 130.0))
+    with pytest.raises(SyncError, match="never overlaps"):
+        run_pipeline(dump, tmp_path / "ds")
+    assert not (tmp_path / "ds").exists()
+    assert_one_line_error(cli(["run", dump, "-o", tmp_path / "ds"]), "never overlaps")
+
+
+def test_too_short_overlap_is_a_sync_error(tmp_path: Path) -> None:
+    dump = crafted(tmp_path / "short", pose_span=(12.0, 19.0))
+    assert_one_line_error(cli(["run", dump, "-o", tmp_path / "ds"]), "no segment of at least")
+
+
+def test_unreliable_offset_falls_back_to_zero_and_says_so(tmp_path: Path) -> None:
+    dump = crafted(tmp_path / "still", rotating=False)
+    result = run_pipeline(dump, tmp_path / "ds")
+    assert result.time_offset_method == "fallback_zero" and result.time_offset_s == 0.0
+    assert not result.time_offset_reliable
+    assert any("clock offset not estimated reliably" in w for w in result.warnings)
+    info = json.loads((Path(result.outputs[0]) / "info.json").read_text())
+    assert info["imu_time_offset_method"] == "fallback_zero"
+    assert info["imu_time_offset_reliable"] is False
+
+
+def test_crafted_dump_lands_in_a_z_up_world(tmp_path: Path) -> None:
+    result = run_pipeline(crafted(tmp_path / "yaw"), tmp_path / "ds")
+    folder = Path(result.outputs[0])
+    with h5py.File(folder / "data.hdf5") as f:
+        ori = np.asarray(f["pose/tango_ori"])
+        acce = np.asarray(f["synced/acce"])
+        pos = np.asarray(f["pose/tango_pos"])
+    world = quat.rotate(ori, acce).mean(axis=0)
+    np.testing.assert_allclose(world, [0, 0, 9.81], atol=0.02)
+    assert np.ptp(pos[:, 2]) < 1e-9 and np.ptp(pos[:, 0]) > 5  # walked along x, height fixed
+    assert abs(result.time_offset_s) < 1e-3
+
+
+# --- command line ------------------------------------------------------------------------------
+
+
+def test_cli_run_and_resample(dump: Path, tmp_path: Path) -> None:
+    result = cli(["run", dump, "-o", tmp_path / "ds"])
+    assert result.exit_code == 0, result.output
+    assert "walk" in result.stdout and "clock offset" in result.stdout
+    assert_one_line_error(cli(["run", dump, "-o", tmp_path / "ds"]), "already exists", "--force")
+    assert cli(["run", dump, "-o", tmp_path / "ds", "--force"]).exit_code == 0
+    rec = tmp_path / "rec"
+    assert cli(["ingest", dump, "-o", rec]).exit_code == 0
+    result = cli(["resample", rec, "-o", tmp_path / "ds2", "--hz", "100", "--time-offset", "0"])
+    assert result.exit_code == 0, result.output
+    info = json.loads((tmp_path / "ds2" / "walk" / "info.json").read_text())
+    assert info["grid_hz"] == 100.0 and info["imu_time_offset_method"] == "override"
+
+
+def test_cli_bad_input_is_one_line(dump: Path, tmp_path: Path) -> None:
+    assert_one_line_error(cli(["run", tmp_path / "missing", "-o", tmp_path / "o"]), "missing")
+    assert_one_line_error(cli(["run", dump, "-o", tmp_path / "o", "--hz", "0"]), "--hz")
+    assert_one_line_error(cli(["run", dump, "-o", tmp_path / "o", "--skip-front", "-1"]))
+    assert_one_line_error(cli(["resample", dump, "-o", tmp_path / "o"]), "not an ingested")
+    assert_one_line_error(
+        cli(["run", dump, "-o", tmp_path / "o", "--recipe", tmp_path / "none.toml"]), "recipe"
+    )
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("command", ["run", "resample"])
+def test_commands_document_themselves(command: str) -> None:
+    result = cli([command, "--help"])
+    assert result.exit_code == 0
+    for needle in ("Example", "--hz", "--time-offset", "--skip-front", "--skip-end", "--force"):
+        assert needle in result.stdout
+
+
+def test_cli_on_a_real_recording(tmp_path: Path) -> None:
+    dump = real_recording(REAL_NS)
+    result = cli(["run", dump, "-o", tmp_path / "ds"])
+    assert result.exit_code == 0, result.output
+    assert files_in(tmp_path / "ds" / REAL_NS) == OUTPUT_FILES
+    shutil.rmtree(tmp_path / "ds")

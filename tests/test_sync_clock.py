@@ -1,0 +1,245 @@
+"""Clock offset, frames and calibration figures on synthetic signals with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from collector import quat
+from collector.sync import calibration, clock, frames, rotations
+
+NS = 1_000_000_000
+#: The aligner must recover an injected offset to this (the issue's accuracy target is 1 ms).
+OFFSET_TOLERANCE_S = 0.5e-3
+#: A known fixed camera-to-IMU rotation is recovered to this (deg).
+ROTATION_TOLERANCE_DEG = 0.5
+#: A known gyro bias is recovered to this (rad/s).
+BIAS_TOLERANCE = 1e-3
+#: Orientation-error figures match their analytic values to this (deg).
+ORI_ERROR_TOLERANCE_DEG = 0.05
+GYRO_NOISE = 0.008
+POSE_NOISE_DEG = 0.1
+
+
+class Motion:
+    """A smooth random rotation: rotation vector = sum of sinusoids, known exactly in time."""
+
+    def __init__(self, seed: int, duration_s: float = 60.0, scale: float = 1.0) -> None:
+        rng = np.random.default_rng(seed)
+        self.f = rng.uniform(0.1, 2.5, (6, 3))
+        self.a = rng.uniform(0.05, 0.25, (6, 3)) * scale / (1 + self.f)
+        self.p = rng.uniform(0, 2 * math.pi, (6, 3))
+        self.t0 = 10**15
+        self.duration_s = duration_s
+        # dense truth at 2 kHz: orientation and body rates at midpoints
+        self.td = self.t0 + np.arange(0, round(duration_s * NS) + 1, 500_000, dtype=np.int64)
+        self.qd = self.q_at(self.td)
+        self.wd = quat.angular_velocity_body((self.td - self.t0) / NS, self.qd)
+        self.tm = (self.td[1:] + self.td[:-1]) // 2
+
+    def q_at(self, t_ns: np.ndarray) -> np.ndarray:
+        tau = (t_ns - self.t0)[:, None, None] / NS
+        r = np.sum(self.a * np.sin(2 * math.pi * self.f * tau + self.p), axis=1)
+        return quat.from_rotvec(r)
+
+    def gyro(self, rng: np.random.Generator, hz: float = 400.0, bias=(0.0, 0.0, 0.0)):
+        t = self.tm[0] + np.arange(0, self.tm[-1] - self.tm[0], round(NS / hz), dtype=np.int64)
+        w = np.column_stack([np.interp(t, self.tm, self.wd[:, i]) for i in range(3)])
+        return t, w + np.asarray(bias) + rng.normal(0, GYRO_NOISE, w.shape)
+
+    def poses(self, rng: np.random.Generator, hz: float, offset_s: float, start_s: float = 1.0):
+        t = self.t0 + np.arange(
+            round(start_s * NS), round((self.duration_s - 1) * NS), round(NS / hz), dtype=np.int64
+        )
+        noise = quat.from_rotvec(rng.normal(0, math.radians(POSE_NOISE_DEG), (len(t), 3)))
+        q = quat.multiply(self.q_at(t), noise)
+        return t + round(offset_s * NS), q
+
+
+@pytest.fixture(scope="module")
+def motion() -> Motion:
+    return Motion(seed=11)
+
+
+def estimate(gyro_t, gyro_w, pose_t, pose_q, search_s: float = 0.5) -> clock.OffsetEstimate:
+    return clock.estimate_offset(gyro_t, gyro_w, pose_t, pose_q, search_s=search_s, imu_gap_s=0.1)
+
+
+# --- clock offset ------------------------------------------------------------------------------
+
+
+@settings(max_examples=12, deadline=None)
+@given(offset_ms=st.floats(-400.0, 400.0), hz=st.sampled_from([30.0, 60.0]))
+def test_aligner_recovers_an_injected_offset(motion: Motion, offset_ms: float, hz: float) -> None:
+    rng = np.random.default_rng(int(abs(offset_ms) * 1000) % 2**32)
+    gt, gw = motion.gyro(rng)
+    pt, pq = motion.poses(rng, hz, offset_ms / 1e3)
+    est = estimate(gt, gw, pt, pq)
+    assert est.method == "xcorr" and est.reliable
+    assert abs(est.offset_s - offset_ms / 1e3) < OFFSET_TOLERANCE_S
+    assert est.confidence > 0.5
+
+
+def test_aligner_works_through_a_camera_rotation_and_recovers_it(motion: Motion) -> None:
+    rng = np.random.default_rng(1)
+    gt, gw = motion.gyro(rng, bias=(0.01, -0.02, 0.015))
+    pt, pq = motion.poses(rng, 30.0, -0.035)
+    q_sc = quat.from_axis_angle([0, 0, 1], -math.pi / 2)  # camera = sensor * q_SC
+    est = estimate(gt, gw, pt, quat.multiply(pq, q_sc))
+    assert abs(est.offset_s + 0.035) < OFFSET_TOLERANCE_S
+    assert est.fit is not None
+    q_cs = quat.from_matrix(est.fit.rotation)  # IMU vectors into the camera frame
+    assert quat.angle_deg(q_cs, quat.conjugate(q_sc)) < ROTATION_TOLERANCE_DEG
+    np.testing.assert_allclose(est.fit.bias, [0.01, -0.02, 0.015], atol=BIAS_TOLERANCE)
+
+
+def test_aligner_reports_the_correlation_curve(motion: Motion) -> None:
+    rng = np.random.default_rng(2)
+    gt, gw = motion.gyro(rng)
+    pt, pq = motion.poses(rng, 30.0, 0.020)
+    est = estimate(gt, gw, pt, pq)
+    lags = np.array(est.lags_s)
+    assert lags[0] == pytest.approx(-0.5) and lags[-1] == pytest.approx(0.5)
+    assert len(est.values) == len(lags)
+    assert abs(lags[int(np.argmax(est.values))] - 0.020) <= 0.005  # coarse peak on its grid
+
+
+def test_no_rotation_falls_back_to_zero() -> None:
+    rng = np.random.default_rng(3)
+    t = 10**15 + np.arange(0, 30 * NS, 2_500_000, dtype=np.int64)
+    gw = rng.normal(0, GYRO_NOISE, (len(t), 3))
+    pt = 10**15 + np.arange(NS, 29 * NS, 33_333_333, dtype=np.int64)
+    pq = quat.from_rotvec(rng.normal(0, 1e-4, (len(pt), 3)))
+    est = estimate(t, gw, pt + 40_000_000, pq)
+    assert est.method == "fallback_zero" and not est.reliable
+    assert est.offset_ns == 0 and est.confidence == 0.0
+    assert "too little rotation" in est.note
+
+
+def test_unrelated_ground_truth_is_not_trusted(motion: Motion) -> None:
+    rng = np.random.default_rng(4)
+    gt, gw = motion.gyro(rng)
+    other = Motion(seed=99)
+    pt, pq = other.poses(rng, 30.0, 0.0)
+    est = estimate(gt, gw, pt, pq)
+    assert est.method == "fallback_zero" and not est.reliable and est.offset_ns == 0
+
+
+def test_offset_beyond_the_search_range_is_not_trusted(motion: Motion) -> None:
+    rng = np.random.default_rng(5)
+    gt, gw = motion.gyro(rng)
+    pt, pq = motion.poses(rng, 30.0, 0.35)
+    est = estimate(gt, gw, pt, pq, search_s=0.2)
+    assert est.method == "fallback_zero" and not est.reliable
+
+
+def test_too_little_overlap_falls_back(motion: Motion) -> None:
+    rng = np.random.default_rng(6)
+    gt, gw = motion.gyro(rng)
+    pt, pq = motion.poses(rng, 30.0, 0.0)
+    keep = pt > gt[-1] - 2 * NS
+    est = estimate(gt, gw, pt[keep], pq[keep])
+    assert est.method == "fallback_zero" and "overlap" in est.note
+
+
+# --- frames ------------------------------------------------------------------------------------
+
+
+def test_kabsch_recovers_a_rotation_and_bias() -> None:
+    rng = np.random.default_rng(7)
+    r = quat.to_matrix(quat.normalize(rng.normal(size=4)))
+    src = rng.normal(size=(500, 3))
+    bias = np.array([0.1, -0.2, 0.05])
+    dst = (src - bias) @ r.T + rng.normal(0, 1e-3, (500, 3))
+    r_fit, b_fit = rotations.fit_rotation_bias(src, dst)
+    np.testing.assert_allclose(r_fit, r, atol=1e-3)
+    np.testing.assert_allclose(b_fit, bias, atol=1e-3)
+    assert np.linalg.det(r_fit) == pytest.approx(1.0)
+
+
+def test_arcore_y_up_world_becomes_z_up_by_x90() -> None:
+    q_yup = quat.from_axis_angle([1, 0, 0], -math.pi / 2)  # some device attitude in a Y-up world
+    acce = quat.rotate(quat.conjugate(q_yup), np.array([0.0, 9.81, 0.0]))[None].repeat(100, 0)
+    up = frames.find_up(frames.world_acce_sum(np.repeat(q_yup[None], 100, 0), acce), 100)
+    assert up.snapped and up.tilt_deg < 1e-6
+    np.testing.assert_allclose(up.adopted, [0, 1, 0], atol=1e-12)
+    expect = quat.from_axis_angle([1, 0, 0], math.pi / 2)
+    assert quat.angle_deg(up.q_out_from_pose, expect) < 1e-9
+    np.testing.assert_allclose(quat.rotate(up.q_out_from_pose, [1.0, 2.0, 3.0]), [1, -3, 2])
+
+
+def test_up_axis_snaps_within_threshold_and_records_the_tilt() -> None:
+    tilted = quat.rotate(quat.from_axis_angle([1, 0, 0], math.radians(3)), np.array([0, 0, 9.81]))
+    up = frames.find_up(tilted * 10, 10)
+    assert up.snapped and up.tilt_deg == pytest.approx(3.0, abs=1e-6)
+    assert quat.angle_deg(up.q_out_from_pose, quat.IDENTITY) < 1e-9
+    far = quat.rotate(quat.from_axis_angle([1, 0, 0], math.radians(30)), np.array([0, 0, 9.81]))
+    up = frames.find_up(far * 10, 10)
+    assert not up.snapped
+    np.testing.assert_allclose(quat.rotate(up.q_out_from_pose, up.measured), [0, 0, 1], atol=1e-9)
+
+
+# --- calibration -------------------------------------------------------------------------------
+
+
+def test_static_stretch_gives_the_bias_and_ignores_motion_onset() -> None:
+    rng = np.random.default_rng(8)
+    t = 10**15 + np.arange(0, 20 * NS, 2_500_000, dtype=np.int64)
+    tau = (t - t[0]) / NS
+    bias = np.array([0.012, -0.008, 0.02])
+    ramp = np.clip((tau - 4.0) / 2.0, 0, 1) ** 3  # slow onset of motion after 4 s still
+    motion = ramp[:, None] * np.sin(2 * math.pi * 1.5 * tau)[:, None] * [0.3, 0.5, 0.2]
+    gyro = bias + motion + rng.normal(0, GYRO_NOISE, (len(t), 3))
+    acce = np.array([0, 0, 9.81]) + 3 * motion + rng.normal(0, 0.05, (len(t), 3))
+    st_ = calibration.find_static_stretch(t, gyro, t, acce, 1.0)
+    assert st_ is not None
+    assert st_.start_ns - t[0] < 1 * NS and st_.end_ns - t[0] < 5 * NS
+    np.testing.assert_allclose(st_.gyro_mean, bias, atol=BIAS_TOLERANCE)
+
+
+def test_no_static_stretch_while_moving(motion: Motion) -> None:
+    rng = np.random.default_rng(9)
+    t, w = motion.gyro(rng)
+    acce = np.array([0, 0, 9.81]) + rng.normal(0, 0.5, w.shape)
+    assert calibration.find_static_stretch(t, w, t, acce, 1.0) is None
+
+
+def test_grv_error_is_the_end_drift_after_start_alignment() -> None:
+    n = 1000
+    gt = quat.multiply(quat.from_axis_angle([0, 0, 1], 0.7), np.repeat(quat.IDENTITY[None], n, 0))
+    drift = quat.from_rotvec(np.outer(np.linspace(0, math.radians(5), n), [0, 0, 1]))
+    grv = quat.multiply(quat.from_axis_angle([0, 1, 0], 1.1), drift)  # other world, drifting yaw
+    err = calibration.grv_ori_error(gt, grv, quat.IDENTITY)
+    assert err == pytest.approx(5.0, abs=ORI_ERROR_TOLERANCE_DEG)
+
+
+def test_gyro_integration_error_is_zero_for_a_true_gyro_and_grows_with_bias(
+    motion: Motion,
+) -> None:
+    t = motion.t0 + np.arange(NS, 50 * NS, 5_000_000, dtype=np.int64)
+    gt = motion.q_at(t)
+    w = np.column_stack([np.interp(t, motion.tm, motion.wd[:, i]) for i in range(3)])
+    assert calibration.gyro_integration_error(t, w, gt, quat.IDENTITY) < 0.1
+    biased = w + np.array([0.0, 0.0, 0.01])
+    err = calibration.gyro_integration_error(t, biased, gt, quat.IDENTITY)
+    assert err == pytest.approx(math.degrees(0.01 * 49), rel=0.15)
+
+
+def test_pairwise_product_equals_the_sequential_product() -> None:
+    rng = np.random.default_rng(10)
+    q = quat.normalize(rng.normal(size=(37, 4)))
+    seq = quat.IDENTITY
+    for x in q:  # test oracle only
+        seq = quat.multiply(seq, x)
+    assert quat.angle_deg(rotations.product(q), seq) < 1e-6
+
+
+def test_integration_of_a_constant_rate() -> None:
+    t = np.linspace(0, 2.0, 401)
+    w = np.tile([0.0, 0.0, math.pi / 2], (401, 1))
+    end = rotations.integrate_body_rates(t, w, quat.IDENTITY)
+    assert quat.angle_deg(end, quat.from_axis_angle([0, 0, 1], math.pi)) < 1e-6

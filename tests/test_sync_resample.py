@@ -1,0 +1,229 @@
+"""Resampling onto the exact grid, and gap/segment planning: unit and property tests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from collector import quat
+from collector.errors import SyncError
+from collector.sync.resample import grid, interp_linear, interp_slerp, period_ns
+from collector.sync.segments import find_gaps, plan_segments
+
+#: Interpolation at the source's own sample times reproduces it to rounding.
+REPRODUCE_TOLERANCE = 1e-9
+#: Quaternion outputs have unit norm to rounding.
+UNIT_NORM_TOLERANCE = 1e-12
+#: Rotating then interpolating equals interpolating then rotating, to rounding (deg).
+COMMUTE_TOLERANCE_DEG = 1e-4  # angle_deg resolves ~2.4e-6 deg (arccos near 1)
+NS = 1_000_000_000
+
+times_st = st.lists(
+    st.integers(min_value=1_000_000, max_value=50_000_000), min_size=2, max_size=40
+).map(lambda steps: np.cumsum(np.array([10**15, *steps], dtype=np.int64)))
+
+
+def random_quats(rng: np.random.Generator, n: int) -> np.ndarray:
+    return quat.normalize(rng.normal(size=(n, 4)))
+
+
+def smooth_quats(rng: np.random.Generator, n: int) -> np.ndarray:
+    """A random walk of small rotations: neighbours well under 180 deg apart."""
+    steps = quat.from_rotvec(rng.normal(scale=0.3, size=(n, 3)))
+    q = np.empty((n, 4))
+    q[0] = random_quats(rng, 1)[0]
+    for i in range(1, n):  # test data only
+        q[i] = quat.multiply(q[i - 1], steps[i])
+    return q
+
+
+# --- grid --------------------------------------------------------------------------------------
+
+
+def test_period_is_exact_integer_nanoseconds() -> None:
+    assert period_ns(200.0) == 5_000_000
+    assert period_ns(100.0) == 10_000_000
+    with pytest.raises(SyncError):
+        period_ns(0.0)
+
+
+@given(
+    start=st.integers(min_value=0, max_value=2**60),
+    length=st.integers(min_value=0, max_value=10**10),
+    step=st.sampled_from([5_000_000, 2_500_000, 10_000_000, 3_333_333]),
+)
+def test_grid_is_an_exact_integer_range_inside_the_span(start: int, length: int, step: int) -> None:
+    t = grid(start, start + length, step)
+    assert t.dtype == np.int64
+    if len(t):
+        assert t[0] >= start and t[-1] <= start + length
+        assert np.all(np.diff(t) == step)
+        assert np.all(t % step == 0)  # multiples of the period: segments of a recording align
+        assert t[0] - start < step and start + length - t[-1] < step
+
+
+# --- linear ------------------------------------------------------------------------------------
+
+
+@given(times_st, st.integers(0, 2**32 - 1))
+def test_linear_reproduces_input_at_source_times(t: np.ndarray, seed: int) -> None:
+    v = np.random.default_rng(seed).normal(size=(len(t), 3))
+    out = interp_linear(t, v, t)
+    np.testing.assert_allclose(out, v, atol=REPRODUCE_TOLERANCE, rtol=0)
+
+
+@given(times_st, st.floats(-5, 5), st.floats(-5, 5))
+def test_linear_is_exact_for_linear_signals(t: np.ndarray, a: float, b: float) -> None:
+    rel = (t - t[0]).astype(np.float64) / NS
+    v = (a + b * rel)[:, None]
+    dst = np.linspace(t[0], t[-1], 57).astype(np.int64)
+    out = interp_linear(t, v, dst)
+    expect = a + b * (dst - t[0]).astype(np.float64) / NS
+    np.testing.assert_allclose(out[:, 0], expect, atol=1e-9)
+
+
+def test_linear_refuses_to_extrapolate() -> None:
+    t = np.array([0, 10, 20], dtype=np.int64) + 10**15
+    v = np.zeros((3, 3))
+    with pytest.raises(SyncError, match="extrapolate"):
+        interp_linear(t, v, np.array([t[0] - 1]))
+    with pytest.raises(SyncError, match="extrapolate"):
+        interp_linear(t, v, np.array([t[-1] + 1]))
+
+
+def test_linear_keeps_nanosecond_precision_on_large_stamps() -> None:
+    # epoch-ns stamps (1.7e18) are beyond float64's integer precision; weights must still be exact
+    t0 = 1_724_943_314_323_000_064
+    t = np.array([t0, t0 + 1000], dtype=np.int64)
+    v = np.array([[0.0], [1000.0]])
+    out = interp_linear(t, v, np.array([t0 + 1, t0 + 999], dtype=np.int64))
+    np.testing.assert_allclose(out[:, 0], [1.0, 999.0], atol=1e-9)
+
+
+# --- slerp -------------------------------------------------------------------------------------
+
+
+@given(times_st, st.integers(0, 2**32 - 1))
+def test_slerp_reproduces_input_at_source_times(t: np.ndarray, seed: int) -> None:
+    q = random_quats(np.random.default_rng(seed), len(t))
+    out = interp_slerp(t, q, t)
+    assert np.all(quat.angle_deg(out, q) < 1e-5)
+
+
+@settings(max_examples=50)
+@given(times_st, st.integers(0, 2**32 - 1))
+def test_slerp_commutes_with_a_global_rotation(t: np.ndarray, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    q = smooth_quats(rng, len(t))
+    r = random_quats(rng, 1)[0]
+    dst = np.sort(rng.integers(t[0], t[-1] + 1, 31)).astype(np.int64)
+    left = interp_slerp(t, quat.multiply(r, q), dst)
+    right = quat.multiply(r, interp_slerp(t, q, dst))
+    assert np.all(quat.angle_deg(left, right) < COMMUTE_TOLERANCE_DEG)
+    # and on the right (a fixed body-frame rotation, like camera-to-IMU)
+    left = interp_slerp(t, quat.multiply(q, r), dst)
+    right = quat.multiply(interp_slerp(t, q, dst), r)
+    assert np.all(quat.angle_deg(left, right) < COMMUTE_TOLERANCE_DEG)
+
+
+@given(times_st, st.integers(0, 2**32 - 1))
+def test_slerp_output_is_unit_and_sign_continuous(t: np.ndarray, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    q = smooth_quats(rng, len(t))
+    q *= rng.choice([-1.0, 1.0], (len(t), 1))  # random signs, as recorders write them
+    dst = np.linspace(t[0], t[-1], 200).astype(np.int64)
+    out = interp_slerp(t, q, dst)
+    np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=UNIT_NORM_TOLERANCE)
+    assert np.all(np.einsum("ij,ij->i", out[1:], out[:-1]) > 0)
+
+
+def test_slerp_midpoint_takes_the_shorter_arc() -> None:
+    t = np.array([0, 2], dtype=np.int64)
+    a = quat.IDENTITY
+    b = -quat.from_axis_angle([0, 0, 1], np.radians(40))  # same rotation as +40 deg, other sign
+    mid = interp_slerp(t, np.vstack([a, b]), np.array([1], dtype=np.int64))
+    expect = quat.from_axis_angle([0, 0, 1], np.radians(20))
+    assert quat.angle_deg(mid[0], expect) < 1e-9
+
+
+def test_slerp_refuses_to_extrapolate() -> None:
+    t = np.array([0, 10], dtype=np.int64)
+    with pytest.raises(SyncError, match="extrapolate"):
+        interp_slerp(t, np.vstack([quat.IDENTITY, quat.IDENTITY]), np.array([11]))
+
+
+# --- gaps and segments -------------------------------------------------------------------------
+
+STEP = 5_000_000
+
+
+def regular(start_s: float, end_s: float, hz: float) -> np.ndarray:
+    return np.arange(round(start_s * NS), round(end_s * NS) + 1, round(NS / hz), dtype=np.int64)
+
+
+def plan(streams: dict[str, np.ndarray], gaps: dict[str, float], **kw: float) -> object:
+    args = {"margin_s": 0.05, "skip_front_s": 0.0, "skip_end_s": 0.0, "min_s": 10.0} | kw
+    return plan_segments(
+        streams,
+        {k: round(v * NS) for k, v in gaps.items()},
+        step_ns=STEP,
+        margin_ns=round(args["margin_s"] * NS),
+        skip_front_ns=round(args["skip_front_s"] * NS),
+        skip_end_ns=round(args["skip_end_s"] * NS),
+        min_length_ns=round(args["min_s"] * NS),
+    )
+
+
+def test_find_gaps_reports_last_before_and_first_after() -> None:
+    t = np.concatenate([regular(0, 1, 100), regular(1.5, 2, 100)])
+    gaps = find_gaps("imu", t, round(0.1 * NS))
+    assert len(gaps) == 1
+    assert gaps[0].start_ns == round(1.0 * NS) and gaps[0].end_ns == round(1.5 * NS)
+    assert gaps[0].gap_s == pytest.approx(0.5)
+
+
+def test_common_span_with_margin_and_grid_alignment() -> None:
+    p = plan({"a": regular(0.0011, 60, 400), "b": regular(2.0, 58.0, 30)}, {"a": 0.1, "b": 0.5})
+    assert len(p.kept) == 1 and not p.splits
+    seg = p.kept[0]
+    assert seg.start_ns >= 2.05 * NS and seg.end_ns <= 57.95 * NS
+    assert seg.start_ns % STEP == 0 and seg.end_ns % STEP == 0
+
+
+def test_pose_gap_longer_than_threshold_splits_and_shorter_bridges() -> None:
+    pose = np.concatenate([regular(0, 30, 30), regular(30.4, 50, 30), regular(51, 80, 30)])
+    p = plan({"imu": regular(0, 80, 400), "pose": pose}, {"imu": 0.1, "pose": 0.5})
+    assert len(p.splits) == 1 and p.splits[0].stream == "pose"  # 0.4 s bridged, 1 s split
+    assert len(p.kept) == 2
+    assert p.kept[0].end_ns < 50 * NS < 51 * NS < p.kept[1].start_ns
+
+
+def test_short_segments_are_dropped_with_a_reason() -> None:
+    imu = np.concatenate([regular(0, 30, 400), regular(30.2, 35, 400), regular(35.5, 70, 400)])
+    p = plan({"imu": imu}, {"imu": 0.1})
+    assert len(p.kept) == 2 and len(p.dropped) == 1
+    span, reason = p.dropped[0]
+    assert "min_segment_s" in reason
+    assert span.start_ns == round(30.2 * NS)
+
+
+def test_trims_apply_to_each_segment() -> None:
+    imu = np.concatenate([regular(0, 30, 400), regular(31, 60, 400)])
+    p = plan({"imu": imu}, {"imu": 0.1}, skip_front_s=2.0, skip_end_s=3.0)
+    assert [round(s.start_ns / NS, 2) for s in p.kept] == [2.05, 33.05]
+    assert [round(s.end_ns / NS, 2) for s in p.kept] == [26.95, 56.95]
+
+
+def test_overlapping_gaps_of_several_streams_merge() -> None:
+    a = np.concatenate([regular(0, 20, 400), regular(21, 60, 400)])
+    b = np.concatenate([regular(0, 20.5, 30), regular(22, 60, 30)])
+    p = plan({"a": a, "b": b}, {"a": 0.1, "b": 0.5})
+    assert len(p.kept) == 2
+    assert p.kept[1].start_ns >= 22 * NS
+
+
+def test_no_common_span_gives_no_plan() -> None:
+    p = plan({"a": regular(0, 10, 100), "b": regular(20, 30, 100)}, {"a": 0.1, "b": 0.1})
+    assert p.common is None and not p.kept

@@ -1,0 +1,267 @@
+"""Writers: one round-trip test class per output format, plus each format's contract."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from collector.errors import UsageError
+from collector.ingest import read_dump
+from collector.recipe import default_recipe
+from collector.recording import Recording
+from collector.schemas import registry
+from collector.simulate import simulate
+from collector.sync.compile import CompiledSegment, compile_recording
+from collector.writers.base import Writer, get_writer, registered
+from collector.writers.imunet_csv import DECIMALS
+from collector.writers.info import RoninInfo
+from collector.writers.parquet import CompiledParquetRow, read_info
+from tests.loaders import ronin_glob_speed
+
+#: The CSV rounds to DECIMALS decimals; reading back is within half a unit of the last one.
+CSV_TOLERANCE = 0.5 * 10.0**-DECIMALS * 1.0001
+#: Keys RoNIN's loader reads from info.json (FORMATS.md section 3).
+RONIN_INFO_KEYS = {
+    "imu_init_gyro_bias",
+    "imu_acce_bias",
+    "imu_acce_scale",
+    "start_calibration",
+    "gyro_integration_error",
+    "grv_ori_error",
+    "ekf_ori_error",
+    "device",
+}
+IMUNET_COLUMNS = (
+    ["time"]
+    + [f"{g}_{a}" for g in ("gyro", "acce", "linacce", "grav", "magnet", "pos") for a in "xyz"]
+    + [f"{g}_{a}" for g in ("ori", "rv") for a in "wxyz"]
+)
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> Recording:
+    dump = tmp_path_factory.mktemp("writers") / "walk"
+    simulate(dump, minutes=0.75, seed=31, pose_hz=30, time_offset_ms=15.0)
+    return read_dump(dump)
+
+
+@pytest.fixture(scope="module")
+def segment(recording: Recording) -> CompiledSegment:
+    return compile_recording(recording, default_recipe("arcore-android")).segments[0]
+
+
+@pytest.fixture(scope="module")
+def imu_only(recording: Recording) -> CompiledSegment:
+    streams = {k: v for k, v in recording.streams.items() if not k.startswith("pose")}
+    rec = replace(recording, streams=streams)
+    return compile_recording(rec, default_recipe("arcore-android")).segments[0]
+
+
+def expected_arrays(seg: CompiledSegment, keys: frozenset[str] | None = None) -> dict:
+    arrays = {"t_ns": seg.t_ns, **seg.synced}
+    if seg.tango_pos is not None:
+        arrays["tango_pos"] = seg.tango_pos
+        arrays["tango_ori"] = seg.tango_ori
+    if keys is not None:
+        arrays = {k: v for k, v in arrays.items() if k in keys}
+    return arrays
+
+
+class WriterRoundTrip:
+    """Write a compiled segment, read it back with the writer, compare. One subclass per format."""
+
+    writer_name: str
+    atol: float = 0.0
+    #: Arrays the format holds (None: everything the segment has).
+    holds: frozenset[str] | None = None
+    #: Arrays the format adds, computed from the others (checked by their own tests).
+    derived: frozenset[str] = frozenset()
+
+    @property
+    def writer(self) -> Writer:
+        return get_writer(self.writer_name)
+
+    def prepare(self, seg: CompiledSegment, folder: Path) -> None:
+        """Files the format's reader needs beside its own (none by default)."""
+
+    def check(self, seg: CompiledSegment, folder: Path) -> None:
+        folder.mkdir()
+        self.prepare(seg, folder)
+        written = self.writer.write(seg, folder)
+        assert written and all(p.is_file() for p in written)
+        assert {str(p.relative_to(folder)) for p in written} == set(self.writer.files)
+        back = self.writer.read(folder)
+        expect = expected_arrays(seg, self.holds)
+        assert set(back) - self.derived == set(expect)
+        np.testing.assert_array_equal(back["t_ns"], seg.t_ns)
+        for key, values in expect.items():
+            assert back[key].shape == values.shape, key
+            np.testing.assert_allclose(back[key], values, atol=self.atol, rtol=0, err_msg=key)
+
+    def test_round_trip(self, segment: CompiledSegment, tmp_path: Path) -> None:
+        self.check(segment, tmp_path / "out")
+
+    def test_round_trip_without_ground_truth(
+        self, imu_only: CompiledSegment, tmp_path: Path
+    ) -> None:
+        self.check(imu_only, tmp_path / "out")
+
+    def test_is_registered(self) -> None:
+        assert type(self.writer) is registered()[self.writer_name]
+
+
+class TestRoninHdf5(WriterRoundTrip):
+    writer_name = "ronin"
+
+    def prepare(self, seg: CompiledSegment, folder: Path) -> None:
+        seg.info.save(folder)  # synced/time is relative to info.json's imu_reference_time
+
+
+class TestParquet(WriterRoundTrip):
+    writer_name = "parquet"
+    derived = frozenset(("world_ori", "world_gyro", "world_acce"))
+
+
+class TestImunetCsv(WriterRoundTrip):
+    writer_name = "imunet"
+    atol = CSV_TOLERANCE
+    holds = frozenset(
+        ("t_ns", "gyro", "acce", "linacce", "grav", "magnet", "game_rv", "tango_pos", "tango_ori")
+    )
+
+
+# --- format contracts --------------------------------------------------------------------------
+
+
+def write_all(seg: CompiledSegment, folder: Path) -> Path:
+    folder.mkdir()
+    for name in registered():
+        get_writer(name).write(seg, folder)
+    seg.info.save(folder)
+    return folder
+
+
+def test_hdf5_holds_every_dataset_of_the_contract(segment: CompiledSegment, tmp_path: Path) -> None:
+    folder = write_all(segment, tmp_path / "c")
+    n = len(segment.t_ns)
+    with h5py.File(folder / "data.hdf5", "r") as f:
+        for key, width in [
+            ("synced/time", None),
+            ("synced/gyro_uncalib", 3),
+            ("synced/gyro", 3),
+            ("synced/acce", 3),
+            ("synced/game_rv", 4),
+            ("synced/linacce", 3),
+            ("synced/magnet", 3),
+            ("synced/grav", 3),
+            ("synced/gravity", 3),
+            ("pose/tango_pos", 3),
+            ("pose/tango_ori", 4),
+            ("pose/ekf_ori", 4),
+        ]:
+            assert key in f, key
+            assert f[key].shape == ((n,) if width is None else (n, width)), key
+            assert f[key].dtype == np.float64
+        np.testing.assert_array_equal(f["synced/grav"], f["synced/gravity"])
+        assert f["pose/ekf_ori"].attrs["placeholder"]
+        time = np.asarray(f["synced/time"])
+        assert time[0] == 0.0
+        np.testing.assert_allclose(np.diff(time), 0.005, atol=1e-12)
+
+
+def test_info_json_has_every_key_the_loader_reads(segment: CompiledSegment, tmp_path: Path) -> None:
+    folder = write_all(segment, tmp_path / "c")
+    info = json.loads((folder / "info.json").read_text())
+    assert RONIN_INFO_KEYS <= set(info)
+    assert info["start_calibration"] == [1.0, 0.0, 0.0, 0.0]
+    assert info["imu_acce_bias"] == [0.0, 0.0, 0.0] and info["imu_acce_scale"] == [1.0, 1.0, 1.0]
+    assert len(info["imu_init_gyro_bias"]) == 3
+    assert info["length"] == pytest.approx((segment.t_ns[-1] - segment.t_ns[0]) / 1e9)
+    RoninInfo.model_validate(info)
+    # the loader's arithmetic on the gyro reproduces synced/gyro
+    with h5py.File(folder / "data.hdf5", "r") as f:
+        loader_gyro = f["synced/gyro_uncalib"] - np.array(info["imu_init_gyro_bias"])
+        np.testing.assert_allclose(loader_gyro, f["synced/gyro"], atol=1e-12)
+
+
+def test_imu_stays_in_the_device_frame(segment: CompiledSegment, tmp_path: Path) -> None:
+    folder = write_all(segment, tmp_path / "c")
+    with h5py.File(folder / "data.hdf5", "r") as f:
+        acce = np.asarray(f["synced/acce"])
+        grav = np.asarray(f["synced/grav"])
+    # a phone held tilted in portrait: gravity mostly along device +Y/+Z, not a world axis
+    np.testing.assert_allclose(acce.mean(0), grav.mean(0), atol=0.3)
+    assert abs(acce.mean(0)[1]) > 3.0
+
+
+def test_imu_only_output_has_no_pose(imu_only: CompiledSegment, tmp_path: Path) -> None:
+    folder = write_all(imu_only, tmp_path / "c")
+    with h5py.File(folder / "data.hdf5", "r") as f:
+        assert "pose" not in f and "synced/gyro_uncalib" in f
+    info = json.loads((folder / "info.json").read_text())
+    assert info["ground_truth_source"] is None and info["grv_ori_error"] is None
+    assert any("IMU-only" in n for n in info["notices"])
+    cols = pd.read_csv(folder / "processed" / "data.csv", nrows=1).columns
+    assert "pos_x" not in cols and "gyro_x" in cols
+
+
+def test_parquet_metadata_and_columns_follow_the_schema(
+    segment: CompiledSegment, tmp_path: Path
+) -> None:
+    folder = write_all(segment, tmp_path / "c")
+    assert read_info(folder / "data.parquet") == json.loads((folder / "info.json").read_text())
+    table = pq.read_table(folder / "data.parquet")
+    fields = CompiledParquetRow.model_fields
+    assert set(table.column_names) <= set(fields)
+    required = {k for k, f in fields.items() if f.is_required()}
+    assert required <= set(table.column_names)
+    CompiledParquetRow.model_validate(table.slice(0, 1).to_pylist()[0])
+    assert table.schema.field("t_ns").type == "int64"
+
+
+def test_parquet_world_columns_equal_the_ronin_loader(
+    segment: CompiledSegment, tmp_path: Path
+) -> None:
+    folder = write_all(segment, tmp_path / "c")
+    loaded = ronin_glob_speed(folder)
+    df = pq.read_table(folder / "data.parquet").to_pandas()
+    world = df[[f"world_{g}_{a}" for g in ("gyro", "acce") for a in "xyz"]].to_numpy()
+    np.testing.assert_allclose(world, loaded.features, atol=1e-9)
+    ori = df[[f"world_ori_{a}" for a in "wxyz"]].to_numpy()
+    np.testing.assert_allclose(np.abs(np.sum(ori * loaded.orientations, 1)), 1.0, atol=1e-9)
+
+
+def test_csv_has_the_imunet_layout(segment: CompiledSegment, tmp_path: Path) -> None:
+    folder = write_all(segment, tmp_path / "c")
+    path = folder / "processed" / "data.csv"
+    assert path.read_text().splitlines()[0].startswith(",time,gyro_x,gyro_y,gyro_z,acce_x")
+    df = pd.read_csv(path)
+    assert df.columns[0] == "Unnamed: 0"
+    assert list(df.columns[1:]) == IMUNET_COLUMNS
+    assert df["time"].dtype == np.int64
+    np.testing.assert_array_equal(df["time"].to_numpy(), segment.t_ns)
+    np.testing.assert_allclose(
+        df[["gyro_x", "gyro_y", "gyro_z"]].to_numpy(), segment.synced["gyro"], atol=CSV_TOLERANCE
+    )
+    np.testing.assert_allclose(
+        df[["rv_w", "rv_x", "rv_y", "rv_z"]].to_numpy(), segment.synced["game_rv"], atol=1e-8
+    )
+
+
+def test_unknown_format_lists_the_registered_ones() -> None:
+    with pytest.raises(UsageError, match="ronin, parquet, imunet"):
+        get_writer("matlab")
+
+
+def test_output_contracts_are_registered_schemas() -> None:
+    # tests/test_schemas.py keeps every registered schema file current
+    reg = registry()
+    assert reg["info.schema.json"] is RoninInfo
+    assert reg["compiled_parquet.schema.json"] is CompiledParquetRow

@@ -12,7 +12,6 @@ recording are refused without ``force`` (checked before any work) and replaced w
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
 from collections.abc import Callable, Sequence
@@ -31,8 +30,6 @@ from collector.sync.compile import CompiledRecording, compile_recording
 from collector.writers import DEFAULT_FORMATS
 from collector.writers.info import INFO_NAME
 
-#: Permissions of the output folders (a temporary folder is created private).
-OUTPUT_DIR_MODE = 0o755
 SYNC_FLAGS = {
     "hz": "--hz",
     "time_offset_s": "--time-offset",
@@ -181,7 +178,6 @@ def write_compiled(
     with ExitStack() as stack:  # every folder is renamed into place only if all succeed
         for seg, out in zip(compiled.segments, outputs, strict=True):
             tmp = stack.enter_context(atomic_dir(out, force=force))
-            os.chmod(tmp, OUTPUT_DIR_MODE)  # mkdtemp makes it private; datasets are shared
             for writer in writers:
                 writer.write(seg, tmp)
             seg.info.save(tmp)

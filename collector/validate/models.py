@@ -1,0 +1,210 @@
+"""``report.json``: the typed result of ``collector validate``, exported as JSON Schema.
+
+A :class:`Report` covers one recording (raw dump, ingested or compiled); a :class:`DatasetReport`
+summarises a dataset folder of compiled recordings and links each recording's own report.
+Check ids form a closed set (:data:`CHECK_IDS`), documented in :mod:`collector.validate.checks`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, PrivateAttr
+
+REPORT_JSON = "report.json"
+REPORT_HTML = "report.html"
+
+Status = Literal["pass", "warn", "fail", "skip"]
+Verdict = Literal["pass", "warn", "fail"]
+InputKind = Literal["raw_dump", "recording", "compiled"]
+Section = Literal["input", "stream", "imu", "ground_truth", "sync"]
+
+#: Every check id, with its section. Adding a check means adding it here (the schema lists them).
+CHECK_IDS: dict[str, Section] = {
+    # input: the files themselves
+    "readable": "input",
+    "compiled_contract": "input",
+    "grid_uniform": "input",
+    # per stream
+    "rate": "stream",
+    "jitter": "stream",
+    "gaps": "stream",
+    "duplicates": "stream",
+    "backwards": "stream",
+    "dropped": "stream",
+    "non_finite": "stream",
+    "saturation": "stream",
+    "quaternion_norm": "stream",
+    # IMU sanity
+    "gravity_at_rest": "imu",
+    "static_start": "imu",
+    "gyro_bias": "imu",
+    # ground truth
+    "gt_source": "ground_truth",
+    "gt_tracking_gaps": "ground_truth",
+    "gt_jumps": "ground_truth",
+    "gt_speed": "ground_truth",
+    "gt_path_length": "ground_truth",
+    # synchronisation and frames
+    "clock_offset": "sync",
+    "camera_to_imu": "sync",
+    "grv_drift": "sync",
+    "world_gravity": "sync",
+    "world_gyro": "sync",
+    "resample_residual": "sync",
+}
+
+CheckId = Literal[
+    "readable",
+    "compiled_contract",
+    "grid_uniform",
+    "rate",
+    "jitter",
+    "gaps",
+    "duplicates",
+    "backwards",
+    "dropped",
+    "non_finite",
+    "saturation",
+    "quaternion_norm",
+    "gravity_at_rest",
+    "static_start",
+    "gyro_bias",
+    "gt_source",
+    "gt_tracking_gaps",
+    "gt_jumps",
+    "gt_speed",
+    "gt_path_length",
+    "clock_offset",
+    "camera_to_imu",
+    "grv_drift",
+    "world_gravity",
+    "world_gyro",
+    "resample_residual",
+]
+
+STATUS_ORDER: dict[str, int] = {"fail": 0, "warn": 1, "pass": 2, "skip": 3}
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Check(Strict):
+    """One quality check: what was measured, against what, and the verdict in one line."""
+
+    id: CheckId
+    section: Section
+    stream: str | None = Field(None, description="Canonical stream name for per-stream checks")
+    status: Status
+    value: float | int | str | None = Field(None, description="The measured value")
+    threshold: float | None = Field(None, description="The limit the value was judged against")
+    unit: str = ""
+    message: str = Field(description="One line for a person")
+    details: dict[str, JsonValue] = Field(
+        default_factory=dict, description="Extra figures, e.g. gap locations [[start_s, len_s]]"
+    )
+
+    @property
+    def label(self) -> str:
+        return f"{self.stream} {self.id}" if self.stream else self.id
+
+
+class Report(Strict):
+    """``report.json`` of one recording."""
+
+    format: Literal["collector-validation-report"] = "collector-validation-report"
+    format_version: int = 1
+    status: Verdict = Field(description="fail if any check failed, else warn if any warned")
+    recording: str = Field(description="Recording name")
+    input_kind: InputKind
+    input_path: str = Field(description="Absolute path of the validated input")
+    layout: str | None = None
+    recipe: str = Field(description="Name of the recipe whose thresholds were applied")
+    generated_at: str = Field(description="UTC time, ISO 8601")
+    tool_version: str
+    duration_s: float | None = Field(None, description="IMU span of the input")
+    counts: dict[Status, int] = Field(description="Number of checks per status")
+    checks: list[Check]
+    notes: list[str] = Field(default_factory=list, description="Ingest warnings and remarks")
+    figures: list[str] = Field(default_factory=list, description="Figures in report.html")
+
+    def failed(self) -> list[Check]:
+        return [c for c in self.checks if c.status == "fail"]
+
+    def warned(self) -> list[Check]:
+        return [c for c in self.checks if c.status == "warn"]
+
+    def save(self, folder: Path) -> Path:
+        path = folder / REPORT_JSON
+        write_text(path, self.model_dump_json(indent=2) + "\n")
+        return path
+
+    @classmethod
+    def load(cls, path: Path) -> Report:
+        return cls.model_validate_json(Path(path).read_text())
+
+
+class RecordingSummary(Strict):
+    name: str
+    status: Verdict
+    report: str = Field(
+        description="Path of the recording's report.html, relative to the dataset report"
+    )
+    duration_s: float | None = None
+    failed: list[str] = Field(default_factory=list, description="Labels of failed checks")
+    warned: list[str] = Field(default_factory=list, description="Labels of warned checks")
+
+
+class DatasetReport(Strict):
+    """``report.json`` of a dataset folder: one row per compiled recording."""
+
+    format: Literal["collector-dataset-report"] = "collector-dataset-report"
+    format_version: int = 1
+    status: Verdict
+    dataset: str = Field(description="Absolute path of the dataset folder")
+    generated_at: str
+    tool_version: str
+    counts: dict[Verdict, int] = Field(description="Number of recordings per status")
+    recordings: list[RecordingSummary]
+    _reports: list[Report] = PrivateAttr(default_factory=list)  # in memory only
+
+    @property
+    def reports(self) -> list[Report]:
+        """The full report of each recording (not serialised; read each recording's file)."""
+        return self._reports
+
+    def save(self, folder: Path) -> Path:
+        path = folder / REPORT_JSON
+        write_text(path, self.model_dump_json(indent=2) + "\n")
+        return path
+
+    @classmethod
+    def load(cls, path: Path) -> DatasetReport:
+        return cls.model_validate_json(Path(path).read_text())
+
+
+def verdict(statuses: Sequence[str]) -> Verdict:
+    if "fail" in statuses:
+        return "fail"
+    if "warn" in statuses:
+        return "warn"
+    return "pass"
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write under a temporary name, make it world-readable like any report, rename into place."""
+    import os
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(prefix=".collector-tmp-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

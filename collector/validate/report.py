@@ -1,0 +1,323 @@
+"""``report.html`` (one self-contained page: inline CSS, PNGs as data URIs, no scripts, no external
+fonts) and the terminal summary printed by ``collector validate``.
+
+Every piece of text from the data is escaped. The page reads top-down: a verdict banner, what
+needs attention (failed, then warned checks), the figures, then every check by section.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from html import escape
+from pathlib import Path
+from typing import Any
+
+from collector.summary import table
+from collector.validate.models import (
+    REPORT_HTML,
+    STATUS_ORDER,
+    Check,
+    DatasetReport,
+    Report,
+)
+from collector.validate.plots import Figure_
+
+VERDICT_TEXT = {
+    "pass": "PASS — ready for training",
+    "warn": "WARN — usable, read the warnings",
+    "fail": "FAIL — not usable as it is",
+}
+KIND_TEXT = {
+    "raw_dump": "raw dump",
+    "recording": "ingested recording",
+    "compiled": "compiled recording",
+}
+SECTION_TEXT = {
+    "input": "Input files",
+    "stream": "Streams",
+    "imu": "IMU sanity",
+    "ground_truth": "Ground truth",
+    "sync": "Synchronisation and world frame",
+}
+
+CSS = """
+*{box-sizing:border-box}
+body{margin:0;background:#f4f5f7;color:#1d1f23;
+ font:15px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,"DejaVu Sans",Arial,sans-serif}
+main{max-width:1180px;margin:0 auto;padding:20px 24px 48px}
+h1{font-size:26px;margin:0 0 4px}
+h2{font-size:19px;margin:30px 0 10px;padding-bottom:4px;border-bottom:2px solid #dfe2e6}
+h3{font-size:16px;margin:18px 0 6px;color:#3b3f45}
+.banner{border-radius:10px;padding:18px 22px;color:#fff;margin-bottom:14px}
+.banner.fail{background:#c62828}.banner.warn{background:#b86e00}.banner.pass{background:#2e7d32}
+.banner .verdict{font-size:30px;font-weight:700;letter-spacing:.3px}
+.banner .counts{font-size:16px;margin-top:4px;opacity:.95}
+.meta{display:grid;grid-template-columns:max-content 1fr;gap:2px 14px;font-size:13.5px;
+ background:#fff;border:1px solid #dfe2e6;border-radius:8px;padding:10px 14px}
+.meta dt{color:#5b6068}.meta dd{margin:0;word-break:break-all}
+table{border-collapse:collapse;width:100%;background:#fff;font-size:13.5px;
+ border:1px solid #dfe2e6}
+th,td{text-align:left;padding:6px 9px;border-bottom:1px solid #eceef1;vertical-align:top}
+th{background:#eef0f3;font-weight:600;white-space:nowrap}
+td.num{text-align:right;white-space:nowrap;font-variant-numeric:tabular-nums}
+td.id{white-space:nowrap;font-family:ui-monospace,"DejaVu Sans Mono",Menlo,monospace;
+ font-size:12.5px}
+tr.fail td{background:#fdecea}tr.warn td{background:#fff6e5}
+.pill{display:inline-block;min-width:44px;text-align:center;border-radius:10px;padding:1px 8px;
+ font-size:12px;font-weight:700;color:#fff;text-transform:uppercase}
+.pill.fail{background:#c62828}.pill.warn{background:#d98200}.pill.pass{background:#2e7d32}
+.pill.skip{background:#9e9e9e}
+.ok{background:#fff;border:1px solid #dfe2e6;border-radius:8px;padding:12px 14px}
+figure{margin:0 0 18px;background:#fff;border:1px solid #dfe2e6;border-radius:8px;padding:12px}
+figure img{display:block;max-width:100%;height:auto;margin:0 auto}
+figcaption{font-size:13px;color:#4a4f57;margin-top:6px}
+figcaption b{color:#1d1f23}
+.notes li{margin:2px 0;font-size:13.5px}
+.hint{font-size:13px;color:#5b6068;margin:-4px 0 12px}
+.toc{font-size:13.5px;margin:10px 0 0}.toc a{margin-right:14px}
+a{color:#1f5fbf}
+footer{margin-top:36px;font-size:12px;color:#7a7f87}
+"""
+
+
+def _fmt(v: float | int | str | None, unit: str = "") -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, str):
+        return v
+    if isinstance(v, int) and not isinstance(v, bool):
+        s = str(v)
+    elif v == 0:
+        s = "0"
+    elif abs(v) >= 1000 or abs(v) < 0.001:
+        s = f"{v:.3g}"
+    else:
+        s = f"{v:.4g}"
+    if unit == "fraction" and isinstance(v, float):
+        return f"{100 * v:.3g}%"
+    return f"{s} {unit}".strip() if unit not in ("", "fraction") else s
+
+
+def _threshold(c: Check) -> str:
+    if c.threshold is None:
+        return "–"
+    if c.unit == "fraction":
+        return f"{100 * c.threshold:.3g}%"
+    unit = c.unit if c.unit not in ("jumps", "steps", "rows", "values", "problems") else ""
+    return _fmt(c.threshold, unit)
+
+
+def _row(c: Check, show_section: bool = False) -> str:
+    cells = [
+        f'<td><span class="pill {c.status}">{c.status}</span></td>',
+        f'<td class="id">{escape(c.id)}</td>',
+        f"<td>{escape(c.stream or '')}</td>",
+        f'<td class="num">{escape(_fmt(c.value, c.unit))}</td>',
+        f'<td class="num">{escape(_threshold(c))}</td>',
+        f"<td>{escape(c.message)}</td>",
+    ]
+    return f'<tr class="{c.status}">' + "".join(cells) + "</tr>"
+
+
+HEAD = (
+    "<tr><th>status</th><th>check</th><th>stream</th><th>value</th><th>threshold</th>"
+    "<th>what it means</th></tr>"
+)
+
+
+def _checks_table(checks: list[Check]) -> str:
+    return "<table>" + HEAD + "".join(_row(c) for c in checks) + "</table>"
+
+
+def _sorted(checks: list[Check]) -> list[Check]:
+    return sorted(checks, key=lambda c: STATUS_ORDER[c.status])
+
+
+def _page(title: str, body: str) -> str:
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f"<title>{escape(title)}</title><style>{CSS}</style></head>"
+        f"<body><main>{body}</main></body></html>\n"
+    )
+
+
+def _counts_line(counts: Mapping[Any, int]) -> str:
+    parts = [
+        f"{counts.get('fail', 0)} failed",
+        f"{counts.get('warn', 0)} warnings",
+        f"{counts.get('pass', 0)} passed",
+    ]
+    if counts.get("skip"):
+        parts.append(f"{counts['skip']} skipped")
+    return " · ".join(parts)
+
+
+def render_html(report: Report, figures: list[Figure_], *, elapsed_s: float | None = None) -> str:
+    r = report
+    kind = KIND_TEXT.get(r.input_kind, r.input_kind)
+    b = [
+        f'<div class="banner {r.status}"><div class="verdict">{escape(VERDICT_TEXT[r.status])}'
+        f'</div><div class="counts">{escape(r.recording)} · {escape(kind)} · '
+        f"{escape(_counts_line(r.counts))}</div></div>"
+    ]
+    meta = {
+        "recording": r.recording,
+        "input": f"{kind}: {r.input_path}",
+        "layout": r.layout or "–",
+        "recipe": r.recipe,
+        "length": f"{r.duration_s / 60:.1f} min ({r.duration_s:.0f} s)" if r.duration_s else "–",
+        "generated": f"{r.generated_at} by collector {r.tool_version}",
+    }
+    b.append(
+        '<dl class="meta">'
+        + "".join(f"<dt>{escape(k)}</dt><dd>{escape(v)}</dd>" for k, v in meta.items())
+        + "</dl>"
+    )
+    toc = ['<a href="#attention">Needs attention</a>'] if r.failed() or r.warned() else []
+    toc += [f'<a href="#fig-{escape(f.id)}">{escape(f.title)}</a>' for f in figures]
+    toc.append(f'<a href="#all">All {len(r.checks)} checks</a>')
+    b.append('<nav class="toc">' + "".join(toc) + "</nav>")
+
+    attention = [c for c in r.checks if c.status == "fail"] + [
+        c for c in r.checks if c.status == "warn"
+    ]
+    b.append('<h2 id="attention">Needs attention</h2>')
+    if attention:
+        b.append(_checks_table(attention))
+    else:
+        b.append('<div class="ok">Every check passed.</div>')
+    if r.notes:
+        b.append(
+            '<h3>Notes</h3><ul class="notes">'
+            + "".join(f"<li>{escape(n)}</li>" for n in r.notes)
+            + "</ul>"
+        )
+
+    if figures:
+        b.append("<h2>Figures</h2>")
+    if r.input_kind == "compiled" and figures:
+        b.append(
+            '<p class="hint">Sample-interval histograms need the raw timestamps, which a '
+            "compiled recording does not keep: validate the raw dump or the ingested "
+            "recording to see them.</p>"
+        )
+    for f in figures:
+        b.append(
+            f'<figure id="fig-{escape(f.id)}"><img alt="{escape(f.title)}" width="{f.width_px}" '
+            f'height="{f.height_px}" src="data:image/png;base64,{f.png_b64}">'
+            f"<figcaption><b>{escape(f.title)}.</b> {escape(f.caption)}</figcaption></figure>"
+        )
+
+    b.append(f'<h2 id="all">All {len(r.checks)} checks</h2>')
+    for section, label in SECTION_TEXT.items():
+        part = [c for c in r.checks if c.section == section]
+        if part:
+            b.append(f"<h3>{escape(label)}</h3>" + _checks_table(part))
+    foot = f"collector {escape(r.tool_version)}"
+    if elapsed_s is not None:
+        foot += f" · figures rendered in {elapsed_s:.1f} s"
+    b.append(f"<footer>{foot} · report.json beside this page holds the same checks.</footer>")
+    return _page(f"{r.status.upper()} {r.recording} — collector validate", "".join(b))
+
+
+def render_dataset_html(ds: DatasetReport) -> str:
+    b = [
+        f'<div class="banner {ds.status}"><div class="verdict">'
+        f'{escape(VERDICT_TEXT[ds.status])}</div><div class="counts">'
+        f"{len(ds.recordings)} recordings · {ds.counts.get('fail', 0)} failed · "
+        f"{ds.counts.get('warn', 0)} with warnings · {ds.counts.get('pass', 0)} passed</div>"
+        "</div>"
+    ]
+    b.append(
+        '<dl class="meta">'
+        + "".join(
+            f"<dt>{escape(k)}</dt><dd>{escape(v)}</dd>"
+            for k, v in {
+                "dataset": ds.dataset,
+                "generated": f"{ds.generated_at} by collector {ds.tool_version}",
+            }.items()
+        )
+        + "</dl>"
+    )
+    b.append(
+        "<h2>Recordings</h2><table><tr><th>status</th><th>recording</th><th>length</th>"
+        "<th>failed checks</th><th>warnings</th></tr>"
+    )
+    order = sorted(ds.recordings, key=lambda s: (STATUS_ORDER[s.status], s.name))
+    for s in order:
+        length = f"{s.duration_s / 60:.1f} min" if s.duration_s else "–"
+        link = escape(Path(s.report).as_posix(), quote=True)
+        b.append(
+            f'<tr class="{s.status}"><td><span class="pill {s.status}">{s.status}</span></td>'
+            f'<td><a href="{link}">{escape(s.name)}</a></td><td class="num">{length}</td>'
+            f"<td>{escape(', '.join(s.failed) or '–')}</td>"
+            f"<td>{escape(', '.join(s.warned) or '–')}</td></tr>"
+        )
+    b.append("</table>")
+    b.append(
+        f"<footer>collector {escape(ds.tool_version)} · each recording's own "
+        f"{REPORT_HTML} has its figures and every check.</footer>"
+    )
+    return _page(f"{ds.status.upper()} dataset — collector validate", "".join(b))
+
+
+# --- terminal --------------------------------------------------------------------------------
+
+
+def _clip(s: str, n: int) -> str:
+    return s if len(s) <= n else s[: n - 1] + "…"
+
+
+def summary_text(report: Report, report_dir: Path | None = None, *, width: int = 100) -> str:
+    r = report
+    kind = KIND_TEXT.get(r.input_kind, r.input_kind)
+    lines = [
+        f"{r.recording} ({kind}{', ' + r.layout if r.layout else ''}): "
+        f"{r.status.upper()}  {_counts_line(r.counts)}"
+    ]
+    shown = [c for c in _sorted(r.checks) if c.status in ("fail", "warn")]
+    if shown:
+        rows = [
+            [c.status.upper(), c.label, _fmt(c.value, c.unit), _threshold(c), c.message]
+            for c in shown
+        ]
+        used = (
+            sum(
+                max(len(r[i]) for r in [*rows, ["status", "check", "value", "threshold"]])
+                for i in range(4)
+            )
+            + 8
+        )
+        if sys.stdout.isatty():  # a log file gets whole messages
+            room = max(40, width - used - 1)
+            for row in rows:
+                row[4] = _clip(row[4], room)
+        lines.append(
+            table(["status", "check", "value", "threshold", "message"], rows, align="llrrl")
+        )
+    if report_dir is not None:
+        lines.append(f"report: {report_dir / REPORT_HTML}")
+    return "\n".join(lines)
+
+
+def dataset_summary_text(ds: DatasetReport, report_dir: Path | None = None) -> str:
+    lines = [
+        f"dataset {ds.dataset}: {ds.status.upper()}  {len(ds.recordings)} recordings, "
+        f"{ds.counts.get('fail', 0)} failed, {ds.counts.get('warn', 0)} with warnings"
+    ]
+    rows = [
+        [
+            s.status.upper(),
+            s.name,
+            f"{s.duration_s / 60:.1f}" if s.duration_s else "-",
+            _clip(", ".join(s.failed) or "-", 40 if sys.stdout.isatty() else 10_000),
+            _clip(", ".join(s.warned) or "-", 40 if sys.stdout.isatty() else 10_000),
+        ]
+        for s in sorted(ds.recordings, key=lambda s: (STATUS_ORDER[s.status], s.name))
+    ]
+    lines.append(table(["status", "recording", "min", "failed", "warnings"], rows, align="llrll"))
+    if report_dir is not None:
+        lines.append(f"report: {report_dir / REPORT_HTML}")
+    return "\n".join(lines)

@@ -183,9 +183,15 @@ def resample(
 
     result = _guard(
         lambda: resample_recording(
-            recording, out, recipe=_sync_recipe(recipe), hz=hz, time_offset_s=time_offset,
-            skip_front_s=skip_front, skip_end_s=skip_end, force=force,
-        )  # fmt: skip
+            recording,
+            out,
+            recipe=_sync_recipe(recipe),
+            hz=hz,
+            time_offset_s=time_offset,
+            skip_front_s=skip_front,
+            skip_end_s=skip_end,
+            force=force,
+        )
     )
     typer.echo(result.summary())
 
@@ -209,17 +215,29 @@ def run(
     Example: collector run phone_dump/20240829041605 -o dataset
     """
     from collector.pipeline import run_pipeline
+    from collector.validate.api import validate_outputs
+    from collector.validate.report import summary_text
 
+    chosen = _guard(lambda: _sync_recipe(recipe))
     result = _guard(
         lambda: run_pipeline(
-            dump, out, layout=layout, recipe=_sync_recipe(recipe), hz=hz,
-            time_offset_s=time_offset, skip_front_s=skip_front, skip_end_s=skip_end,
+            dump,
+            out,
+            layout=layout,
+            recipe=chosen,
+            hz=hz,
+            time_offset_s=time_offset,
+            skip_front_s=skip_front,
+            skip_end_s=skip_end,
             force=force,
-        )  # fmt: skip
+        )
     )
     typer.echo(result.summary())
-    # The validation report of each folder in result.outputs is added here by the validation
-    # stage (see collector.validate).
+    reports = _guard(lambda: validate_outputs(result.outputs, chosen))
+    for folder, report in zip(result.outputs, reports, strict=True):
+        typer.echo(summary_text(report, Path(folder)))
+    if any(r.status == "fail" for r in reports):
+        raise typer.Exit(EXIT_CHECK_FAILED)
 
 
 @app.command()
@@ -272,6 +290,101 @@ def validate(
         typer.echo(summary_text(report, report_dir, width=shutil.get_terminal_size().columns))
     if report.status == "fail":
         raise typer.Exit(EXIT_CHECK_FAILED)
+
+
+@app.command()
+def build(
+    raw_root: Annotated[
+        Path,
+        typer.Argument(
+            help="Folder searched (at any depth) for raw dumps; with --list, the folder the "
+            "listed names are relative to."
+        ),
+    ],
+    out: Annotated[
+        Path,
+        typer.Option(
+            "-o",
+            "--out",
+            metavar="DATASET_DIR",
+            help="Dataset folder: <name>/ or <name>_s<k>/ per recording, dataset.json, "
+            "list_train.txt, list_val.txt, list_test.txt, dataset_summary.txt.",
+        ),
+    ],
+    workers: Annotated[
+        int | None,
+        typer.Option("--workers", min=1, help="Worker processes (default: the usable cores)."),
+    ] = None,
+    list_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--list",
+            metavar="FILE",
+            help="RoNIN-style list of the recordings to build: 'name[,type]' per line, '#' "
+            "comments (default: every dump found under RAW_ROOT).",
+        ),
+    ] = None,
+    split: Annotated[
+        str,
+        typer.Option(
+            "--split",
+            help="Train,val,test fractions; drawn per source recording, so the segments of one "
+            "walk never land in two splits.",
+        ),
+    ] = "0.8,0.1,0.1",
+    seed: Annotated[
+        int,
+        typer.Option(
+            "--seed", help="Seed of the split draw; adding recordings never moves existing ones."
+        ),
+    ] = 0,
+    hz: SyncHz = None,
+    skip_front: SyncSkipFront = None,
+    skip_end: SyncSkipEnd = None,
+    no_validate: Annotated[
+        bool,
+        typer.Option("--no-validate", help="Do not run 'collector validate' on each folder."),
+    ] = False,
+    force: Annotated[
+        bool, typer.Option("--force", help="Rebuild every recording, also those up to date.")
+    ] = False,
+    quiet: Annotated[
+        bool,
+        typer.Option("--quiet", "-q", help="One plain line per event instead of the progress bar."),
+    ] = False,
+) -> None:
+    """Build a whole dataset: every recording through 'collector run', in parallel.
+
+    Resumable: recordings whose outputs are up to date (same input content, settings and tool
+    version) are skipped; a killed build resumes where it stopped. A bad recording is recorded
+    in dataset.json with its reason and the others still build. Exit code 0 when every
+    recording compiled (and none failed validation), 1 otherwise, 2 for bad arguments.
+
+    Examples: collector build raw/ -o dataset --workers 4 ;
+    collector build raw/ -o dataset --list lists/all.txt --split 0.7,0.15,0.15 --seed 1
+    """
+    from collector.build import build_dataset, parse_split
+    from collector.progress import make_progress
+
+    def run() -> Any:
+        return build_dataset(
+            raw_root, out, workers=workers, list_file=list_file, split=parse_split(split),
+            seed=seed, force=force, hz=hz, skip_front_s=skip_front, skip_end_s=skip_end,
+            validate=not no_validate, progress=make_progress(sys.stderr, quiet=quiet),
+        )  # fmt: skip
+
+    try:
+        result = _guard(run)
+    except KeyboardInterrupt:
+        typer.echo(
+            f"collector build: interrupted; {out / 'dataset.json'} records what finished, the "
+            "same command resumes",
+            err=True,
+        )
+        raise typer.Exit(130) from None
+    typer.echo(result.summary())
+    if result.exit_code:
+        raise typer.Exit(result.exit_code)
 
 
 def main() -> None:

@@ -13,6 +13,8 @@ from collector.errors import UsageError
 
 #: Prefix of the temporary folders that outputs are built in, beside their final place.
 TMP_PREFIX = ".collector-tmp-"
+#: Permissions of an output folder once it is renamed into place.
+OUTPUT_DIR_MODE = 0o755
 
 
 def check_output(out: Path, *, force: bool) -> None:
@@ -34,6 +36,7 @@ def atomic_dir(out: Path, *, force: bool) -> Iterator[Path]:
     check_output(out, force=force)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=TMP_PREFIX + out.name + "-", dir=out.parent))
+    os.chmod(tmp, OUTPUT_DIR_MODE)  # mkdtemp makes it private; outputs are shared like any folder
     try:
         yield tmp
         replace_dir(tmp, out)
@@ -57,12 +60,17 @@ def replace_dir(src: Path, dst: Path) -> None:
         os.replace(src, dst)
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write a file under a temporary name and rename it into place."""
+def write_text_atomic(path: Path, text: str, *, mode: int = 0o644) -> None:
+    """Write a file under a temporary name and rename it into place.
+
+    ``mode`` is applied before the rename (a temporary file is created private; outputs are
+    shared like any file).
+    """
     fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX, dir=path.parent)
     try:
-        with os.fdopen(fd, "w") as fh:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

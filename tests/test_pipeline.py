@@ -34,6 +34,8 @@ OUTPUT_FILES = {
     "sync.json",
     "manifest.json",
 }
+#: ``collector run`` also validates each compiled folder and leaves its report there.
+RUN_FILES = OUTPUT_FILES | {"report.json", "report.html"}
 
 
 @pytest.fixture(scope="module")
@@ -291,5 +293,5 @@ def test_cli_on_a_real_recording(tmp_path: Path) -> None:
     dump = real_recording(REAL_NS)
     result = cli(["run", dump, "-o", tmp_path / "ds"])
     assert result.exit_code == 0, result.output
-    assert files_in(tmp_path / "ds" / REAL_NS) == OUTPUT_FILES
+    assert files_in(tmp_path / "ds" / REAL_NS) == RUN_FILES
     shutil.rmtree(tmp_path / "ds")

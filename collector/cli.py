@@ -388,11 +388,8 @@ def build(
 
 
 def main() -> None:
-    try:
-        app()
-    except KeyboardInterrupt:
-        typer.echo("collector: interrupted", err=True)
-        sys.exit(130)
+    """Console-script entry point (Typer turns Ctrl-C into exit code 130)."""
+    app()
 
 
 if __name__ == "__main__":

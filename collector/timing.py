@@ -16,6 +16,9 @@ UNIT_NS: dict[str, int] = {"ns": 1, "us": 1_000, "ms": 1_000_000, "s": 1_000_000
 #: jittered neighbours: two real samples land on one stamp (epoch milliseconds at 200-500 Hz).
 COARSE_CLOCK_FRACTION = 0.05
 
+#: Rows looked at to decide the timestamp unit.
+UNIT_SAMPLE_ROWS = 20_000
+
 #: More repeated stamps than this fraction of the rows means the clock does not resolve the
 #: samples (whatever its nominal resolution); fewer are duplicate deliveries on a fine clock.
 REPEATED_STAMP_FRACTION = 0.005
@@ -56,7 +59,8 @@ def detect_unit(t: np.ndarray, nominal_hz: float) -> str:
     The magnitude of the stamps says nothing reliable (a boot clock in ns can be ~1e12, like
     epoch ms); the sampling interval does: a 500 Hz stream steps by ~2e6 in ns and ~2 in ms.
     """
-    dt = median_interval(t)
+    # The units are a factor 1000 apart: the first rows tell the interval well enough.
+    dt = median_interval(t[:UNIT_SAMPLE_ROWS])
     if not np.isfinite(dt) or dt <= 0:
         return "ns"
     scores = {

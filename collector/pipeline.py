@@ -15,6 +15,7 @@ import json
 import re
 import shutil
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
@@ -178,8 +179,12 @@ def write_compiled(
     with ExitStack() as stack:  # every folder is renamed into place only if all succeed
         for seg, out in zip(compiled.segments, outputs, strict=True):
             tmp = stack.enter_context(atomic_dir(out, force=force))
-            for writer in writers:
-                writer.write(seg, tmp)
+            # The writers' heavy lifting (HDF5, Parquet, CSV encoding) runs in C without the
+            # GIL, so the formats are written side by side; .result() re-raises any error.
+            with ThreadPoolExecutor(max_workers=max(1, len(writers))) as pool:
+                jobs = [pool.submit(writer.write, seg, tmp) for writer in writers]
+            for job in jobs:
+                job.result()
             seg.info.save(tmp)
             seg.sync.save(tmp)
             seg.manifest.save(tmp)

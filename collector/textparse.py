@@ -75,14 +75,19 @@ def parse_stream_text(path: Path, value_counts: tuple[int, ...], n_keep: int) ->
     width = max(accepted, key=lambda c: counts[c]) if accepted else max(value_counts)
     buf = pa.py_buffer(memoryview(data)[start:end])
     try:
+        kept, junk, junk_comments = buf, Counter[str](), 0
         if any(c != width for c in counts):
-            buf, dropped_junk, junk_comments = _keep_width(buf, delimiter, width, value_counts)
-            dropped.update(dropped_junk)
-            comments += junk_comments
-        parsed = _fast(buf, delimiter, width, value_counts, n_keep)
+            kept, junk, junk_comments = _keep_width(buf, delimiter, width, value_counts)
+        if kept.size:
+            parsed = _fast(kept, delimiter, width, value_counts, n_keep)
+        else:
+            parsed = _empty(n_keep, Counter(), 0)
+        parsed.dropped.update(junk)
+        parsed.comment_lines += junk_comments
     except (_Fallback, pa.ArrowInvalid):
-        parsed = _robust(buf, value_counts, n_keep)
+        parsed = _robust(buf, value_counts, n_keep)  # from the untouched buffer
     parsed.dropped.update(dropped)
+    parsed.dropped = +parsed.dropped  # only the reasons that occurred
     parsed.comment_lines += comments
     return parsed
 

@@ -25,6 +25,7 @@ from tests.conftest import (
     pose_rows,
     real_recording,
     tree_digest,
+    write_rows,
 )
 
 runner = CliRunner()
@@ -423,3 +424,34 @@ def test_real_recordings_ingest(tmp_path: Path, name: str) -> None:
     unit = "ns" if name == REAL_NS else "ms"
     assert {i.time_unit for i in manifest.streams.values()} == {unit}
     assert "step.txt" in manifest.ignored_files
+
+
+# --- layouts ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("files", "layout", "streams"),
+    [
+        (
+            {"android_sensor_pose": pose_rows(30), "pose": pose_rows(30)},
+            "arcore-android",
+            {"acce", "gyro", "pose", "pose_sensor"},
+        ),
+        ({"pose": pose_rows(30), "game_rv": pose_rows(30)}, "tango", None),
+        ({"gyro_uncalib": imu_rows(500)}, "ronin-android", {"acce", "gyro", "gyro_uncalib"}),
+    ],
+    ids=["arcore-android", "tango", "ronin-android"],
+)
+def test_layout_is_detected_from_the_files(
+    tmp_path: Path, files: dict, layout: str, streams: set[str] | None
+) -> None:
+    folder = tmp_path / "d"
+    folder.mkdir()
+    for name, rows in {"acce": imu_rows(500), "gyro": imu_rows(500), **files}.items():
+        write_rows(folder / f"{name}.txt", rows)
+    rec = read_dump(folder)
+    assert rec.manifest.layout == layout
+    if streams is not None:
+        assert set(rec.streams) == streams
+    forced = read_dump(folder, layout="ronin-android")
+    assert forced.manifest.layout == "ronin-android" and not forced.manifest.layout_detected

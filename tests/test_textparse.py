@@ -61,3 +61,21 @@ def test_commas_tabs_and_padding_are_understood(tmp_path: Path) -> None:
         parsed = parse_stream_text(path, (3,), 3)
         np.testing.assert_array_equal(parsed.t_int, [10, 20])
         np.testing.assert_array_equal(parsed.values, [[1, 2, 3], [4, 5, 6]])
+
+
+def test_file_whose_rows_all_have_the_wrong_width(tmp_path: Path) -> None:
+    path = tmp_path / "pose.txt"
+    path.write_text("# h\n" + "".join(f"{i} 1 2 3\n" for i in range(50)))
+    parsed = parse_stream_text(path, (7,), 7)
+    assert parsed.rows == 0
+    assert parsed.dropped == {"wrong_column_count": 50}
+
+
+def test_junk_filter_falls_back_without_double_counting(tmp_path: Path) -> None:
+    """A row of an accepted but unexpected width sends the file to the robust path."""
+    path = tmp_path / "rv.txt"
+    rows = [f"{i} 0 0 0 1\n" for i in range(20)] + ["99 0 0 0 1 3\n", "100 1 2\n"]
+    path.write_text("".join(rows))
+    parsed = parse_stream_text(path, (4, 5), 4)
+    assert parsed.rows == 21
+    assert parsed.dropped == {"wrong_column_count": 1}

@@ -20,7 +20,14 @@ from collector.models import Manifest, StreamManifest
 from collector.recording import Recording, Stream, write_stream
 from collector.streams import IMU_REQUIRED, STREAMS, Kind, StreamKind
 from collector.textparse import ParsedText, parse_stream_text
-from collector.timing import UNIT_NS, clean_times, detect_unit, timing_stats, to_ns
+from collector.timing import (
+    UNIT_NS,
+    clean_times,
+    detect_unit,
+    representable,
+    timing_stats,
+    to_ns,
+)
 
 #: Rotation-vector and pose quaternions further than this from unit norm are corrupt rows.
 QUATERNION_NORM_TOLERANCE = 0.05
@@ -137,6 +144,12 @@ def _read_stream(
         return None
 
     unit = detect_unit(ParsedText(t_int, t_frac, values).t_float(), kind.nominal_hz)
+    fits = representable(t_int, unit)
+    if not fits.all():
+        dropped["bad_timestamp"] += int(np.count_nonzero(~fits))
+        t_int, t_frac, values = t_int[fits], t_frac[fits], values[fits]
+        if len(t_int) == 0:
+            return None
     t_ns = to_ns(t_int, t_frac, unit)
     cleaned = clean_times(t_ns, values, UNIT_NS[unit])
     if len(cleaned.order) != len(values) or cleaned.reordered:

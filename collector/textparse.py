@@ -78,6 +78,8 @@ def parse_stream_text(path: Path, value_counts: tuple[int, ...], n_keep: int) ->
         kept, junk, junk_comments = buf, Counter[str](), 0
         if any(c != width for c in counts):
             kept, junk, junk_comments = _keep_width(buf, delimiter, width, value_counts)
+        if not data.isascii():
+            raise _Fallback  # corrupted bytes: only the robust path sanitises them
         if kept.size:
             parsed = _fast(kept, delimiter, width, value_counts, n_keep)
         else:
@@ -219,14 +221,7 @@ def _fast(
 
 
 def _robust(buf: pa.Buffer, value_counts: tuple[int, ...], n_keep: int) -> ParsedText:
-    lines = pacsv.read_csv(
-        pa.BufferReader(buf),
-        read_options=pacsv.ReadOptions(column_names=["line"], block_size=1 << 24),
-        parse_options=pacsv.ParseOptions(delimiter="\x1f", quote_char=False),
-        convert_options=pacsv.ConvertOptions(
-            column_types={"line": pa.string()}, null_values=[], strings_can_be_null=False
-        ),
-    ).column("line")
+    lines = _text_lines(buf)
     dropped: Counter[str] = Counter()
     stripped = pc.utf8_trim_whitespace(lines)
     is_comment = pc.starts_with(stripped, "#")
@@ -252,6 +247,24 @@ def _robust(buf: pa.Buffer, value_counts: tuple[int, ...], n_keep: int) -> Parse
     ).reshape(-1, n_keep)
     t_int, t_frac = _exact_decimal(t_tok)
     return ParsedText(t_int, t_frac, values, dropped, comments)
+
+
+def _text_lines(buf: pa.Buffer) -> pa.Array:
+    """Every line of ``buf`` as one string array, built on the bytes without a CSV reader.
+
+    Bytes that cannot be part of a number row (non-ASCII, control characters: a corrupted file)
+    become ``?`` so that every line is valid text and fails the numeric checks instead.
+    """
+    raw = np.frombuffer(buf, dtype=np.uint8)
+    bad = (raw >= 128) | ((raw < 32) & (raw != 9) & (raw != 10) & (raw != 13))
+    if bad.any():
+        raw = np.where(bad, np.uint8(ord("?")), raw)
+    ends = np.flatnonzero(raw == 10) + 1
+    if len(ends) == 0 or ends[-1] != len(raw):
+        ends = np.append(ends, len(raw))
+    offsets = np.concatenate([[0], ends]).astype(np.int64)
+    data = pa.py_buffer(raw.tobytes()) if bad.any() else buf
+    return pa.Array.from_buffers(pa.large_string(), len(ends), [None, pa.py_buffer(offsets), data])
 
 
 def _exact_decimal(tokens: pa.ChunkedArray | pa.Array) -> tuple[np.ndarray, np.ndarray]:

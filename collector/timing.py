@@ -69,8 +69,17 @@ def detect_unit(t: np.ndarray, nominal_hz: float) -> str:
     return min(scores, key=lambda u: scores[u])
 
 
+def representable(t_int: np.ndarray, unit: str) -> np.ndarray:
+    """Stamps that fit int64 nanoseconds (with room for differences) once in ``unit``."""
+    limit = np.iinfo(np.int64).max // 4 // UNIT_NS[unit]
+    return np.abs(np.asarray(t_int, dtype=np.int64)) < limit
+
+
 def to_ns(t_int: np.ndarray, t_frac_e9: np.ndarray, unit: str) -> np.ndarray:
-    """Exact conversion of raw (integer part, fraction * 1e9) stamps to int64 nanoseconds."""
+    """Exact conversion of raw (integer part, fraction * 1e9) stamps to int64 nanoseconds.
+
+    The stamps must be :func:`representable` in ``unit``.
+    """
     scale = UNIT_NS[unit]
     t_ns = np.asarray(t_int, dtype=np.int64) * scale
     if np.any(t_frac_e9):

@@ -455,3 +455,24 @@ def test_layout_is_detected_from_the_files(
         assert set(rec.streams) == streams
     forced = read_dump(folder, layout="ronin-android")
     assert forced.manifest.layout == "ronin-android" and not forced.manifest.layout_detected
+
+
+def test_corrupted_bytes_are_unparseable_rows_not_a_crash(tmp_path: Path) -> None:
+    rows = imu_rows(40)
+    text = bytearray((HEADER + "".join(" ".join(map(str, r)) + "\n" for r in rows)).encode())
+    line_starts = [i + 1 for i, b in enumerate(text) if b == 10][:-1]
+    for k in (3, 17, 29):  # one corrupted byte inside each of three rows
+        text[line_starts[k] + 20] = 0xE9
+    text[line_starts[10] + 5] = 0x00
+    dump = make_dump(tmp_path / "d", acce=bytes(text).decode("latin-1"))
+    info = stream_info(dump, "acce")
+    assert info.rows == 36
+    assert info.dropped == {"unparseable": 4}
+
+
+def test_timestamps_beyond_int64_nanoseconds_are_dropped(tmp_path: Path) -> None:
+    rows = imu_rows(200)
+    rows[50][0] = 9_000_000_000_000_000_000  # cannot be ns of any clock we know, nor fit int64 ns
+    info = stream_info(make_dump(tmp_path / "d", gyro=rows), "gyro")
+    assert info.rows == 199
+    assert info.dropped == {"bad_timestamp": 1}

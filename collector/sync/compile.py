@@ -314,7 +314,8 @@ def _synchronise(
                 "deg RMS: the camera-to-IMU rotation may not be fixed (display rotation?)"
             )
         notices.append(
-            f"ground truth is the camera pose {source}: IMU orientation = camera orientation * "
+            f"ground truth is the camera pose (stream {source}): IMU orientation = camera "
+            "orientation * "
             f"q_CS, q_CS estimated from angular velocities "
             f"({float(quat.angle_deg(q_cs, quat.IDENTITY)):.1f} deg)"
         )

@@ -39,7 +39,7 @@ Z_UP = np.array([0.0, 0.0, 1.0])
 @dataclass
 class CameraToImu:
     q_cs_wxyz: np.ndarray  # q_world_imu = q_world_cam * q_CS
-    residual_deg: float  # RMS angle between rotated IMU rates and ground-truth rates
+    residual_deg: float  # rate-weighted RMS angle between rotated IMU and ground-truth rates
 
 
 def camera_to_imu(fit: RateFit, g_rates: np.ndarray, gt_rates: np.ndarray) -> CameraToImu:
@@ -54,9 +54,13 @@ def rate_angle_residual_deg(fit: RateFit, g_rates: np.ndarray, gt_rates: np.ndar
     if not fast.any():
         return float("nan")
     p, t = pred[fast], gt_rates[fast]
-    cos = np.sum(p * t, axis=1) / (np.linalg.norm(p, axis=1) * np.linalg.norm(t, axis=1))
+    speed = np.linalg.norm(t, axis=1)
+    cos = np.sum(p * t, axis=1) / (np.linalg.norm(p, axis=1) * speed)
     ang = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
-    return float(np.sqrt(np.mean(ang**2)))
+    # Weighted by the squared rate: a wrong rotation shows at every speed, while the angle that
+    # noise makes shrinks with speed, so slow windows must not dominate the figure.
+    weight = speed**2
+    return float(np.sqrt(np.sum(weight * ang**2) / np.sum(weight)))
 
 
 @dataclass

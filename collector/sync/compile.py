@@ -315,8 +315,7 @@ def _synchronise(
             )
         notices.append(
             f"ground truth is the camera pose (stream {source}): IMU orientation = camera "
-            "orientation * "
-            f"q_CS, q_CS estimated from angular velocities "
+            "orientation * q_CS, q_CS estimated from angular velocities "
             f"({float(quat.angle_deg(q_cs, quat.IDENTITY)):.1f} deg)"
         )
     q_ws = quat.unflip(quat.multiply(q_raw, q_cs))

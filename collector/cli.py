@@ -85,8 +85,13 @@ def simulate(
         float, typer.Option("--gap-s", help="Length of one tracking gap in the poses, s.", min=0)
     ] = 0.0,
     imu_hz: Annotated[
-        float, typer.Option("--imu-hz", help="Accelerometer and gyroscope rate, Hz.", min=50)
-    ] = 400.0,
+        float | None,
+        typer.Option(
+            "--imu-hz",
+            help="Accelerometer and gyroscope rate, Hz (default: the layout recipe's rate).",
+            min=50,
+        ),
+    ] = None,
     force: Force = False,
 ) -> None:
     """Write a realistic raw dump with known truth (in OUT/truth/) for tests and benchmarks.
@@ -95,12 +100,14 @@ def simulate(
     """
     from collector import simulate as sim
     from collector.fsutil import check_output
+    from collector.recipe import default_recipe
 
     def run() -> Any:
         check_output(out, force=force)
         if out.exists():
             shutil.rmtree(out)
         offset = sim.DEFAULT_TIME_OFFSET_MS if time_offset_ms is None else time_offset_ms
+        rate = default_recipe(layout).rates.acce if imu_hz is None else imu_hz
         return sim.simulate(
             out,
             minutes=minutes,
@@ -109,7 +116,7 @@ def simulate(
             pose_hz=pose_hz,
             time_offset_ms=offset,
             gap_s=gap_s,
-            imu_hz=imu_hz,
+            imu_hz=rate,
         )
 
     truth = _guard(run)

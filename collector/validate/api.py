@@ -25,6 +25,7 @@ import numpy as np
 
 from collector import __version__, quat
 from collector.errors import CollectorError, ValidationError
+from collector.fsutil import write_text_atomic
 from collector.layouts import looks_like_dump
 from collector.models import MANIFEST_NAME, Manifest, StreamManifest
 from collector.recipe import Recipe, default_recipe, load_recipe
@@ -41,7 +42,6 @@ from collector.validate.models import (
     RecordingSummary,
     Report,
     verdict,
-    write_text,
 )
 
 PathKind = Literal["raw_dump", "recording", "compiled", "dataset"]
@@ -294,7 +294,7 @@ def validate_dataset(
         try:
             out.mkdir(parents=True, exist_ok=True)
             ds.save(out)
-            _write_text(out / REPORT_HTML, render_dataset_html(ds))
+            write_text_atomic(out / REPORT_HTML, render_dataset_html(ds))
         except OSError as exc:
             raise ValidationError(
                 f"cannot write the report: {exc.strerror or exc}",
@@ -849,7 +849,7 @@ def write_report(report: Report, series: ck.Series, out: Path) -> tuple[Path, Pa
     try:
         out.mkdir(parents=True, exist_ok=True)
         path_json = report.save(out)
-        _write_text(path_html, html)
+        write_text_atomic(path_html, html)
     except OSError as exc:
         raise ValidationError(
             f"cannot write the report: {exc.strerror or exc}",
@@ -857,10 +857,6 @@ def write_report(report: Report, series: ck.Series, out: Path) -> tuple[Path, Pa
             hint="pass -o REPORT_DIR somewhere writable",
         ) from None
     return path_json, path_html
-
-
-def _write_text(path: Path, text: str) -> None:
-    write_text(path, text)
 
 
 def _inside(child: Path, parent: Path) -> bool:

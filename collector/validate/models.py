@@ -13,6 +13,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, JsonValue, PrivateAttr
 
+from collector.fsutil import write_text_atomic
+
 REPORT_JSON = "report.json"
 REPORT_HTML = "report.html"
 
@@ -139,7 +141,7 @@ class Report(Strict):
 
     def save(self, folder: Path) -> Path:
         path = folder / REPORT_JSON
-        write_text(path, self.model_dump_json(indent=2) + "\n")
+        write_text_atomic(path, self.model_dump_json(indent=2) + "\n")
         return path
 
     @classmethod
@@ -178,7 +180,7 @@ class DatasetReport(Strict):
 
     def save(self, folder: Path) -> Path:
         path = folder / REPORT_JSON
-        write_text(path, self.model_dump_json(indent=2) + "\n")
+        write_text_atomic(path, self.model_dump_json(indent=2) + "\n")
         return path
 
     @classmethod
@@ -192,19 +194,3 @@ def verdict(statuses: Sequence[str]) -> Verdict:
     if "warn" in statuses:
         return "warn"
     return "pass"
-
-
-def write_text(path: Path, text: str) -> None:
-    """Write under a temporary name, make it world-readable like any report, rename into place."""
-    import os
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(prefix=".collector-tmp-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

@@ -1,7 +1,8 @@
 """What RoNIN's ``GlobSpeedSequence`` computes from a compiled recording (FORMATS.md section 3).
 
-Used by the Parquet writer to store the world-frame IMU directly. The tests deliberately do not
-use this module: they re-read the written files the way the loader does.
+Used by the Parquet writer to store the world-frame IMU directly, and by the validation report
+on the files it reads. The tests deliberately do not use this module: they re-read the written
+files the way the loader does.
 """
 
 from __future__ import annotations
@@ -32,9 +33,16 @@ def ronin_loader_view(segment: CompiledSegment) -> LoaderView | None:
     acce = np.asarray(info.imu_acce_scale) * (
         segment.synced["acce"] - np.asarray(info.imu_acce_bias)
     )
-    rotor = quat.multiply(
-        quat.multiply(segment.tango_ori[0], np.asarray(info.start_calibration)),
-        quat.conjugate(grv[0]),
-    )
-    ori = quat.multiply(rotor, grv)
+    ori = ronin_orientation(segment.tango_ori, np.asarray(info.start_calibration), grv)
     return LoaderView(ori, quat.rotate(ori, gyro), quat.rotate(ori, acce))
+
+
+def ronin_orientation(
+    tango_ori: np.ndarray, start_calibration: np.ndarray, game_rv: np.ndarray
+) -> np.ndarray:
+    """RoNIN's device orientation: ``init_rotor * game_rv`` with
+    ``init_rotor = tango_ori[0] * start_calibration * conj(game_rv[0])``."""
+    rotor = quat.multiply(
+        quat.multiply(tango_ori[0], start_calibration), quat.conjugate(game_rv[0])
+    )
+    return quat.multiply(rotor, game_rv)

@@ -31,6 +31,7 @@ from collector.models import MANIFEST_NAME, Manifest, StreamManifest
 from collector.recipe import Recipe, default_recipe, load_recipe
 from collector.recording import Recording, is_recording, load_recording
 from collector.streams import POSE_STREAMS
+from collector.sync.loader_view import ronin_orientation
 from collector.sync.models import SYNC_NAME, SegmentSpan, SyncDiagnostics
 from collector.validate import checks as ck
 from collector.validate.models import (
@@ -707,10 +708,9 @@ def evaluate_compiled(comp: Compiled, recipe: Recipe) -> Evaluation:
         if not np.any(start_cal):
             start_cal = quat.IDENTITY.copy()
         start_cal = quat.normalize(start_cal)
-        q_gt = quat.multiply(quat.normalize(ori), start_cal)
-        grv_n = quat.normalize(grv)
-        init = quat.multiply(q_gt[0], quat.conjugate(grv_n[0]))
-        q_est = quat.multiply(init, grv_n)
+        ori_n = quat.normalize(ori)
+        q_gt = quat.multiply(ori_n, start_cal)
+        q_est = ronin_orientation(ori_n, start_cal, quat.normalize(grv))
         idx = ck.decimate_index(n, 20_000)
         err = ck.orientation_error_deg(q_est[idx], q_gt[idx])
         checks.append(ck.grv_drift_check(t[idx], err, cs, series))

@@ -95,10 +95,8 @@ def residual_linear(
     t_src: np.ndarray, values: np.ndarray, t_grid: np.ndarray, resampled: np.ndarray
 ) -> float:
     """RMS of (the grid interpolated back to the source times inside the grid - the source)."""
-    if len(t_grid) < 2:
-        return float("nan")
-    inside = (t_src >= t_grid[0]) & (t_src <= t_grid[-1])
-    if not inside.any():
+    inside = _inside_grid(t_src, t_grid)
+    if inside is None:
         return float("nan")
     back = interp_linear(t_grid, resampled, t_src[inside])
     return float(np.sqrt(np.mean((back - values[inside]) ** 2)))
@@ -108,10 +106,16 @@ def residual_slerp_deg(
     t_src: np.ndarray, q_src: np.ndarray, t_grid: np.ndarray, resampled: np.ndarray
 ) -> float:
     """RMS angle (degrees) between the grid slerped back to the source times and the source."""
-    if len(t_grid) < 2:
-        return float("nan")
-    inside = (t_src >= t_grid[0]) & (t_src <= t_grid[-1])
-    if not inside.any():
+    inside = _inside_grid(t_src, t_grid)
+    if inside is None:
         return float("nan")
     back = quat.slerp(t_grid, resampled, t_src[inside])
     return float(np.sqrt(np.mean(quat.angle_deg(back, q_src[inside]) ** 2)))
+
+
+def _inside_grid(t_src: np.ndarray, t_grid: np.ndarray) -> np.ndarray | None:
+    """Mask of the source times the grid covers; ``None`` when there are none to compare."""
+    if len(t_grid) < 2:
+        return None
+    inside = (t_src >= t_grid[0]) & (t_src <= t_grid[-1])
+    return inside if inside.any() else None

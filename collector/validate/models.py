@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Literal
+from typing import Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, JsonValue, PrivateAttr
 
@@ -94,6 +94,19 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+class ReportFile(Strict):
+    """A report saved as ``report.json`` in its folder."""
+
+    def save(self, folder: Path) -> Path:
+        path = folder / REPORT_JSON
+        write_text_atomic(path, self.model_dump_json(indent=2) + "\n")
+        return path
+
+    @classmethod
+    def load(cls, path: Path) -> Self:
+        return cls.model_validate_json(Path(path).read_text())
+
+
 class Check(Strict):
     """One quality check: what was measured, against what, and the verdict in one line."""
 
@@ -114,7 +127,7 @@ class Check(Strict):
         return f"{self.stream} {self.id}" if self.stream else self.id
 
 
-class Report(Strict):
+class Report(ReportFile):
     """``report.json`` of one recording."""
 
     format: Literal["collector-validation-report"] = "collector-validation-report"
@@ -139,15 +152,6 @@ class Report(Strict):
     def warned(self) -> list[Check]:
         return [c for c in self.checks if c.status == "warn"]
 
-    def save(self, folder: Path) -> Path:
-        path = folder / REPORT_JSON
-        write_text_atomic(path, self.model_dump_json(indent=2) + "\n")
-        return path
-
-    @classmethod
-    def load(cls, path: Path) -> Report:
-        return cls.model_validate_json(Path(path).read_text())
-
 
 class RecordingSummary(Strict):
     name: str
@@ -160,7 +164,7 @@ class RecordingSummary(Strict):
     warned: list[str] = Field(default_factory=list, description="Labels of warned checks")
 
 
-class DatasetReport(Strict):
+class DatasetReport(ReportFile):
     """``report.json`` of a dataset folder: one row per compiled recording."""
 
     format: Literal["collector-dataset-report"] = "collector-dataset-report"
@@ -177,15 +181,6 @@ class DatasetReport(Strict):
     def reports(self) -> list[Report]:
         """The full report of each recording (not serialised; read each recording's file)."""
         return self._reports
-
-    def save(self, folder: Path) -> Path:
-        path = folder / REPORT_JSON
-        write_text_atomic(path, self.model_dump_json(indent=2) + "\n")
-        return path
-
-    @classmethod
-    def load(cls, path: Path) -> DatasetReport:
-        return cls.model_validate_json(Path(path).read_text())
 
 
 def verdict(statuses: Sequence[str]) -> Verdict:

@@ -577,7 +577,7 @@ def _compile_into_place(task: _Task, staging: Path) -> RecordingEntry:
         stamp = BuildStamp(
             recording=name, folder=n, fingerprint=fp, segments=names, files=files[n], entry=entry
         )
-        write_text_atomic(dataset_dir / n / STAMP_NAME, stamp.model_dump_json(indent=2) + "\n")
+        stamp.save(dataset_dir / n)
     _remove_stale(dataset_dir, name, names)
     return entry
 
@@ -1080,7 +1080,7 @@ def write_index(dataset_dir: Path, index: DatasetIndex) -> None:
         names = list_names(index.recordings, split)
         write_text_atomic(dataset_dir / filename, "".join(n + "\n" for n in names))
     write_text_atomic(dataset_dir / SUMMARY_TXT, summary_text(index, dataset_dir) + "\n")
-    write_text_atomic(dataset_dir / DATASET_JSON, index.save_text())
+    index.save(dataset_dir)
 
 
 def _table(title: str, rows: dict[str, Totals]) -> list[str]:

@@ -9,11 +9,11 @@ is what makes a rerun skip up-to-date recordings. Both are exported as JSON Sche
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Literal
+from typing import ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from collector.models import JsonFile
 from collector.recipe import Recipe, ResampleSettings
 
 DATASET_JSON = "dataset.json"
@@ -123,9 +123,10 @@ class SplitSettings(Strict):
     lists: dict[SplitName, str] = Field(description="List file of each split (RoNIN format)")
 
 
-class DatasetIndex(Strict):
+class DatasetIndex(Strict, JsonFile):
     """``dataset.json`` at the top of a dataset folder written by ``collector build``."""
 
+    FILE_NAME: ClassVar[str] = DATASET_JSON
     format: Literal["collector-dataset"] = "collector-dataset"
     format_version: int = 1
     tool_version: str
@@ -145,17 +146,11 @@ class DatasetIndex(Strict):
     summary: DatasetSummary
     recordings: list[RecordingEntry]
 
-    def save_text(self) -> str:
-        return self.model_dump_json(indent=2) + "\n"
 
-    @classmethod
-    def load(cls, folder: Path) -> DatasetIndex:
-        return cls.model_validate_json((Path(folder) / DATASET_JSON).read_text())
-
-
-class BuildStamp(Strict):
+class BuildStamp(Strict, JsonFile):
     """``build.json`` in each compiled folder; only written once the folder is complete."""
 
+    FILE_NAME: ClassVar[str] = STAMP_NAME
     format: Literal["collector-build-stamp"] = "collector-build-stamp"
     format_version: int = 1
     recording: str
@@ -166,7 +161,3 @@ class BuildStamp(Strict):
         description="Pipeline outputs of this folder (relative path -> bytes) at stamp time"
     )
     entry: RecordingEntry = Field(description="The recording's dataset.json entry when built")
-
-    @classmethod
-    def load(cls, folder: Path) -> BuildStamp:
-        return cls.model_validate_json((Path(folder) / STAMP_NAME).read_text())

@@ -7,13 +7,30 @@ keeps those files in sync with the models.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import ClassVar, Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field
+
+from collector.fsutil import write_text_atomic
 
 TimeUnit = Literal["ns", "us", "ms", "s"]
 
 MANIFEST_NAME = "manifest.json"
+
+
+class JsonFile(BaseModel):
+    """A model stored as one JSON file of a fixed name inside a folder."""
+
+    FILE_NAME: ClassVar[str]
+
+    def save(self, folder: Path) -> Path:
+        path = Path(folder) / self.FILE_NAME
+        write_text_atomic(path, self.model_dump_json(indent=2) + "\n")
+        return path
+
+    @classmethod
+    def load(cls, folder: Path) -> Self:
+        return cls.model_validate_json((Path(folder) / cls.FILE_NAME).read_text())
 
 
 class StreamManifest(BaseModel):
@@ -50,9 +67,10 @@ class StreamManifest(BaseModel):
     longest_gap_s: float
 
 
-class Manifest(BaseModel):
+class Manifest(JsonFile):
     """``manifest.json`` of an ingested (canonical) recording."""
 
+    FILE_NAME: ClassVar[str] = MANIFEST_NAME
     model_config = ConfigDict(extra="forbid")
 
     format: Literal["collector-recording"] = "collector-recording"
@@ -68,10 +86,3 @@ class Manifest(BaseModel):
         default_factory=list, description="Streams of the layout with no usable rows"
     )
     warnings: list[str] = Field(default_factory=list)
-
-    def save(self, folder: Path) -> None:
-        (folder / MANIFEST_NAME).write_text(self.model_dump_json(indent=2) + "\n")
-
-    @classmethod
-    def load(cls, folder: Path) -> Manifest:
-        return cls.model_validate_json((folder / MANIFEST_NAME).read_text())

@@ -5,10 +5,11 @@ The validation report reads it (offset curve, frame estimates, segments); RoNIN'
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Literal
+from typing import ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
+
+from collector.models import JsonFile
 
 SYNC_NAME = "sync.json"
 
@@ -37,7 +38,9 @@ class SplitPoint(Strict):
     gap_s: float
 
 
-class SyncDiagnostics(Strict):
+class SyncDiagnostics(Strict, JsonFile):
+    FILE_NAME: ClassVar[str] = SYNC_NAME
+
     recording: str
     segment: str | None = Field(None, description="The folder this file sits in (one segment)")
     grid_hz: float
@@ -101,10 +104,3 @@ class SyncDiagnostics(Strict):
         default_factory=list, description="Optional streams left out (too short, see notices)"
     )
     notices: list[str] = Field(default_factory=list)
-
-    def save(self, folder: Path) -> None:
-        (folder / SYNC_NAME).write_text(self.model_dump_json(indent=2) + "\n")
-
-    @classmethod
-    def load(cls, folder: Path) -> SyncDiagnostics:
-        return cls.model_validate_json((folder / SYNC_NAME).read_text())

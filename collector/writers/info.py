@@ -6,19 +6,21 @@ model is exported as JSON Schema (``schemas/info.schema.json``).
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Literal
+from typing import ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
+
+from collector.models import JsonFile
 
 INFO_NAME = "info.json"
 
 Vec3 = list[float]
 
 
-class RoninInfo(BaseModel):
+class RoninInfo(JsonFile):
     """``info.json`` beside ``data.hdf5`` (RoNIN compiled-recording contract)."""
 
+    FILE_NAME: ClassVar[str] = INFO_NAME
     model_config = ConfigDict(extra="forbid")
 
     # --- read by RoNIN's loader ---------------------------------------------------------------
@@ -98,10 +100,3 @@ class RoninInfo(BaseModel):
         default_factory=dict, description="Synced streams computed from others, and how"
     )
     notices: list[str] = Field(default_factory=list)
-
-    def save(self, folder: Path) -> None:
-        (folder / INFO_NAME).write_text(self.model_dump_json(indent=2) + "\n")
-
-    @classmethod
-    def load(cls, folder: Path) -> RoninInfo:
-        return cls.model_validate_json((folder / INFO_NAME).read_text())

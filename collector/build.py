@@ -307,10 +307,6 @@ def input_digest(dump: Path) -> InputDigest:
     return InputDigest(h.hexdigest(), files, total)
 
 
-def recipe_sha256(recipe: Recipe) -> str:
-    return hashlib.sha256(recipe.model_dump_json().encode()).hexdigest()
-
-
 def fingerprint(name: str, input_sha: str, settings: PipelineSettings, version: str) -> str:
     """What a recording's outputs depend on: its input, its settings, the tool version, its name."""
     payload = json.dumps(
@@ -763,7 +759,7 @@ def _plan(
         plan.recipes[layout] = recipe
         settings = PipelineSettings(
             recipe=recipe.name,
-            recipe_sha256=recipe_sha256(recipe),
+            recipe_sha256=recipe.sha256(),
             resample=recipe.resample,
             formats=list(formats),
             validated=validate,

@@ -33,6 +33,29 @@ Force = Annotated[
 ]
 
 
+def _version(value: bool) -> None:
+    if value:
+        from collector import __version__
+
+        typer.echo(f"collector {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version",
+            callback=_version,
+            is_eager=True,
+            help="Print the version and exit.",
+        ),
+    ] = False,
+) -> None:
+    """Turn phone IMU + ARCore/Tango recordings into clean, synchronised training datasets."""
+
+
 def _guard(fn: Callable[[], T]) -> T:
     """Run ``fn``; a known error becomes one line on stderr and exit code 2."""
     from collector.errors import CollectorError

@@ -1,52 +1,77 @@
-"""Pipeline recipes: one TOML file per input layout under ``pipelines/``.
+"""Pipeline recipes: one TOML file per input layout, shipped as package data.
 
 A recipe holds every parameter a stage needs (expected rates, target rate, trims, gap thresholds,
-validation thresholds). Stages take a :class:`Recipe`; the CLI loads the layout's default recipe
-or a ``--recipe FILE`` and applies command-line overrides on top.
+validation thresholds). Stages take a :class:`Recipe`. The recipes of the registered layouts live
+in the repository's ``pipelines/`` folder, installed as the package ``collector.pipelines`` and
+read with :mod:`importlib.resources`, so an installed package and a source checkout run with the
+same settings; a layout without a recipe is an error. ``--recipe FILE`` takes another one, and the
+command-line overrides go on top (:mod:`collector.pipeline`). :meth:`Recipe.sha256` identifies
+the effective recipe in ``info.json``, ``report.json`` and the build fingerprint.
 """
 
 from __future__ import annotations
 
+import hashlib
 import tomllib
+from importlib import resources
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from collector.errors import UsageError
 
-PIPELINES_DIR = Path(__file__).resolve().parent.parent / "pipelines"
+#: The package holding the shipped recipes (the repository's ``pipelines/`` folder).
+RECIPES_PACKAGE = "collector.pipelines"
+#: Bounds of the grid and trim settings: they size every allocation of the sync stage.
+MAX_HZ = 1000.0
+MAX_TRIM_S = 86_400.0
+MAX_TIME_OFFSET_S = 86_400.0
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class StreamRates(Strict):
-    """Nominal rates in Hz, per canonical stream; used to judge the measured rates."""
+    """Nominal rates in Hz, per canonical stream; used to judge the measured rates.
 
-    acce: float = 400.0
-    gyro: float = 400.0
-    gyro_uncalib: float = 400.0
-    linacce: float = 200.0
-    gravity: float = 200.0
-    magnet: float = 100.0
-    game_rv: float = 200.0
-    rv: float = 200.0
-    pose: float = 30.0
-    pose_sensor: float = 30.0
-    pose_display: float = 30.0
+    Only the recipe states them; a stream the layout does not record has none.
+    """
+
+    acce: float = Field(gt=0)
+    gyro: float = Field(gt=0)
+    gyro_uncalib: float | None = Field(None, gt=0)
+    linacce: float | None = Field(None, gt=0)
+    gravity: float | None = Field(None, gt=0)
+    magnet: float | None = Field(None, gt=0)
+    game_rv: float | None = Field(None, gt=0)
+    rv: float | None = Field(None, gt=0)
+    pose: float | None = Field(None, gt=0)
+    pose_sensor: float | None = Field(None, gt=0)
+    pose_display: float | None = Field(None, gt=0)
 
 
 class ResampleSettings(Strict):
-    hz: float = Field(200.0, gt=0, description="Output grid rate")
-    skip_front_s: float = Field(0.0, ge=0, description="Trim at the start of each segment")
-    skip_end_s: float = Field(0.0, ge=0, description="Trim at the end of each segment")
-    margin_s: float = Field(0.05, ge=0, description="Kept away from the common span's edges")
-    pose_gap_s: float = Field(0.5, gt=0, description="Ground-truth gap that splits a segment")
-    imu_gap_s: float = Field(0.1, gt=0, description="IMU gap that splits a segment")
-    min_segment_s: float = Field(10.0, ge=0, description="Shorter segments are dropped")
-    time_offset_search_s: float = Field(0.5, gt=0, description="Clock offset search half-range")
-    time_offset_s: float | None = Field(None, description="Known pose-minus-IMU clock offset")
+    hz: float = Field(200.0, ge=1.0, le=MAX_HZ, description="Output grid rate, Hz")
+    skip_front_s: float = Field(
+        0.0, ge=0, le=MAX_TRIM_S, description="Trim at the start of each segment, s"
+    )
+    skip_end_s: float = Field(0.0, ge=0, le=MAX_TRIM_S, description="Trim at the end, s")
+    margin_s: float = Field(
+        0.05, ge=0, le=60, description="Kept away from the common span's edges, s"
+    )
+    pose_gap_s: float = Field(0.5, gt=0, le=3600, description="Ground-truth gap that splits, s")
+    imu_gap_s: float = Field(0.1, gt=0, le=3600, description="IMU gap that splits a segment, s")
+    min_segment_s: float = Field(10.0, ge=0, le=MAX_TRIM_S, description="Shorter are dropped, s")
+    time_offset_search_s: float = Field(
+        0.5, gt=0, le=60, description="Clock offset search half-range, s"
+    )
+    time_offset_s: float | None = Field(
+        None,
+        ge=-MAX_TIME_OFFSET_S,
+        le=MAX_TIME_OFFSET_S,
+        description="Known pose-minus-IMU clock offset, s",
+    )
 
 
 class CheckSettings(Strict):
@@ -63,18 +88,24 @@ class CheckSettings(Strict):
     duplicate_fail_fraction: float = Field(0.05, description="Duplicated input rows that fail")
     backwards_warn_fraction: float = Field(0.001, description="Backward time steps that warn")
     dropped_warn_fraction: float = 0.01
-    saturation_min_run: int = Field(5, description="Samples in a row at the extreme = stuck")
+    saturation_min_run: int = Field(5, ge=1, description="Samples in a row at the extreme = stuck")
     saturation_fail_fraction: float = Field(0.01, description="Stuck samples that fail")
     quaternion_norm_tolerance: float = Field(1e-3, description="|norm - 1| of written quaternions")
     gravity_norm_tolerance: float = Field(0.3, description="m/s^2 off 9.81 at rest that warns")
     gravity_norm_fail_tolerance: float = Field(1.5, description="m/s^2 off 9.81 at rest: fail")
-    static_window_s: float = Field(0.5, gt=0, description="Window of the still-phone detector")
+    static_window_s: float = Field(
+        0.5, ge=0.01, le=60, description="Window of the still-phone detector, s"
+    )
     static_gyro_std: float = Field(0.05, description="rad/s; steadier windows count as still")
     static_acce_std: float = Field(0.25, description="m/s^2 std of |acce| in a still window")
-    static_min_s: float = Field(1.0, description="Static stretch at the start needed for biases")
+    static_min_s: float = Field(
+        1.0, ge=0, le=3600, description="Static stretch at the start needed for biases, s"
+    )
     gyro_bias_warn: float = Field(0.05, description="rad/s")
     max_speed_mps: float = Field(3.0, description="Faster ground truth is a jump (walking)")
-    jump_window_s: float = Field(0.1, gt=0, description="Baseline over which jumps are measured")
+    jump_window_s: float = Field(
+        0.1, ge=0.001, le=60, description="Baseline over which jumps are measured, s"
+    )
     gt_coverage_warn: float = Field(0.9, description="Fraction of the IMU span with ground truth")
     min_path_length_m: float = Field(5.0, description="Shorter ground-truth paths warn")
     world_gravity_warn_deg: float = 2.5
@@ -96,28 +127,68 @@ class Recipe(Strict):
     layout: str
     description: str = ""
     device: str = "unknown"
-    rates: StreamRates = StreamRates()
+    rates: StreamRates
     resample: ResampleSettings = ResampleSettings()
     checks: CheckSettings = CheckSettings()
 
+    def sha256(self) -> str:
+        """Identity of the effective settings: sha256 of the recipe's canonical JSON."""
+        return hashlib.sha256(self.model_dump_json().encode()).hexdigest()
+
 
 def load_recipe(path: Path) -> Recipe:
+    """A recipe TOML file; anything wrong with it is a one-line :class:`UsageError`."""
+    path = Path(path)
     try:
-        data = tomllib.loads(Path(path).read_text())
-        return Recipe.model_validate(data)
+        text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:
         raise UsageError("recipe file not found", path=path, hint="check --recipe") from None
+    except IsADirectoryError:
+        raise UsageError(
+            "recipe is a folder, not a file", path=path, hint="pass a .toml file to --recipe"
+        ) from None
+    except UnicodeDecodeError:
+        raise UsageError(
+            "recipe is not a text file (not UTF-8)", path=path, hint="pass a .toml file"
+        ) from None
+    except OSError as exc:
+        raise UsageError(
+            f"recipe cannot be read ({exc.strerror or exc})", path=path, hint="check --recipe"
+        ) from None
+    return parse_recipe(text, path)
+
+
+def parse_recipe(text: str, path: Path | str) -> Recipe:
+    try:
+        return Recipe.model_validate(tomllib.loads(text))
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"recipe is not valid TOML: {exc}", path=path) from None
     except ValidationError as exc:
         first = exc.errors()[0]
         where = ".".join(str(x) for x in first["loc"])
-        raise UsageError(f"recipe field {where}: {first['msg']}", path=path) from None
+        raise UsageError(
+            f"recipe field {where} = {first.get('input')!r}: {first['msg']}", path=path
+        ) from None
+
+
+def packaged_recipes() -> dict[str, str]:
+    """Layout name -> TOML text of every recipe shipped in :data:`RECIPES_PACKAGE`."""
+    folder = resources.files(RECIPES_PACKAGE)
+    return {
+        entry.name.removesuffix(".toml"): entry.read_text(encoding="utf-8")
+        for entry in folder.iterdir()
+        if entry.name.endswith(".toml")
+    }
 
 
 def default_recipe(layout: str) -> Recipe:
-    """The checked-in recipe for ``layout``, or built-in defaults when none is shipped."""
-    path = PIPELINES_DIR / f"{layout}.toml"
-    if path.is_file():
-        return load_recipe(path)
-    return Recipe(name=layout, layout=layout)
+    """The shipped recipe of ``layout``; a layout without one is an error, never a default."""
+    entry = resources.files(RECIPES_PACKAGE) / f"{layout}.toml"
+    if not entry.is_file():
+        raise UsageError(
+            f"no recipe is shipped for layout {layout!r}",
+            path=f"{RECIPES_PACKAGE}/{layout}.toml",
+            expected="one of " + ", ".join(sorted(packaged_recipes())),
+            hint="pass --recipe FILE",
+        )
+    return parse_recipe(entry.read_text(encoding="utf-8"), f"{RECIPES_PACKAGE}/{layout}.toml")

@@ -666,12 +666,12 @@ def test_bad_options_are_one_line_and_exit_2(raw_root, tmp_path: Path) -> None:
 
 
 def test_build_json_and_dataset_json_schemas_are_exported() -> None:
-    from collector.schemas import SCHEMAS_DIR, render
+    from collector.schemas import packaged, render
 
     for name, model in (("dataset.schema.json", DatasetIndex), ("build_stamp.schema.json",
                                                                   BuildStamp)):  # fmt: skip
-        assert (SCHEMAS_DIR / name).read_text() == render(model), "run python -m collector.schemas"
-    doc = json.loads((SCHEMAS_DIR / "dataset.schema.json").read_text())
+        assert (packaged() / name).read_text() == render(model), "run python -m collector.schemas"
+    doc = json.loads((packaged() / "dataset.schema.json").read_text())
     assert set(doc["$defs"]["RecordingEntry"]["properties"]["status"]["enum"]) == {
         "ok", "failed", "skipped", "pending",
     }  # fmt: skip

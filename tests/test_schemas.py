@@ -1,30 +1,50 @@
-"""The JSON Schemas in schemas/ are exactly what the pydantic models export."""
+"""The shipped JSON Schemas are exactly what the pydantic models export."""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
-from collector.schemas import SCHEMAS_DIR, registry, render
+from collector import schemas
+from collector.errors import UsageError
+from collector.schemas import packaged, registry, render
+
+REPO_SCHEMAS = Path(__file__).resolve().parents[1] / "schemas"
+pytestmark = pytest.mark.unit
 
 
 @pytest.mark.parametrize("name", sorted(registry()))
 def test_schema_file_matches_model(name: str) -> None:
-    path = SCHEMAS_DIR / name
-    assert path.is_file(), f"{path} missing: run python -m collector.schemas"
-    assert path.read_text() == render(registry()[name]), (
-        f"{path} is out of date: run python -m collector.schemas"
+    entry = packaged() / name
+    assert entry.is_file(), f"{name} missing: run python -m collector.schemas"
+    assert entry.read_text() == render(registry()[name]), (
+        f"{name} is out of date: run python -m collector.schemas"
     )
 
 
 def test_every_schema_file_has_a_model() -> None:
-    on_disk = {p.name for p in SCHEMAS_DIR.glob("*.json")}
-    assert on_disk == set(registry())
+    shipped = {e.name for e in packaged().iterdir() if e.name.endswith(".json")}
+    assert shipped == set(registry())
 
 
 def test_schemas_are_valid_json_schema_documents() -> None:
     for name in registry():
-        doc = json.loads((SCHEMAS_DIR / name).read_text())
+        doc = json.loads((packaged() / name).read_text())
         assert doc["type"] == "object"
         assert doc["properties"]
+
+
+def test_the_source_checkout_is_where_schemas_are_rewritten() -> None:
+    assert schemas.source_dir() == REPO_SCHEMAS  # the test suite runs from a checkout
+
+
+def test_an_installed_copy_is_never_written_without_an_output_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(schemas, "source_dir", lambda: None)
+    with pytest.raises(UsageError, match="OUT_DIR"):
+        schemas.export()
+    assert schemas.main([str(tmp_path / "out")]) == 0
+    assert {p.name for p in (tmp_path / "out").iterdir()} == set(registry())

@@ -19,7 +19,7 @@ from typer.testing import CliRunner
 from collector.cli import app
 from collector.errors import ValidationError
 from collector.recipe import CheckSettings, default_recipe, load_recipe
-from collector.schemas import SCHEMAS_DIR, render
+from collector.schemas import packaged, render
 from collector.simulate import simulate
 from collector.validate import CHECK_IDS, DatasetReport, Report, detect_kind, validate_path
 from collector.validate import checks as ck
@@ -352,9 +352,9 @@ def test_validate_outputs_reports_each_compiled_folder(compiled: Path) -> None:
 
 def test_report_json_follows_the_exported_schema(bad_report: tuple[Report, Path]) -> None:
     report, out = bad_report
-    schema_file = SCHEMAS_DIR / "report.schema.json"
+    schema_file = packaged() / "report.schema.json"
     assert schema_file.read_text() == render(Report), "run python -m collector.schemas"
-    assert (SCHEMAS_DIR / "dataset_report.schema.json").read_text() == render(DatasetReport)
+    assert (packaged() / "dataset_report.schema.json").read_text() == render(DatasetReport)
     schema = json.loads(schema_file.read_text())
     data = json.loads((out / REPORT_JSON).read_text())
     assert set(schema["required"]) <= set(data)

@@ -573,6 +573,8 @@ def _finish(
         synced_streams=["time", *synced],
         derived_streams=derived,
         notices=list(diag.notices),
+        recipe=recipe.name,
+        recipe_sha256=recipe.sha256(),
     )
     return CompiledSegment(name, t, synced, tango_pos, tango_ori, info, seg_diag, rec.manifest)
 

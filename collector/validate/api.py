@@ -205,7 +205,7 @@ def validate_path(
     if kind == "dataset":
         return validate_dataset(path, report_dir=out, recipe=recipe, write=write)
     ev = evaluate(path, kind, recipe)
-    report = build_report(ev, recipe_name=_recipe_name(recipe, ev.layout))
+    report = build_report(ev, _provenance(recipe, ev.layout))
     if write:
         write_report(report, ev.series, out)
     return report
@@ -228,7 +228,7 @@ def validate_outputs(
                 expected="data.hdf5 + info.json written by the pipeline",
             )
         ev = evaluate(folder, "compiled", recipe)
-        report = build_report(ev, recipe_name=_recipe_name(recipe, ev.layout))
+        report = build_report(ev, _provenance(recipe, ev.layout))
         write_report(report, ev.series, folder)
         reports.append(report)
     return reports
@@ -256,7 +256,7 @@ def validate_dataset(
         rec_out = folder if report_dir is None else out / folder.name
         try:
             ev = evaluate(folder, "compiled", recipe)
-            report = build_report(ev, recipe_name=_recipe_name(recipe, ev.layout))
+            report = build_report(ev, _provenance(recipe, ev.layout))
             series = ev.series
         except CollectorError as exc:
             report = unreadable_report(folder, exc)
@@ -792,26 +792,27 @@ def _compiled_timeline(
 # --- reports ---------------------------------------------------------------------------------
 
 
-def _recipe_name(recipe: Recipe | Path | str | None, layout: str | None) -> str:
-    if isinstance(recipe, Recipe):
-        return recipe.name
-    if recipe is not None:
-        return str(recipe)
-    return _recipe_for(None, layout).name
+def _provenance(recipe: Recipe | Path | str | None, layout: str | None) -> tuple[str, str]:
+    """Name (the file, for ``--recipe FILE``) and sha256 of the recipe whose thresholds apply."""
+    effective = _recipe_for(recipe, layout)
+    name = effective.name if isinstance(recipe, Recipe) or recipe is None else str(recipe)
+    return name, effective.sha256()
 
 
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="seconds")
 
 
-def build_report(ev: Evaluation, recipe_name: str) -> Report:
+def build_report(ev: Evaluation, recipe: tuple[str, str]) -> Report:
+    """The report of ``ev``; ``recipe`` is the name and sha256 of the recipe applied."""
     return Report(
         status=verdict([c.status for c in ev.checks]),
         recording=ev.name,
         input_kind=ev.kind,
         input_path=str(Path(ev.path).resolve()),
         layout=ev.layout,
-        recipe=recipe_name,
+        recipe=recipe[0],
+        recipe_sha256=recipe[1],
         generated_at=_now(),
         tool_version=__version__,
         duration_s=ev.duration_s,

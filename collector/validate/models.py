@@ -138,6 +138,9 @@ class Report(ReportFile):
     input_path: str = Field(description="Absolute path of the validated input")
     layout: str | None = None
     recipe: str = Field(description="Name of the recipe whose thresholds were applied")
+    recipe_sha256: str | None = Field(
+        None, description="sha256 of that recipe's JSON (as in info.json and the build stamp)"
+    )
     generated_at: str = Field(description="UTC time, ISO 8601")
     tool_version: str
     duration_s: float | None = Field(None, description="IMU span of the input")

@@ -100,3 +100,7 @@ class RoninInfo(JsonFile):
         default_factory=dict, description="Synced streams computed from others, and how"
     )
     notices: list[str] = Field(default_factory=list)
+    recipe: str | None = Field(None, description="Name of the effective recipe (provenance)")
+    recipe_sha256: str | None = Field(
+        None, description="sha256 of the effective recipe's JSON, command-line overrides included"
+    )

@@ -1,0 +1,1 @@
+"""The recipes of the registered layouts, installed as ``collector.pipelines`` (package data)."""

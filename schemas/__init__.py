@@ -1,0 +1,1 @@
+"""JSON Schemas of every file collector writes, installed as ``collector.schemas_data``."""

@@ -45,3 +45,15 @@ def test_help_does_not_import_the_heavy_stack() -> None:
 
 def test_unknown_command_is_a_usage_error() -> None:
     assert runner.invoke(app, ["frobnicate"]).exit_code == 2
+
+
+def test_version_and_python_dash_m() -> None:
+    from collector import __version__
+
+    result = runner.invoke(app, ["--version"])
+    assert result.exit_code == 0
+    assert result.output.strip() == f"collector {__version__}"
+    out = subprocess.run(
+        [sys.executable, "-m", "collector", "--help"], capture_output=True, text=True, check=True
+    )
+    assert "run" in out.stdout and "build" in out.stdout

@@ -89,7 +89,8 @@ LAYOUTS: dict[str, Layout] = {
             files={
                 **_IMU,
                 "gyro_uncalib": ("gyro_uncalib.txt",),
-                "game_rv": ("game_rv.txt",),
+                # the ARCore app's IMU-only dumps write the game rotation vector as orientation.txt
+                "game_rv": ("game_rv.txt", "orientation.txt"),
                 "rv": ("rv.txt",),
             },
             markers=("acce.txt", "gyro.txt"),

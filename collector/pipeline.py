@@ -65,7 +65,8 @@ class PipelineResult:
 
     def summary(self) -> str:
         lines = [
-            f"compiled {self.recording} -> {self.dataset_dir}: {self.segments} segment(s), "
+            f"compiled {self.recording} -> {self.dataset_dir}: {self.segments} "
+            f"segment{'' if self.segments == 1 else 's'}, "
             f"{self.rows} rows, {self.hours * 60:.2f} min ({', '.join(self.formats)})",
         ]
         if self.ground_truth_source is None:
@@ -76,7 +77,9 @@ class PipelineResult:
                 f"{self.time_offset_s * 1e3:+.2f} ms, {self.time_offset_method}, confidence "
                 f"{self.time_offset_confidence:.2f}"
             )
-        lines += [f"  {name}" for name in self.names]
+        lines.append(
+            f"folder{'' if len(self.names) == 1 else 's'} written: {', '.join(self.names)}"
+        )
         if self.dropped_segments:
             lines.append(f"dropped segments: {self.dropped_segments}")
         lines += [f"warning: {w}" for w in self.warnings]

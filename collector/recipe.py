@@ -81,7 +81,9 @@ class CheckSettings(Strict):
     rate_fail_fraction: float = Field(
         0.5, description="An IMU stream slower than this fraction of its nominal rate fails"
     )
-    jitter_warn_ms: float = 2.0
+    jitter_warn_fraction: float = Field(
+        0.25, description="Robust std of the sample interval, as a fraction of it, that warns"
+    )
     imu_gap_fail_s: float = 0.1
     pose_gap_warn_s: float = 0.5
     duplicate_warn_fraction: float = 0.01

@@ -337,6 +337,7 @@ def evaluate_recording(rec: Recording, recipe: Recipe, kind: InputKind) -> Evalu
     def rel(t_ns: np.ndarray) -> np.ndarray:
         return (t_ns - t0).astype(np.float64) / 1e9
 
+    clocks = ck.shared_pose_clocks(rec.manifest.streams)
     for name in _ordered(streams):
         s = streams[name]
         c, span = ck.raw_stream_checks(
@@ -346,6 +347,7 @@ def evaluate_recording(rec: Recording, recipe: Recipe, kind: InputKind) -> Evalu
             rec.manifest.streams.get(name),
             getattr(recipe.rates, name, None),
             cs,
+            clocks,
         )
         checks += c
         series.spans.append(span)
@@ -569,17 +571,19 @@ def evaluate_compiled(comp: Compiled, recipe: Recipe) -> Evaluation:
     )
     imu_only = comp.sync is not None and comp.sync.ground_truth_source is None
     if imu_only and all(p.startswith("pose/") for p in comp.problems):
-        # an IMU-only recording by design: nothing is broken, but RoNIN cannot train on it
-        status = "warn" if comp.problems else "pass"
-        msg = "IMU-only recording (no ground truth): " + (
-            "no pose/ datasets, so RoNIN's loader cannot train on it" if comp.problems else msg
+        # an IMU-only recording by design: valid for inference, RoNIN cannot train on it
+        status = "info"
+        msg = (
+            f"IMU-only recording (no ground truth): every synced/ dataset RoNIN reads present "
+            f"with {n} rows and info.json complete, for inference; without pose/ it cannot be "
+            "used to train"
         )
     checks.append(
         ck.make_check(
             "compiled_contract",
             status,
             msg,
-            value=len(comp.problems),
+            value=0 if status == "info" else len(comp.problems),
             threshold=0,
             unit="problems",
             problems=comp.problems,
@@ -609,6 +613,7 @@ def evaluate_compiled(comp: Compiled, recipe: Recipe) -> Evaluation:
     names = list(mstreams) or [
         s for s, ds in STREAM_DATASETS.items() if any(d in comp.arrays for d in ds)
     ]
+    clocks = ck.shared_pose_clocks(mstreams)
     for name in _ordered(names):
         ds = next((d for d in STREAM_DATASETS.get(name, ()) if d in comp.arrays), None)
         values = comp.arrays[ds] if ds else None
@@ -634,6 +639,7 @@ def evaluate_compiled(comp: Compiled, recipe: Recipe) -> Evaluation:
             outside,
             comp.sync is not None,
             segment_start_ns=seg.start_ns if seg is not None else None,
+            clocks=clocks,
         )
     _compiled_timeline(comp, seg, mstreams, offset_ns, cs, series)
 

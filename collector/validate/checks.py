@@ -1,19 +1,24 @@
 """Quality checks: pure functions over in-memory arrays, each returning typed :class:`Check` s.
 
 Every check has an id from a closed set (:data:`collector.validate.models.CHECK_IDS`), a status
-(pass / warn / fail / skip), the measured value, the threshold it was judged against (from the
+(pass / info / warn / fail / skip; ``info`` is advice that is not a defect and never changes the
+verdict), the measured value, the threshold it was judged against (from the
 recipe's ``[checks]``, :class:`collector.recipe.CheckSettings`) and a one-line message.
 
 input
     ``readable``           the recording could be read at all (dataset folders) -- fail
     ``compiled_contract``  data.hdf5 datasets and info.json keys RoNIN's loader reads -- fail;
-                           an IMU-only recording (no ground truth by design) without pose/ warns
+                           an IMU-only recording (no ground truth by design) needs every dataset
+                           but pose/: complete, it is an ``info`` note (inference only)
     ``grid_uniform``       synced/time is one uniform grid (to 1 us) -- fail; other rate than
                            the recipe's ``[resample] hz`` -- warn
 stream (one per stream)
-    ``rate``               measured rate against the recipe's nominal ``[rates]``: off by more
-                           than ``rate_tolerance`` warns, IMU below ``rate_fail_fraction`` fails
-    ``jitter``             robust std of the sample interval > ``jitter_warn_ms`` warns
+    ``rate``               measured rate against the recipe's nominal ``[rates]``: slower by more
+                           than ``rate_tolerance`` warns (faster is an ``info`` note), IMU below
+                           ``rate_fail_fraction`` fails
+    ``jitter``             robust std of the sample interval over ``jitter_warn_fraction`` of
+                           the interval warns, unless no larger than the clock's resolution
+                           (quantisation); pose streams sharing one clock are judged once
     ``gaps``               intervals > ``imu_gap_fail_s`` fail (IMU streams); count, longest and
                            where; pose streams list theirs (> ``pose_gap_warn_s``) and leave the
                            verdict to ``gt_tracking_gaps``
@@ -30,8 +35,9 @@ stream (one per stream)
 IMU
     ``gravity_at_rest``    |acce| while still, off 9.81 by > ``gravity_norm_tolerance`` warns,
                            by > ``gravity_norm_fail_tolerance`` fails
-    ``static_start``       still stretch at the start shorter than ``static_min_s`` warns (skipped
-                           for a compiled segment that starts mid-recording)
+    ``static_start``       still stretch at the start shorter than ``static_min_s``: an ``info``
+                           note (advice, not a defect; skipped for a compiled segment that starts
+                           mid-recording)
     ``gyro_bias``          |mean gyro| while still > ``gyro_bias_warn`` warns
 ground truth
     ``gt_source``          which pose stream is the ground truth; a camera pose on ARCore warns
@@ -57,7 +63,7 @@ Nothing here loops over samples; loops run over streams, columns or a handful of
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -86,6 +92,8 @@ SPEED_BASELINE_S = 1.0
 #: A window turning steadily faster than this (rad/s) is smooth motion, never a gyro bias.
 MAX_STILL_GYRO = 0.5
 WORLD_GYRO_WINDOW_S = 0.2
+#: Jitter up to this many ticks of the stream's clock is quantisation, not irregular sampling.
+JITTER_TICKS = 1.5
 GAP_DETAIL_LIMIT = 10
 NOT_COMPILED = "needs a compiled recording (sync.json); run 'collector run' first"
 
@@ -329,11 +337,15 @@ def rate_check(
         )
     rel = measured_hz / nominal_hz - 1.0
     status: Status = "pass"
-    if abs(rel) > cs.rate_tolerance:
+    if rel < -cs.rate_tolerance:
         status = "warn"
+    elif rel > cs.rate_tolerance:
+        status = "info"  # more samples than the recipe expects: another device, not a defect
     if not is_pose(name) and measured_hz < cs.rate_fail_fraction * nominal_hz:
         status = "fail"
     msg = f"{source}{measured_hz:.1f} Hz against {nominal_hz:g} Hz nominal ({rel:+.0%})"
+    if status == "info":
+        msg += "; faster than the recipe expects (set [rates] in a recipe for this device)"
     return make_check(
         "rate",
         status,
@@ -347,14 +359,103 @@ def rate_check(
 
 
 def jitter_check(
-    name: str, jitter_ms: float, rate_hz: float, cs: CheckSettings, *, source: str = ""
+    name: str,
+    jitter_ms: float,
+    rate_hz: float,
+    cs: CheckSettings,
+    *,
+    resolution_ns: int | None = None,
+    shared_with: Sequence[str] = (),
+    source: str = "",
 ) -> Check:
-    status: Status = "warn" if jitter_ms > cs.jitter_warn_ms else "pass"
-    period = 1e3 / rate_hz if rate_hz > 0 else float("nan")
-    msg = f"{source}sample interval jitter {jitter_ms:.3g} ms (interval {period:.3g} ms)"
-    return make_check(
-        "jitter", status, msg, stream=name, value=jitter_ms, unit="ms", threshold=cs.jitter_warn_ms
+    """Jitter judged against the stream's own interval: 4 ms is noise at 30 Hz, a defect at 500 Hz.
+
+    Jitter of at most :data:`JITTER_TICKS` clock ticks is the clock's quantisation (a millisecond
+    clock at 500 Hz gives intervals of 1, 2 and 3 ms), not irregular sampling.
+    """
+    period_ms = 1e3 / rate_hz if rate_hz > 0 else float("nan")
+    limit_ms = cs.jitter_warn_fraction * period_ms
+    tick_ms = resolution_ns / 1e6 if resolution_ns else 0.0
+    quantised = 0 < jitter_ms <= JITTER_TICKS * tick_ms
+    status: Status = "warn" if not quantised and jitter_ms > limit_ms else "pass"
+    frac = jitter_ms / period_ms if period_ms > 0 else float("nan")
+    msg = (
+        f"{source}sample interval jitter {jitter_ms:.3g} ms, {_pct(frac)} of the "
+        f"{period_ms:.3g} ms interval"
     )
+    if quantised:
+        msg += f" (the quantisation of a {tick_ms:g} ms clock)"
+    elif status == "warn":
+        msg += f", over {_pct(cs.jitter_warn_fraction)}: irregular sample stamps"
+    if shared_with:
+        msg += f"; {', '.join(shared_with)} share this clock"
+    return make_check(
+        "jitter",
+        status,
+        msg,
+        stream=name,
+        value=jitter_ms,
+        unit="ms",
+        threshold=limit_ms,
+        fraction=frac,
+        clock_resolution_ms=tick_ms or None,
+        shared_with=list(shared_with),
+    )
+
+
+def shared_pose_clocks(streams: Mapping[str, StreamManifest]) -> dict[str, list[str]]:
+    """Pose streams written from the same tracked frames (same first and last stamp, same rate),
+    as ``{judged stream: [streams sharing its clock]}``; a stream in no group judges itself.
+
+    ARCore writes ``pose``, ``pose_sensor`` and ``pose_display`` for each camera frame: their
+    timing is one measurement, judged once on the first of :data:`POSE_STREAMS` present.
+    """
+    groups: dict[str, list[str]] = {}
+    for name in (p for p in POSE_STREAMS if p in streams):
+        s = streams[name]
+        head = next(
+            (
+                h
+                for h in groups
+                if streams[h].start_ns == s.start_ns
+                and streams[h].end_ns == s.end_ns
+                and abs(streams[h].rate_hz / max(s.rate_hz, 1e-9) - 1) < 1e-3
+            ),
+            None,
+        )
+        if head is None:
+            groups[name] = []
+        else:
+            groups[head].append(name)
+    return groups
+
+
+def timing_checks(
+    name: str,
+    info: StreamManifest,
+    nominal_hz: float | None,
+    cs: CheckSettings,
+    clocks: Mapping[str, Sequence[str]],
+    *,
+    source: str = "",
+) -> list[Check]:
+    """Rate and jitter of a stream, or nothing for a pose stream judged with another (``clocks``
+    from :func:`shared_pose_clocks`)."""
+    if is_pose(name) and name not in clocks:
+        return []
+    shared = list(clocks.get(name, ()))
+    return [
+        rate_check(name, info.rate_hz, nominal_hz, cs, source=source),
+        jitter_check(
+            name,
+            info.jitter_ms,
+            info.rate_hz,
+            cs,
+            resolution_ns=info.clock_resolution_ns,
+            shared_with=shared,
+            source=source,
+        ),
+    ]
 
 
 def gap_threshold(name: str, cs: CheckSettings) -> float:
@@ -590,20 +691,23 @@ def raw_stream_checks(
     info: StreamManifest | None,
     nominal_hz: float | None,
     cs: CheckSettings,
+    clocks: Mapping[str, Sequence[str]] | None = None,
 ) -> tuple[list[Check], StreamSpan]:
-    """Every per-stream check of a raw (ingested or in-memory) stream; ``t_s`` from t0."""
+    """Every per-stream check of a raw (ingested or in-memory) stream; ``t_s`` from t0.
+    ``clocks``: pose streams sharing one clock (:func:`shared_pose_clocks`), timed once."""
     from collector.timing import timing_stats
 
     stats = timing_stats(np.round(t_s * 1e9).astype(np.int64))
-    rate = info.rate_hz if info is not None else stats.rate_hz
-    jitter = info.jitter_ms if info is not None else stats.jitter_ms
     thr = gap_threshold(name, cs)
     gaps = find_gaps(t_s, thr)
-    checks = [
-        rate_check(name, rate, nominal_hz, cs),
-        jitter_check(name, jitter, rate, cs),
-        gaps_check(name, gaps, cs, longest_s=stats.longest_gap_s),
-    ]
+    if info is not None:
+        checks = timing_checks(name, info, nominal_hz, cs, clocks or {name: []})
+    else:
+        checks = [
+            rate_check(name, stats.rate_hz, nominal_hz, cs),
+            jitter_check(name, stats.jitter_ms, stats.rate_hz, cs),
+        ]
+    checks.append(gaps_check(name, gaps, cs, longest_s=stats.longest_gap_s))
     if info is not None:
         checks += [
             duplicates_check(name, info, cs),
@@ -641,16 +745,14 @@ def compiled_stream_checks(
     outside: Sequence[SplitPoint],
     sync_known: bool,
     segment_start_ns: int | None = None,
+    clocks: Mapping[str, Sequence[str]] | None = None,
 ) -> list[Check]:
     """Per-stream checks of a compiled recording: source timing from the manifest copy, gaps
     from sync.json's split points, data checks on the written grid dataset."""
     src = "source "
     checks: list[Check] = []
     if info is not None:
-        checks += [
-            rate_check(name, info.rate_hz, nominal_hz, cs, source=src),
-            jitter_check(name, info.jitter_ms, info.rate_hz, cs, source=src),
-        ]
+        checks += timing_checks(name, info, nominal_hz, cs, clocks or {name: []}, source=src)
         thr = gap_threshold(name, cs)
         if inside:
             t0 = segment_start_ns if segment_start_ns is not None else inside[0].start_ns
@@ -754,14 +856,19 @@ def imu_checks(
     )
 
     s0 = still.static_start_s
-    status = "pass" if s0 >= cs.static_min_s else "warn"
+    # advice, not a defect: most real walks start moving, and the biases are then estimated
+    # from the still moments found later (gyro_bias) or not at all
+    status = "pass" if s0 >= cs.static_min_s else "info"
     msg = (
         f"phone still for the first {s0:.1f} s"
         if s0 > 0
         else "the phone moves from the first sample"
     )
-    if status == "warn":
-        msg += f"; hold it still for {cs.static_min_s:g} s at the start to estimate biases"
+    if status == "info":
+        msg += (
+            f"; holding it still for {cs.static_min_s:g} s at the start would let the biases "
+            "be estimated there"
+        )
     checks.append(
         make_check("static_start", status, msg, value=s0, threshold=cs.static_min_s, unit="s")
     )
@@ -1207,7 +1314,7 @@ def world_gyro_check(
 
 
 def status_counts(checks: Sequence[Check]) -> dict[str, int]:
-    out = {"pass": 0, "warn": 0, "fail": 0, "skip": 0}
+    out = {"pass": 0, "info": 0, "warn": 0, "fail": 0, "skip": 0}
     for c in checks:
         out[c.status] += 1
     return out

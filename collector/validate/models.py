@@ -18,7 +18,8 @@ from collector.fsutil import write_text_atomic
 REPORT_JSON = "report.json"
 REPORT_HTML = "report.html"
 
-Status = Literal["pass", "warn", "fail", "skip"]
+#: ``info`` is advice, not a defect: it never changes the verdict.
+Status = Literal["pass", "info", "warn", "fail", "skip"]
 Verdict = Literal["pass", "warn", "fail"]
 InputKind = Literal["raw_dump", "recording", "compiled"]
 Section = Literal["input", "stream", "imu", "ground_truth", "sync"]
@@ -87,7 +88,7 @@ CheckId = Literal[
     "resample_residual",
 ]
 
-STATUS_ORDER: dict[str, int] = {"fail": 0, "warn": 1, "pass": 2, "skip": 3}
+STATUS_ORDER: dict[str, int] = {"fail": 0, "warn": 1, "info": 2, "pass": 3, "skip": 4}
 
 
 class Strict(BaseModel):
@@ -132,7 +133,9 @@ class Report(ReportFile):
 
     format: Literal["collector-validation-report"] = "collector-validation-report"
     format_version: int = 1
-    status: Verdict = Field(description="fail if any check failed, else warn if any warned")
+    status: Verdict = Field(
+        description="fail if any check failed, else warn if any warned (info never counts)"
+    )
     recording: str = Field(description="Recording name")
     input_kind: InputKind
     input_path: str = Field(description="Absolute path of the validated input")
@@ -154,6 +157,10 @@ class Report(ReportFile):
 
     def warned(self) -> list[Check]:
         return [c for c in self.checks if c.status == "warn"]
+
+    def advised(self) -> list[Check]:
+        """Informational notes: advice that is not a defect."""
+        return [c for c in self.checks if c.status == "info"]
 
 
 class RecordingSummary(Strict):

@@ -67,7 +67,8 @@ tr.fail td{background:#fdecea}tr.warn td{background:#fff6e5}
 .pill{display:inline-block;min-width:44px;text-align:center;border-radius:10px;padding:1px 8px;
  font-size:12px;font-weight:700;color:#fff;text-transform:uppercase}
 .pill.fail{background:#c62828}.pill.warn{background:#d98200}.pill.pass{background:#2e7d32}
-.pill.skip{background:#9e9e9e}
+.pill.skip{background:#9e9e9e}.pill.info{background:#1f6fb2}
+tr.info td{background:#eef5fc}
 .ok{background:#fff;border:1px solid #dfe2e6;border-radius:8px;padding:12px 14px}
 figure{margin:0 0 18px;background:#fff;border:1px solid #dfe2e6;border-radius:8px;padding:12px}
 figure img{display:block;max-width:100%;height:auto;margin:0 auto}
@@ -143,12 +144,19 @@ def _page(title: str, body: str) -> str:
     )
 
 
+def plural(n: int, word: str, many: str | None = None) -> str:
+    """``1 warning``, ``2 warnings``."""
+    return f"{n} {word if n == 1 else many or word + 's'}"
+
+
 def _counts_line(counts: Mapping[Any, int]) -> str:
     parts = [
         f"{counts.get('fail', 0)} failed",
-        f"{counts.get('warn', 0)} warnings",
+        plural(counts.get("warn", 0), "warning"),
         f"{counts.get('pass', 0)} passed",
     ]
+    if counts.get("info"):
+        parts.append(plural(counts["info"], "note"))
     if counts.get("skip"):
         parts.append(f"{counts['skip']} skipped")
     return " · ".join(parts)
@@ -188,6 +196,11 @@ def render_html(report: Report, figures: list[Figure_], *, elapsed_s: float | No
         b.append(_checks_table(attention))
     else:
         b.append('<div class="ok">Every check passed.</div>')
+    if r.advised():
+        b.append(
+            '<h3>Advice</h3><p class="hint">Not defects: these never change the verdict.</p>'
+            + _checks_table(r.advised())
+        )
     if r.notes:
         b.append(
             '<h3>Notes</h3><ul class="notes">'
@@ -277,7 +290,7 @@ def summary_text(report: Report, report_dir: Path | None = None, *, width: int =
         f"{r.recording} ({kind}{', ' + r.layout if r.layout else ''}): "
         f"{r.status.upper()}  {_counts_line(r.counts)}"
     ]
-    shown = [c for c in _sorted(r.checks) if c.status in ("fail", "warn")]
+    shown = [c for c in _sorted(r.checks) if c.status in ("fail", "warn", "info")]
     if shown:
         rows = [
             [c.status.upper(), c.label, _fmt(c.value, c.unit), _threshold(c), c.message]

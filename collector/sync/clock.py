@@ -13,25 +13,41 @@ is known):
   (trapezoid) integral.
 
 A coarse search evaluates the masked normalised cross-correlation of the two signals on a
-:data:`GRID_HZ` grid for every lag in ``+-search_s`` (FFT). The refinement maximises the Pearson
-correlation of the window pairs as a *continuous* function of ``d`` (bounded Brent) around the
-coarse peak, so the estimate is not tied to any sample grid.
+:data:`GRID_HZ` grid for every lag in ``+-search_s`` (FFT). Both signals are high-passed first
+(their moving mean over :data:`HIGHPASS_S` removed): slow turns and a steady hand otherwise make
+a main lobe wider than the search range. The refinement minimises the vector misfit of the body
+rates as a *continuous* function of ``d`` (bounded Brent) around the coarse peak, so the estimate
+is not tied to any sample grid.
 
-Confidence combines the peak height with its margin over the best separated secondary peak (gait
-is periodic, so secondary peaks exist). Too little rotation, too little data, a peak at the edge
-of the search range, a low or flat peak: the estimate is unreliable and the caller falls back to 0.
+Confidence comes from the data, not from the curve's shape. The same estimate is made on
+independent chunks of the recording (:data:`MIN_CHUNK_S`-:data:`MAX_CHUNK_S` s; chunks too still
+or too short are skipped). A robust line ``offset(t) = d0 + drift * (t - t_ref)`` is fitted
+through the chunk estimates; the drift is applied only when significant (over
+:data:`MIN_DRIFT` and :data:`DRIFT_SIGMAS` standard errors), else the constant is the
+whole-recording estimate. Its standard error is the spread of the agreeing chunks. The estimate is
+reliable when at least :data:`MIN_AGREEING_CHUNKS` chunks, and :data:`MIN_AGREE_FRACTION` of
+those estimated, agree within :data:`AGREE_S`, with a standard error under :data:`MAX_STDERR_S`.
+Too little rotation or data, or a peak at the edge of (or beyond) the search range also make it
+unreliable. An unreliable estimate is never used: the offset is 0, ``reliable`` is False, and
+the ``clock_offset`` check fails.
+
+Sign convention against Kalibr: Kalibr's ``timeshift_cam_imu`` satisfies
+``t_imu = t_cam + shift``; here ``t_imu = t_pose - d``, so Kalibr's shift is ``-d``.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 from scipy import fft as sfft
+from scipy import stats
 from scipy.optimize import minimize_scalar
 
 from collector import quat
+from collector.errors import SyncError
 from collector.sync import rotations
 
 NS_PER_S = 1_000_000_000
@@ -51,10 +67,27 @@ MIN_PEAK_CORRELATION = 0.6
 #: The correlation is also evaluated this many times further out than the search range: a
 #: higher peak out there means the true offset lies beyond the search.
 OUTER_FACTOR = 2.0
-#: Peak margin over the best separated secondary peak below this is a flat correlation.
+#: A correlation this much higher beyond the search range than inside it moves the verdict out.
 MIN_PEAK_MARGIN = 0.05
-#: Margin at which the confidence saturates.
-CONFIDENCE_MARGIN = 0.2
+#: Length of the moving mean removed from both angular speeds before correlating (s).
+HIGHPASS_S = 1.0
+#: Chunk length: the span divided by TARGET_CHUNKS, within these bounds (s).
+MIN_CHUNK_S = 6.0
+MAX_CHUNK_S = 15.0
+TARGET_CHUNKS = 4
+#: A chunk whose valid windows cover less than this fraction of it is skipped (too short).
+MIN_CHUNK_COVERAGE = 0.6
+#: A chunk estimate within this of the clock model agrees with it (s).
+AGREE_S = 3e-3
+#: Reliable needs this many agreeing chunks, this fraction of the estimated ones, this stderr.
+MIN_AGREEING_CHUNKS = 3
+MIN_AGREE_FRACTION = 0.6
+MAX_STDERR_S = 1e-3
+#: Drift (s per s) is applied when over this (0.5 ms/min) and over DRIFT_SIGMAS stderr.
+MIN_DRIFT = 0.5e-3 / 60
+DRIFT_SIGMAS = 3.0
+#: Fewer distinct timestamps than this in the gyro or the pose stream cannot define rates.
+MIN_DISTINCT_STAMPS = 10
 #: The refinement uses at most this many windows, evenly spread (an hour at 30 Hz has 108 000;
 #: 3 minutes already pin the offset to a few hundredths of a millisecond).
 MAX_REFINE_WINDOWS = 20_000
@@ -62,6 +95,7 @@ MAX_REFINE_WINDOWS = 20_000
 REFINE_TOLERANCE_S = 2e-6
 
 Method = Literal["xcorr", "override", "fallback_zero", "none"]
+ChunkStatus = Literal["agrees", "disagrees", "too_still", "too_short", "edge"]
 
 
 @dataclass
@@ -75,12 +109,34 @@ class RateFit:
 
 
 @dataclass
+class ChunkEstimate:
+    """The offset estimated on one chunk alone."""
+
+    t_ns: int  # chunk centre (IMU clock, absolute once the model is known)
+    span_s: float
+    status: ChunkStatus
+    offset_s: float | None = None
+    peak: float = float("nan")
+    rotation_std: float = float("nan")
+
+
+@dataclass
 class OffsetEstimate:
-    offset_ns: int
+    """The clock model: ``t_pose - t_imu = offset + drift * (t_pose - reference_ns)``."""
+
+    offset_ns: int  # at reference_ns; 0 unless reliable
     method: Method
     confidence: float
     reliable: bool
     note: str = ""
+    reference_ns: int = 0  # pose-clock stamp where offset_ns holds (the gyro's first stamp)
+    stderr_s: float = float("nan")
+    drift: float = 0.0  # s per s, fitted (applied only when drift_applied)
+    drift_stderr: float = float("nan")
+    drift_applied: bool = False
+    chunks: list[ChunkEstimate] = field(default_factory=list)
+    chunks_used: int = 0
+    chunks_agreeing: int = 0
     lags_s: list[float] = field(default_factory=list)
     values: list[float] = field(default_factory=list)
     peak: float = float("nan")
@@ -92,6 +148,10 @@ class OffsetEstimate:
     @property
     def offset_s(self) -> float:
         return self.offset_ns / NS_PER_S
+
+    @property
+    def applied_drift(self) -> float:
+        return self.drift if self.drift_applied and self.reliable else 0.0
 
 
 @dataclass
@@ -158,6 +218,17 @@ class GyroIntegral:
         return (self.at(b) - self.at(a)) / (b - a)[:, None]
 
 
+def check_stamps(t_ns: np.ndarray, what: str) -> None:
+    """Refuse a stream with too few distinct timestamps to define rates (e.g. all equal)."""
+    distinct = int(np.count_nonzero(np.diff(t_ns))) + 1 if len(t_ns) else 0
+    if distinct < MIN_DISTINCT_STAMPS:
+        raise SyncError(
+            f"{what} has only {distinct} distinct timestamp(s) in {len(t_ns)} rows",
+            expected=f"at least {MIN_DISTINCT_STAMPS} increasing timestamps",
+            hint="check the timestamp column of this file",
+        )
+
+
 def estimate_offset(
     gyro_t_ns: np.ndarray,
     gyro_w: np.ndarray,
@@ -167,7 +238,13 @@ def estimate_offset(
     search_s: float,
     imu_gap_s: float,
 ) -> OffsetEstimate:
-    """Estimate ``t_pose - t_imu`` from gyro angular speed against ground-truth angular speed."""
+    """Estimate the clock model ``t_pose - t_imu`` from the gyro against the ground-truth rates.
+
+    The whole recording gives the correlation curve and the most precise constant offset; the
+    chunks give the uncertainty, the drift and the verdict (see the module docstring).
+    """
+    check_stamps(gyro_t_ns, "gyro")
+    check_stamps(pose_t_ns, "pose")
     windows = pose_rate_windows(pose_t_ns, pose_q)
     gyro = GyroIntegral(gyro_t_ns, gyro_w, imu_gap_s)
     speed_gt = np.linalg.norm(windows.w, axis=1)
@@ -176,81 +253,208 @@ def estimate_offset(
     outer_s = OUTER_FACTOR * search_s
     # windows that stay inside the gyro for every lag evaluated
     usable = gyro.covered(a - outer_s, b + outer_s) if len(a) else np.zeros(0, bool)
-    data_s = float(np.sum(b[usable] - a[usable])) / max(1.0, _overlap_factor(windows))
+    overlap = _overlap_factor(windows)
+    data_s = float(np.sum(b[usable] - a[usable])) / overlap
     rotation_std = float(np.std(speed_gt[usable])) if usable.any() else 0.0
 
     def fallback(note: str, **extra: object) -> OffsetEstimate:
         est = OffsetEstimate(0, "fallback_zero", 0.0, False, note, rotation_std=rotation_std)
         for key, value in extra.items():
             setattr(est, key, value)
+        if est.estimate_ns is not None:
+            est.note += f"; the data suggest {est.estimate_ns / 1e6:+.1f} ms"
+        est.note += "; offset set to 0"
         return est
 
     if data_s < MIN_DATA_S:
         return fallback(
             f"only {data_s:.1f} s of ground truth overlap the gyro within the +-{outer_s:g} s "
-            f"lags evaluated (need {MIN_DATA_S:g} s); offset set to 0"
+            f"lags evaluated (need {MIN_DATA_S:g} s)"
         )
     if rotation_std < MIN_ROTATION_STD:
         return fallback(
             f"too little rotation to align clocks (angular speed std {rotation_std:.3f} rad/s < "
-            f"{MIN_ROTATION_STD} rad/s); offset set to 0"
+            f"{MIN_ROTATION_STD} rad/s): the phone hardly moves; record a walk that turns the "
+            "phone, or pass --time-offset S when the clocks are known"
         )
-
-    lags_all, curve_all = _coarse_curve(gyro, a[usable], b[usable], speed_gt[usable], outer_s)
+    a, b, w, speed = a[usable], b[usable], windows.w[usable], speed_gt[usable]
+    lags_all, curve_all = _coarse_curve(gyro, a, b, speed, outer_s)
     inner = np.abs(lags_all) <= search_s + 1e-9
     lags_s, curve = lags_all[inner], curve_all[inner]
-    finite = np.isfinite(curve)
-    if not finite.any():
-        return fallback("cross-correlation undefined (constant signals); offset set to 0")
+    if not np.isfinite(curve).any():
+        return fallback("cross-correlation undefined (constant signals)")
     ipk = int(np.nanargmax(curve))
     peak = float(curve[ipk])
     outside = np.where(inner, -np.inf, np.nan_to_num(curve_all, nan=-np.inf))
     beyond = int(np.argmax(outside))
     second = _second_peak(curve, ipk)
-    margin = peak - second
-    confidence = float(np.clip(peak, 0.0, 1.0) * np.clip(margin / CONFIDENCE_MARGIN, 0.0, 1.0))
     shown: dict[str, Any] = {
         "lags_s": [round(float(x), 6) for x in lags_s],
         "values": _rounded(curve),
+        "peak": peak,
+        "second_peak": second,
     }
-    shown.update(peak=peak, second_peak=second)
     if outside[beyond] > peak + MIN_PEAK_MARGIN:
         return fallback(
             f"correlation is higher ({outside[beyond]:.2f}) at {lags_all[beyond] * 1e3:+.0f} ms, "
             f"beyond the +-{search_s:g} s search (peak inside {peak:.2f}); raise "
-            "resample.time_offset_search_s in the recipe or pass --time-offset; offset set to 0",
+            "resample.time_offset_search_s in the recipe or pass --time-offset S",
             **shown,
         )
     if ipk in (0, len(curve) - 1):
         return fallback(
             f"correlation peaks at the edge of the +-{search_s:g} s search; the offset may be "
-            "larger (raise resample.time_offset_search_s in the recipe); offset set to 0",
+            "larger (raise resample.time_offset_search_s in the recipe)",
             **shown,
         )
-    step = lags_s[1] - lags_s[0]
-    d_s, fit = _refine(gyro, a[usable], b[usable], windows.w[usable], float(lags_s[ipk]), step)
-    estimate_ns = round(d_s * NS_PER_S)
-    shown.update(fit=fit, estimate_ns=estimate_ns)
-    if peak < MIN_PEAK_CORRELATION:
-        return fallback(
-            f"correlation peak {peak:.2f} below {MIN_PEAK_CORRELATION} (data suggest "
-            f"{d_s * 1e3:+.1f} ms); offset set to 0",
-            **shown,
-        )
-    if margin < MIN_PEAK_MARGIN:
-        return fallback(
-            f"flat correlation: peak {peak:.2f} vs secondary peak {second:.2f} (data suggest "
-            f"{d_s * 1e3:+.1f} ms); offset set to 0",
-            **shown,
-        )
-    est = OffsetEstimate(estimate_ns, "xcorr", confidence, True, rotation_std=rotation_std)
+    step = float(lags_s[1] - lags_s[0])
+    d_s, fit = _refine(gyro, a, b, w, float(lags_s[ipk]), step)
+    shown.update(fit=fit, estimate_ns=round(d_s * NS_PER_S))
+    chunks = _chunk_estimates(gyro, a, b, w, speed, overlap, search_s, step)
+    model = _clock_model(chunks, d_s)
+    for chunk in chunks:
+        chunk.t_ns += gyro.ref_ns - round(model.offset_at(chunk.t_ns) * NS_PER_S)
+    shown.update(
+        chunks=chunks,
+        chunks_used=model.used,
+        chunks_agreeing=model.agreeing,
+        stderr_s=model.stderr_s,
+        drift=model.drift,
+        drift_stderr=model.drift_stderr,
+        drift_applied=model.drift_applied,
+        estimate_ns=round(model.d0_s * NS_PER_S),
+        reference_ns=gyro.ref_ns,
+    )
+    if not model.reliable:
+        return fallback(f"clock offset not reliable: {model.why}", **shown)
+    fraction = model.agreeing / model.used
+    confidence = float(np.clip(peak, 0.0, 1.0) * fraction)
+    est = OffsetEstimate(round(model.d0_s * NS_PER_S), "xcorr", confidence, True)
     for key, value in shown.items():
         setattr(est, key, value)
+    est.rotation_std = rotation_std
+    drift = f", drifting {model.drift * 6e4:+.2f} ms/min" if model.drift_applied else ""
     est.note = (
-        f"pose clock {'ahead of' if estimate_ns >= 0 else 'behind'} the IMU clock by "
-        f"{abs(d_s) * 1e3:.2f} ms (peak {peak:.2f}, secondary {second:.2f})"
+        f"pose clock {'ahead of' if model.d0_s >= 0 else 'behind'} the IMU clock by "
+        f"{abs(model.d0_s) * 1e3:.2f} +- {model.stderr_s * 1e3:.2f} ms{drift} "
+        f"({model.agreeing} of {model.used} chunks agree; peak {peak:.2f})"
     )
     return est
+
+
+@dataclass
+class _Model:
+    d0_s: float  # offset at the reference (gyro start), s
+    drift: float  # s per s
+    drift_stderr: float
+    drift_applied: bool
+    stderr_s: float
+    used: int
+    agreeing: int
+    reliable: bool
+    why: str
+
+    def offset_at(self, t_rel_ns: int) -> float:
+        """Offset (s) at ``t_rel_ns`` ns after the reference (pose or IMU clock alike)."""
+        return self.d0_s + (self.drift if self.drift_applied else 0.0) * t_rel_ns / NS_PER_S
+
+
+def _chunk_estimates(
+    gyro: GyroIntegral,
+    a: np.ndarray,
+    b: np.ndarray,
+    w: np.ndarray,
+    speed: np.ndarray,
+    overlap: float,
+    search_s: float,
+    step: float,
+) -> list[ChunkEstimate]:
+    """Independent estimates on consecutive pieces of the pose time line (gaps included)."""
+    mid = 0.5 * (a + b)
+    span = float(mid[-1] - mid[0])
+    length = float(np.clip(span / TARGET_CHUNKS, MIN_CHUNK_S, MAX_CHUNK_S))
+    count = max(1, int(span // length))
+    length = span / count
+    which = np.minimum(((mid - mid[0]) // length).astype(np.int64), count - 1)
+    bounds = np.searchsorted(which, np.arange(count + 1))
+    chunks = []
+    for k in range(count):
+        i, j = int(bounds[k]), int(bounds[k + 1])
+        centre = float(mid[0] + (k + 0.5) * length)
+        chunk = ChunkEstimate(t_ns=round(centre * NS_PER_S), span_s=length, status="too_short")
+        chunks.append(chunk)
+        covered = float(np.sum(b[i:j] - a[i:j])) / overlap
+        if j - i < 3 or covered < MIN_CHUNK_COVERAGE * length:
+            continue
+        chunk.rotation_std = float(np.std(speed[i:j]))
+        if chunk.rotation_std < MIN_ROTATION_STD:
+            chunk.status = "too_still"
+            continue
+        lags, curve = _coarse_curve(gyro, a[i:j], b[i:j], speed[i:j], search_s)
+        if not np.isfinite(curve).any():
+            continue
+        ipk = int(np.nanargmax(curve))
+        chunk.peak = float(curve[ipk])
+        if ipk in (0, len(curve) - 1):
+            chunk.status = "edge"
+            continue
+        d_s, _fit = _refine(gyro, a[i:j], b[i:j], w[i:j], float(lags[ipk]), step)
+        chunk.offset_s = d_s
+        chunk.status = "disagrees"  # until the clock model says otherwise
+    return chunks
+
+
+def _clock_model(chunks: list[ChunkEstimate], whole_s: float) -> _Model:
+    """Robust line through the chunk offsets; the drift is kept only when significant.
+
+    Chunks agree with a line when within :data:`AGREE_S` of it. The line starts as Theil-Sen
+    (robust to a minority of wrong chunks), then least squares over the agreeing chunks gives the
+    slope and its standard error. Without significant drift the model is the whole-recording
+    estimate (the most precise constant), its standard error the spread of the agreeing chunks.
+    """
+    est = [c for c in chunks if c.offset_s is not None]
+    used = len(est)
+    if used == 0:
+        reasons = ", ".join(sorted({c.status.replace("_", " ") for c in chunks}))
+        return _Model(whole_s, 0.0, math.nan, False, math.nan, 0, 0, False,
+                      f"no chunk gave an estimate ({len(chunks)} chunks: {reasons})")  # fmt: skip
+    t = np.array([c.t_ns for c in est], float) / NS_PER_S
+    d = np.array([c.offset_s for c in est], float)
+    drift, drift_se, applied = 0.0, math.nan, False
+    if used >= 3 and np.ptp(t) > 0:
+        slope, intercept = stats.theilslopes(d, t)[:2]
+        ok = np.abs(d - (intercept + slope * t)) <= AGREE_S
+        if np.count_nonzero(ok) >= 3:
+            line = stats.linregress(t[ok], d[ok])
+            drift = float(line.slope)
+            drift_se = float(line.stderr)
+            applied = abs(drift) > MIN_DRIFT and abs(drift) > DRIFT_SIGMAS * drift_se
+            if applied:
+                d0 = float(line.intercept)
+    if not applied:
+        d0 = whole_s
+    resid = d - (d0 + (drift if applied else 0.0) * t)
+    agree = np.abs(resid) <= AGREE_S
+    for c, ok in zip(est, agree, strict=True):
+        c.status = "agrees" if ok else "disagrees"
+    n = int(np.count_nonzero(agree))
+    if applied:
+        stderr = float(line.intercept_stderr)
+    elif n >= 2:
+        stderr = float(np.std(resid[agree], ddof=1) / math.sqrt(n))
+    else:
+        stderr = math.nan
+    why = ""
+    if n < MIN_AGREEING_CHUNKS:
+        why = (
+            f"only {n} of {used} chunk estimates agree within {AGREE_S * 1e3:g} ms "
+            f"(need {MIN_AGREEING_CHUNKS}; {len(chunks)} chunks of {chunks[0].span_s:.1f} s)"
+        )
+    elif n < MIN_AGREE_FRACTION * used:
+        why = f"chunk estimates disagree: only {n} of {used} within {AGREE_S * 1e3:g} ms"
+    elif not stderr <= MAX_STDERR_S:
+        why = f"chunk spread too large: standard error {stderr * 1e3:.2f} ms"
+    return _Model(d0, drift, drift_se, applied, stderr, used, n, not why, why)
 
 
 def _overlap_factor(windows: RateWindows) -> float:
@@ -295,8 +499,8 @@ def _coarse_curve(
     if m_gy.any():
         gy[m_gy] = np.linalg.norm(gyro.mean(ga[m_gy], gb[m_gy]), axis=1)
 
-    x = np.where(m_gt, gt - gt[m_gt].mean(), 0.0)
-    y = np.where(m_gy, gy - gy[m_gy].mean(), 0.0)
+    hp = max(1, round(HIGHPASS_S / h))
+    x, y = _highpass(gt, m_gt, hp), _highpass(gy, m_gy, hp)
     mx, my = m_gt.astype(np.float64), m_gy.astype(np.float64)
     n = len(u)
     nfft = sfft.next_fast_len(2 * n - 1, real=True)
@@ -323,6 +527,16 @@ def _coarse_curve(
         r = cov / np.sqrt(vx * vy)
     lags = np.arange(-nlag, nlag + 1) * h
     return lags, r
+
+
+def _highpass(v: np.ndarray, mask: np.ndarray, n: int) -> np.ndarray:
+    """``v`` minus its centred moving mean over ``n`` points (masked points ignored, set to 0)."""
+    c = np.concatenate([[0.0], np.cumsum(np.where(mask, v, 0.0))])
+    k = np.concatenate([[0], np.cumsum(mask)])
+    i = np.arange(len(v))
+    lo, hi = np.clip(i - n // 2, 0, len(v)), np.clip(i + n // 2 + 1, 0, len(v))
+    mean = (c[hi] - c[lo]) / np.maximum(k[hi] - k[lo], 1)
+    return np.where(mask, v - mean, 0.0)
 
 
 def _second_peak(curve: np.ndarray, ipk: int) -> float:

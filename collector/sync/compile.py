@@ -29,7 +29,13 @@ from collector.recipe import Recipe
 from collector.recording import Recording, Stream
 from collector.streams import POSE_STREAMS
 from collector.sync import calibration, clock, frames
-from collector.sync.models import DroppedSpan, SegmentSpan, SplitPoint, SyncDiagnostics
+from collector.sync.models import (
+    ChunkOffset,
+    DroppedSpan,
+    SegmentSpan,
+    SplitPoint,
+    SyncDiagnostics,
+)
 from collector.sync.resample import (
     interp_linear,
     interp_slerp,
@@ -195,6 +201,8 @@ def compile_recording(rec: Recording, recipe: Recipe) -> CompiledRecording:
         SegmentSpan(name=n, start_ns=int(p.t[0]), end_ns=int(p.t[-1]), rows=len(p.t))
         for n, p in zip(names, pieces, strict=True)
     ]
+    if gt is not None:
+        _check_segment_clocks(diag, notices)
     diag.dropped_segments = [
         DroppedSpan(start_ns=s.start_ns, end_ns=s.end_ns, reason=r) for s, r in plan.dropped
     ]
@@ -233,32 +241,59 @@ def _synchronise(
 ) -> _GroundTruth:
     rs = recipe.resample
     pose = rec.streams[source]
+    for name in ("gyro", source):
+        try:
+            clock.check_stamps(rec.streams[name].t_ns, name)
+        except SyncError as e:
+            raise SyncError(e.message, path=_input_file(rec, name), expected=e.expected,
+                            hint=e.hint) from None  # fmt: skip
     q_raw = quat.unflip(quat.normalize(pose.values[:, 3:7]))
     est = clock.estimate_offset(
         gyro.t_ns, gyro.values, pose.t_ns, q_raw, search_s=rs.time_offset_search_s,
         imu_gap_s=rs.imu_gap_s,
     )  # fmt: skip
+    diag.time_offset_chunks = [
+        ChunkOffset(
+            t_ns=c.t_ns,
+            span_s=round(c.span_s, 4),
+            status=c.status,
+            offset_s=c.offset_s,
+            peak=_finite_or_none(c.peak),
+        )
+        for c in est.chunks
+    ]
+    diag.time_offset_chunks_used = est.chunks_used
+    diag.time_offset_chunks_agreeing = est.chunks_agreeing
+    diag.time_drift_fitted = _finite_or_none(est.drift) if est.chunks else None
+    diag.time_drift_stderr = _finite_or_none(est.drift_stderr)
+    diag.time_offset_reference_ns = est.reference_ns or int(gyro.t_ns[0])
     if est.estimate_ns is not None:
         diag.time_offset_estimate_s = est.estimate_ns / NS_PER_S
+        diag.time_offset_estimate_reliable = est.reliable
+    drift = 0.0
     if rs.time_offset_s is not None:
         offset_ns = round(rs.time_offset_s * NS_PER_S)
         suggested = (
-            f"; the data suggest {est.estimate_ns / 1e6:+.2f} ms (confidence {est.confidence:.2f})"
+            f"; the data suggest {est.estimate_ns / 1e6:+.2f} ms"
+            f"{_pm_ms(est.stderr_s)} ({'reliable' if est.reliable else 'not reliable'})"
             if est.estimate_ns is not None
-            else ""
+            else "; the data gave no estimate"
         )
         diag.time_offset_method = "override"
-        diag.time_offset_confidence = 1.0
+        diag.time_offset_confidence = 0.0
         diag.time_offset_reliable = True
         diag.time_offset_note = f"given by --time-offset {rs.time_offset_s:g} s{suggested}"
     else:
         offset_ns = est.offset_ns
+        drift = est.applied_drift
         diag.time_offset_method = est.method
         diag.time_offset_confidence = round(est.confidence, 4)
         diag.time_offset_reliable = est.reliable
         diag.time_offset_note = est.note
+        diag.time_offset_stderr_s = _finite_or_none(est.stderr_s) if est.reliable else None
         if not est.reliable:
             notices.append(f"clock offset not estimated reliably: {est.note}")
+    diag.time_drift = drift
     diag.time_offset_s = offset_ns / NS_PER_S
     diag.xcorr_lags_s = est.lags_s
     diag.xcorr_values = est.values
@@ -266,7 +301,7 @@ def _synchronise(
     diag.time_offset_second_peak = _finite_or_none(est.second_peak)
     diag.rotation_std_rad_s = _finite_or_none(est.rotation_std)
 
-    t_imu = pose.t_ns - np.int64(offset_ns)
+    t_imu = _pose_to_imu(pose.t_ns, offset_ns, drift, diag.time_offset_reference_ns)
     lo, hi = max(int(t_imu[0]), int(gyro.t_ns[0])), min(int(t_imu[-1]), int(gyro.t_ns[-1]))
     if hi <= lo:
         raise SyncError(
@@ -279,10 +314,11 @@ def _synchronise(
         )
 
     fit: clock.RateFit | None
-    if source == "pose_sensor" and est.fit is not None and offset_ns == est.estimate_ns:
+    reuse = offset_ns == est.estimate_ns and not drift
+    if source == "pose_sensor" and est.fit is not None and reuse:
         fit = est.fit  # fitted at this very offset by the estimator
     else:
-        fit, g_rates, gt_rates = _rate_fit(gyro, pose.t_ns, q_raw, offset_ns, rs.imu_gap_s)
+        fit, g_rates, gt_rates = _rate_fit(gyro, t_imu, q_raw, 0, rs.imu_gap_s)
     if fit is not None:
         diag.rate_fit_rms_rad_s = round(fit.rms, 6)
         diag.gyro_bias_ground_truth = [float(x) for x in fit.bias]
@@ -320,6 +356,49 @@ def _synchronise(
         )
     q_ws = quat.unflip(quat.multiply(q_raw, q_cs))
     return _GroundTruth(source, t_imu, pose.values[:, :3], q_ws, fit)
+
+
+def _check_segment_clocks(diag: SyncDiagnostics, notices: list[str]) -> None:
+    """Each segment against the recording's one clock model: its offset and the chunks inside."""
+    for seg in diag.segments:
+        seg.time_offset_s = _offset_at(diag, seg.start_ns)
+        inside = [
+            c.offset_s - _offset_at(diag, c.t_ns)
+            for c in diag.time_offset_chunks
+            if c.offset_s is not None and seg.start_ns <= c.t_ns <= seg.end_ns
+        ]
+        if not inside or diag.time_offset_method != "xcorr":
+            continue
+        seg.chunk_residual_s = float(np.median(inside))
+        if abs(seg.chunk_residual_s) > clock.AGREE_S:
+            notices.append(
+                f"segment {seg.name}: its chunks sit {seg.chunk_residual_s * 1e3:+.2f} ms from "
+                "the recording's clock model"
+            )
+
+
+def _pose_to_imu(t_pose: np.ndarray, offset_ns: int, drift: float, ref_ns: int) -> np.ndarray:
+    """``t_imu = t_pose - (offset + drift * (t_pose - ref))``, in int64 ns."""
+    if not drift:
+        return t_pose - np.int64(offset_ns)
+    rel = (t_pose - np.int64(ref_ns)).astype(np.float64)
+    return t_pose - np.int64(offset_ns) - np.round(drift * rel).astype(np.int64)
+
+
+def _offset_at(diag: SyncDiagnostics, t_imu_ns: int) -> float:
+    """The clock model (s) at an IMU-clock instant."""
+    ref = diag.time_offset_reference_ns or t_imu_ns
+    elapsed_s = (t_imu_ns - ref) / NS_PER_S + diag.time_offset_s
+    return diag.time_offset_s + diag.time_drift * elapsed_s
+
+
+def _pm_ms(stderr_s: float) -> str:
+    return f" +- {stderr_s * 1e3:.2f}" if np.isfinite(stderr_s) else ""
+
+
+def _input_file(rec: Recording, stream: str) -> Path:
+    info = rec.manifest.streams.get(stream)
+    return Path(rec.manifest.source) / info.file if info is not None else rec.path
 
 
 def _rate_fit(
@@ -552,7 +631,13 @@ def _finish(
         device=recipe.device,
         start_frame=0,
         imu_reference_time=int(t[0]),
-        imu_time_offset=diag.time_offset_s,
+        imu_time_offset=_offset_at(diag, int(t[0])),
+        imu_time_offset_stderr=diag.time_offset_stderr_s,
+        imu_time_drift=diag.time_drift,
+        imu_time_drift_stderr=diag.time_drift_stderr,
+        imu_time_offset_chunks_used=diag.time_offset_chunks_used,
+        imu_time_offset_chunks_agreeing=diag.time_offset_chunks_agreeing,
+        imu_time_offset_estimate=diag.time_offset_estimate_s,
         imu_time_offset_confidence=diag.time_offset_confidence,
         imu_time_offset_method=diag.time_offset_method,
         imu_time_offset_reliable=diag.time_offset_reliable,

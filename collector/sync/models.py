@@ -23,6 +23,22 @@ class SegmentSpan(Strict):
     start_ns: int = Field(description="First grid time, IMU clock")
     end_ns: int = Field(description="Last grid time, IMU clock")
     rows: int
+    time_offset_s: float | None = Field(
+        None, description="Clock model at the segment start (s): its info.json imu_time_offset"
+    )
+    chunk_residual_s: float | None = Field(
+        None,
+        description="Median of (chunk estimate - clock model) over the chunks inside the segment "
+        "(s); null when no chunk lies inside",
+    )
+
+
+class ChunkOffset(Strict):
+    t_ns: int = Field(description="Chunk centre, IMU clock")
+    span_s: float = Field(description="Chunk length")
+    status: Literal["agrees", "disagrees", "too_still", "too_short", "edge"]
+    offset_s: float | None = Field(None, description="The chunk's own estimate of t_pose - t_imu")
+    peak: float | None = Field(None, description="Correlation peak of the chunk")
 
 
 class DroppedSpan(Strict):
@@ -49,6 +65,24 @@ class SyncDiagnostics(Strict, JsonFile):
     time_offset_confidence: float = Field(description="0 (none) .. 1 (sharp, unique peak)")
     time_offset_reliable: bool
     time_offset_note: str = ""
+    time_offset_stderr_s: float | None = Field(
+        None, description="Standard error of the offset from the spread of the chunk estimates"
+    )
+    time_offset_reference_ns: int | None = Field(
+        None,
+        description="Pose-clock stamp where time_offset_s holds: offset(t_pose) = time_offset_s "
+        "+ time_drift * (t_pose - this) / 1e9",
+    )
+    time_drift: float = Field(0.0, description="Applied drift of the pose clock (s per s)")
+    time_drift_fitted: float | None = Field(
+        None, description="Drift fitted to the chunks (s per s), also when not significant"
+    )
+    time_drift_stderr: float | None = Field(None, description="Its standard error (s per s)")
+    time_offset_chunks_used: int = Field(0, description="Chunks that gave an estimate")
+    time_offset_chunks_agreeing: int = Field(0, description="Of those, within the agreement")
+    time_offset_chunks: list[ChunkOffset] = Field(
+        default_factory=list, description="Per-chunk estimates (the clock-model figure)"
+    )
     xcorr_lags_s: list[float] = Field(default_factory=list, description="Offset candidates")
     xcorr_values: list[float] = Field(default_factory=list, description="Correlation per lag")
     ground_truth_source: str | None = Field(description="pose_sensor, pose, pose_display or None")
@@ -76,6 +110,9 @@ class SyncDiagnostics(Strict, JsonFile):
     )
     time_offset_estimate_s: float | None = Field(
         None, description="What the data suggest (s), also when overridden or not trusted"
+    )
+    time_offset_estimate_reliable: bool | None = Field(
+        None, description="Whether the data's own estimate passed the chunk test"
     )
     time_offset_peak: float | None = Field(None, description="Correlation at the chosen peak")
     time_offset_second_peak: float | None = Field(

@@ -47,8 +47,10 @@ ground truth
     ``gt_speed``           95th percentile of the 1 s speed > ``max_speed_mps`` warns
     ``gt_path_length``     horizontal path shorter than ``min_path_length_m`` warns
 synchronisation and frames
-    ``clock_offset``       confidence < ``offset_confidence_warn``, unreliable, fallback to zero
-                           or a peak at the edge of the search range warns
+    ``clock_offset``       not estimated reliably (chunk estimates too few or disagreeing, too
+                           still, peak at the edge of the search) and no ``--time-offset``
+                           fails; confidence < ``offset_confidence_warn`` or a segment whose
+                           chunks sit off the clock model warns
     ``camera_to_imu``      rotation residual > ``camera_to_imu_warn_deg`` warns
     ``grv_drift``          game rotation vector against the ground truth, slope of the error,
                            > ``grv_drift_warn_deg_per_min`` warns
@@ -73,6 +75,7 @@ from collector import quat
 from collector.models import StreamManifest
 from collector.recipe import CheckSettings
 from collector.streams import POSE_STREAMS, STREAMS, Kind
+from collector.sync.clock import AGREE_S, MIN_ROTATION_STD
 from collector.sync.models import SplitPoint, SyncDiagnostics
 from collector.validate.models import CHECK_IDS, Check, Status
 
@@ -1062,6 +1065,28 @@ def ground_truth_checks(
 # --- synchronisation and world frame -------------------------------------------------------
 
 
+def _clock_offset_problems(sync: SyncDiagnostics, cs: CheckSettings) -> tuple[list[str], Status]:
+    """What is wrong with the clock offset; an unreliable estimate without an override fails."""
+    if sync.time_offset_method != "override" and not sync.time_offset_reliable:
+        still = sync.rotation_std_rad_s is not None and sync.rotation_std_rad_s < MIN_ROTATION_STD
+        fix = (
+            "the walk is too still to align the clocks: record again turning the phone while "
+            "walking, or pass --time-offset S when the clocks are known"
+            if still
+            else "pass --time-offset S when the clocks are known"
+        )
+        return [f"not estimated reliably, ground truth not aligned; {fix}"], "fail"
+    problems = []
+    low = sync.time_offset_confidence < cs.offset_confidence_warn
+    if sync.time_offset_method == "xcorr" and low:
+        problems.append(f"low confidence (< {cs.offset_confidence_warn:g})")
+    for seg in sync.segments:
+        r = seg.chunk_residual_s
+        if r is not None and abs(r) > AGREE_S:
+            problems.append(f"segment {seg.name} sits {r * 1e3:+.2f} ms off the clock model")
+    return problems, "warn" if problems else "pass"
+
+
 def sync_file_checks(
     sync: SyncDiagnostics | None, cs: CheckSettings, series: Series
 ) -> list[Check]:
@@ -1077,29 +1102,21 @@ def sync_file_checks(
     if sync.time_offset_method == "none":
         checks.append(skip("clock_offset", "no ground truth to align"))
     else:
-        problems = []
-        if sync.time_offset_method == "fallback_zero":
-            problems.append("estimation failed, zero assumed")
-        if not sync.time_offset_reliable:
-            problems.append("marked unreliable")
-        if sync.time_offset_method == "xcorr" and conf < cs.offset_confidence_warn:
-            problems.append(f"low confidence (< {cs.offset_confidence_warn:g})")
-        lags = np.asarray(sync.xcorr_lags_s, float)
-        if len(lags) > 2 and sync.time_offset_method == "xcorr":
-            step = float(np.median(np.diff(lags)))
-            if min(abs(sync.time_offset_s - lags[0]), abs(sync.time_offset_s - lags[-1])) <= step:
-                problems.append(
-                    "peak at the edge of the search range: widen [resample] time_offset_search_s"
-                )
-        status: Status = "warn" if problems else "pass"
+        problems, status = _clock_offset_problems(sync, cs)
         msg = (
-            f"pose clock - IMU clock {off_ms:+.1f} ms ({sync.time_offset_method}), "
-            f"confidence {conf:.2f}"
+            f"pose clock - IMU clock {off_ms:+.1f} ms ({sync.time_offset_method}"
+            + (
+                f", +- {sync.time_offset_stderr_s * 1e3:.2f} ms"
+                if sync.time_offset_stderr_s is not None
+                else ""
+            )
+            + f"), confidence {conf:.2f}"
         )
         if problems:
             msg += ": " + "; ".join(problems)
         if sync.time_offset_note:
             msg += f" ({sync.time_offset_note})"
+        lags = np.asarray(sync.xcorr_lags_s, float)
         checks.append(
             make_check(
                 "clock_offset",

@@ -59,10 +59,27 @@ class RoninInfo(JsonFile):
         "t_ns = imu_reference_time + round(synced/time * 1e9)"
     )
     imu_time_offset: float = Field(
-        description="s; t_pose_clock - t_imu_clock for the same instant (positive when pose "
-        "stamps run ahead); poses were shifted onto the IMU clock by it"
+        description="s; t_pose_clock - t_imu_clock for the same instant at the segment start "
+        "(positive when pose stamps run ahead); poses were shifted onto the IMU clock by it "
+        "(plus imu_time_drift * elapsed time). Kalibr's timeshift_cam_imu is -imu_time_offset"
     )
-    imu_time_offset_confidence: float = Field(description="0 (none) .. 1 (sharp, unique peak)")
+    imu_time_offset_stderr: float | None = Field(
+        None, description="s; standard error from the spread of the chunk estimates"
+    )
+    imu_time_drift: float = Field(
+        0.0, description="s per s; drift of the pose clock applied along the segment (0: none)"
+    )
+    imu_time_drift_stderr: float | None = Field(
+        None, description="s per s; standard error of the fitted drift"
+    )
+    imu_time_offset_chunks_used: int = Field(0, description="Chunks that gave an estimate")
+    imu_time_offset_chunks_agreeing: int = Field(0, description="Of those, agreeing")
+    imu_time_offset_estimate: float | None = Field(
+        None, description="s; the data's own estimate, also when --time-offset overrides it"
+    )
+    imu_time_offset_confidence: float = Field(
+        description="0 (none or overridden) .. 1 (every chunk agrees, sharp peak)"
+    )
     imu_time_offset_method: Literal["xcorr", "override", "fallback_zero", "none"]
     imu_time_offset_reliable: bool
     length: float = Field(description="s; last grid time - first grid time")

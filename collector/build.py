@@ -64,7 +64,7 @@ from collector.build_models import (
     Status,
     Totals,
 )
-from collector.errors import BuildError, CollectorError, UsageError
+from collector.errors import BuildError, CollectorError, SyncError, UsageError
 from collector.fsutil import TMP_PREFIX, replace_dir, write_text_atomic
 from collector.layouts import LAYOUTS, detect_layout, looks_like_dump
 from collector.progress import REDRAW_S, Progress
@@ -514,6 +514,13 @@ def _compile_into_place(task: _Task, staging: Path) -> RecordingEntry:
     result = run_pipeline(
         task.source.dump, staging, layout=task.layout, recipe=task.recipe, formats=task.formats
     )
+    if result.ground_truth_source and not result.time_offset_reliable:
+        why = next((w for w in result.warnings if w.startswith("clock offset not")), "")
+        raise SyncError(
+            why or "clock offset not estimated reliably",
+            path=task.source.dump,
+            hint="set resample.time_offset_s in a recipe (--recipe) when the clocks are known",
+        )
     names = list(result.names)
     for n in names:
         target = dataset_dir / n

@@ -115,6 +115,16 @@ def simulate(
             min=50,
         ),
     ] = None,
+    motion: Annotated[
+        str, typer.Option(help="walk, slow (slow turns, a steady hand) or still (never moves).")
+    ] = "walk",
+    clock_drift_ms_per_min: Annotated[
+        float, typer.Option("--clock-drift-ms-per-min", help="Pose clock drift, ms per minute.")
+    ] = 0.0,
+    acce_bias: Annotated[
+        float | None,
+        typer.Option("--acce-bias", help="Accelerometer bias per axis, m/s^2 (random signs)."),
+    ] = None,
     force: Force = False,
 ) -> None:
     """Write a realistic raw dump with known truth (in OUT/truth/) for tests and benchmarks.
@@ -140,6 +150,9 @@ def simulate(
             time_offset_ms=offset,
             gap_s=gap_s,
             imu_hz=rate,
+            motion=motion,
+            clock_drift_ms_per_min=clock_drift_ms_per_min,
+            acce_bias=acce_bias,
         )
 
     truth = _guard(run)

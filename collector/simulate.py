@@ -17,6 +17,9 @@ Frames and clocks (all recorded in ``truth/truth.json``):
 - Camera pose ``q_AC = q_AS * q_SC``; display-oriented pose ``q_AS * q_SD``.
 - IMU clock: boot-clock nanoseconds; the truth table is on it. Pose stamps are on a camera
   clock: ``t_pose = t_imu + time_offset_ns``.
+- Motion: ``walk`` (brisk hand and turns), ``slow`` (slow turns, a steady hand: little rotation
+  above 0.5 Hz, the hard case for clock alignment) or ``still`` (the phone never moves).
+- Clock drift: ``t_pose = t_imu + time_offset_ns + clock_drift * (t_imu - t0_ns)``.
 - Game rotation vector: ``q_z(yaw0 + drift * tau) * q_WS`` with ``tau = (t - t0_ns) / 1e9``.
 
 Everything is vectorised; the only loops run over streams and fixed-size blocks of samples.
@@ -46,6 +49,8 @@ from collector.errors import UsageError
 
 Layout = Literal["arcore-android", "tango"]
 LAYOUTS: tuple[str, ...] = ("arcore-android", "tango")
+Motion = Literal["walk", "slow", "still"]
+MOTIONS: tuple[str, ...] = ("walk", "slow", "still")
 FILES: dict[str, tuple[str, ...]] = {
     "arcore-android": (
         "acce.txt", "gyro.txt", "gravity.txt", "linacce.txt", "magnet.txt", "orientation.txt",
@@ -105,6 +110,8 @@ HEADING_KNOT_S = 0.5
 HEADING_WANDER_DEG = 2.5  # random-walk step of the heading control points
 TURN_EVERY_S = 25.0  # mean interval between turns
 TURN_DEG = (60.0, 120.0)
+SLOW_HEADING_KNOT_S = 3.0  # slow motion: turns spread over ~10 s
+STEADY_HAND = 0.1  # slow motion: stride-locked hand rotation scaled by this
 SPEED_KNOT_S = 3.0
 SPEED_RANGE = (1.0, 1.5)  # m/s
 STEP_KNOT_S = 5.0
@@ -167,7 +174,11 @@ class SimulationTruth(BaseModel):
     t0_ns: int = Field(description="first truth sample; tau = (t - t0_ns) / 1e9 in the formulas")
     t_end_ns: int = Field(description="last truth sample; every written sample lies in the span")
     static_s: float = Field(description="the walk starts at t0_ns + static_s (phone still before)")
-    time_offset_ns: int = Field(description="t_pose_clock - t_imu_clock")
+    time_offset_ns: int = Field(description="t_pose_clock - t_imu_clock at t0_ns")
+    clock_drift: float = Field(
+        0.0, description="s per s: t_pose = t_imu + time_offset_ns + clock_drift * (t_imu - t0_ns)"
+    )
+    motion: Motion = "walk"
     created_at_ms: int = Field(description="epoch ms written in every '# Created at' header")
     gravity: float
     gyro_bias: list[float]
@@ -213,22 +224,43 @@ def simulate(
     gap_s: float = 0.0,
     imu_hz: float = 400.0,
     junk_rows: bool = True,
+    motion: str = "walk",
+    clock_drift_ms_per_min: float = 0.0,
+    acce_bias: float | None = None,
 ) -> SimulationTruth:
     """Write a simulated raw dump into ``out_dir`` (which must not exist or be empty).
 
     ``pose_hz`` is the ARCore pose rate; tango always writes ~TANGO_POSE_HZ poses, like its VIO.
     ``junk_rows`` interleaves copies of other streams into the ARCore pose files. ``gap_s`` removes
-    all pose rows for that long from ~55 % into the walk. Deterministic for a given ``seed``.
+    all pose rows for that long from ~55 % into the walk. ``motion`` is walk, slow or still;
+    ``clock_drift_ms_per_min`` drifts the pose clock; ``acce_bias`` (m/s^2) sets the magnitude
+    of the accelerometer bias on every axis (random signs; default random in
+    ACCE_BIAS_RANGE). Deterministic for a given ``seed``.
     """
     out_dir = Path(out_dir)
     _check_args(out_dir, minutes, layout, seed, pose_hz, time_offset_ms, gap_s, imu_hz)
+    if motion not in MOTIONS:
+        raise UsageError(
+            f"unknown motion {motion!r}", expected="one of " + ", ".join(MOTIONS), hint="--motion"
+        )
+    for name, value, lo, hi in (
+        ("clock_drift_ms_per_min", clock_drift_ms_per_min, -100.0, 100.0),
+        ("acce_bias", 0.0 if acce_bias is None else acce_bias, 0.0, 5.0),
+    ):
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise UsageError(
+                f"{name}={value} out of range",
+                expected=f"{lo} to {hi}",
+                hint="--" + name.replace("_", "-"),
+            )
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial", dir=out_dir.parent))
     try:
         os.chmod(tmp, 0o755)
         truth = _simulate_into(
-            tmp, minutes, layout, seed, pose_hz, time_offset_ms, gap_s, imu_hz, junk_rows
-        )
+            tmp, minutes, layout, seed, pose_hz, time_offset_ms, gap_s, imu_hz, junk_rows,
+            cast(Motion, motion), clock_drift_ms_per_min * 1e-3 / 60.0, acce_bias,
+        )  # fmt: skip
         if out_dir.exists():
             out_dir.rmdir()
         tmp.rename(out_dir)
@@ -291,17 +323,22 @@ def _simulate_into(
     gap_s: float,
     imu_hz: float,
     junk_rows: bool,
+    motion: Motion,
+    clock_drift: float,
+    acce_bias_m_s2: float | None,
 ) -> SimulationTruth:
     rng = np.random.default_rng(seed)
     r_walk, r_setup, r_imu, r_fused, r_mag, r_pose = rng.spawn(6)
     duration_s = minutes * 60.0
-    walk = _Walk.random(r_walk, duration_s)
+    walk = _Walk.random(r_walk, duration_s, motion)
 
     t0 = int(r_setup.integers(500_000_000_000_000, 2_000_000_000_000_000))
     t_end = t0 + round(duration_s * 1e9)
     created_at_ms = CREATED_AT_MS + int(r_setup.integers(0, 365 * 86_400_000))
     gyro_bias = _random_signed(r_setup, GYRO_BIAS_RANGE)
     acce_bias = _random_signed(r_setup, ACCE_BIAS_RANGE)
+    if acce_bias_m_s2 is not None:
+        acce_bias = np.sign(acce_bias) * acce_bias_m_s2
     q_aw = quat.multiply(
         quat.from_axis_angle([1.0, 0.0, 0.0], -math.pi / 2),
         quat.from_axis_angle([0.0, 0.0, 1.0], r_setup.uniform(0.0, 2 * math.pi)),
@@ -389,7 +426,7 @@ def _simulate_into(
     ori_noise = r_pose.normal(0.0, math.radians(POSE_ORI_NOISE_DEG), (len(t_pose), 3))
     q_as = quat.multiply(quat.multiply(q_aw, k["q"]), quat.from_rotvec(ori_noise))
     del k
-    stamps = t_pose + offset_ns
+    stamps = t_pose + offset_ns + np.round(clock_drift * (t_pose - t0)).astype(np.int64)
     pose_frames = (
         {
             "pose.txt": Q_SC,
@@ -428,6 +465,8 @@ def _simulate_into(
         t_end_ns=t_end,
         static_s=STATIC_S,
         time_offset_ns=offset_ns,
+        clock_drift=clock_drift,
+        motion=motion,
         created_at_ms=created_at_ms,
         gravity=GRAVITY,
         gyro_bias=gyro_bias.tolist(),
@@ -589,18 +628,20 @@ class _Walk:
     tilt: float
     wiggles: dict[str, _Wiggle]
     anchors: np.ndarray  # base-path position at tau = k * POSITION_ANCHOR_S
+    start_s: float = STATIC_S  # the walk starts here (never, for a still phone)
 
     @classmethod
-    def random(cls, rng: np.random.Generator, duration_s: float) -> _Walk:
+    def random(cls, rng: np.random.Generator, duration_s: float, motion: Motion = "walk") -> _Walk:
         k = SPLINE_DEGREE
-        n = _n_controls(duration_s, HEADING_KNOT_S, k)
+        knot = SLOW_HEADING_KNOT_S if motion == "slow" else HEADING_KNOT_S
+        n = _n_controls(duration_s, knot, k)
         steps = rng.normal(0.0, math.radians(HEADING_WANDER_DEG), n)
-        turns = rng.random(n) < HEADING_KNOT_S / TURN_EVERY_S
+        turns = rng.random(n) < knot / TURN_EVERY_S
         steps += turns * np.radians(rng.uniform(*TURN_DEG, n)) * rng.choice([-1.0, 1.0], n)
-        steps[: int((STATIC_S + RAMP_S) / HEADING_KNOT_S) + k + 1] = 0.0  # still while standing
-        heading = _uniform_spline(
-            rng.uniform(-math.pi, math.pi) + np.cumsum(steps), HEADING_KNOT_S, k
-        )
+        steps[: int((STATIC_S + RAMP_S) / knot) + k + 1] = 0.0  # still while standing
+        if motion == "still":
+            steps[:] = 0.0
+        heading = _uniform_spline(rng.uniform(-math.pi, math.pi) + np.cumsum(steps), knot, k)
         speed = _uniform_spline(
             rng.uniform(*SPEED_RANGE, _n_controls(duration_s, SPEED_KNOT_S, k)), SPEED_KNOT_S, k
         )
@@ -615,14 +656,23 @@ class _Walk:
             tilt=math.radians(rng.uniform(*TILT_DEG)),
             wiggles={name: _Wiggle.random(rng, *spec) for name, spec in WIGGLE.items()},
             anchors=np.zeros((0, 2)),
+            start_s=duration_s + 1.0 if motion == "still" else STATIC_S,
         )
+        if motion == "slow":
+            walk = replace(
+                walk,
+                wiggles={
+                    name: replace(w, stride_amp=w.stride_amp * STEADY_HAND)
+                    for name, w in walk.wiggles.items()
+                },
+            )
         edges = np.arange(0.0, duration_s + 2 * POSITION_ANCHOR_S, POSITION_ANCHOR_S)
         pieces = walk._integrate(edges[:-1], edges[1:])
         anchors = np.vstack([np.zeros((1, 2)), np.cumsum(pieces, axis=0)])
         return replace(walk, anchors=anchors)
 
     def _base_velocity(self, tau: np.ndarray) -> np.ndarray:
-        s = _ramp(tau, STATIC_S)[0] * self.speed(tau)
+        s = _ramp(tau, self.start_s)[0] * self.speed(tau)
         psi = self.heading(tau)
         return np.stack([s * np.cos(psi), s * np.sin(psi)], axis=-1)
 
@@ -646,7 +696,7 @@ class _Walk:
         return out
 
     def _evaluate_block(self, tau: np.ndarray, position: bool) -> dict[str, np.ndarray]:
-        ramp = _ramp(tau, STATIC_S)
+        ramp = _ramp(tau, self.start_s)
         psi, dpsi, ddpsi = (self.heading(tau, nu) for nu in range(3))
         phi = (
             math.pi * self.phase(tau) + self.phase0,

@@ -1,0 +1,216 @@
+"""The clock model on hard walks: chunk estimates, drift, loud failure, shifted real recordings.
+
+Simulated walks with slow turns and a steady hand, a drifting camera clock, and a phone that
+never moves; the shared real recordings with their pose files shifted by known amounts.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from collector.cli import app
+from collector.errors import SyncError
+from collector.ingest import read_dump
+from collector.pipeline import PipelineResult, run_pipeline
+from collector.recipe import default_recipe
+from collector.recording import Stream
+from collector.simulate import SimulationTruth, simulate
+from collector.sync import clock
+from collector.sync.compile import compile_recording
+from collector.sync.models import SyncDiagnostics
+from tests.conftest import REAL_MS, REAL_NS, real_recording
+
+#: The model against the simulator's truth, anywhere along a walk (issue: 1 ms).
+OFFSET_TOLERANCE_S = 1e-3
+#: A shift of the pose files moves the reported offset by the shift within this (issue: 1 ms).
+SHIFT_TOLERANCE_S = 1e-3
+#: Segments of one recording agree within this (issue: 1 ms).
+SEGMENT_AGREEMENT_S = 1e-3
+#: Drift recovered within this (ms per minute), against 3 ms/min injected.
+DRIFT_TOLERANCE_MS_PER_MIN = 0.3
+SHIFTS_MS = (-180, -40, 25, 150)
+POSE_FILES = ("pose.txt", "android_sensor_pose.txt", "display_oriented_pose.txt")
+#: Pose-file time unit of each shared recording, in nanoseconds per stamp unit (FORMATS.md).
+STAMP_NS = {REAL_NS: 1, REAL_MS: 1_000_000}
+
+runner = CliRunner()
+
+
+@dataclass
+class Walk:
+    truth: SimulationTruth
+    dump: Path
+    result: PipelineResult
+
+
+@pytest.fixture(scope="module")
+def walks(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Walk]:
+    root = tmp_path_factory.mktemp("clock")
+    specs = {
+        "slow": dict(minutes=3, seed=31, motion="slow", time_offset_ms=150.0),
+        "drift": dict(
+            minutes=6, seed=32, clock_drift_ms_per_min=3.0, time_offset_ms=-40.0, acce_bias=0.25
+        ),
+        "slow_gap": dict(minutes=3, seed=34, motion="slow", time_offset_ms=-25.0, gap_s=2.0),
+    }
+    out = {}
+    for name, spec in specs.items():
+        dump = root / "raw" / name
+        truth = simulate(dump, **spec)  # type: ignore[arg-type]
+        out[name] = Walk(truth, dump, run_pipeline(dump, root / "ds"))
+    return out
+
+
+def truth_offset_s(truth: SimulationTruth, t_ns: np.ndarray) -> np.ndarray:
+    return (truth.time_offset_ns + truth.clock_drift * (t_ns - truth.t0_ns)) / 1e9
+
+
+def model_offset_s(folder: Path, t_ns: np.ndarray) -> np.ndarray:
+    info = json.loads((folder / "info.json").read_text())
+    start = info["imu_reference_time"]
+    return info["imu_time_offset"] + info["imu_time_drift"] * (t_ns - start) / 1e9
+
+
+@pytest.mark.parametrize("name", ["slow", "drift", "slow_gap"])
+def test_every_walk_is_within_1ms_everywhere_along_it(walks: dict[str, Walk], name: str) -> None:
+    walk = walks[name]
+    for folder in map(Path, walk.result.outputs):
+        sync = SyncDiagnostics.load(folder)
+        assert sync.time_offset_method == "xcorr" and sync.time_offset_reliable, sync.note
+        span = sync.segments[[s.name for s in sync.segments].index(folder.name)]
+        t = np.linspace(span.start_ns, span.end_ns, 20).astype(np.int64)
+        err = np.abs(model_offset_s(folder, t) - truth_offset_s(walk.truth, t))
+        assert err.max() < OFFSET_TOLERANCE_S, f"{folder.name}: {err.max() * 1e3:.3f} ms off"
+        assert sync.time_offset_stderr_s is not None and sync.time_offset_stderr_s < 1e-3
+        assert sync.time_offset_chunks_agreeing >= clock.MIN_AGREEING_CHUNKS
+
+
+def test_drifting_camera_clock_is_modelled(walks: dict[str, Walk]) -> None:
+    walk = walks["drift"]
+    folder = Path(walk.result.outputs[0])
+    sync = SyncDiagnostics.load(folder)
+    assert sync.time_drift * 6e4 == pytest.approx(3.0, abs=DRIFT_TOLERANCE_MS_PER_MIN)
+    info = json.loads((folder / "info.json").read_text())
+    assert info["imu_time_drift"] == sync.time_drift
+    assert info["imu_time_drift_stderr"] < sync.time_drift / clock.DRIFT_SIGMAS
+    # the chunk estimates themselves follow the truth (they are what the report plots)
+    chunks = [c for c in sync.time_offset_chunks if c.offset_s is not None]
+    assert len(chunks) >= 20
+    t = np.array([c.t_ns for c in chunks])
+    d = np.array([c.offset_s for c in chunks])
+    assert np.median(np.abs(d - truth_offset_s(walk.truth, t))) < OFFSET_TOLERANCE_S
+
+
+def test_constant_clock_is_not_given_a_drift(walks: dict[str, Walk]) -> None:
+    sync = SyncDiagnostics.load(Path(walks["slow"].result.outputs[0]))
+    assert sync.time_drift == 0.0 and sync.time_drift_fitted is not None
+
+
+def test_segments_of_one_recording_share_the_clock_model(walks: dict[str, Walk]) -> None:
+    result = walks["slow_gap"].result
+    assert result.segments == 2
+    offsets = [json.loads((Path(f) / "info.json").read_text())["imu_time_offset"]
+               for f in result.outputs]  # fmt: skip
+    assert max(offsets) - min(offsets) < SEGMENT_AGREEMENT_S
+    for seg in SyncDiagnostics.load(Path(result.outputs[0])).segments:
+        assert seg.chunk_residual_s is not None and abs(seg.chunk_residual_s) < 1e-3
+
+
+def test_a_phone_that_never_moves_is_refused_loudly(tmp_path: Path) -> None:
+    dump = tmp_path / "raw" / "still"
+    simulate(dump, minutes=1, seed=33, motion="still", time_offset_ms=25.0)
+    res = runner.invoke(app, ["run", str(dump), "-o", str(tmp_path / "ds")])
+    assert res.exit_code == 1, res.output
+    report = json.loads((tmp_path / "ds" / "still" / "report.json").read_text())
+    check = next(c for c in report["checks"] if c["id"] == "clock_offset")
+    assert check["status"] == "fail"
+    assert "too still" in check["message"] and "--time-offset" in check["message"]
+    info = json.loads((tmp_path / "ds" / "still" / "info.json").read_text())
+    assert info["imu_time_offset_reliable"] is False
+
+
+def test_override_is_recorded_with_the_datas_estimate(walks: dict[str, Walk], tmp_path) -> None:
+    result = run_pipeline(walks["slow"].dump, tmp_path / "ds", time_offset_s=0.15)
+    sync = SyncDiagnostics.load(Path(result.outputs[0]))
+    assert sync.time_offset_method == "override" and sync.time_offset_confidence == 0.0
+    assert sync.time_offset_estimate_s == pytest.approx(0.150, abs=OFFSET_TOLERANCE_S)
+    assert "the data suggest +149" in sync.time_offset_note
+
+
+@pytest.mark.parametrize("stream", ["pose_sensor", "gyro"])
+def test_all_equal_stamps_are_a_sync_error_naming_the_file(
+    walks: dict[str, Walk], stream: str
+) -> None:
+    """The sync side of all-equal stamps (whatever ingest lets through): one line, exit 2."""
+    rec = read_dump(walks["slow"].dump, "auto")
+    s = rec.streams[stream]
+    rec.streams[stream] = Stream(s.name, np.full_like(s.t_ns, s.t_ns[0]), s.values, s.columns)
+    with pytest.raises(SyncError, match="distinct timestamp") as err:
+        compile_recording(rec, default_recipe("arcore-android"))
+    assert err.value.exit_code == 2 and err.value.path is not None
+    assert err.value.path.name == rec.manifest.streams[stream].file
+
+
+def test_too_few_distinct_stamps_is_a_sync_error() -> None:
+    t = np.full(100, 10**15, dtype=np.int64)
+    with pytest.raises(SyncError, match="1 distinct timestamp"):
+        clock.check_stamps(t, "gyro")
+
+
+# --- the shared real recordings, pose clocks shifted by known amounts ----------------------------
+
+
+def shifted_copy(dump: Path, out: Path, shift_ms: int, stamp_ns: int) -> Path:
+    """The dump with its three pose files' stamps moved by ``shift_ms`` (in the file's unit);
+    every other file a symbolic link to the original (never copied, never modified)."""
+    out.mkdir(parents=True)
+    delta = shift_ms * 1_000_000 // stamp_ns
+    for src in dump.iterdir():
+        if src.name not in POSE_FILES:
+            (out / src.name).symlink_to(src)
+            continue
+        lines = []
+        for line in src.read_text().splitlines():
+            head, sep, rest = line.partition(" ")
+            lines.append(f"{int(head) + delta}{sep}{rest}" if head.isdigit() else line)
+        (out / src.name).write_text("\n".join(lines) + "\n")
+    return out
+
+
+@pytest.mark.parametrize("name", [REAL_NS, REAL_MS])
+def test_shifted_real_pose_clocks_move_the_offset_by_the_shift(name: str, tmp_path: Path) -> None:
+    dump = real_recording(name)
+    base = run_pipeline(dump, tmp_path / "base")
+    assert base.time_offset_method == "xcorr" and base.time_offset_reliable
+    for shift in SHIFTS_MS:
+        copy = shifted_copy(dump, tmp_path / f"raw{shift}" / name, shift, STAMP_NS[name])
+        result = run_pipeline(copy, tmp_path / f"ds{shift}")
+        assert result.time_offset_method == "xcorr" and result.time_offset_reliable, result
+        moved = result.time_offset_s - base.time_offset_s
+        assert abs(moved - shift / 1e3) < SHIFT_TOLERANCE_S, f"{shift:+} ms: moved {moved * 1e3}"
+        offsets = [json.loads((Path(f) / "info.json").read_text())["imu_time_offset"]
+                   for f in result.outputs]  # fmt: skip
+        assert max(offsets) - min(offsets) < SEGMENT_AGREEMENT_S
+
+
+def test_build_fails_the_still_recording_and_builds_the_others(tmp_path: Path) -> None:
+    simulate(tmp_path / "raw" / "moving", minutes=0.75, seed=36)
+    simulate(tmp_path / "raw" / "still", minutes=0.75, seed=37, motion="still")
+    res = runner.invoke(app, ["build", str(tmp_path / "raw"), "-o", str(tmp_path / "ds")])
+    assert res.exit_code == 1, res.output
+    index = json.loads((tmp_path / "ds" / "dataset.json").read_text())
+    status = {e["name"]: e for e in index["recordings"]}
+    assert status["moving"]["status"] == "ok"
+    assert (
+        status["still"]["status"] == "failed" and "too little rotation" in status["still"]["reason"]
+    )
+    assert not (tmp_path / "ds" / "still").exists()
+    listed = "".join((tmp_path / "ds" / f).read_text() for f in ("list_train.txt", "list_val.txt",
+                                                                  "list_test.txt"))  # fmt: skip
+    assert "still" not in listed

@@ -262,6 +262,16 @@ def run(
     from collector.validate.report import summary_text
 
     chosen = _guard(lambda: _sync_recipe(recipe))
+    histograms: dict[str, Any] = {}
+
+    def keep_histograms(rec: Any) -> None:  # the raw stamps are gone once compiled
+        from collector.recipe import default_recipe
+        from collector.validate.checks import interval_histograms
+
+        used = chosen or default_recipe(rec.manifest.layout)
+        stamps = {name: s.t_ns for name, s in rec.streams.items()}
+        histograms.update(interval_histograms(stamps, used.rates, used.checks))
+
     result = _guard(
         lambda: run_pipeline(
             dump,
@@ -273,10 +283,11 @@ def run(
             skip_front_s=skip_front,
             skip_end_s=skip_end,
             force=force,
+            inspect=keep_histograms,
         )
     )
     typer.echo(result.summary())
-    reports = _guard(lambda: validate_outputs(result.outputs, chosen))
+    reports = _guard(lambda: validate_outputs(result.outputs, chosen, histograms))
     for folder, report in zip(result.outputs, reports, strict=True):
         typer.echo(summary_text(report, Path(folder)))
     if any(r.status == "fail" for r in reports):

@@ -98,8 +98,12 @@ def run_pipeline(
     skip_end_s: float | None = None,
     formats: Sequence[str] = DEFAULT_FORMATS,
     force: bool = False,
+    inspect: Callable[[Recording], None] | None = None,
 ) -> PipelineResult:
-    """Ingest ``dump`` in memory, synchronise and resample it, write every format."""
+    """Ingest ``dump`` in memory, synchronise and resample it, write every format.
+
+    ``inspect`` sees the parsed recording before it is dropped (the report's raw-stamp figures).
+    """
     from collector.ingest import check_dump_folder, read_dump
 
     dump = Path(dump)
@@ -111,6 +115,7 @@ def run_pipeline(
     _check_outputs(dataset_dir, name, force=force)
     return _compile_and_write(
         lambda: read_dump(dump, layout), dump, dataset_dir, recipe, writers, force,
+        inspect=inspect,
         hz=hz, time_offset_s=time_offset_s, skip_front_s=skip_front_s, skip_end_s=skip_end_s,
     )  # fmt: skip
 
@@ -207,9 +212,13 @@ def _compile_and_write(
     recipe: Recipe | None,
     writers: list,
     force: bool,
+    *,
+    inspect: Callable[[Recording], None] | None = None,
     **overrides: float | None,
 ) -> PipelineResult:
     rec = load()
+    if inspect is not None:
+        inspect(rec)
     pa.default_memory_pool().release_unused()  # the parser's buffers, before the next peak
     manifest = rec.manifest
     recipe = with_overrides(recipe or default_recipe(manifest.layout), **overrides)

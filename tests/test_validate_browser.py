@@ -27,6 +27,8 @@ RENDER_TIMEOUT_S = 90
 FAIL_RED = np.array([0xC6, 0x28, 0x28]) / 255
 TIMELINE_BLUE = np.array([0x34, 0x65, 0xA4]) / 255
 COLOUR_TOLERANCE = 0.06
+#: No figure is drawn taller than this (a long walk's top view used to reach ~1,400 px).
+MAX_FIGURE_PX = 800
 
 pytestmark = pytest.mark.skipif(
     CHROMIUM is None,
@@ -74,3 +76,65 @@ def test_failing_report_renders_readably_in_chromium(tmp_path: Path) -> None:
     viridis_yellow = (img[..., 0] > 0.75) & (img[..., 1] > 0.8) & (img[..., 2] < 0.35)
     assert viridis_yellow.sum() > 200, "the trajectory figure did not render"
     assert near(img, TIMELINE_BLUE).sum() > 5000, "the stream timeline did not render"
+
+
+# --- every figure, as Chromium decodes it ----------------------------------------------------
+
+#: Appended to a copy of a page: lists what Chromium made of every image and link.
+PROBE = (
+    "<script>const out = document.createElement('pre'); out.id = 'probe'; "
+    "out.textContent = JSON.stringify({images: [...document.images].map(i => [i.alt, "
+    "i.naturalWidth, i.naturalHeight, i.getBoundingClientRect().height]), links: "
+    "[...document.links].map(a => a.getAttribute('href'))}); document.body.append(out);</script>"
+)
+
+
+def browser_probe(html: Path, profile: Path) -> dict:
+    """Chromium's view of a page: each image's alt text, decoded size and drawn height, and every
+    link. The page is scriptless: a copy with :data:`PROBE` appended is what Chromium loads."""
+    import json
+    import re
+
+    assert CHROMIUM is not None
+    probe = html.with_name(f".probe-{html.name}")
+    probe.write_text(html.read_text().replace("</body>", PROBE + "</body>"))
+    cmd = [
+        CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        f"--user-data-dir={profile}", f"--window-size={WINDOW[0]},{WINDOW[1]}", "--dump-dom",
+        probe.resolve().as_uri(),
+    ]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=RENDER_TIMEOUT_S)
+    probe.unlink()
+    found = re.search(r'<pre id="probe">(.*?)</pre>', done.stdout, re.S)
+    assert found, f"chromium ran no script (rc {done.returncode}): {done.stderr[-500:]}"
+    from html import unescape
+
+    return json.loads(unescape(found.group(1)))
+
+
+def test_run_report_draws_every_figure_in_chromium(tmp_path: Path) -> None:
+    """``collector run`` on a simulated walk: every figure of report.json decodes in Chromium at
+    a bounded height, the interval histograms (raw stamps) are among them, passes are folded."""
+    from typer.testing import CliRunner
+
+    from collector.cli import app
+
+    dump = tmp_path / "walk"
+    simulate(dump, minutes=0.5, seed=6, imu_hz=500.0)
+    done = CliRunner().invoke(app, ["run", str(dump), "-o", str(tmp_path / "ds")])
+    assert done.exit_code == 0, done.output
+    folder = tmp_path / "ds" / "walk"
+    report = Report.load(folder / "report.json")
+    assert {"trajectory", "timeline", "intervals", "world_frame", "world_gyro"} <= set(
+        report.figures
+    )
+    page = browser_probe(folder / REPORT_HTML, tmp_path / "prof")
+    titles = {alt: (w, h, drawn) for alt, w, h, drawn in page["images"]}
+    assert len(titles) == len(report.figures)
+    for alt, (w, h, drawn) in titles.items():
+        assert w > 300 and h > 200, f"{alt} did not decode ({w} x {h})"
+        assert 0 < drawn <= MAX_FIGURE_PX, f"{alt} drawn {drawn} px tall"
+    html = (folder / REPORT_HTML).read_text()
+    assert "passed</summary>" in html  # passes folded away
+    assert "m/s^2" not in html and "synced/" not in html.split('id="all"')[1]

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Literal
@@ -212,12 +212,15 @@ def validate_path(
 
 
 def validate_outputs(
-    outputs: Sequence[Path | str], recipe: Recipe | Path | str | None = None
+    outputs: Sequence[Path | str],
+    recipe: Recipe | Path | str | None = None,
+    histograms: Mapping[str, ck.IntervalHistogram] | None = None,
 ) -> list[Report]:
     """Validate the compiled folders ``collector run`` just wrote, each report into its folder.
 
     For the end of ``collector run``: print :func:`summary_text` of each and exit 1 when any
-    report's status is ``fail``.
+    report's status is ``fail``. ``histograms``: the source's sample intervals per stream
+    (:func:`collector.validate.checks.interval_histograms`), which only the raw stamps give.
     """
     reports = []
     for folder in map(Path, outputs):
@@ -228,6 +231,8 @@ def validate_outputs(
                 expected="data.hdf5 + info.json written by the pipeline",
             )
         ev = evaluate(folder, "compiled", recipe)
+        for span in ev.series.spans:
+            span.histogram = (histograms or {}).get(span.name)
         report = build_report(ev, _provenance(recipe, ev.layout))
         write_report(report, ev.series, folder)
         reports.append(report)
@@ -352,6 +357,8 @@ def evaluate_recording(rec: Recording, recipe: Recipe, kind: InputKind) -> Evalu
         checks += c
         series.spans.append(span)
 
+    # implausible samples were named by non_finite: the other checks and figures skip them
+    streams = {n: replace(s, values=ck.masked(s.values, n)) for n, s in streams.items()}
     acce, gyro = streams["acce"], streams["gyro"]
     gyro_src = streams.get("gyro_uncalib") or gyro
     still = ck.find_stillness(rel(acce.t_ns), acce.values, rel(gyro_src.t_ns), gyro_src.values, cs)
@@ -405,15 +412,17 @@ def evaluate_recording(rec: Recording, recipe: Recipe, kind: InputKind) -> Evalu
                 a = np.column_stack(
                     [np.interp(gt.t_ns[inside], acce.t_ns, acce.values[:, k]) for k in range(3)]
                 )
-                world = quat.rotate(q_gt[inside], a)
+                # in the Z-up world the compiled recording uses, so both reports read the same
+                world = ck.to_z_up(quat.rotate(q_gt[inside], a), up)
                 checks.append(
                     ck.world_gravity_check(
                         t_gt[inside],
                         world,
-                        up,
+                        "z",
                         cs,
                         series,
-                        note=" (ARCore world, Y up)" if up == "y" else "",
+                        note=" (raw input: rotated by the ground-truth orientation"
+                        + (", ARCore's Y-up world turned Z-up)" if up == "y" else ")"),
                     )
                 )
     checks.append(ck.skip("world_gyro", ck.NOT_COMPILED))
@@ -592,13 +601,20 @@ def evaluate_compiled(comp: Compiled, recipe: Recipe) -> Evaluation:
     hz_expected = comp.sync.grid_hz if comp.sync is not None else 1.0 / float(np.median(dt))
     dev = float(np.max(np.abs(dt - 1.0 / hz_expected)))
     g_status: ck.Status = "fail" if (dev > 1e-6 or np.any(dt <= 0)) else "pass"
-    g_msg = f"{n} rows at {hz_expected:g} Hz, largest step error {dev * 1e6:.3g} us"
+    step_err = "below 1 ns" if dev < 1e-9 else f"{dev * 1e6:.3g} us"
+    g_msg = f"{n} rows at {hz_expected:g} Hz, largest step error {step_err}"
     if g_status == "pass" and abs(hz_expected / recipe.resample.hz - 1.0) > 1e-3:
         g_status = "warn"
         g_msg += f"; the recipe asks for {recipe.resample.hz:g} Hz"
     checks.append(
         ck.make_check(
-            "grid_uniform", g_status, g_msg, value=dev, threshold=1e-6, unit="s", hz=hz_expected
+            "grid_uniform",
+            g_status,
+            g_msg,
+            value=round(dev * 1e6, 6),
+            threshold=1.0,
+            unit="us",
+            hz=hz_expected,
         )
     )
 
@@ -640,8 +656,11 @@ def evaluate_compiled(comp: Compiled, recipe: Recipe) -> Evaluation:
             comp.sync is not None,
             segment_start_ns=seg.start_ns if seg is not None else None,
             clocks=clocks,
+            t_s=t,
         )
     _compiled_timeline(comp, seg, mstreams, offset_ns, cs, series)
+    # implausible samples were named by non_finite: the other checks and figures skip them
+    comp.arrays = {k: ck.masked(v, k) for k, v in comp.arrays.items()}
 
     # IMU sanity on the grid
     acce = comp.get("synced/acce")

@@ -98,6 +98,7 @@ WORLD_GYRO_WINDOW_S = 0.2
 #: Jitter up to this many ticks of the stream's clock is quantisation, not irregular sampling.
 JITTER_TICKS = 1.5
 GAP_DETAIL_LIMIT = 10
+HISTOGRAM_BINS = 80
 NOT_COMPILED = "needs a compiled recording (sync.json); run 'collector run' first"
 
 
@@ -167,6 +168,44 @@ def _pct(x: float) -> str:
 
 
 @dataclass
+class IntervalHistogram:
+    """One stream's sample intervals, binned on every interval (the figure draws only bins)."""
+
+    counts: np.ndarray
+    edges_ms: np.ndarray
+    median_ms: float
+    nominal_ms: float
+    over_gap: int  # intervals longer than the stream's gap threshold
+
+
+def interval_histogram(
+    t_ns: np.ndarray, nominal_hz: float | None, gap_threshold_s: float
+) -> IntervalHistogram | None:
+    """Histogram of the raw stamps' intervals; longer intervals land in the last bin."""
+    if len(t_ns) < 3:
+        return None
+    d = np.diff(np.asarray(t_ns, np.int64)).astype(np.float64) / 1e6
+    med = float(np.median(d))
+    nominal = 1e3 / nominal_hz if nominal_hz else med
+    hi = max(2.5 * max(med, nominal), float(np.percentile(d, 99.5)), 1e-3)
+    counts, edges = np.histogram(np.clip(d, 0, hi), bins=HISTOGRAM_BINS, range=(0, hi))
+    over = int(np.count_nonzero(d > gap_threshold_s * 1e3))
+    return IntervalHistogram(counts, edges, med, nominal, over)
+
+
+def interval_histograms(
+    stamps: Mapping[str, np.ndarray], rates: Any, cs: CheckSettings
+) -> dict[str, IntervalHistogram]:
+    """:func:`interval_histogram` of each stream's raw stamps (``rates``: a recipe's [rates])."""
+    out = {}
+    for name, t_ns in stamps.items():
+        hist = interval_histogram(t_ns, getattr(rates, name, None), gap_threshold(name, cs))
+        if hist is not None:
+            out[name] = hist
+    return out
+
+
+@dataclass
 class StreamSpan:
     """A stream's coverage on the report's time axis (seconds from the first IMU sample)."""
 
@@ -175,8 +214,7 @@ class StreamSpan:
     end_s: float
     gaps: np.ndarray  # (k, 2) start_s, length_s
     gap_threshold_s: float
-    intervals_ms: np.ndarray | None = None  # raw sample intervals (raw input only)
-    nominal_hz: float | None = None
+    histogram: IntervalHistogram | None = None  # needs the raw stamps
 
 
 @dataclass
@@ -195,6 +233,61 @@ class Series:
 
 
 # --- elementary measurements ----------------------------------------------------------------
+
+
+#: Magnitudes no phone sensor or walk produces (200 g, 100 rad/s, 10 mT, 100 km): a finite
+#: value beyond its stream's limit is a corrupt sample, named by ``non_finite`` and left out of
+#: every other check and figure.
+PLAUSIBLE_LIMIT = {
+    "acce": 2000.0,
+    "linacce": 2000.0,
+    "gravity": 2000.0,
+    "gyro": 100.0,
+    "gyro_uncalib": 100.0,
+    "magnet": 1e4,
+    "position": 1e5,
+}
+
+
+def plausible(values: np.ndarray, kind: str) -> np.ndarray:
+    """Rows whose values are all finite and within :data:`PLAUSIBLE_LIMIT` of ``kind``."""
+    if len(values) == 0:
+        return np.zeros(0, dtype=bool)
+    v = np.asarray(values, np.float64).reshape(len(values), -1)
+    limit = PLAUSIBLE_LIMIT.get(kind, np.inf)
+    with np.errstate(invalid="ignore"):
+        return np.all(np.isfinite(v) & (np.abs(v) <= limit), axis=1)
+
+
+def plausible_rows(values: np.ndarray, stream: str) -> np.ndarray:
+    """Rows of a stream (or a compiled dataset such as ``synced/acce``) fit to use: finite, and
+    within the stream's :data:`PLAUSIBLE_LIMIT` (a pose's limit applies to its position)."""
+    if len(values) == 0:
+        return np.zeros(0, dtype=bool)
+    v = np.asarray(values, np.float64).reshape(len(values), -1)
+    kind = _limit_kind(stream)
+    ok = np.all(np.isfinite(v), axis=1)
+    if kind == "position":
+        return ok & plausible(v[:, :3], kind)
+    return ok & plausible(v, kind)
+
+
+def _limit_kind(stream: str) -> str:
+    name = stream.rsplit("/", 1)[-1]
+    if is_pose(name) or name == "tango_pos":
+        return "position"
+    return {"grav": "gravity"}.get(name, name)
+
+
+def masked(values: np.ndarray, stream: str) -> np.ndarray:
+    """``values`` with the rows :func:`plausible_rows` rejects set to NaN, so one corrupt sample
+    neither overflows a mean nor stretches a figure (``non_finite`` names them)."""
+    ok = plausible_rows(values, stream)
+    if ok.all():
+        return values
+    out = np.array(values, np.float64, copy=True)
+    out[~ok] = np.nan
+    return out
 
 
 def find_gaps(t_s: np.ndarray, threshold_s: float) -> np.ndarray:
@@ -297,6 +390,13 @@ def horizontal(pos: np.ndarray, up: str) -> np.ndarray:
     if up == "y":
         return np.column_stack([pos[:, 0], -pos[:, 2]])
     return pos[:, :2]
+
+
+def to_z_up(v: np.ndarray, up: str) -> np.ndarray:
+    """World vectors with ARCore's Y-up axes turned Z-up (x, -z, y), as the pipeline does."""
+    if up == "y":
+        return np.column_stack([v[:, 0], -v[:, 2], v[:, 1]])
+    return v
 
 
 def up_vector(up: str) -> np.ndarray:
@@ -578,17 +678,42 @@ def dropped_check(name: str, info: StreamManifest, cs: CheckSettings) -> Check:
 
 
 def non_finite_check(
-    name: str, values: np.ndarray | None, info: StreamManifest | None, *, where: str = ""
+    name: str,
+    values: np.ndarray | None,
+    info: StreamManifest | None,
+    *,
+    where: str = "",
+    t_s: np.ndarray | None = None,
 ) -> Check:
+    """NaN/inf, and finite values no sensor produces (:data:`PLAUSIBLE_LIMIT`), fail."""
     bad = int(np.count_nonzero(~np.isfinite(values))) if values is not None else 0
+    wild = np.zeros(0, bool)
+    if values is not None and len(values):
+        wild = np.all(np.isfinite(values.reshape(len(values), -1)), axis=1) & ~plausible_rows(
+            values, name
+        )
     dropped = info.dropped.get("non_finite", 0) if info is not None else 0
-    if bad:
+    if bad or wild.any():
+        parts = [f"{bad} non-finite values"] if bad else []
+        if wild.any():
+            assert values is not None
+            v = values.reshape(len(values), -1)[wild]
+            first = int(np.flatnonzero(wild)[0])
+            at = f" at {t_s[first]:.1f} s" if t_s is not None else f" (row {first})"
+            limit = PLAUSIBLE_LIMIT[_limit_kind(name)]
+            parts.append(
+                f"{int(wild.sum())} implausible rows{where} (|value| up to "
+                f"{np.abs(v).max():.3g}, over {limit:g}; first{at}), left out of the other "
+                "checks and the figures"
+            )
+        elif where:
+            parts[0] += where
         return make_check(
             "non_finite",
             "fail",
-            f"{bad} non-finite values{where}",
+            "; ".join(parts),
             stream=name,
-            value=bad,
+            value=bad + int(wild.sum()),
             threshold=0,
             unit="values",
         )
@@ -700,7 +825,8 @@ def raw_stream_checks(
     ``clocks``: pose streams sharing one clock (:func:`shared_pose_clocks`), timed once."""
     from collector.timing import timing_stats
 
-    stats = timing_stats(np.round(t_s * 1e9).astype(np.int64))
+    t_ns = np.round(t_s * 1e9).astype(np.int64)
+    stats = timing_stats(t_ns)
     thr = gap_threshold(name, cs)
     gaps = find_gaps(t_s, thr)
     if info is not None:
@@ -717,7 +843,7 @@ def raw_stream_checks(
             backwards_check(name, info, cs),
             dropped_check(name, info, cs),
         ]
-    checks.append(non_finite_check(name, values, info))
+    checks.append(non_finite_check(name, values, info, t_s=t_s))
     kind = STREAMS[name].kind if name in STREAMS else Kind.VECTOR
     if kind is Kind.VECTOR:
         sat = saturation_check(name, values, cs)
@@ -731,8 +857,7 @@ def raw_stream_checks(
         float(t_s[-1]),
         gaps,
         thr,
-        intervals_ms=np.diff(t_s) * 1e3,
-        nominal_hz=nominal_hz,
+        histogram=interval_histogram(t_ns, nominal_hz, thr),
     )
     return checks, span
 
@@ -749,6 +874,7 @@ def compiled_stream_checks(
     sync_known: bool,
     segment_start_ns: int | None = None,
     clocks: Mapping[str, Sequence[str]] | None = None,
+    t_s: np.ndarray | None = None,
 ) -> list[Check]:
     """Per-stream checks of a compiled recording: source timing from the manifest copy, gaps
     from sync.json's split points, data checks on the written grid dataset."""
@@ -808,9 +934,9 @@ def compiled_stream_checks(
             backwards_check(name, info, cs),
             dropped_check(name, info, cs),
         ]
-    where = f" in {dataset}" if dataset else ""
+    where = " in data.hdf5" if dataset else ""
     if values is not None:
-        checks.append(non_finite_check(name, values, None, where=where))
+        checks.append(non_finite_check(name, values, None, where=where, t_s=t_s))
         kind = STREAMS[name].kind if name in STREAMS else Kind.VECTOR
         if kind is Kind.VECTOR:
             sat = saturation_check(name, values, cs)
@@ -1036,7 +1162,7 @@ def ground_truth_checks(
         ok = (dt <= cs.pose_gap_warn_s) & np.isfinite(speed[:-1])
         path = float(np.sum(speed[:-1][ok] * dt[ok]))
         status = "warn" if path < cs.min_path_length_m else "pass"
-        extent = np.ptp(xy, axis=0)
+        extent = np.nanmax(xy, axis=0) - np.nanmin(xy, axis=0)
         checks.append(
             make_check(
                 "gt_path_length",
@@ -1252,8 +1378,8 @@ def world_gravity_check(
     note: str = "",
 ) -> Check:
     upv = up_vector(up)
-    finite = np.all(np.isfinite(acce_world), axis=1)
-    mean = acce_world[finite].mean(axis=0) if finite.any() else np.full(3, np.nan)
+    usable = plausible(acce_world, "acce")
+    mean = acce_world[usable].mean(axis=0) if usable.any() else np.full(3, np.nan)
     tilt = float(angle_between_deg(mean, upv))
     status, thr = graded(tilt, cs.world_gravity_warn_deg, cs.world_gravity_fail_deg)
     axis = "+Y" if up == "y" else "+Z"
@@ -1261,18 +1387,28 @@ def world_gravity_check(
         f"mean world-frame acce ({', '.join(f'{m:.2f}' for m in mean)}) m/s^2 is "
         f"{tilt:.2f} deg off {axis}{note}"
     )
+    if not usable.all():
+        msg += f"; {np.count_nonzero(~usable)} implausible samples left out"
+    # what is judged, as it builds up: the angle of the mean from the start to each time
+    total = np.cumsum(np.where(usable[:, None], acce_world, 0.0), axis=0)
+    count = np.cumsum(usable)
+    pick = decimate_index(len(t_s), 2000)
+    pick = pick[t_s[pick] >= t_s[0] + min(1.0, 0.1 * (t_s[-1] - t_s[0]))]  # past the first second
+    running = total[pick] / np.maximum(count[pick], 1)[:, None]
     # window means for the figure: 1 s, longer for long recordings (turns average out)
     span = float(t_s[-1] - t_s[0])
     win = float(np.clip(span / 300.0, 1.0, 10.0))
     edges = t_s[0] + win * np.arange(int(span // win) + 1)
     if len(edges) >= 2:
-        counts, wmean, _ = window_stats(t_s, acce_world, edges)
+        counts, wmean, _ = window_stats(t_s, np.where(usable[:, None], acce_world, np.nan), edges)
         keep = counts >= 0.5 * np.median(counts)
         series.world = {
             "t_s": edges[:-1][keep] + win / 2,
             "acce": wmean[keep],
-            "tilt_deg": angle_between_deg(wmean[keep], upv),
             "window_s": np.array(win),
+            "running_t_s": t_s[pick],
+            "running_tilt_deg": np.where(count[pick] > 0, angle_between_deg(running, upv), np.nan),
+            "judged_deg": np.array(tilt),
         }
         series.world_up = up
     return make_check(

@@ -13,12 +13,13 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
 
-from collector.validate.checks import Series, decimate_index
+from collector.validate.checks import Series, decimate_index, plausible
 from collector.validate.models import Report
 
 DPI = 100
@@ -27,6 +28,8 @@ COLORS = {"fail": "#c62828", "warn": "#e08600", "pass": "#2e7d32", "skip": "#888
 BLUE = "#3465a4"
 GREY = "#9e9e9e"
 AXES = ("#c62828", "#2e7d32", "#1f5fbf")  # x y z
+#: Narrowest speed colour scale (m/s): a steady walk still shows its slow and fast stretches.
+SPEED_MIN_RANGE = 0.3
 
 
 @dataclass
@@ -72,29 +75,38 @@ def _time_axis(t_end_s: float) -> tuple[float, str]:
 
 def trajectory(series: Series, report: Report) -> Figure_ | None:
     tr = series.trajectory
-    if tr is None or len(tr["xy"]) < 2:
+    if tr is None:
         return None
-    xy, speed = tr["xy"], tr["speed"]
+    ok = plausible(tr["xy"], "position")
+    if ok.sum() < 2:
+        return None
+    xy, speed, t = tr["xy"][ok], tr["speed"][ok], tr["t_s"][ok]
     idx = decimate_index(len(xy), MAX_POINTS)
-    p, s = xy[idx], np.nan_to_num(speed[idx], nan=0.0)
-    t = tr["t_s"][idx]
+    p, s, t = xy[idx], speed[idx], t[idx]
     ext = np.ptp(xy, axis=0)
-    aspect = float(np.clip((ext[1] + 1) / (ext[0] + 1), 0.5, 1.4))
-    fig, axes = _new(8.0, 1.0 + 6.4 * aspect)
+    # height / width of the data, bounded so a long thin walk neither towers nor vanishes
+    aspect = float(np.clip((ext[1] + 1) / (ext[0] + 1), 0.4, 1.0))
+    fig, axes = _new(9.0, 1.6 + 5.6 * aspect)
     ax = axes[0, 0]
     segs = np.stack([p[:-1], p[1:]], axis=1)
     # no line across a tracking gap
     keep = np.diff(t) <= max(2.0, 5 * float(np.median(np.diff(t))) if len(t) > 2 else 2.0)
-    vmax = max(0.5, float(np.percentile(s, 99)))
-    lc = LineCollection(segs[keep], cmap="viridis", linewidths=2.2)
+    finite = s[np.isfinite(s)]
+    lo, hi = np.percentile(finite, [2, 98]) if len(finite) else (0.0, 1.0)
+    if hi - lo < SPEED_MIN_RANGE:  # a steady walk: a narrow scale around its speed
+        mid = (hi + lo) / 2
+        lo, hi = max(0.0, mid - SPEED_MIN_RANGE / 2), mid + SPEED_MIN_RANGE / 2
+    cmap = colormaps["viridis"].with_extremes(bad=GREY)
+    lc = LineCollection(segs[keep], cmap=cmap, linewidths=2.2)
     lc.set_array(s[:-1][keep])
-    lc.set_clim(0.0, vmax)
+    lc.set_clim(float(lo), float(hi))
     ax.add_collection(lc)
-    cb = fig.colorbar(lc, ax=ax, shrink=0.8, pad=0.01)
-    cb.set_label("speed (m/s)")
+    cb = fig.colorbar(lc, ax=ax, shrink=0.9, pad=0.01, extend="both")
+    cb.set_label("speed over 1 s (m/s)")
     ax.plot(*xy[0], marker="o", color="#2e7d32", markersize=9, linestyle="", label="start")
     ax.plot(*xy[-1], marker="s", color="black", markersize=8, linestyle="", label="end")
     gap_xy = tr["gap_xy"]
+    gap_xy = gap_xy[plausible(gap_xy.reshape(len(gap_xy), 4), "position")]
     for k, g in enumerate(gap_xy):
         ax.plot(
             g[:, 0],
@@ -107,9 +119,10 @@ def trajectory(series: Series, report: Report) -> Figure_ | None:
             label="tracking gap" if k == 0 else None,
         )
     if series.jumps_xy is not None and len(series.jumps_xy):
+        jumps = series.jumps_xy[plausible(series.jumps_xy, "position")]
         ax.plot(
-            series.jumps_xy[:, 0],
-            series.jumps_xy[:, 1],
+            jumps[:, 0],
+            jumps[:, 1],
             "x",
             color=COLORS["fail"],
             markersize=11,
@@ -121,12 +134,18 @@ def trajectory(series: Series, report: Report) -> Figure_ | None:
     ax.autoscale_view()
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.legend(loc="best", fontsize=9, framealpha=0.9)
+    # outside the axes: a legend inside always covers some walk
+    fig.legend(loc="outside lower center", ncol=4, fontsize=9, frameon=False)
     b64, w, h = _png(fig)
     n_gaps = len(gap_xy)
-    cap = "Ground-truth positions seen from above, coloured by speed over 1 s."
+    cap = (
+        f"Ground-truth positions seen from above, coloured by speed over 1 s (scale from the "
+        f"2nd to the 98th percentile, {lo:.2f}-{hi:.2f} m/s)."
+    )
     if n_gaps:
         cap += f" Red dashed lines bridge {n_gaps} tracking gap(s)."
+    if not ok.all():
+        cap += f" {np.count_nonzero(~ok)} implausible position(s) left out (see non_finite)."
     return Figure_("trajectory", "Trajectory (top view)", cap, b64, w, h)
 
 
@@ -201,7 +220,7 @@ def _count_label(v: float, _pos: int) -> str:
 
 
 def intervals(series: Series, report: Report) -> Figure_ | None:
-    spans = [s for s in series.spans if s.intervals_ms is not None and len(s.intervals_ms) > 1]
+    spans = [s for s in series.spans if s.histogram is not None]
     if not spans:
         return None
     cols = 3
@@ -219,29 +238,33 @@ def intervals(series: Series, report: Report) -> Figure_ | None:
     for ax in axes.ravel()[len(spans) :]:
         ax.set_visible(False)
     for ax, s in zip(axes.ravel(), spans, strict=False):
-        d = s.intervals_ms
-        assert d is not None
-        med = float(np.median(d))
-        nominal = 1e3 / s.nominal_hz if s.nominal_hz else med
-        hi = max(2.5 * max(med, nominal), float(np.percentile(d, 99.5)))
-        counts, edges = np.histogram(np.clip(d, 0, hi), bins=80, range=(0, hi))
-        ax.stairs(np.maximum(counts, 0.8), edges, fill=True, color=BLUE, alpha=0.85, baseline=0.8)
+        hist = s.histogram
+        assert hist is not None
+        ax.stairs(
+            np.maximum(hist.counts, 0.8),
+            hist.edges_ms,
+            fill=True,
+            color=BLUE,
+            alpha=0.85,
+            baseline=0.8,
+        )
         ax.set_yscale("log")
         ax.yaxis.set_minor_locator(NullLocator())  # minor log ticks cost more than the plot
         ax.yaxis.set_major_locator(LogLocator(numticks=5))
         ax.yaxis.set_major_formatter(FuncFormatter(_count_label))
-        ax.axvline(nominal, color="black", linestyle="--", linewidth=1)
-        over = int(np.count_nonzero(d > s.gap_threshold_s * 1e3))
-        title = f"{s.name}: median {med:.3g} ms"
-        if over:
-            title += f", {over} gap(s)"
-        ax.set_title(title, fontsize=10, color=COLORS["fail"] if over else "black")
+        ax.axvline(hist.nominal_ms, color="black", linestyle="--", linewidth=1)
+        title = f"{s.name}: median {hist.median_ms:.3g} ms"
+        if hist.over_gap:
+            title += f", {hist.over_gap} gap(s)"
+        ax.set_title(title, fontsize=10, color=COLORS["fail"] if hist.over_gap else "black")
         ax.tick_params(labelsize=8)
         ax.set_xlabel("interval (ms), last bin = longer", fontsize=8)
     b64, w, h = _png(fig)
     cap = (
         "Sample intervals per stream (log count); the dashed line is the recipe's nominal interval."
     )
+    if series.segment is not None:
+        cap += " Intervals of the whole source recording, before resampling."
     return Figure_("intervals", "Sample-interval histograms", cap, b64, w, h)
 
 
@@ -295,6 +318,12 @@ def orientation_error(series: Series, report: Report) -> Figure_ | None:
         "Angle between the game rotation vector (aligned at the start, as RoNIN's loader "
         "does) and the ground-truth orientation."
     )
+    if report.input_kind != "compiled":
+        cap += (
+            " Raw input: the pose clock is not yet aligned with the IMU clock, so while the "
+            "phone turns this error includes the clock offset (about 1 deg per 17 ms at "
+            "1 rad/s); the compiled recording's report measures it after synchronisation."
+        )
     return Figure_("orientation_error", "Orientation error over time", cap, b64, w, h)
 
 
@@ -302,75 +331,85 @@ def world_frame(series: Series, report: Report) -> Figure_ | None:
     wd = series.world
     if wd is None or len(wd["t_s"]) < 2:
         return None
-    gyro = "gyro_imu" in wd
-    fig = Figure(figsize=(11.0, 6.2 if gyro else 5.0), dpi=DPI, layout="constrained")
-    FigureCanvasAgg(fig)
-    if gyro:
-        gs = fig.add_gridspec(2, 3)
-        ax_a = fig.add_subplot(gs[0, :2])
-        ax_t = fig.add_subplot(gs[1, :2], sharex=ax_a)
-        ax_g = fig.add_subplot(gs[:, 2])
-        axes = [ax_a, ax_t, ax_g]
-    else:
-        ax_a, ax_t = fig.subplots(2, 1, sharex=True)
-        axes = [ax_a, ax_t]
-    for ax in axes:
-        ax.grid(True, color="#e5e5e5", linewidth=0.8)
-        for side in ("top", "right"):
-            ax.spines[side].set_visible(False)
+    fig, axes = _new(11.0, 5.4, 2, 1)
+    ax_a, ax_t = axes[:, 0]
+    ax_t.sharex(ax_a)
     scale, unit = _time_axis(float(wd["t_s"][-1]))
     idx = decimate_index(len(wd["t_s"]), MAX_POINTS)
     t = wd["t_s"][idx] / scale
-    names = ("x", "y", "z")
-    for k in range(3):
-        ax_a.plot(t, wd["acce"][idx, k], color=AXES[k], linewidth=1.1, label=f"world {names[k]}")
-    up = "+Y" if series.world_up == "y" else "+Z"
+    up_k = 1 if series.world_up == "y" else 2
+    up = "+Y" if up_k == 1 else "+Z"
+    expected = ", ".join("9.81" if k == up_k else "0" for k in range(3))
+    for k, axis in enumerate("xyz"):
+        ax_a.plot(t, wd["acce"][idx, k], color=AXES[k], linewidth=1.1, label=f"world {axis}")
     ax_a.axhline(9.81, color="black", linestyle="--", linewidth=0.9)
     win = float(wd.get("window_s", 1.0))
     ax_a.set_ylabel(f"acce, {win:.3g} s means (m/s²)")
     ax_a.legend(fontsize=8, ncol=3, loc="center right")
-    ax_t.plot(t, wd["tilt_deg"][idx], color=BLUE, linewidth=1.1)
+    rt = wd["running_t_s"] / scale
+    judged = float(wd["judged_deg"])
+    ax_t.plot(rt, wd["running_tilt_deg"], color=BLUE, linewidth=1.4, label="mean so far")
+    t_end = float(rt[-1]) if len(rt) else float(t[-1])
+    ax_t.plot([t_end], [judged], "o", color=BLUE, markersize=7)
+    ax_t.annotate(
+        f"judged {judged:.2f} deg",
+        (t_end, judged),
+        textcoords="offset points",
+        xytext=(-8, 8),
+        ha="right",
+        color=BLUE,
+        fontsize=10,
+    )
+    top = judged
     check = next((c for c in report.checks if c.id == "world_gravity"), None)
     if check is not None:
         for level, color in (("warn", COLORS["warn"]), ("fail", COLORS["fail"])):
             v = check.details.get(f"{level}_deg")
             if isinstance(v, int | float):
+                top = max(top, float(v))
                 ax_t.axhline(
                     v, color=color, linestyle="--", linewidth=1, label=f"{level} {v:g} deg"
                 )
-        ax_t.legend(fontsize=8, loc="upper right")
-    ax_t.set_ylabel(f"angle to {up} (deg)")
-    ax_t.set_ylim(bottom=0)
+    ax_t.legend(fontsize=8, loc="upper right", ncol=3)
+    ax_t.set_ylabel(f"mean acce to {up} (deg)")
+    finite = wd["running_tilt_deg"][np.isfinite(wd["running_tilt_deg"])]
+    peak = float(finite.max()) if len(finite) else top
+    ax_t.set_ylim(0, 1.15 * max(top, min(peak, 3 * top)))
     ax_t.set_xlabel(f"time ({unit})")
-    if gyro:
-        gi, gg = wd["gyro_imu"], wd["gyro_gt"]
-        j = decimate_index(len(gi), 3000)
-        lim = float(np.percentile(np.abs(gg[j]), 99.5)) * 1.1 + 1e-3
-        for k in range(3):
-            ax_g.plot(
-                gg[j, k], gi[j, k], ".", color=AXES[k], markersize=2.5, alpha=0.5, label=names[k]
-            )
-        ax_g.plot([-lim, lim], [-lim, lim], color="black", linewidth=0.8)
-        ax_g.set_xlim(-lim, lim)
-        ax_g.set_ylim(-lim, lim)
-        ax_g.set_aspect("equal")
-        ax_g.set_xlabel("ground-truth angular velocity (rad/s)")
-        ax_g.set_ylabel("world-frame gyro (rad/s)")
-        ax_g.legend(fontsize=8, markerscale=4, loc="upper left")
     b64, w, h = _png(fig)
     cap = (
-        f"Accelerometer rotated into the world frame should average (0, 0, 9.81): its "
-        f"{win:.3g} s means and their angle to {up} (the check judges the mean over the whole "
-        "recording against the dashed levels; short windows of walking and turning stray "
-        "further)"
-        + (
-            "; right, world-frame gyro against the ground truth's angular velocity (0.2 s "
-            "windows), on the diagonal when frames and clocks agree."
-            if gyro
-            else "."
-        )
+        f"The accelerometer rotated into the world frame should average ({expected}) m/s². "
+        f"Top: its {win:.3g} s means per axis. Bottom: the angle to {up} of its mean from the "
+        f"start up to each time; the check judges the final value ({judged:.2f} deg) against the "
+        "dashed levels."
     )
     return Figure_("world_frame", "World-frame gravity check", cap, b64, w, h)
+
+
+def world_gyro(series: Series, report: Report) -> Figure_ | None:
+    wd = series.world
+    if wd is None or "gyro_imu" not in wd:
+        return None
+    gi, gg = wd["gyro_imu"], wd["gyro_gt"]
+    j = decimate_index(len(gi), 3000)
+    lim = float(np.percentile(np.abs(gg[j]), 99.5)) * 1.1 + 1e-3
+    fig, axes = _new(5.6, 5.2)
+    ax = axes[0, 0]
+    for k, axis in enumerate("xyz"):
+        ax.plot(gg[j, k], gi[j, k], ".", color=AXES[k], markersize=2.5, alpha=0.5, label=axis)
+    ax.plot([-lim, lim], [-lim, lim], color="black", linewidth=0.8)
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect("equal")
+    ax.set_xlabel("ground-truth angular velocity (rad/s)")
+    ax.set_ylabel("world-frame gyro (rad/s)")
+    ax.legend(fontsize=8, markerscale=4, loc="upper left")
+    b64, w, h = _png(fig)
+    cap = (
+        "World-frame gyro against the ground truth's angular velocity (0.2 s windows, per axis): "
+        "on the diagonal when frames and clocks agree."
+    )
+    return Figure_("world_gyro", "World-frame gyro", cap, b64, w, h)
 
 
 FIGURES: tuple[Callable[[Series, Report], Figure_ | None], ...] = (
@@ -380,6 +419,7 @@ FIGURES: tuple[Callable[[Series, Report], Figure_ | None], ...] = (
     xcorr,
     orientation_error,
     world_frame,
+    world_gyro,
 )
 
 

@@ -61,8 +61,12 @@ table{border-collapse:collapse;width:100%;background:#fff;font-size:13.5px;
 th,td{text-align:left;padding:6px 9px;border-bottom:1px solid #eceef1;vertical-align:top}
 th{background:#eef0f3;font-weight:600;white-space:nowrap}
 td.num{text-align:right;white-space:nowrap;font-variant-numeric:tabular-nums}
-td.id{white-space:nowrap;font-family:ui-monospace,"DejaVu Sans Mono",Menlo,monospace;
- font-size:12.5px}
+td.check{white-space:nowrap}
+.id{display:block;font-family:ui-monospace,"DejaVu Sans Mono",Menlo,monospace;font-size:11.5px;
+ color:#6b7079}
+details.passed{margin:6px 0 0}details.passed summary{cursor:pointer;font-size:13.5px;
+ color:#2e7d32;padding:6px 2px;font-weight:600}
+details.passed table{margin-top:4px}
 tr.fail td{background:#fdecea}tr.warn td{background:#fff6e5}
 .pill{display:inline-block;min-width:44px;text-align:center;border-radius:10px;padding:1px 8px;
  font-size:12px;font-weight:700;color:#fff;text-transform:uppercase}
@@ -82,6 +86,50 @@ footer{margin-top:36px;font-size:12px;color:#7a7f87}
 """
 
 
+#: What each check is called on the page (the id stays in report.json and beside the title).
+CHECK_TITLES = {
+    "readable": "Readable",
+    "compiled_contract": "RoNIN file contract",
+    "grid_uniform": "Uniform time grid",
+    "rate": "Sampling rate",
+    "jitter": "Timing jitter",
+    "gaps": "Gaps",
+    "duplicates": "Duplicated rows",
+    "backwards": "Backward stamps",
+    "dropped": "Unusable rows",
+    "non_finite": "Corrupt values",
+    "saturation": "Saturation",
+    "quaternion_norm": "Quaternion norm",
+    "gravity_at_rest": "Gravity at rest",
+    "static_start": "Still start",
+    "gyro_bias": "Gyro bias",
+    "gt_source": "Ground-truth source",
+    "gt_tracking_gaps": "Tracking gaps",
+    "gt_jumps": "Ground-truth jumps",
+    "gt_speed": "Walking speed",
+    "gt_path_length": "Path length",
+    "clock_offset": "Clock offset",
+    "camera_to_imu": "Camera-to-IMU rotation",
+    "grv_drift": "Game rotation vector drift",
+    "world_gravity": "World-frame gravity",
+    "world_gyro": "World-frame gyro",
+    "resample_residual": "Resampling residual",
+}
+COUNT_UNITS = ("jumps", "steps", "rows", "values", "problems")
+#: One spelling of each unit on the page and in the terminal (report.json keeps ASCII).
+UNIT_TEXT = (("m/s^2", "m/s²"), (" us", " µs"))
+
+
+def pretty(text: str) -> str:
+    for ascii_unit, shown in UNIT_TEXT:
+        text = text.replace(ascii_unit, shown)
+    return text
+
+
+def check_title(check_id: str) -> str:
+    return CHECK_TITLES.get(check_id, check_id)
+
+
 def _fmt(v: float | int | str | None, unit: str = "") -> str:
     if v is None:
         return "–"
@@ -97,7 +145,9 @@ def _fmt(v: float | int | str | None, unit: str = "") -> str:
         s = f"{v:.4g}"
     if unit == "fraction" and isinstance(v, float):
         return f"{100 * v:.3g}%"
-    return f"{s} {unit}".strip() if unit not in ("", "fraction") else s
+    if unit in COUNT_UNITS and v == 1:
+        unit = unit[:-1]  # 1 value, 1 jump
+    return pretty(f"{s} {unit}".strip()) if unit not in ("", "fraction") else s
 
 
 def _threshold(c: Check) -> str:
@@ -105,18 +155,18 @@ def _threshold(c: Check) -> str:
         return "–"
     if c.unit == "fraction":
         return f"{100 * c.threshold:.3g}%"
-    unit = c.unit if c.unit not in ("jumps", "steps", "rows", "values", "problems") else ""
+    unit = c.unit if c.unit not in COUNT_UNITS else ""
     return _fmt(c.threshold, unit)
 
 
-def _row(c: Check, show_section: bool = False) -> str:
+def _row(c: Check) -> str:
     cells = [
         f'<td><span class="pill {c.status}">{c.status}</span></td>',
-        f'<td class="id">{escape(c.id)}</td>',
+        f'<td class="check">{escape(check_title(c.id))}<span class="id">{escape(c.id)}</span></td>',
         f"<td>{escape(c.stream or '')}</td>",
         f'<td class="num">{escape(_fmt(c.value, c.unit))}</td>',
         f'<td class="num">{escape(_threshold(c))}</td>',
-        f"<td>{escape(c.message)}</td>",
+        f"<td>{escape(pretty(c.message))}</td>",
     ]
     return f'<tr class="{c.status}">' + "".join(cells) + "</tr>"
 
@@ -129,6 +179,29 @@ HEAD = (
 
 def _checks_table(checks: list[Check]) -> str:
     return "<table>" + HEAD + "".join(_row(c) for c in checks) + "</table>"
+
+
+def _section_table(checks: list[Check]) -> str:
+    """Checks needing a look in full; passes and skips folded into one line that opens."""
+    shown = [c for c in _sorted(checks) if c.status in ("fail", "warn", "info")]
+    folded = [c for c in _sorted(checks) if c.status in ("pass", "skip")]
+    out = _checks_table(shown) if shown else ""
+    if folded:
+        n_pass = sum(c.status == "pass" for c in folded)
+        n_skip = len(folded) - n_pass
+        label = ", ".join(
+            part
+            for part in (
+                f"{n_pass} passed" if n_pass else "",
+                f"{n_skip} skipped" if n_skip else "",
+            )
+            if part
+        )
+        out += (
+            f'<details class="passed"><summary>{escape(label)}</summary>'
+            f"{_checks_table(folded)}</details>"
+        )
+    return out
 
 
 def _sorted(checks: list[Check]) -> list[Check]:
@@ -210,11 +283,11 @@ def render_html(report: Report, figures: list[Figure_], *, elapsed_s: float | No
 
     if figures:
         b.append("<h2>Figures</h2>")
-    if r.input_kind == "compiled" and figures:
+    if r.input_kind == "compiled" and figures and not any(f.id == "intervals" for f in figures):
         b.append(
             '<p class="hint">Sample-interval histograms need the raw timestamps, which a '
-            "compiled recording does not keep: validate the raw dump or the ingested "
-            "recording to see them.</p>"
+            "compiled recording does not keep: <code>collector run</code> and validating the "
+            "raw dump or the ingested recording show them.</p>"
         )
     for f in figures:
         b.append(
@@ -227,7 +300,7 @@ def render_html(report: Report, figures: list[Figure_], *, elapsed_s: float | No
     for section, label in SECTION_TEXT.items():
         part = [c for c in r.checks if c.section == section]
         if part:
-            b.append(f"<h3>{escape(label)}</h3>" + _checks_table(part))
+            b.append(f"<h3>{escape(label)}</h3>" + _section_table(part))
     foot = f"collector {escape(r.tool_version)}"
     if elapsed_s is not None:
         foot += f" · figures rendered in {elapsed_s:.1f} s"
@@ -293,7 +366,7 @@ def summary_text(report: Report, report_dir: Path | None = None, *, width: int =
     shown = [c for c in _sorted(r.checks) if c.status in ("fail", "warn", "info")]
     if shown:
         rows = [
-            [c.status.upper(), c.label, _fmt(c.value, c.unit), _threshold(c), c.message]
+            [c.status.upper(), c.label, _fmt(c.value, c.unit), _threshold(c), pretty(c.message)]
             for c in shown
         ]
         used = (

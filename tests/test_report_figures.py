@@ -1,0 +1,172 @@
+"""The report's figures draw what the checks judge, and one corrupt sample never stops the report
+(issue: a pose x of 1e300 raised OverflowError in the trajectory; 1.7e308 accelerometer values
+sprayed RuntimeWarnings and printed "nan deg")."""
+
+from __future__ import annotations
+
+import shutil
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from collector.pipeline import run_pipeline
+from collector.simulate import simulate
+from collector.validate import Report, validate_path
+from collector.validate import checks as ck
+from collector.validate.api import evaluate, validate_outputs
+from collector.validate.models import REPORT_HTML
+from collector.validate.plots import render_figures, trajectory
+from tests.conftest import REAL_MS, REAL_NS, real_recording
+
+#: Raw and compiled reports of one real walk judge world gravity within this of each other: the
+#: raw one rotates by the ground truth, the compiled one by RoNIN's game-rotation-vector
+#: orientation with info.json's calibration (0.64 and 0.00 deg apart on the two shared walks).
+RAW_VS_COMPILED_GRAVITY_DEG = 1.0
+MAX_FIGURE_PX = 800
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("figures")
+
+
+@pytest.fixture(scope="module")
+def sim_dump(work: Path) -> Path:
+    dump = work / "walk"
+    simulate(dump, minutes=0.5, seed=2, imu_hz=500.0, junk_rows=False)
+    return dump
+
+
+def _corrupt(src: Path, dst: Path, file: str, rows: list[int], value: str) -> Path:
+    """Copy ``src`` with columns 1 and 2 of the given data rows of ``file`` set to ``value``."""
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("truth"))
+    lines = (dst / file).read_text().splitlines()
+    for i in rows:
+        fields = lines[1 + i].split()
+        fields[1], fields[2] = value, value
+        lines[1 + i] = " ".join(fields)
+    (dst / file).write_text("\n".join(lines) + "\n")
+    return dst
+
+
+def _by(report: Report, check_id: str, stream: str | None = None) -> ck.Check:
+    (found,) = [c for c in report.checks if c.id == check_id and c.stream == stream]
+    return found
+
+
+def test_a_pose_at_1e300_is_named_and_the_report_renders(work: Path, sim_dump: Path) -> None:
+    dump = _corrupt(sim_dump, work / "walk_pose", "android_sensor_pose.txt", [300], "1e300")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        report = validate_path(dump, work / "rep_pose")
+    assert isinstance(report, Report) and report.status == "fail"
+    bad = _by(report, "non_finite", "pose_sensor")
+    assert bad.status == "fail" and "1e+300" in bad.message and "implausible" in bad.message
+    assert "trajectory" in report.figures
+    assert [c.label for c in report.failed()] == ["pose_sensor non_finite"]
+    assert (work / "rep_pose" / REPORT_HTML).stat().st_size > 50_000
+
+
+def test_accelerometer_at_1_7e308_is_named_without_warnings(work: Path, sim_dump: Path) -> None:
+    dump = _corrupt(sim_dump, work / "walk_acce", "acce.txt", [3000, 3001, 5000], "1.7e308")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        report = validate_path(dump, work / "rep_acce")
+    assert isinstance(report, Report)
+    assert [c.label for c in report.failed()] == ["acce non_finite"]
+    assert "3 implausible rows" in _by(report, "non_finite", "acce").message
+    gravity = _by(report, "world_gravity")
+    assert isinstance(gravity.value, float) and gravity.value < 2.5  # not "nan deg"
+    assert "nan deg" not in (work / "rep_acce" / REPORT_HTML).read_text()
+
+
+@pytest.mark.parametrize("name", [REAL_NS, REAL_MS])
+def test_gravity_figure_draws_what_is_judged(name: str, work: Path) -> None:
+    """Raw (ARCore's Y-up world turned Z-up) and compiled reports: the figure's last running
+    value is the judged value, gravity lies along +Z in both, and the raw report says how its
+    figure differs (ground-truth orientation, not RoNIN's game-rotation-vector features)."""
+    dump = real_recording(name)
+    raw = evaluate(dump, "raw_dump")
+    result = run_pipeline(dump, work / f"ds_{name}")
+    compiled = evaluate(Path(result.outputs[0]), "compiled")
+    judged = []
+    for ev in (raw, compiled):
+        check = next(c for c in ev.checks if c.id == "world_gravity")
+        world = ev.series.world
+        assert world is not None
+        assert float(world["judged_deg"]) == pytest.approx(check.value, abs=1e-6)
+        assert float(world["running_tilt_deg"][-1]) == pytest.approx(check.value, abs=0.05)
+        assert int(np.argmax(np.abs(check.details["mean"]))) == 2  # type: ignore[arg-type]
+        judged.append(check)
+    assert "ground-truth orientation" in judged[0].message
+    assert "RoNIN features" in judged[1].message
+    assert judged[0].value == pytest.approx(judged[1].value, abs=RAW_VS_COMPILED_GRAVITY_DEG)
+
+
+def test_trajectory_height_is_bounded_and_speed_scale_fits_the_walk(work: Path) -> None:
+    """A real walk that never stops: the colour scale starts near its slowest speed, not 0."""
+    dump = real_recording(REAL_MS)
+    ev = evaluate(dump, "raw_dump")
+    report = Report.model_validate(
+        {**_stub(ev.name), "checks": [c.model_dump() for c in ev.checks]}
+    )
+    fig = trajectory(ev.series, report)
+    assert fig is not None and fig.height_px <= MAX_FIGURE_PX
+    lo = float(fig.caption.split("percentile, ")[1].split("-")[0])
+    assert lo > 0.1
+    # a walk 50 m long and 2 m wide: the figure stays a figure, not a tower
+    assert ev.series.trajectory is not None
+    t = np.linspace(0, 60, 1800)
+    ev.series.trajectory = {
+        "t_s": t,
+        "xy": np.column_stack([np.sin(t), 50 * t / 60]),
+        "speed": np.full(len(t), 1.0),
+        "gap_xy": np.zeros((0, 2, 2)),
+    }
+    tall = trajectory(ev.series, report)
+    assert tall is not None and tall.height_px <= MAX_FIGURE_PX
+
+
+def test_run_report_has_interval_histograms(work: Path, sim_dump: Path) -> None:
+    from collector.recipe import default_recipe
+
+    kept: dict[str, ck.IntervalHistogram] = {}
+    rows: dict[str, int] = {}
+    recipe = default_recipe("arcore-android")
+
+    def keep(rec) -> None:  # type: ignore[no-untyped-def]
+        stamps = {n: s.t_ns for n, s in rec.streams.items()}
+        rows.update({n: len(t) for n, t in stamps.items()})
+        kept.update(ck.interval_histograms(stamps, recipe.rates, recipe.checks))
+
+    result = run_pipeline(sim_dump, work / "ds_hist", inspect=keep)
+    (report,) = validate_outputs(result.outputs, histograms=kept)
+    assert "intervals" in report.figures
+    acce = kept["acce"]
+    assert acce.counts.sum() == rows["acce"] - 1  # every interval of the source, binned
+    assert acce.median_ms == pytest.approx(2.0, rel=0.01)  # 500 Hz
+    assert acce.over_gap == 0
+
+
+def _stub(name: str) -> dict:
+    return {
+        "status": "pass",
+        "recording": name,
+        "input_kind": "raw_dump",
+        "input_path": "/",
+        "recipe": "arcore-android",
+        "generated_at": "now",
+        "tool_version": "0",
+        "counts": {},
+    }
+
+
+def test_every_figure_renders_for_the_clean_walk(work: Path, sim_dump: Path) -> None:
+    ev = evaluate(sim_dump, "raw_dump")
+    report = validate_path(sim_dump, work / "rep_clean")
+    assert isinstance(report, Report)
+    figures = render_figures(ev.series, report)
+    assert {f.id for f in figures} >= {"trajectory", "timeline", "intervals", "world_frame"}
+    assert all(f.height_px <= MAX_FIGURE_PX for f in figures)

@@ -35,8 +35,11 @@ import json
 import multiprocessing
 import os
 import re
+import select
 import shutil
+import signal
 import tempfile
+import threading
 import time
 import traceback
 from collections import Counter, deque
@@ -64,8 +67,15 @@ from collector.build_models import (
     Status,
     Totals,
 )
-from collector.errors import BuildError, CollectorError, SyncError, UsageError
-from collector.fsutil import TMP_PREFIX, replace_dir, write_text_atomic
+from collector.errors import BuildError, CollectorError, IngestError, SyncError, UsageError
+from collector.fsutil import (
+    TMP_PREFIX,
+    output_error,
+    replace_dir,
+    require_utf8,
+    shown,
+    write_text_temporary,
+)
 from collector.layouts import LAYOUTS, detect_layout, looks_like_dump
 from collector.progress import REDRAW_S, Progress
 from collector.recipe import Recipe
@@ -86,6 +96,8 @@ WORKER_PRELOAD = ["collector.build", "collector.pipeline", "h5py"]
 VALIDATE_PRELOAD = ["collector.validate.api", "collector.validate.report"]
 #: Seconds given to running workers to finish after Ctrl-C before they are interrupted too.
 INTERRUPT_GRACE_S = 2.0
+#: Seconds a build waits for the workers of a killed build to notice and release the lock.
+STALE_LOCK_WAIT_S = 10.0
 SPLIT_METHOD = (
     "u = int(sha256(f'{seed}:{name}')[:8]) / 2**64; train if u < f_train, val if u < f_train + "
     "f_val, else test"
@@ -178,7 +190,7 @@ def read_list_file(path: Path) -> list[tuple[str, str | None]]:
     """``(name, type)`` per line of a RoNIN-style list: ``name[,type]``, ``#`` comments."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a BOM is not part of the first name
     except FileNotFoundError:
         raise BuildError("list file not found", path=path, hint="check --list") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -220,13 +232,20 @@ def _sources(
             )
         return sources, notes
     seen: set[str] = set()
-    for listed, kind in read_list_file(list_file):
+    for entry, kind in read_list_file(list_file):
+        listed = os.path.normpath(entry)  # w1, w1/ and ./w1 are one folder
         if listed in seen:
-            notes.append(f"{list_file}: {listed} listed twice; built once")
+            notes.append(f"{list_file}: {entry} listed twice; built once")
             continue
         seen.add(listed)
         dump = raw_root / listed
-        if not dump.is_dir():
+        if os.path.isabs(listed) or listed.split(os.sep)[0] == os.pardir:
+            problem = (
+                f"listed in {list_file} but outside RAW_ROOT: {entry} (entries are folders "
+                "relative to RAW_ROOT); list it relative to RAW_ROOT, or pick another RAW_ROOT"
+            )
+            sources.append(Source(Path(listed).name, listed, dump, kind, problem))
+        elif not dump.is_dir():
             what = "no such folder" if not dump.exists() else "not a folder"
             problem = f"listed in {list_file} but {what}: {dump}"
             sources.append(Source(Path(listed).name, listed, dump, kind, problem))
@@ -297,10 +316,17 @@ def input_digest(dump: Path) -> InputDigest:
             continue
         inner = hashlib.sha256()
         size = 0
-        with p.open("rb") as fh:
-            while chunk := fh.read(HASH_CHUNK):
-                inner.update(chunk)
-                size += len(chunk)
+        try:
+            with p.open("rb") as fh:
+                while chunk := fh.read(HASH_CHUNK):
+                    inner.update(chunk)
+                    size += len(chunk)
+        except OSError as exc:
+            raise IngestError(
+                f"cannot be read ({exc.strerror or exc})",
+                path=p,
+                hint="check the file's permissions and the disk",
+            ) from None
         h.update(b"f %d " % len(name) + name + b" %d " % size + inner.digest() + b"\n")
         files += 1
         total += size
@@ -462,11 +488,16 @@ class _Outcome:
 
 
 _worker_lock_fd: int | None = None
+#: In a worker: whether it is building a recording (Ctrl-C then interrupts the build of it).
+_worker_busy = False
 
 
-def _init_worker(lock_path: str, threads: int) -> None:
-    """Hold the dataset lock shared (a later build waits for us) and size the thread pools."""
+def _init_worker(lock_path: str, threads: int, build_pid: int) -> None:
+    """Hold the dataset lock shared (a later build waits for us), size the thread pools, exit
+    with the build process, and make Ctrl-C between recordings a quiet exit."""
     global _worker_lock_fd
+    signal.signal(signal.SIGINT, _on_worker_interrupt)
+    _exit_with(build_pid)
     try:
         import pyarrow
 
@@ -482,8 +513,53 @@ def _init_worker(lock_path: str, threads: int) -> None:
         pass
 
 
+def _on_worker_interrupt(signum: int, frame: object) -> None:
+    if _worker_busy:
+        raise KeyboardInterrupt  # build_recording cleans its staging folder up
+    os._exit(128 + signum)  # idle or starting up: nothing to clean, no traceback to print
+
+
+def _exit_with(build_pid: int) -> None:
+    """End this worker as soon as the build process is gone (killed, out of memory).
+
+    Otherwise it would block forever on the pool's pipes, which it holds open itself, keeping
+    the dataset lock. multiprocessing's parent sentinel and PR_SET_PDEATHSIG both watch the
+    forkserver, which outlives the build, so the worker watches the build's pid: through a
+    pidfd (the kernel's notice of its exit, immune to pid reuse) where there is one, else by
+    polling.
+    """
+    try:
+        pidfd: int | None = os.pidfd_open(build_pid)
+    except ProcessLookupError:
+        os._exit(1)
+    except (AttributeError, OSError):  # pragma: no cover - not Linux >= 5.3
+        pidfd = None
+
+    def watch() -> None:
+        if pidfd is not None:
+            select.select([pidfd], [], [])
+        else:  # pragma: no cover
+            while _alive(build_pid):
+                time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="collector-watch-build", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # exists, owned by someone else
+    return True
+
+
 def build_recording(task: _Task) -> _Outcome:
     """Compile one recording into place (runs in a worker process; never raises for bad data)."""
+    global _worker_busy
+    _worker_busy = True
     t0 = time.perf_counter()
     dataset_dir = Path(task.dataset_dir)
     staging = Path(
@@ -494,6 +570,9 @@ def build_recording(task: _Task) -> _Outcome:
         return _Outcome(entry.model_copy(update={"seconds": round(time.perf_counter() - t0, 3)}))
     except CollectorError as exc:
         return _Outcome(_failed(task.base, exc.one_line()))
+    except OSError as exc:  # the dataset folder cannot be written (disk full, permissions)
+        where = shown(exc.filename or dataset_dir)
+        return _Outcome(_failed(task.base, f"{where}: cannot be written ({exc.strerror or exc})"))
     except Exception as exc:  # a bug: keep the traceback for stderr, go on with the others
         reason = f"{type(exc).__name__}: {exc}".replace("\n", " ")
         return _Outcome(
@@ -502,6 +581,7 @@ def build_recording(task: _Task) -> _Outcome:
             + traceback.format_exc(),
         )
     finally:
+        _worker_busy = False
         shutil.rmtree(staging, ignore_errors=True)
 
 
@@ -532,11 +612,11 @@ def _compile_into_place(task: _Task, staging: Path) -> RecordingEntry:
                 path=target,
                 hint="choose another -o; inputs are never overwritten",
             )
-        if _owner(target) != name and not task.force:
+        if _owner(target) != name:  # --force replaces only our own outputs
             raise BuildError(
                 f"output folder exists and is not a compiled recording of {name}",
                 path=target,
-                hint="move it away, or pass --force to replace it",
+                hint="move it away, or choose another -o",
             )
     infos = [RoninInfo.load(staging / n) for n in names]
     files = {n: _listing(staging / n) for n in names}
@@ -641,6 +721,14 @@ def build_dataset(
             path=dataset_dir,
             hint="choose another -o; inputs are never written to",
         )
+    require_utf8(dataset_dir.resolve(), "dataset folder")
+    for folder in [dataset_dir.resolve(), *dataset_dir.resolve().parents]:
+        if looks_like_dump(folder):
+            raise BuildError(
+                f"the dataset folder is inside the raw dump {shown(folder)}",
+                path=dataset_dir,
+                hint="choose an -o outside every dump; inputs are never written to",
+            )
     if not _complete(dataset_dir):  # likely work: the server imports while we hash the inputs
         _start_worker_server(validate)
     from collector.pipeline import with_overrides
@@ -656,9 +744,12 @@ def build_dataset(
     formats = tuple(formats or DEFAULT_FORMATS)
     sources, notes = _sources(raw_root, dataset_dir, None if list_file is None else Path(list_file))
 
-    dataset_dir.mkdir(parents=True, exist_ok=True)
     lock = _DatasetLock(dataset_dir)
-    lock.acquire()
+    try:
+        dataset_dir.mkdir(parents=True, exist_ok=True)
+        lock.acquire()
+    except OSError as exc:
+        raise output_error(exc, dataset_dir) from None
     try:
         removed = _remove_leftovers(dataset_dir)
         if removed:
@@ -786,11 +877,11 @@ def _plan(
                 }
             )
             continue
-        if not force and _exact_is_foreign(dataset_dir / s.name, s.name):
+        if _exact_is_foreign(dataset_dir / s.name, s.name):  # even with --force
             plan.entries[s.path] = _failed(
                 base,
-                f"{dataset_dir / s.name} exists and is not a compiled recording of {s.name}; "
-                "move it away, or pass --force to replace it",
+                f"{dataset_dir / s.name} exists and is not a compiled recording of {s.name} "
+                "(--force replaces only collector's own outputs); move it away",
             )
             continue
         plan.entries[s.path] = base
@@ -813,7 +904,7 @@ def _inspect(source: Source) -> tuple[InputDigest | None, str | None, str | None
 
 
 def _exact_is_foreign(folder: Path, name: str) -> bool:
-    return folder.exists() and _owner(folder) != name
+    return os.path.lexists(folder) and (looks_like_dump(folder) or _owner(folder) != name)
 
 
 def _run_tasks(
@@ -942,14 +1033,12 @@ def _new_pool(n_workers: int, lock_path: Path, threads: int, validate: bool) -> 
         max_workers=n_workers,
         mp_context=ctx,
         initializer=_init_worker,
-        initargs=(str(lock_path), threads),
+        initargs=(str(lock_path), threads, os.getpid()),
     )
 
 
 def _interrupt(pool: ProcessPoolExecutor, running: dict) -> None:
     """After Ctrl-C: workers that got it too clean up and return; interrupt the others."""
-    import signal
-
     wait(running, timeout=INTERRUPT_GRACE_S)
     if any(not f.done() for f in running):
         for proc in list(getattr(pool, "_processes", {}).values()):
@@ -986,16 +1075,35 @@ class _DatasetLock:
         except ImportError:  # pragma: no cover - not POSIX: no protection
             return
         self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        deadline = time.monotonic() + STALE_LOCK_WAIT_S
+        while True:
+            try:
+                fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError:
+                holder = self._holder()
+                # The build that holds it is dead: its workers notice it and exit at once.
+                if holder is not None and not _alive(holder) and time.monotonic() < deadline:
+                    time.sleep(0.1)
+                    continue
+                self.release()
+                dead = holder is not None and not _alive(holder)
+                raise BuildError(
+                    f"workers of a killed build (pid {holder}) still hold this dataset folder"
+                    if dead
+                    else "another build is writing into this dataset folder",
+                    path=self.path.parent,
+                    hint="wait for it to end, or choose another -o",
+                ) from None
+        os.ftruncate(self.fd, 0)
+        os.pwrite(self.fd, f"{os.getpid()}\n".encode(), 0)
+
+    def _holder(self) -> int | None:
+        """The pid of the build that took the lock, as it wrote it."""
         try:
-            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            self.release()
-            raise BuildError(
-                "another build is writing into this dataset folder (or a worker of a killed "
-                "build is still finishing)",
-                path=self.path.parent,
-                hint="wait for it to end, or choose another -o",
-            ) from None
+            return int(os.pread(self.fd, 32, 0).decode() or "x") if self.fd is not None else None
+        except (OSError, ValueError):
+            return None
 
     def share(self) -> None:
         if self.fd is not None:
@@ -1078,12 +1186,30 @@ def list_names(entries: Iterable[RecordingEntry], split: SplitName) -> list[str]
 
 
 def write_index(dataset_dir: Path, index: DatasetIndex) -> None:
-    """Write the lists, the summary and ``dataset.json``, each atomically."""
-    for split, filename in LIST_FILES.items():
-        names = list_names(index.recordings, split)
-        write_text_atomic(dataset_dir / filename, "".join(n + "\n" for n in names))
-    write_text_atomic(dataset_dir / SUMMARY_TXT, summary_text(index, dataset_dir) + "\n")
-    index.save(dataset_dir)
+    """Write the lists, the summary and ``dataset.json`` together: all of them to temporary
+    files first, renamed into place only once every one is written, so a full disk or a write
+    error leaves the previous index whole (lists and ``dataset.json`` always agree)."""
+    texts = {
+        filename: "".join(n + "\n" for n in list_names(index.recordings, split))
+        for split, filename in LIST_FILES.items()
+    }
+    texts[SUMMARY_TXT] = summary_text(index, dataset_dir) + "\n"
+    texts[DATASET_JSON] = index.text()  # renamed last
+    written: dict[str, Path] = {}
+    try:
+        for filename, text in texts.items():
+            written[filename] = write_text_temporary(dataset_dir / filename, text)
+        for filename, tmp in written.items():
+            os.replace(tmp, dataset_dir / filename)
+    except OSError as exc:
+        for tmp in written.values():
+            tmp.unlink(missing_ok=True)
+        raise BuildError(
+            f"cannot write the dataset index ({exc.strerror or exc}); the previous "
+            f"{DATASET_JSON} and lists are left as they were",
+            path=dataset_dir,
+            hint="free some space or fix the folder's permissions, then run the same command",
+        ) from None
 
 
 def _table(title: str, rows: dict[str, Totals]) -> list[str]:

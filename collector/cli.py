@@ -7,15 +7,55 @@ keeps its traceback. Heavy imports happen inside the commands so ``collector --h
 
 from __future__ import annotations
 
+import os
 import shutil
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
 import typer
+from typer._click.exceptions import ClickException, NoArgsIsHelpError
+from typer.core import TyperGroup
+
+EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class OneLineErrors(TyperGroup):
+    """Usage errors (a bad option value, a missing argument) as one line on stderr, exit 2,
+    instead of Click's boxed usage text; Ctrl-C anywhere is exit 130 without a traceback."""
+
+    def main(  # type: ignore[override]
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        **extra: Any,
+    ) -> Any:
+        from collector.errors import printable
+
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except NoArgsIsHelpError as exc:
+            exc.show()  # the help text itself
+            sys.exit(EXIT_BAD_INPUT)
+        except ClickException as exc:
+            ctx = getattr(exc, "ctx", None)
+            where = ctx.command_path if ctx is not None else "collector"
+            message = printable(" ".join(exc.format_message().split()))
+            typer.echo(f"collector: error: {message} (see '{where} --help')", err=True)
+            sys.exit(EXIT_BAD_INPUT)
+        except KeyboardInterrupt:
+            sys.exit(EXIT_INTERRUPTED)
+        code = rv if isinstance(rv, int) else EXIT_OK
+        if not standalone_mode:
+            return code
+        sys.exit(code)
+
 
 app = typer.Typer(
+    cls=OneLineErrors,
     name="collector",
     help="Turn phone IMU + ARCore/Tango recordings into clean, synchronised training datasets.",
     no_args_is_help=True,
@@ -25,8 +65,6 @@ app = typer.Typer(
 )
 
 T = TypeVar("T")
-
-EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 Force = Annotated[
     bool, typer.Option("--force", help="Replace an existing output instead of refusing.")
@@ -57,14 +95,23 @@ def _main(
 
 
 def _guard(fn: Callable[[], T]) -> T:
-    """Run ``fn``; a known error becomes one line on stderr and exit code 2."""
-    from collector.errors import CollectorError
+    """Run ``fn``; a known error becomes one line on stderr and exit code 2.
+
+    So does an operating-system error that escaped the library's own handling (a file or folder
+    that cannot be read or written is the environment's fault, not a bug).
+    """
+    from collector.errors import CollectorError, printable
 
     try:
         return fn()
     except CollectorError as exc:
         typer.echo(f"collector: error: {exc.one_line()}", err=True)
         raise typer.Exit(exc.exit_code) from None
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        line = printable(f"{where}{exc.strerror or exc}; check the path, its permissions, the disk")
+        typer.echo(f"collector: error: {line}", err=True)
+        raise typer.Exit(EXIT_BAD_INPUT) from None
 
 
 @app.command()
@@ -136,7 +183,7 @@ def simulate(
     from collector.recipe import default_recipe
 
     def run() -> Any:
-        check_output(out, force=force)
+        check_output(out, force=force, ours=lambda p: (p / sim.TRUTH_DIR / "truth.json").is_file())
         if out.exists():
             shutil.rmtree(out)
         offset = sim.DEFAULT_TIME_OFFSET_MS if time_offset_ms is None else time_offset_ms
@@ -442,7 +489,16 @@ def build(
 
 
 def main() -> None:
-    """Console-script entry point (Typer turns Ctrl-C into exit code 130)."""
+    """Console-script entry point.
+
+    numpy's RuntimeWarnings (overflow, invalid value) are not shown: the library handles
+    non-finite values explicitly, and stderr carries one line per problem. The variable also
+    reaches the worker processes of ``collector build``.
+    """
+    os.environ["PYTHONWARNINGS"] = "ignore::RuntimeWarning"
+    import warnings
+
+    warnings.simplefilter("ignore", RuntimeWarning)
     app()
 
 

@@ -9,6 +9,15 @@ from __future__ import annotations
 from pathlib import Path
 
 
+def printable(text: str) -> str:
+    """``text`` safe to print: bytes of a name that is not UTF-8 are shown as ``\\xNN``."""
+    try:
+        raw = text.encode("utf-8", "surrogateescape")
+    except UnicodeEncodeError:
+        raw = text.encode("utf-8", "backslashreplace")
+    return raw.decode("utf-8", "backslashreplace")
+
+
 class CollectorError(Exception):
     """A problem with the user's input or request, explained in one line.
 
@@ -41,7 +50,7 @@ class CollectorError(Exception):
             parts.append(f" (expected {self.expected})")
         if self.hint:
             parts.append(f"; {self.hint}")
-        return "".join(parts).replace("\n", " ")
+        return printable("".join(parts).replace("\n", " "))
 
     def __str__(self) -> str:
         return self.one_line()

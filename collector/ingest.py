@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import json
 from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -14,9 +15,9 @@ import numpy as np
 
 from collector import __version__, quat
 from collector.errors import IngestError
-from collector.fsutil import atomic_dir
-from collector.layouts import detect_layout, get_layout
-from collector.models import Manifest, StreamManifest
+from collector.fsutil import atomic_dir, check_not_input, check_output, require_utf8, shown
+from collector.layouts import detect_layout, get_layout, looks_like_dump
+from collector.models import MANIFEST_NAME, Manifest, StreamManifest
 from collector.recording import Recording, Stream, write_stream
 from collector.streams import IMU_REQUIRED, STREAMS, Kind, StreamKind
 from collector.textparse import ParsedText, parse_stream_text
@@ -34,13 +35,22 @@ QUATERNION_NORM_TOLERANCE = 0.05
 
 
 def check_dump_folder(dump: Path) -> None:
+    require_utf8(dump.resolve(), "dump folder")
     if not dump.exists():
         raise IngestError("no such folder", path=dump, expected="a raw dump folder")
     if not dump.is_dir():
         raise IngestError(
             "not a folder", path=dump, expected="a raw dump folder holding acce.txt, gyro.txt, ..."
         )
-    if not any(dump.iterdir()):
+    try:
+        empty = not any(dump.iterdir())
+    except OSError as exc:
+        raise IngestError(
+            f"cannot be read ({exc.strerror or exc})",
+            path=dump,
+            hint="check the folder's permissions",
+        ) from None
+    if empty:
         raise IngestError(
             "empty folder", path=dump, expected="a raw dump folder holding acce.txt, gyro.txt, ..."
         )
@@ -88,8 +98,10 @@ def read_dump(dump: Path, layout: str = "auto") -> Recording:
     warnings += _clock_warnings(infos)
     used = {p.name for p in files.values()}
     others = [p for p in dump.iterdir() if p.name not in used]
-    ignored = sorted(p.name + ("/" if p.is_dir() else "") for p in others)
-    unknown = sorted(p.name for p in others if p.is_file() and p.name not in chosen.byproducts)
+    ignored = sorted(shown(p.name) + ("/" if p.is_dir() else "") for p in others)
+    unknown = sorted(
+        shown(p.name) for p in others if p.is_file() and p.name not in chosen.byproducts
+    )
     if unknown:
         warnings.append(
             "ignored files not part of layout " + chosen.name + ": " + ", ".join(unknown)
@@ -109,11 +121,28 @@ def read_dump(dump: Path, layout: str = "auto") -> Recording:
 
 
 def ingest(dump: Path, out: Path, *, layout: str = "auto", force: bool = False) -> Recording:
-    """Ingest ``dump`` into the canonical recording folder ``out``."""
+    """Ingest ``dump`` into the canonical recording folder ``out``.
+
+    ``out`` may not be, hold or sit inside the dump; ``force`` replaces only an ingested
+    recording (checked before any work).
+    """
+    dump, out = Path(dump), Path(out)
+    check_dump_folder(dump)
+    check_not_input(dump, replaced=[out])
+    check_output(out, force=force, ours=is_ingested_recording)
     rec = read_dump(dump, layout)
-    with atomic_dir(Path(out), force=force) as tmp:
+    with atomic_dir(out, force=force, ours=is_ingested_recording) as tmp:
         write_recording_files(rec, tmp)
-    return Recording(Path(out), rec.manifest, rec.streams)
+    return Recording(out, rec.manifest, rec.streams)
+
+
+def is_ingested_recording(folder: Path) -> bool:
+    """Whether ``folder`` holds a recording written by ``collector ingest`` (and no raw dump)."""
+    try:
+        fmt = json.loads((folder / MANIFEST_NAME).read_text()).get("format")
+    except (OSError, ValueError, AttributeError):
+        return False
+    return fmt == "collector-recording" and not looks_like_dump(folder)
 
 
 def write_recording_files(rec: Recording, folder: Path) -> None:
@@ -151,6 +180,15 @@ def _read_stream(
         if len(t_int) == 0:
             return None
     t_ns = to_ns(t_int, t_frac, unit)
+    if np.all(t_ns == t_ns[0]):
+        raise IngestError(
+            f"all {len(t_ns)} usable rows have the same timestamp {t_int[0]}"
+            if len(t_ns) > 1
+            else "only one usable row",
+            path=path,
+            expected="a stream with at least two distinct timestamps",
+            hint="the recorder wrote no usable clock here; remove the file or re-record",
+        )
     cleaned = clean_times(t_ns, values, UNIT_NS[unit])
     if len(cleaned.order) != len(values) or cleaned.reordered:
         values = values[cleaned.order]

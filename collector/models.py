@@ -25,8 +25,12 @@ class JsonFile(BaseModel):
 
     def save(self, folder: Path) -> Path:
         path = Path(folder) / self.FILE_NAME
-        write_text_atomic(path, self.model_dump_json(indent=2) + "\n")
+        write_text_atomic(path, self.text())
         return path
+
+    def text(self) -> str:
+        """The file's content."""
+        return self.model_dump_json(indent=2) + "\n"
 
     @classmethod
     def load(cls, folder: Path) -> Self:

@@ -24,7 +24,7 @@ import pyarrow as pa
 from pydantic import ValidationError
 
 from collector.errors import UsageError
-from collector.fsutil import atomic_dir
+from collector.fsutil import atomic_dir, check_not_input
 from collector.recipe import Recipe, ResampleSettings, default_recipe
 from collector.recording import Recording
 from collector.sync.compile import CompiledRecording, compile_recording
@@ -186,7 +186,9 @@ def write_compiled(
         _refuse(stale)
     with ExitStack() as stack:  # every folder is renamed into place only if all succeed
         for seg, out in zip(compiled.segments, outputs, strict=True):
-            tmp = stack.enter_context(atomic_dir(out, force=force))
+            tmp = stack.enter_context(
+                atomic_dir(out, force=force, ours=lambda p: _compiled_by_us(p, compiled.name))
+            )
             # The writers' heavy lifting (HDF5, Parquet, CSV encoding) runs in C without the
             # GIL, so the formats are written side by side; .result() re-raises any error.
             with ThreadPoolExecutor(max_workers=max(1, len(writers))) as pool:
@@ -263,31 +265,33 @@ def _existing_outputs(dataset_dir: Path, name: str) -> list[Path]:
     for p in sorted(dataset_dir.iterdir()):
         if not p.is_dir() or not pattern.fullmatch(p.name):
             continue
-        if p.name == name:
-            found.append(p)  # the exact name is ours whatever it holds: refuse or replace
-            continue
-        try:
-            owner = json.loads((p / INFO_NAME).read_text()).get("recording")
-        except (OSError, ValueError, AttributeError):
-            continue  # not known to be ours: a folder that merely looks like a segment name
-        if owner == name:
+        if p.name == name and not _compiled_by_us(p, name):
+            raise UsageError(
+                "output folder exists and is not a compiled recording of "
+                f"{name} (a raw dump, or not written by collector); --force replaces only "
+                "collector's own outputs",
+                path=p,
+                hint="choose another -o, or move it away",
+            )
+        if _compiled_by_us(p, name):  # else a folder that merely looks like a segment name
             found.append(p)
     return found
 
 
+def _compiled_by_us(folder: Path, name: str) -> bool:
+    """Whether ``folder`` is a compiled output of recording ``name`` (and not a raw dump)."""
+    from collector.layouts import looks_like_dump
+
+    try:
+        owner = json.loads((folder / INFO_NAME).read_text()).get("recording")
+    except (OSError, ValueError, AttributeError):
+        return False
+    return owner == name and not looks_like_dump(folder)
+
+
 def _check_not_input(dataset_dir: Path, outputs: list[Path], source: Path) -> None:
     """Refuse outputs that are, contain or sit inside the input folder (never destroy data)."""
-    src = source.resolve()
-    for out in [dataset_dir, *outputs]:
-        o = out.resolve()
-        inside = o == src or src in o.parents
-        if inside or (out is not dataset_dir and o in src.parents):
-            raise UsageError(
-                "the output would overwrite or write into the input",
-                path=out,
-                expected=f"a dataset folder outside {source}",
-                hint="choose another -o",
-            )
+    check_not_input(source, replaced=outputs, written_into=[dataset_dir])
 
 
 def _check_outputs(dataset_dir: Path, name: str, *, force: bool) -> None:

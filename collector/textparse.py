@@ -13,6 +13,7 @@ Two paths produce the same result:
 
 from __future__ import annotations
 
+import os
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,10 +23,17 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.csv as pacsv
 
+from collector.errors import IngestError
+
+#: Bound on the peak memory of a parse, as a multiple of the file's size (the text, its lines
+#: and tokens, the columns); a file needing more than the machine has is refused up front.
+PARSE_MEMORY_FACTOR = 4
 _SNIFF_LINES = 200
 _NUMBER_RE = r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$|^[+-]?(?:nan|inf|infinity)$"
 _INTEGER_RE = r"^[+-]?\d+$"
 _DECIMAL_RE = r"^[+-]?\d+(?:\.\d*)?$"
+#: An integer part of at most 18 digits always fits int64.
+_INT64_WHOLE_RE = r"^[+-]?\d{1,18}(?:\.|$)"
 
 
 @dataclass
@@ -61,7 +69,7 @@ def parse_stream_text(path: Path, value_counts: tuple[int, ...], n_keep: int) ->
     are skipped; rows of another width are counted as ``wrong_column_count``; a last line cut off
     mid-write as ``truncated_line``; rows whose tokens are not numbers as ``unparseable``.
     """
-    data = path.read_bytes()
+    data = read_input(path)
     dropped: Counter[str] = Counter()
     end = _complete_end(data)
     if end < len(data):
@@ -92,6 +100,41 @@ def parse_stream_text(path: Path, value_counts: tuple[int, ...], n_keep: int) ->
     parsed.dropped = +parsed.dropped  # only the reasons that occurred
     parsed.comment_lines += comments
     return parsed
+
+
+def read_input(path: Path) -> bytes:
+    """The whole file, or one line naming it when it cannot be read or held in memory."""
+    try:
+        with path.open("rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            available = available_memory()
+            if available is not None and size * PARSE_MEMORY_FACTOR > available:
+                raise IngestError(
+                    f"file of {size / 2**30:.1f} GiB is too big to parse on this machine "
+                    f"({available / 2**30:.1f} GiB of memory available, about "
+                    f"{PARSE_MEMORY_FACTOR}x the file is needed)",
+                    path=path,
+                    hint="split the recording, or run on a machine with more memory",
+                )
+            return fh.read()
+    except OSError as exc:
+        raise IngestError(
+            f"cannot be read ({exc.strerror or exc})",
+            path=path,
+            hint="check the file's permissions and the disk",
+        ) from None
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux ``MemAvailable``), if known."""
+    try:
+        with open("/proc/meminfo", "rb") as fh:
+            for line in fh:
+                if line.startswith(b"MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
 
 
 def _empty(n_keep: int, dropped: Counter[str], comments: int) -> ParsedText:
@@ -241,6 +284,9 @@ def _robust(buf: pa.Buffer, value_counts: tuple[int, ...], n_keep: int) -> Parse
     for col in v_tok:
         ok = pc.and_(ok, pc.match_substring_regex(col, _NUMBER_RE, ignore_case=True))
     dropped["unparseable"] += int(pc.sum(pc.invert(ok)).as_py() or 0)
+    fits = pc.match_substring_regex(t_tok, _INT64_WHOLE_RE)  # beyond int64 in any unit
+    dropped["bad_timestamp"] += int(pc.sum(pc.and_(ok, pc.invert(fits))).as_py() or 0)
+    ok = pc.and_(ok, fits)
     t_tok = pc.filter(t_tok, ok)
     values = np.column_stack(
         [np.asarray(pc.cast(pc.filter(c, ok), pa.float64())) for c in v_tok]

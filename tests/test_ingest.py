@@ -336,10 +336,18 @@ def test_existing_output_is_refused_without_force(tmp_path: Path) -> None:
     assert (out / "keep.txt").read_text() == "mine"
     with pytest.raises(UsageError):
         ingest(dump, out)
-    result = _cli(["ingest", str(dump), "-o", str(out), "--force"])
+    # --force replaces only what collector wrote: not this folder, but an earlier ingest
+    _assert_one_line_error(
+        _cli(["ingest", str(dump), "-o", str(out), "--force"]), "not written by collector"
+    )
+    assert (out / "keep.txt").read_text() == "mine"
+    ours = tmp_path / "ours"
+    assert _cli(["ingest", str(dump), "-o", str(ours)]).exit_code == 0
+    (ours / "extra.txt").write_text("left by an earlier run")
+    result = _cli(["ingest", str(dump), "-o", str(ours), "--force"])
     assert result.exit_code == 0, result.output
-    assert not (out / "keep.txt").exists()
-    assert (out / "manifest.json").is_file()
+    assert not (ours / "extra.txt").exists()
+    assert (ours / "manifest.json").is_file()
 
 
 def test_failed_ingest_leaves_no_partial_output(tmp_path: Path) -> None:

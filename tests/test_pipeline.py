@@ -151,9 +151,15 @@ def test_existing_output_is_refused_before_any_work(dump: Path, tmp_path: Path) 
     ds = tmp_path / "ds"
     (ds / "walk").mkdir(parents=True)
     (ds / "walk" / "mine.txt").write_text("keep")
+    for force in (False, True):  # not ours: --force does not replace it either
+        with pytest.raises(UsageError, match="not written by collector"):
+            run_pipeline(dump, ds, force=force)
+    assert (ds / "walk" / "mine.txt").read_text() == "keep"
+    shutil.rmtree(ds / "walk")
+    run_pipeline(dump, ds)
     with pytest.raises(UsageError, match="already exists"):
         run_pipeline(dump, ds)
-    assert (ds / "walk" / "mine.txt").read_text() == "keep"
+    (ds / "walk" / "stale.txt").write_text("left by an earlier run")
     run_pipeline(dump, ds, force=True)
     assert files_in(ds / "walk") == OUTPUT_FILES
 

@@ -58,9 +58,10 @@ def assert_refused(result, *needles: str, code: int = 2) -> str:
 
 @pytest.fixture(scope="module")
 def sim_dump(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A short simulated ARCore walk (compiles in ~2 s); tests copy it."""
+    """A short simulated ARCore walk (compiles in ~2 s, long enough for a reliable clock offset;
+    its outputs take 3.6 MB without reports); tests copy it."""
     path = tmp_path_factory.mktemp("hostile") / "walk"
-    simulate(path, minutes=0.25, seed=3)
+    simulate(path, minutes=0.35, seed=3)
     return path
 
 
@@ -220,15 +221,15 @@ def _index_consistent(ds: Path) -> DatasetIndex:
     return index
 
 
-def _fill(disk: Path, leave: int) -> None:
-    free = shutil.disk_usage(disk).free
+def _fill(disk: Path) -> None:
     with open(disk / "filler.bin", "wb") as fh:
-        fh.write(b"\0" * max(0, free - leave))
+        fh.write(b"\0" * shutil.disk_usage(disk).free)
 
 
-@pytest.mark.parametrize("leave", [0, 400_000])  # nothing left; room for the index only
+# full: not even the index can be written; else the second copy of the outputs does not fit
+@pytest.mark.parametrize("full", [True, False], ids=["full", "filling"])
 def test_disk_full_during_build_force_keeps_the_index_consistent(
-    sim_dump: Path, tmp_path: Path, small_disk: Path, leave: int
+    sim_dump: Path, tmp_path: Path, small_disk: Path, full: bool
 ) -> None:
     raw = tmp_path / "raw"
     shutil.copytree(sim_dump, raw / "w1")
@@ -238,11 +239,12 @@ def test_disk_full_during_build_force_keeps_the_index_consistent(
     assert _index_consistent(ds).complete
     before = {f: (ds / f).read_bytes() for f in [*LIST_FILES.values(), DATASET_JSON]}
     raw_before = tree_digest(raw)
-    _fill(small_disk, leave)
+    if full:
+        _fill(small_disk)
     result = cli("build", raw, "-o", ds, "--workers", 1, "--quiet", "--no-validate", "--force")
     assert "Traceback" not in result.stderr
     index = _index_consistent(ds)
-    if result.exit_code == 2:  # the index itself could not be written: left as it was
+    if full:  # the index itself cannot be written: left as it was
         assert_refused(result, "cannot write", str(ds))
         assert {f: (ds / f).read_bytes() for f in before} == before
     else:  # the recording failed for want of space, recorded as such

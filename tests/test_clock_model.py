@@ -11,9 +11,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
+from collector import quat
 from collector.cli import app
 from collector.errors import SyncError
 from collector.ingest import read_dump
@@ -25,6 +27,7 @@ from collector.sync import clock
 from collector.sync.compile import compile_recording
 from collector.sync.models import SyncDiagnostics
 from tests.conftest import REAL_MS, REAL_NS, real_recording
+from tests.loaders import gravity_angle_deg, imunet_proposed, ronin_glob_speed
 
 #: The model against the simulator's truth, anywhere along a walk (issue: 1 ms).
 OFFSET_TOLERANCE_S = 1e-3
@@ -214,3 +217,54 @@ def test_build_fails_the_still_recording_and_builds_the_others(tmp_path: Path) -
     listed = "".join((tmp_path / "ds" / f).read_text() for f in ("list_train.txt", "list_val.txt",
                                                                   "list_test.txt"))  # fmt: skip
     assert "still" not in listed
+
+
+# --- accelerometer bias from the ground truth ----------------------------------------------------
+
+#: Recovered accelerometer bias against the simulator's, per axis (issue: 0.03 m/s^2).
+ACCE_BIAS_TOLERANCE = 0.03
+#: Calibrated world gravity off +Z on the simulations (the raw one is 0.3-0.7 deg).
+CALIBRATED_GRAVITY_DEG = 0.2
+#: The same through the loaders (the accuracy goal of tests/test_sync_accuracy.py).
+LOADER_GRAVITY_DEG = 1.0
+
+
+@pytest.mark.parametrize("name", ["slow", "drift", "slow_gap"])
+def test_accelerometer_bias_is_recovered(walks: dict[str, Walk], name: str) -> None:
+    walk = walks[name]
+    for folder in map(Path, walk.result.outputs):
+        info = json.loads((folder / "info.json").read_text())
+        np.testing.assert_allclose(
+            info["imu_acce_bias"], walk.truth.acce_bias, atol=ACCE_BIAS_TOLERANCE
+        )
+        sync = SyncDiagnostics.load(folder)
+        assert sync.acce_bias_stderr is not None and max(sync.acce_bias_stderr) < 0.01
+        assert sync.world_gravity_after_deg < CALIBRATED_GRAVITY_DEG
+        assert sync.world_gravity_after_deg < sync.world_gravity_before_deg
+        # what the consumers compute (RoNIN applies the bias itself, IMUNet gets it applied);
+        # their orientation is the game rotation vector aligned at the first row, whose own
+        # tilt error adds to this
+        for loaded in (ronin_glob_speed(folder), imunet_proposed(folder)):
+            assert gravity_angle_deg(loaded.features[:, 3:]) < LOADER_GRAVITY_DEG
+
+
+def test_parquet_world_acce_is_calibrated(walks: dict[str, Walk]) -> None:
+    folder = Path(walks["drift"].result.outputs[0])
+    info = json.loads((folder / "info.json").read_text())
+    table = pq.read_table(folder / "data.parquet").to_pandas()
+    acce = table[["acce_x", "acce_y", "acce_z"]].to_numpy()
+    ori = table[["world_ori_w", "world_ori_x", "world_ori_y", "world_ori_z"]].to_numpy()
+    world = table[["world_acce_x", "world_acce_y", "world_acce_z"]].to_numpy()
+    calibrated = np.array(info["imu_acce_scale"]) * (acce - np.array(info["imu_acce_bias"]))
+    np.testing.assert_allclose(world, quat.rotate(ori, calibrated), atol=1e-9)
+
+
+def test_real_recording_bias_is_fitted_and_levels_gravity() -> None:
+    dump = real_recording(REAL_NS)
+    rec = read_dump(dump, "auto")
+    sync = compile_recording(rec, default_recipe("arcore-android")).sync
+    assert sync.acce_bias is not None and sync.acce_bias_stderr is not None
+    assert max(sync.acce_bias_stderr) < 0.02
+    # the issue's independent least squares on this walk: about (-0.15, -0.07, 0.09) m/s^2
+    np.testing.assert_allclose(sync.acce_bias, [-0.15, -0.07, 0.09], atol=ACCE_BIAS_TOLERANCE)
+    assert sync.world_gravity_after_deg < 0.3 < sync.world_gravity_before_deg

@@ -91,6 +91,9 @@ class WriterRoundTrip:
     def prepare(self, seg: CompiledSegment, folder: Path) -> None:
         """Files the format's reader needs beside its own (none by default)."""
 
+    def expected(self, seg: CompiledSegment) -> dict:
+        return expected_arrays(seg, self.holds)
+
     def check(self, seg: CompiledSegment, folder: Path) -> None:
         folder.mkdir()
         self.prepare(seg, folder)
@@ -98,7 +101,7 @@ class WriterRoundTrip:
         assert written and all(p.is_file() for p in written)
         assert {str(p.relative_to(folder)) for p in written} == set(self.writer.files)
         back = self.writer.read(folder)
-        expect = expected_arrays(seg, self.holds)
+        expect = self.expected(seg)
         assert set(back) - self.derived == set(expect)
         np.testing.assert_array_equal(back["t_ns"], seg.t_ns)
         for key, values in expect.items():
@@ -135,6 +138,10 @@ class TestImunetCsv(WriterRoundTrip):
     holds = frozenset(
         ("t_ns", "gyro", "acce", "linacce", "grav", "magnet", "game_rv", "tango_pos", "tango_ori")
     )
+
+    def expected(self, seg: CompiledSegment) -> dict:
+        """IMUNet's loader does not calibrate the accelerometer: the CSV holds it calibrated."""
+        return {**expected_arrays(seg, self.holds), "acce": seg.acce_calibrated}
 
 
 # --- format contracts --------------------------------------------------------------------------
@@ -181,7 +188,8 @@ def test_info_json_has_every_key_the_loader_reads(segment: CompiledSegment, tmp_
     info = json.loads((folder / "info.json").read_text())
     assert RONIN_INFO_KEYS <= set(info)
     assert info["start_calibration"] == [1.0, 0.0, 0.0, 0.0]
-    assert info["imu_acce_bias"] == [0.0, 0.0, 0.0] and info["imu_acce_scale"] == [1.0, 1.0, 1.0]
+    # fitted against the ground truth (its accuracy: tests/test_clock_model.py)
+    assert info["imu_acce_bias"] == segment.sync.acce_bias and info["imu_acce_scale"] == [1.0] * 3
     assert len(info["imu_init_gyro_bias"]) == 3
     assert info["length"] == pytest.approx((segment.t_ns[-1] - segment.t_ns[0]) / 1e9)
     RoninInfo.model_validate(info)

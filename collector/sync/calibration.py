@@ -133,3 +133,222 @@ def gyro_integration_error(
     q0 = quat.multiply(gt[0], start_calibration)
     end = rotations.integrate_body_rates(t_s, gyro_calibrated, q0)
     return aligned_end_error_deg(gt, q0, end, start_calibration)
+
+
+# --- accelerometer bias and scale from the ground truth -----------------------------------------
+
+#: Both sides are low-passed by a Gaussian of this standard deviation (s): it removes the gait
+#: (2 Hz is attenuated 150-fold) and the noise that double differentiation of positions brings.
+ACCE_LOWPASS_S = 0.25
+#: The least squares uses one filtered sample every this many seconds (the filtered signals are
+#: smooth, and it bounds the work on hour-long recordings).
+ACCE_FIT_STEP_S = 0.05
+#: Samples within this of a ground-truth jump (faster than the recipe's max_speed_mps) are left
+#: out, like everything within the filter's reach of a segment end.
+ACCE_JUMP_MARGIN_S = 2.0
+#: Less valid ground truth than this (s) gives no calibration.
+ACCE_MIN_DATA_S = 10.0
+#: The bias is kept only with a standard error below this on every axis (m/s^2).
+ACCE_BIAS_MAX_STDERR = 0.02
+#: The scale is fitted too only when its standard error stays below this on every axis; the
+#: orientations seen must sweep gravity across each axis for that (rarely so on a walk).
+ACCE_SCALE_MAX_STDERR = 0.002
+#: ... and when it differs from 1 by this many standard errors on some axis (else 1 is kept).
+ACCE_SCALE_SIGMAS = 3.0
+#: Per-sample residuals beyond this many robust standard deviations are outliers (refit once).
+ACCE_OUTLIER_SIGMAS = 5.0
+GRAVITY_M_S2 = 9.80665
+_Z_UP = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass
+class AcceSpan:
+    """One continuous span on the grid: accelerometer, IMU orientation and position (Z-up)."""
+
+    hz: float
+    acce: np.ndarray  # (N, 3), device frame
+    q_world_imu: np.ndarray  # (N, 4)
+    pos: np.ndarray  # (N, 3)
+
+
+@dataclass
+class AcceCalibration:
+    """``acce_calibrated = scale * (acce - bias)`` (RoNIN's ``imu_acce_scale`` / ``_bias``)."""
+
+    bias: np.ndarray
+    scale: np.ndarray
+    bias_stderr: np.ndarray | None
+    scale_stderr: np.ndarray | None
+    scale_fitted: bool
+    samples: int  # filtered samples used
+    data_s: float
+    rms: float  # m/s^2, RMS residual of the low-passed world-frame fit
+    gravity_before_deg: float
+    gravity_after_deg: float
+    note: str
+
+    @property
+    def fitted(self) -> bool:
+        return self.bias_stderr is not None
+
+    def apply(self, acce: np.ndarray) -> np.ndarray:
+        return self.scale * (acce - self.bias)
+
+
+def _gravity_angle_deg(world: np.ndarray) -> float:
+    m = world.mean(axis=0)
+    return float(np.degrees(np.arccos(np.clip(m @ _Z_UP / np.linalg.norm(m), -1.0, 1.0))))
+
+
+def _span_rows(
+    span: AcceSpan, max_speed_mps: float, jump_window_s: float
+) -> tuple[np.ndarray, ...] | None:
+    """Filtered ``(R diag(acce), R, F[a] + g)`` rows of one span, valid samples only."""
+    from scipy.ndimage import convolve1d, gaussian_filter1d
+
+    n = len(span.acce)
+    sigma = ACCE_LOWPASS_S * span.hz
+    reach = int(np.ceil(4.0 * sigma))  # gaussian_filter1d's default truncation
+    if n <= 2 * reach + 1:
+        return None
+    valid = np.zeros(n, dtype=bool)
+    valid[reach : n - reach] = True
+    w = max(1, round(jump_window_s * span.hz))
+    speed = np.linalg.norm(span.pos[w:] - span.pos[:-w], axis=1) * span.hz / w
+    jumps = np.flatnonzero(speed > max_speed_mps)
+    if len(jumps):
+        margin = round(ACCE_JUMP_MARGIN_S * span.hz) + reach
+        hit = np.zeros(n + 1, dtype=np.int64)
+        np.add.at(hit, np.clip(jumps - margin, 0, n), 1)
+        np.add.at(hit, np.clip(jumps + margin + 1, 0, n), -1)
+        valid &= np.cumsum(hit[:n]) == 0
+    stride = max(1, round(ACCE_FIT_STEP_S * span.hz))
+    keep = np.flatnonzero(valid)[::stride]
+    if not len(keep):
+        return None
+
+    def lowpass(x: np.ndarray) -> np.ndarray:
+        return gaussian_filter1d(x, sigma, axis=0, mode="nearest")[keep]
+
+    r = quat.to_matrix(span.q_world_imu)  # (N, 3, 3): device vectors into the world
+    r_m = lowpass((r * span.acce[:, None, :]).reshape(n, 9)).reshape(-1, 3, 3)
+    r_f = lowpass(r.reshape(n, 9)).reshape(-1, 3, 3)
+    pos = span.pos - span.pos.mean(axis=0)
+    acc = convolve1d(pos, _second_derivative_kernel(sigma, reach), axis=0, mode="nearest")
+    return r_m, r_f, acc[keep] * span.hz**2 + GRAVITY_M_S2 * _Z_UP
+
+
+def _second_derivative_kernel(sigma: float, reach: int) -> np.ndarray:
+    """Second derivative of a truncated Gaussian, exact on polynomials up to degree 3.
+
+    scipy's ``gaussian_filter1d(order=2)`` does not sum to zero once truncated, which turns the
+    position itself (tens of metres) into a false acceleration; this kernel is corrected for that.
+    """
+    i = np.arange(-reach, reach + 1, dtype=np.float64)
+    k = np.exp(-0.5 * (i / sigma) ** 2)
+    k2 = k * (i**2 / sigma**4 - 1.0 / sigma**2)
+    k2 -= k * (k2.sum() / k.sum())  # zero sum: constants give 0
+    return k2 / (0.5 * np.sum(k2 * i**2))  # x^2 / 2 gives 1
+
+
+def fit_acce_calibration(
+    spans: list[AcceSpan], max_speed_mps: float, jump_window_s: float
+) -> AcceCalibration:
+    """Least squares of the low-passed accelerometer against the ground truth's ``a + g``.
+
+    In the world frame the model is linear: ``R (scale * acce - scale * bias) = a + g``, and a
+    linear low-pass ``F`` keeps it so: ``F[R diag(acce)] scale - F[R] c = F[a] + g`` with
+    ``c = scale * bias``; ``F[a]`` is the second derivative of the Gaussian-filtered position.
+    The bias alone (scale 1) is fitted first; the scale joins only when well conditioned. The
+    standard errors account for the correlation that the low-pass puts between samples.
+    """
+    whole = [(quat.rotate(s.q_world_imu, s.acce), len(s.acce)) for s in spans if len(s.acce)]
+    before = _gravity_angle_deg(np.vstack([w for w, _ in whole])) if whole else float("nan")
+    rows = [r for s in spans if (r := _span_rows(s, max_speed_mps, jump_window_s)) is not None]
+    ones = np.ones(3)
+
+    def unfitted(note: str, samples: int = 0, data_s: float = 0.0) -> AcceCalibration:
+        return AcceCalibration(np.zeros(3), ones, None, None, False, samples, data_s,
+                               float("nan"), before, before, note)  # fmt: skip
+
+    if not rows:
+        return unfitted("no ground truth clear of segment ends and jumps")
+    r_m = np.concatenate([r[0] for r in rows])
+    r_f = np.concatenate([r[1] for r in rows])
+    target = np.concatenate([r[2] for r in rows])
+    n = len(target)
+    data_s = n * ACCE_FIT_STEP_S
+    if data_s < ACCE_MIN_DATA_S:
+        return unfitted(
+            f"only {data_s:.0f} s of valid ground truth (need {ACCE_MIN_DATA_S:g} s)", n, data_s
+        )
+    # one independent sample per correlation length of Gaussian-filtered noise (2 sqrt(pi) sigma)
+    inflation = max(1.0, 2.0 * np.sqrt(np.pi) * ACCE_LOWPASS_S / ACCE_FIT_STEP_S)
+
+    def solve(with_scale: bool, use: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # unknowns: [c (3)] or [scale (3), c (3)]; rows: 3 world axes per sample
+        if with_scale:
+            design = np.concatenate([r_m, -r_f], axis=2)[use].reshape(-1, 6)
+            rhs = target[use].reshape(-1)
+        else:
+            design = -r_f[use].reshape(-1, 3)
+            rhs = (target - r_m.sum(axis=2))[use].reshape(-1)
+        x, *_ = np.linalg.lstsq(design, rhs, rcond=None)
+        resid = (rhs - design @ x).reshape(-1, 3)
+        dof = max(1, design.shape[0] - design.shape[1])
+        normal = design.T @ design
+        sv = np.linalg.svd(normal, compute_uv=False)
+        if sv[-1] <= 1e-9 * sv[0]:  # rank deficient: some unknown is not seen at all
+            return x, np.full(len(x), np.inf), resid
+        cov = np.linalg.inv(normal) * float(np.sum(resid**2)) / dof * inflation
+        return x, np.sqrt(np.diag(cov)), resid
+
+    def robust(with_scale: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        use = np.ones(n, dtype=bool)
+        x, se, resid = solve(with_scale, use)
+        norm = np.linalg.norm(resid, axis=1)
+        mad = 1.4826 * float(np.median(np.abs(norm - np.median(norm))))
+        use = norm <= np.median(norm) + ACCE_OUTLIER_SIGMAS * max(mad, 1e-9)
+        x, se, resid = solve(with_scale, use)
+        return x, se, resid, use
+
+    c, c_se, resid, use = robust(False)
+    bias, bias_se, scale, scale_se = c, c_se, ones, None
+    note = ""
+    if np.all(c_se < ACCE_BIAS_MAX_STDERR):
+        x, se, resid6, use6 = robust(True)
+        significant = np.any(np.abs(x[:3] - 1.0) > ACCE_SCALE_SIGMAS * se[:3])
+        if np.all(se[:3] < ACCE_SCALE_MAX_STDERR) and significant:
+            scale, scale_se = x[:3], se[:3]
+            bias = x[3:] / scale
+            bias_se = se[3:] / scale
+            resid, use = resid6, use6
+        elif not np.all(se[:3] < ACCE_SCALE_MAX_STDERR):
+            note = (
+                "scale kept at 1: the orientations seen do not sweep gravity across every axis "
+                f"(scale stderr {', '.join(f'{v:.4f}' for v in se[:3])} > "
+                f"{ACCE_SCALE_MAX_STDERR:g})"
+            )
+        else:
+            note = (
+                "scale kept at 1: the fitted scale "
+                f"({', '.join(f'{v:.4f} +- {e:.4f}' for v, e in zip(x[:3], se[:3], strict=True))})"
+                f" is not {ACCE_SCALE_SIGMAS:g} standard errors from 1 on any axis"
+            )
+    else:
+        return unfitted(
+            f"bias not determined: the fit gives ({', '.join(f'{v:+.3f}' for v in c)}) m/s^2 "
+            f"with standard errors ({', '.join(f'{v:.3f}' for v in c_se)}) over "
+            f"{ACCE_BIAS_MAX_STDERR:g} (too little valid ground truth, or noisy pose stamps); "
+            "imu_acce_bias kept at 0",
+            n,
+            data_s,
+        )
+    after_world = np.vstack(
+        [quat.rotate(s.q_world_imu, scale * (s.acce - bias)) for s in spans if len(s.acce)]
+    )
+    return AcceCalibration(
+        bias, scale, bias_se, scale_se, scale_se is not None, int(np.count_nonzero(use)), data_s,
+        float(np.sqrt(np.mean(np.sum(resid**2, axis=1)))), before,
+        _gravity_angle_deg(after_world), note,
+    )  # fmt: skip

@@ -96,6 +96,12 @@ class CompiledSegment:
     def has_ground_truth(self) -> bool:
         return self.tango_pos is not None
 
+    @property
+    def acce_calibrated(self) -> np.ndarray:
+        """``imu_acce_scale * (synced/acce - imu_acce_bias)``: what RoNIN's loader computes."""
+        scale, bias = np.asarray(self.info.imu_acce_scale), np.asarray(self.info.imu_acce_bias)
+        return scale * (self.synced["acce"] - bias)
+
 
 @dataclass
 class CompiledRecording:
@@ -193,6 +199,15 @@ def compile_recording(rec: Recording, recipe: Recipe) -> CompiledRecording:
             p.q_out = quat.unflip(quat.multiply(up.q_out_from_pose, p.q_ws))
             p.q_ws = None  # the pose-world copy is no longer needed
 
+    if gt is not None:
+        spans = [
+            calibration.AcceSpan(diag.grid_hz, p.values["acce"], p.q_out, p.pos)
+            for p in pieces
+            if p.q_out is not None and p.pos is not None
+        ]
+        cs = recipe.checks
+        cal = calibration.fit_acce_calibration(spans, cs.max_speed_mps, cs.jump_window_s)
+        _record_acce(diag, cal)
     bias, bias_source = _gyro_bias(rec, used, gt, recipe, diag, notices)
     _derive_gravity(pieces, used, notices)
 
@@ -561,6 +576,21 @@ def _gyro_bias(
     return bias, source
 
 
+def _record_acce(diag: SyncDiagnostics, cal: calibration.AcceCalibration) -> None:
+    def r6(v: np.ndarray | None) -> list[float] | None:
+        return None if v is None else [round(float(x), 6) for x in v]
+
+    diag.acce_bias = r6(cal.bias) if cal.fitted else None
+    diag.acce_bias_stderr = r6(cal.bias_stderr)
+    diag.acce_scale = r6(cal.scale) if cal.scale_fitted else None
+    diag.acce_scale_stderr = r6(cal.scale_stderr)
+    diag.acce_fit_seconds = round(cal.data_s, 3)
+    diag.acce_fit_rms = _finite_or_none(round(cal.rms, 6))
+    diag.acce_calibration_note = cal.note
+    diag.world_gravity_before_deg = _finite_or_none(round(cal.gravity_before_deg, 4))
+    diag.world_gravity_after_deg = _finite_or_none(round(cal.gravity_after_deg, 4))
+
+
 def _derive_gravity(pieces: list[_Piece], used: list[str], notices: list[str]) -> None:
     if "gravity" in used or not pieces:
         return
@@ -622,8 +652,8 @@ def _finish(
     seg_diag.resample_residual = dict(p.residual)
     info = RoninInfo(
         imu_init_gyro_bias=[float(x) for x in seg_bias],
-        imu_acce_bias=[0.0, 0.0, 0.0],
-        imu_acce_scale=[1.0, 1.0, 1.0],
+        imu_acce_bias=diag.acce_bias or [0.0, 0.0, 0.0],
+        imu_acce_scale=diag.acce_scale or [1.0, 1.0, 1.0],
         start_calibration=IDENTITY,
         gyro_integration_error=gyro_err,
         grv_ori_error=grv_err,

@@ -30,9 +30,7 @@ def ronin_loader_view(segment: CompiledSegment) -> LoaderView | None:
     info = segment.info
     grv = segment.synced["game_rv"]
     gyro = segment.synced["gyro_uncalib"] - np.asarray(info.imu_init_gyro_bias)
-    acce = np.asarray(info.imu_acce_scale) * (
-        segment.synced["acce"] - np.asarray(info.imu_acce_bias)
-    )
+    acce = segment.acce_calibrated
     ori = ronin_orientation(segment.tango_ori, np.asarray(info.start_calibration), grv)
     return LoaderView(ori, quat.rotate(ori, gyro), quat.rotate(ori, acce))
 

@@ -137,6 +137,23 @@ class SyncDiagnostics(Strict, JsonFile):
     static_stretch_ns: list[int] | None = Field(
         None, description="[start, end] of the static stretch used for the gyro bias"
     )
+    acce_bias: list[float] | None = Field(
+        None, description="m/s^2, imu_acce_bias fitted against the ground truth; null: not fitted"
+    )
+    acce_bias_stderr: list[float] | None = Field(None, description="m/s^2, per axis")
+    acce_scale: list[float] | None = Field(None, description="imu_acce_scale; null: kept at 1")
+    acce_scale_stderr: list[float] | None = None
+    acce_fit_seconds: float | None = Field(None, description="Valid ground truth used, s")
+    acce_fit_rms: float | None = Field(
+        None, description="m/s^2, RMS residual of the low-passed world-frame fit"
+    )
+    acce_calibration_note: str = Field("", description="Why the bias or the scale was not fitted")
+    world_gravity_before_deg: float | None = Field(
+        None, description="Mean accelerometer rotated by the ground truth, angle off +Z, raw"
+    )
+    world_gravity_after_deg: float | None = Field(
+        None, description="The same with the calibrated accelerometer"
+    )
     dropped_streams: list[str] = Field(
         default_factory=list, description="Optional streams left out (too short, see notices)"
     )

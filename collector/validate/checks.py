@@ -59,6 +59,8 @@ synchronisation and frames
     ``world_gyro``         RMS world gyro - ground-truth angular velocity (0.2 s windows)
                            > ``world_gyro_warn_rad_s`` warns, > ``world_gyro_fail_rad_s`` fails
     ``resample_residual``  per stream, from sync.json: > ``resample_residual_warn`` warns
+    ``acce_calibration``   accelerometer bias (and scale) fitted against the ground truth, with
+                           world gravity off +Z before and after; not fitted is ``info``
 
 Nothing here loops over samples; loops run over streams, columns or a handful of segments.
 """
@@ -1213,6 +1215,37 @@ def _clock_offset_problems(sync: SyncDiagnostics, cs: CheckSettings) -> tuple[li
     return problems, "warn" if problems else "pass"
 
 
+def acce_calibration_check(sync: SyncDiagnostics) -> Check:
+    """The accelerometer calibration of sync.json, and world gravity before / after it."""
+    if sync.ground_truth_source is None:
+        return skip("acce_calibration", "no ground truth to calibrate against")
+    before, after = sync.world_gravity_before_deg, sync.world_gravity_after_deg
+    gravity = (
+        f"; world gravity {before:.2f} deg off +Z before, {after:.2f} deg after"
+        if before is not None and after is not None
+        else ""
+    )
+    details: dict[str, Any] = {
+        "before_deg": before,
+        "after_deg": after,
+        "bias": sync.acce_bias,
+        "bias_stderr": sync.acce_bias_stderr,
+        "scale": sync.acce_scale,
+    }
+    if sync.acce_bias is None:
+        msg = f"not calibrated: {sync.acce_calibration_note}{gravity}"
+        return make_check("acce_calibration", "info", msg, **details)
+    se = sync.acce_bias_stderr or [float("nan")] * 3
+    bias = ", ".join(f"{b:+.3f} +- {e:.3f}" for b, e in zip(sync.acce_bias, se, strict=True))
+    scale = (
+        "scale " + ", ".join(f"{v:.4f}" for v in sync.acce_scale) if sync.acce_scale else "scale 1"
+    )
+    msg = f"accelerometer bias ({bias}) m/s^2, {scale}, from {sync.acce_fit_seconds:.0f} s{gravity}"
+    if sync.acce_calibration_note:
+        msg += f" ({sync.acce_calibration_note})"
+    return make_check("acce_calibration", "pass", msg, value=after, unit="deg", **details)
+
+
 def sync_file_checks(
     sync: SyncDiagnostics | None, cs: CheckSettings, series: Series
 ) -> list[Check]:
@@ -1221,6 +1254,7 @@ def sync_file_checks(
             skip("clock_offset", NOT_COMPILED),
             skip("camera_to_imu", NOT_COMPILED),
             skip("resample_residual", NOT_COMPILED),
+            skip("acce_calibration", NOT_COMPILED),
         ]
     checks: list[Check] = []
     off_ms = sync.time_offset_s * 1e3
@@ -1321,6 +1355,7 @@ def sync_file_checks(
                 key=key,
             )
         )
+    checks.append(acce_calibration_check(sync))
     return checks
 
 

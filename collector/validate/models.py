@@ -57,6 +57,7 @@ CHECK_IDS: dict[str, Section] = {
     "world_gravity": "sync",
     "world_gyro": "sync",
     "resample_residual": "sync",
+    "acce_calibration": "sync",
 }
 
 CheckId = Literal[
@@ -86,6 +87,7 @@ CheckId = Literal[
     "world_gravity",
     "world_gyro",
     "resample_residual",
+    "acce_calibration",
 ]
 
 STATUS_ORDER: dict[str, int] = {"fail": 0, "warn": 1, "info": 2, "pass": 3, "skip": 4}

@@ -2,10 +2,12 @@
 
 Read by IMUNet's loader with ``pandas.read_csv`` (the first, unnamed column is the row index):
 ``time`` in nanoseconds (IMU clock), ``gyro_*`` the calibrated gyro and ``acce_*`` the
-accelerometer (device frame), ``linacce_*``, ``grav_*``, ``magnet_*``, ``pos_*`` and ``ori_*``
-(ground truth, Z-up world) and ``rv_*`` (the *game* rotation vector, which IMUNet aligns to
-``ori`` at the first row). Written with pyarrow's CSV writer (several times faster than pandas);
-floats are rounded to :data:`DECIMALS` decimals first so they print short.
+*calibrated* accelerometer ``imu_acce_scale * (acce - imu_acce_bias)`` (device frame; IMUNet
+rotates it into the world without calibrating it), ``linacce_*``, ``grav_*``, ``magnet_*``,
+``pos_*`` and ``ori_*`` (ground truth, Z-up world) and ``rv_*`` (the *game* rotation vector,
+which IMUNet aligns to ``ori`` at the first row). Written with pyarrow's CSV writer (several
+times faster than pandas); floats are rounded to :data:`DECIMALS` decimals first so they print
+short.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ class ImunetCsvWriter(Writer):
 
     def write(self, segment: CompiledSegment, folder: Path) -> list[Path]:
         sources = dict(segment.synced)
+        sources["acce"] = segment.acce_calibrated
         if segment.tango_pos is not None and segment.tango_ori is not None:
             sources["tango_pos"] = segment.tango_pos
             sources["tango_ori"] = segment.tango_ori

@@ -4,6 +4,8 @@ Columns (see ``schemas/compiled_parquet.schema.json``): ``t_ns`` (int64, IMU clo
 stream as ``<name>_x..z`` (quaternions ``_w..z``) in the device frame, the ground truth as
 ``pos_*`` / ``ori_*`` (Z-up world), and the IMU rotated into the world the way RoNIN's loader
 computes it (``world_gyro_*``, ``world_acce_*`` with its orientation ``world_ori_*``). The
+device-frame ``acce_*`` are raw (RoNIN's ``synced/acce``); ``world_acce_*`` are calibrated with
+``imu_acce_bias`` / ``imu_acce_scale``, like ``world_gyro_*`` with the gyro bias. The
 ``info.json`` content is stored in the file's metadata under ``collector.info``.
 """
 
@@ -40,7 +42,8 @@ GROUPS: dict[str, tuple[int, str, str, bool]] = {
     "ori": (4, "1", "ground-truth IMU orientation, Z-up world, w x y z (pose/tango_ori)", False),
     "world_ori": (4, "1", "RoNIN loader orientation tango_ori[0] conj(game_rv[0]) game_rv", False),
     "world_gyro": (3, "rad/s", "calibrated gyroscope rotated by world_ori (RoNIN feature)", False),
-    "world_acce": (3, "m/s^2", "accelerometer rotated by world_ori (RoNIN feature)", False),
+    "world_acce": (3, "m/s^2", "calibrated accelerometer imu_acce_scale * (acce - "
+                   "imu_acce_bias) rotated by world_ori (RoNIN feature)", False),
 }  # fmt: skip
 
 

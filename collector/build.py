@@ -59,6 +59,7 @@ from collector.build_models import (
     BuildStamp,
     DatasetIndex,
     DatasetSummary,
+    DeviceBias,
     PipelineSettings,
     RecordingEntry,
     SegmentEntry,
@@ -648,6 +649,12 @@ def _compile_into_place(task: _Task, staging: Path) -> RecordingEntry:
             "time_offset_reliable": (
                 result.time_offset_reliable if result.ground_truth_source else None
             ),
+            "time_offset_stderr_s": infos[0].imu_time_offset_stderr if infos else None,
+            "time_drift": infos[0].imu_time_drift if infos else None,
+            "acce_bias": (
+                infos[0].imu_acce_bias if infos and infos[0].imu_acce_bias_stderr else None
+            ),
+            "acce_bias_stderr": infos[0].imu_acce_bias_stderr if infos else None,
             "validation": verdict,
             "validation_failed": failed_checks,
             "warnings": list(result.warnings),
@@ -1175,7 +1182,38 @@ def summarise(entries: Sequence[RecordingEntry]) -> DatasetSummary:
         splits=splits,
         devices=dict(sorted(devices.items())),
         layouts=dict(sorted(layouts.items())),
+        acce_bias=device_biases(entries),
     )
+
+
+#: A recording's accelerometer bias further than this (m/s^2), and than BIAS_SPREADS spreads,
+#: from its device's median on some axis is flagged.
+BIAS_DISAGREE = 0.05
+BIAS_SPREADS = 3.0
+
+
+def device_biases(entries: Sequence[RecordingEntry]) -> dict[str, DeviceBias]:
+    """Median and robust spread of the fitted biases per device; recordings that disagree."""
+    import numpy as np
+
+    by_device: dict[str, list[RecordingEntry]] = {}
+    for e in entries:
+        if e.compiled and e.acce_bias is not None:
+            by_device.setdefault(e.device or "unknown", []).append(e)
+    out = {}
+    for device, group in sorted(by_device.items()):
+        b = np.array([e.acce_bias for e in group])
+        median = np.median(b, axis=0)
+        spread = 1.4826 * np.median(np.abs(b - median), axis=0) if len(b) >= 3 else np.zeros(3)
+        far = np.abs(b - median) > np.maximum(BIAS_DISAGREE, BIAS_SPREADS * spread)
+        flagged = [e.name for e, f in zip(group, far.any(axis=1), strict=True) if f]
+        out[device] = DeviceBias(
+            recordings=len(group),
+            median=[round(float(x), 6) for x in median],
+            spread=[round(float(x), 6) for x in spread],
+            disagreeing=flagged if len(b) >= 3 else [],
+        )
+    return out
 
 
 def list_names(entries: Iterable[RecordingEntry], split: SplitName) -> list[str]:
@@ -1233,6 +1271,13 @@ def summary_text(index: DatasetIndex, dataset_dir: Path | None = None) -> str:
     lines += _table("split", {f"{k} ({LIST_FILES[k]})": v for k, v in s.splits.items()})
     lines += _table("device", s.devices)
     lines += _table("layout", s.layouts)
+    for device, db in s.acce_bias.items():
+        lines.append(
+            f"  accelerometer bias {device}: median ({', '.join(f'{x:+.3f}' for x in db.median)})"
+            f" m/s^2, spread ({', '.join(f'{x:.3f}' for x in db.spread)}) over "
+            f"{db.recordings} recording(s)"
+            + (f"; disagreeing: {', '.join(db.disagreeing)}" if db.disagreeing else "")
+        )
     empty = [k for k, v in s.splits.items() if v.recordings == 0 and index.split.fractions[k] > 0]
     if empty and s.total.recordings:
         lines.append(

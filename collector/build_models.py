@@ -74,6 +74,12 @@ class RecordingEntry(Strict):
     ground_truth_source: str | None = None
     time_offset_s: float | None = Field(None, description="Pose clock minus IMU clock, s")
     time_offset_reliable: bool | None = None
+    time_offset_stderr_s: float | None = Field(None, description="Its standard error, s")
+    time_drift: float | None = Field(None, description="Applied pose-clock drift, s per s")
+    acce_bias: list[float] | None = Field(
+        None, description="m/s^2, imu_acce_bias of its first folder; null when not fitted"
+    )
+    acce_bias_stderr: list[float] | None = None
     validation: Verdict | None = Field(None, description="Worst verdict of the folders' reports")
     validation_failed: list[str] = Field(
         default_factory=list, description="Failed checks, as '<folder>: <check>'"
@@ -103,6 +109,22 @@ class Totals(Strict):
     hours: float = 0.0
 
 
+class DeviceBias(Strict):
+    """Accelerometer biases of one device's recordings (fitted ones only)."""
+
+    recordings: int
+    median: list[float] = Field(description="m/s^2, per axis")
+    spread: list[float] = Field(
+        description="m/s^2, per axis: 1.4826 * median absolute deviation (0 below 3 recordings)"
+    )
+    disagreeing: list[str] = Field(
+        default_factory=list,
+        description="Recordings whose bias is further than max(0.05 m/s^2, 3 spreads) from "
+        "the median on some axis (with 3 or more recordings): a loose phone mount, a "
+        "different phone under the same name, or a bad ground truth",
+    )
+
+
 class DatasetSummary(Strict):
     """Compiled recordings only (ok + skipped)."""
 
@@ -110,6 +132,9 @@ class DatasetSummary(Strict):
     splits: dict[SplitName, Totals]
     devices: dict[str, Totals]
     layouts: dict[str, Totals]
+    acce_bias: dict[str, DeviceBias] = Field(
+        default_factory=dict, description="Per device: the accelerometer biases fitted"
+    )
 
 
 class SplitSettings(Strict):

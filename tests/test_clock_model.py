@@ -16,6 +16,8 @@ import pytest
 from typer.testing import CliRunner
 
 from collector import quat
+from collector.build import device_biases
+from collector.build_models import RecordingEntry
 from collector.cli import app
 from collector.errors import SyncError
 from collector.ingest import read_dump
@@ -217,6 +219,30 @@ def test_build_fails_the_still_recording_and_builds_the_others(tmp_path: Path) -
     listed = "".join((tmp_path / "ds" / f).read_text() for f in ("list_train.txt", "list_val.txt",
                                                                   "list_test.txt"))  # fmt: skip
     assert "still" not in listed
+    info = json.loads((tmp_path / "ds" / "moving" / "info.json").read_text())
+    (device,) = index["summary"]["acce_bias"]
+    assert index["summary"]["acce_bias"][device]["recordings"] == 1
+    assert index["summary"]["acce_bias"][device]["median"] == pytest.approx(info["imu_acce_bias"])
+    assert status["moving"]["acce_bias"] == info["imu_acce_bias"]
+
+
+def entry(name: str, bias: list[float] | None, device: str = "Pixel 7") -> RecordingEntry:
+    return RecordingEntry(name=name, path=name, source=f"/raw/{name}", status="ok", split="train",
+                          device=device, acce_bias=bias)  # fmt: skip
+
+
+def test_device_bias_summary_flags_the_recording_that_disagrees() -> None:
+    rng = np.random.default_rng(0)
+    same = [entry(f"w{k}", list(np.array([-0.15, -0.07, 0.09]) + rng.normal(0, 0.005, 3)))
+            for k in range(5)]  # fmt: skip
+    odd = entry("loose_mount", [0.10, -0.07, 0.09])
+    other = [entry("tab", [0.3, 0.3, 0.3], device="Tab"), entry("nofit", None)]
+    summary = device_biases([*same, odd, *other])
+    pixel = summary["Pixel 7"]
+    assert pixel.recordings == 6 and pixel.disagreeing == ["loose_mount"]
+    np.testing.assert_allclose(pixel.median, [-0.15, -0.07, 0.09], atol=0.01)
+    assert all(0 < s < 0.02 for s in pixel.spread)
+    assert summary["Tab"].recordings == 1 and summary["Tab"].disagreeing == []
 
 
 # --- accelerometer bias from the ground truth ----------------------------------------------------

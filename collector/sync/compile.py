@@ -654,6 +654,7 @@ def _finish(
         imu_init_gyro_bias=[float(x) for x in seg_bias],
         imu_acce_bias=diag.acce_bias or [0.0, 0.0, 0.0],
         imu_acce_scale=diag.acce_scale or [1.0, 1.0, 1.0],
+        imu_acce_bias_stderr=diag.acce_bias_stderr if diag.acce_bias else None,
         start_calibration=IDENTITY,
         gyro_integration_error=gyro_err,
         grv_ori_error=grv_err,

@@ -33,6 +33,11 @@ class RoninInfo(JsonFile):
         min_length=3, max_length=3, description="m/s^2; acce = scale * (synced/acce - bias)"
     )
     imu_acce_scale: Vec3 = Field(min_length=3, max_length=3, description="unitless")
+    imu_acce_bias_stderr: Vec3 | None = Field(
+        None,
+        description="m/s^2; standard error of imu_acce_bias fitted against the ground truth; "
+        "null when not fitted (bias 0, scale 1; sync.json says why)",
+    )
     start_calibration: list[float] = Field(
         min_length=4,
         max_length=4,

@@ -7,6 +7,7 @@ never moves; the shared real recordings with their pose files shifted by known a
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -294,3 +295,15 @@ def test_real_recording_bias_is_fitted_and_levels_gravity() -> None:
     # the independent least squares on this walk: about (-0.15, -0.07, 0.09) m/s^2
     np.testing.assert_allclose(sync.acce_bias, [-0.15, -0.07, 0.09], atol=ACCE_BIAS_TOLERANCE)
     assert sync.world_gravity_after_deg < 0.3 < sync.world_gravity_before_deg
+
+
+def test_report_draws_the_clock_model(walks: dict[str, Walk], tmp_path: Path) -> None:
+    folder = Path(walks["drift"].result.outputs[0])
+    res = runner.invoke(app, ["validate", str(folder), "-o", str(tmp_path / "rep")])
+    assert res.exit_code == 0, res.output
+    html = (tmp_path / "rep" / "report.html").read_text()
+    assert 'alt="Clock model"' in html or ">Clock model<" in html
+    assert re.search(r"drift \+[23]\.\d\d ms/min", html)  # the caption names the fitted drift
+    report = json.loads((tmp_path / "rep" / "report.json").read_text())
+    check = next(c for c in report["checks"] if c["id"] == "acce_calibration")
+    assert check["status"] == "pass" and "after" in check["message"]

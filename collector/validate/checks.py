@@ -228,6 +228,7 @@ class Series:
     trajectory: dict[str, np.ndarray] | None = None  # t_s, xy, speed, gap_xy (k, 2, 2)
     jumps_xy: np.ndarray | None = None
     xcorr: dict[str, Any] | None = None
+    clock_model: dict[str, Any] | None = None  # chunk offsets, the fitted model, segments
     ori_error: dict[str, np.ndarray] | None = None  # t_s, err_deg, fit_deg
     world: dict[str, np.ndarray] | None = None  # t_s, acce (k,3) window means, tilt_deg; gyro
     world_up: str = "z"
@@ -1193,6 +1194,41 @@ def ground_truth_checks(
 # --- synchronisation and world frame -------------------------------------------------------
 
 
+def clock_model_series(sync: SyncDiagnostics) -> dict[str, Any]:
+    """Chunk estimates (s since the first chunk) and the clock model through them, in ms."""
+    chunks = sync.time_offset_chunks
+    t0 = min(c.t_ns for c in chunks)
+    ref = sync.time_offset_reference_ns or t0
+    d0, drift = sync.time_offset_s, sync.time_drift
+    if sync.time_offset_method != "xcorr" and sync.time_offset_estimate_s is not None:
+        d0, drift = sync.time_offset_estimate_s, 0.0  # the data's own estimate, not applied
+
+    def model_ms(t_ns: np.ndarray) -> np.ndarray:
+        return (d0 + drift * ((t_ns - ref) / 1e9 + d0)) * 1e3
+
+    est = [c for c in chunks if c.offset_s is not None]
+    t_est = np.array([c.t_ns for c in est], dtype=np.int64)
+    agree = np.array([c.status == "agrees" for c in est], dtype=bool)
+    off = np.array([c.offset_s for c in est], dtype=float) * 1e3
+    resid = off[agree] - model_ms(t_est[agree]) if agree.any() else np.zeros(0)
+    sigma = float(np.std(resid, ddof=1)) if len(resid) >= 2 else float("nan")
+    line_t = np.array([min(c.t_ns for c in chunks), max(c.t_ns for c in chunks)], np.int64)
+    return {
+        "t_s": (t_est - t0) / 1e9,
+        "offset_ms": off,
+        "agrees": agree,
+        "sigma_ms": sigma,
+        "skipped_t_s": np.array([(c.t_ns - t0) / 1e9 for c in chunks if c.offset_s is None]),
+        "line_t_s": (line_t - t0) / 1e9,
+        "line_ms": model_ms(line_t),
+        "stderr_ms": (sync.time_offset_stderr_s or float("nan")) * 1e3,
+        "drift_ms_per_min": sync.time_drift * 6e4,
+        "method": sync.time_offset_method,
+        "reliable": sync.time_offset_reliable,
+        "segments_s": [((s.start_ns - t0) / 1e9, (s.end_ns - t0) / 1e9) for s in sync.segments],
+    }
+
+
 def _clock_offset_problems(sync: SyncDiagnostics, cs: CheckSettings) -> tuple[list[str], Status]:
     """What is wrong with the clock offset; an unreliable estimate without an override fails."""
     if sync.time_offset_method != "override" and not sync.time_offset_reliable:
@@ -1289,6 +1325,8 @@ def sync_file_checks(
                 method=sync.time_offset_method,
             )
         )
+        if sync.time_offset_chunks:
+            series.clock_model = clock_model_series(sync)
         if len(lags):
             series.xcorr = {
                 "lags_s": lags,

@@ -298,6 +298,51 @@ def xcorr(series: Series, report: Report) -> Figure_ | None:
     return Figure_("xcorr", "Clock offset", cap, b64, w, h)
 
 
+def clock_model(series: Series, report: Report) -> Figure_ | None:
+    """Chunk offsets with error bars (their spread) and the fitted clock model through them."""
+    x = series.clock_model
+    if x is None or not len(x["t_s"]):
+        return None
+    fig, axes = _new(8.0, 3.4)
+    ax = axes[0, 0]
+    scale, unit = _time_axis(float(max(x["line_t_s"][-1], 1.0)))
+    for a, b in x["segments_s"]:
+        ax.axvspan(a / scale, b / scale, color="#f1f4f9", zorder=0)
+    t, off, agree = x["t_s"] / scale, x["offset_ms"], x["agrees"]
+    err = x["sigma_ms"] if np.isfinite(x["sigma_ms"]) else None
+    ax.errorbar(t[agree], off[agree], yerr=err, fmt="o", color=BLUE, markersize=5, capsize=3,
+                label="chunk estimate (agrees)")  # fmt: skip
+    if (~agree).any():
+        ax.plot(t[~agree], off[~agree], "x", color=COLORS["fail"], markersize=7,
+                label="chunk estimate (disagrees)")  # fmt: skip
+    line_t = x["line_t_s"] / scale
+    colour = COLORS["pass"] if x["reliable"] else COLORS["fail"]
+    ax.plot(line_t, x["line_ms"], color=colour, linewidth=1.6, label="clock model")
+    if np.isfinite(x["stderr_ms"]):
+        ax.fill_between(line_t, x["line_ms"] - x["stderr_ms"], x["line_ms"] + x["stderr_ms"],
+                        color=colour, alpha=0.15, linewidth=0)  # fmt: skip
+    if len(x["skipped_t_s"]):
+        lo = float(np.min(off)) if len(off) else 0.0
+        ax.plot(x["skipped_t_s"] / scale, np.full(len(x["skipped_t_s"]), lo), "|",
+                color=GREY, markersize=10, label="chunk skipped")  # fmt: skip
+    ax.set_xlabel(f"time since the first chunk ({unit})")
+    ax.set_ylabel("pose clock - IMU clock (ms)")
+    ax.legend(loc="best", fontsize=8, frameon=False)
+    b64, w, h = _png(fig)
+    drift = (
+        f", drift {x['drift_ms_per_min']:+.2f} ms/min" if x["drift_ms_per_min"] else ", no drift"
+    )
+    stderr = f" +- {x['stderr_ms']:.2f} ms" if np.isfinite(x["stderr_ms"]) else ""
+    cap = (
+        "Offset estimated on independent chunks of the recording (error bars: the spread of the "
+        f"agreeing chunks) and the clock model fitted through them ({x['method']}{stderr}"
+        f"{drift}); shaded: the compiled segments."
+    )
+    if not x["reliable"]:
+        cap += " Not reliable: the ground truth was not aligned."
+    return Figure_("clock_model", "Clock model", cap, b64, w, h)
+
+
 def orientation_error(series: Series, report: Report) -> Figure_ | None:
     o = series.ori_error
     if o is None:
@@ -417,6 +462,7 @@ FIGURES: tuple[Callable[[Series, Report], Figure_ | None], ...] = (
     timeline,
     intervals,
     xcorr,
+    clock_model,
     orientation_error,
     world_frame,
     world_gyro,

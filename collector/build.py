@@ -794,10 +794,23 @@ def build_dataset(
             progress.end()
             raise
         index = save(True)
+        _write_page(dataset_dir, index, progress)
         progress.end()
     finally:
         lock.release()
     return BuildResult(dataset_dir, index)
+
+
+def _write_page(dataset_dir: Path, index: DatasetIndex, progress: Progress) -> None:
+    """``index.html`` from dataset.json and the folders' reports (no check is re-run)."""
+    from collector.validate.dataset_page import write_dataset_page
+
+    try:
+        write_dataset_page(
+            dataset_dir, index, generated_at=index.generated_at, tool_version=index.tool_version
+        )
+    except OSError as exc:  # the dataset itself is complete: say so, keep going
+        progress.message(f"index.html not written: {exc.strerror or exc}")
 
 
 def usable_cores() -> int:

@@ -24,7 +24,7 @@ from collector.simulate import simulate
 from collector.validate import CHECK_IDS, DatasetReport, Report, detect_kind, validate_path
 from collector.validate import checks as ck
 from collector.validate.api import default_report_dir, validate_outputs
-from collector.validate.models import REPORT_HTML, REPORT_JSON, Check, CheckId
+from collector.validate.models import INDEX_HTML, REPORT_HTML, REPORT_JSON, Check, CheckId
 from collector.validate.report import render_html, summary_text
 from tests.compiled_fixture import make_compiled
 from tests.conftest import REAL_MS, REAL_NS, real_recording, tree_digest
@@ -263,7 +263,7 @@ def test_dataset_folder_summarises_and_links(fixture_dataset: Path, work: Path) 
     assert ds.status == "fail"
     assert {s.name: s.status for s in ds.recordings} == {"frame_bug": "fail", "good": "pass"}
     assert ds.recordings[0].failed == ["world_gravity"]
-    page = (out / REPORT_HTML).read_text()
+    page = (out / INDEX_HTML).read_text()  # the same dataset page collector build writes
     for s in ds.recordings:
         assert f'href="{s.report}"' in page
         assert (out / s.report).is_file()

@@ -257,6 +257,7 @@ def validate_dataset(
         )
     summaries: list[RecordingSummary] = []
     reports: list[Report] = []
+    report_dirs: dict[str, Path] = {}
     for folder in folders:
         rec_out = folder if report_dir is None else out / folder.name
         try:
@@ -269,6 +270,7 @@ def validate_dataset(
         if write:
             write_report(report, series, rec_out)
         reports.append(report)
+        report_dirs[folder.name] = rec_out
         rel = Path(
             rec_out.resolve().relative_to(out.resolve())
             if _inside(rec_out, out)
@@ -295,12 +297,20 @@ def validate_dataset(
     )
     ds._reports = reports
     if write:
-        from collector.validate.report import render_dataset_html
+        from collector.validate.dataset_page import load_index, write_dataset_page
 
         try:
             out.mkdir(parents=True, exist_ok=True)
             ds.save(out)
-            write_text_atomic(out / REPORT_HTML, render_dataset_html(ds))
+            write_dataset_page(
+                path,
+                load_index(path),
+                reports={f.name: r for f, r in zip(folders, reports, strict=True)},
+                report_dirs=report_dirs,
+                out_dir=out,
+                generated_at=ds.generated_at,
+                tool_version=__version__,
+            )
         except OSError as exc:
             raise ValidationError(
                 f"cannot write the report: {exc.strerror or exc}",

@@ -1322,6 +1322,7 @@ def sync_file_checks(
                 threshold=cs.offset_confidence_warn,
                 unit="confidence",
                 offset_s=sync.time_offset_s,
+                offset_stderr_s=sync.time_offset_stderr_s,
                 method=sync.time_offset_method,
             )
         )

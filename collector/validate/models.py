@@ -17,6 +17,8 @@ from collector.fsutil import write_text_atomic
 
 REPORT_JSON = "report.json"
 REPORT_HTML = "report.html"
+#: The dataset page (collector build, collector validate DATASET).
+INDEX_HTML = "index.html"
 
 #: ``info`` is advice, not a defect: it never changes the verdict.
 Status = Literal["pass", "info", "warn", "fail", "skip"]

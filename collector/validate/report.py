@@ -15,6 +15,7 @@ from typing import Any
 
 from collector.summary import table
 from collector.validate.models import (
+    INDEX_HTML,
     REPORT_HTML,
     STATUS_ORDER,
     Check,
@@ -83,6 +84,7 @@ figcaption b{color:#1d1f23}
 .toc{font-size:13.5px;margin:10px 0 0}.toc a{margin-right:14px}
 a{color:#1f5fbf}
 footer{margin-top:36px;font-size:12px;color:#7a7f87}
+.grid{display:flex;flex-wrap:wrap;gap:14px}.grid table.totals{width:auto;min-width:300px}
 """
 
 
@@ -208,7 +210,7 @@ def _sorted(checks: list[Check]) -> list[Check]:
     return sorted(checks, key=lambda c: STATUS_ORDER[c.status])
 
 
-def _page(title: str, body: str) -> str:
+def page(title: str, body: str) -> str:
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
@@ -305,48 +307,7 @@ def render_html(report: Report, figures: list[Figure_], *, elapsed_s: float | No
     if elapsed_s is not None:
         foot += f" · figures rendered in {elapsed_s:.1f} s"
     b.append(f"<footer>{foot} · report.json beside this page holds the same checks.</footer>")
-    return _page(f"{r.status.upper()} {r.recording} — collector validate", "".join(b))
-
-
-def render_dataset_html(ds: DatasetReport) -> str:
-    b = [
-        f'<div class="banner {ds.status}"><div class="verdict">'
-        f'{escape(VERDICT_TEXT[ds.status])}</div><div class="counts">'
-        f"{len(ds.recordings)} recordings · {ds.counts.get('fail', 0)} failed · "
-        f"{ds.counts.get('warn', 0)} with warnings · {ds.counts.get('pass', 0)} passed</div>"
-        "</div>"
-    ]
-    b.append(
-        '<dl class="meta">'
-        + "".join(
-            f"<dt>{escape(k)}</dt><dd>{escape(v)}</dd>"
-            for k, v in {
-                "dataset": ds.dataset,
-                "generated": f"{ds.generated_at} by collector {ds.tool_version}",
-            }.items()
-        )
-        + "</dl>"
-    )
-    b.append(
-        "<h2>Recordings</h2><table><tr><th>status</th><th>recording</th><th>length</th>"
-        "<th>failed checks</th><th>warnings</th></tr>"
-    )
-    order = sorted(ds.recordings, key=lambda s: (STATUS_ORDER[s.status], s.name))
-    for s in order:
-        length = f"{s.duration_s / 60:.1f} min" if s.duration_s else "–"
-        link = escape(Path(s.report).as_posix(), quote=True)
-        b.append(
-            f'<tr class="{s.status}"><td><span class="pill {s.status}">{s.status}</span></td>'
-            f'<td><a href="{link}">{escape(s.name)}</a></td><td class="num">{length}</td>'
-            f"<td>{escape(', '.join(s.failed) or '–')}</td>"
-            f"<td>{escape(', '.join(s.warned) or '–')}</td></tr>"
-        )
-    b.append("</table>")
-    b.append(
-        f"<footer>collector {escape(ds.tool_version)} · each recording's own "
-        f"{REPORT_HTML} has its figures and every check.</footer>"
-    )
-    return _page(f"{ds.status.upper()} dataset — collector validate", "".join(b))
+    return page(f"{r.status.upper()} {r.recording} — collector validate", "".join(b))
 
 
 # --- terminal --------------------------------------------------------------------------------
@@ -405,5 +366,5 @@ def dataset_summary_text(ds: DatasetReport, report_dir: Path | None = None) -> s
     ]
     lines.append(table(["status", "recording", "min", "failed", "warnings"], rows, align="llrll"))
     if report_dir is not None:
-        lines.append(f"report: {report_dir / REPORT_HTML}")
+        lines.append(f"dataset page: {report_dir / INDEX_HTML}")
     return "\n".join(lines)

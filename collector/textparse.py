@@ -32,8 +32,9 @@ _SNIFF_LINES = 200
 _NUMBER_RE = r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$|^[+-]?(?:nan|inf|infinity)$"
 _INTEGER_RE = r"^[+-]?\d+$"
 _DECIMAL_RE = r"^[+-]?\d+(?:\.\d*)?$"
-#: An integer part of at most 18 digits always fits int64.
-_INT64_WHOLE_RE = r"^[+-]?\d{1,18}(?:\.|$)"
+#: An integer part that surely fits int64: up to 18 digits, or 19 below 9e18 (epoch
+#: nanoseconds, 1.7e18 today, have 19 digits).
+_INT64_WHOLE_RE = r"^[+-]?(?:\d{1,18}|[1-8]\d{18})(?:\.|$)"
 
 
 @dataclass

@@ -79,3 +79,11 @@ def test_junk_filter_falls_back_without_double_counting(tmp_path: Path) -> None:
     parsed = parse_stream_text(path, (4, 5), 4)
     assert parsed.rows == 21
     assert parsed.dropped == {"wrong_column_count": 1}
+
+
+def test_robust_path_keeps_epoch_nanosecond_stamps() -> None:
+    """19-digit stamps (epoch ns, 1.7e18) fit int64: the robust path must not drop them."""
+    buf = pa.py_buffer(b"1724943314123456789 1 2 3\n9999999999999999999 1 2 3\n")
+    parsed = _robust(buf, (3,), 3)
+    np.testing.assert_array_equal(parsed.t_int, [1724943314123456789])
+    assert parsed.dropped["bad_timestamp"] == 1

@@ -368,6 +368,10 @@ def validate(
             "pipelines/<layout>.toml).",
         ),
     ] = None,
+    force: Annotated[
+        bool,
+        typer.Option("--force", help="Replace the report of another input in REPORT_DIR."),
+    ] = False,
 ) -> None:
     """Run every quality check, write report.json + report.html, print a summary table.
 
@@ -382,7 +386,7 @@ def validate(
 
     def run() -> Any:
         report_dir = out if out is not None else default_report_dir(path, detect_kind(path))
-        return validate_path(path, report_dir, recipe), report_dir
+        return validate_path(path, report_dir, recipe, force=force), report_dir
 
     report, report_dir = _guard(run)
     if isinstance(report, DatasetReport):

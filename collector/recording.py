@@ -15,6 +15,7 @@ import pyarrow.parquet as pq
 
 from collector.errors import RecordingError
 from collector.models import MANIFEST_NAME, Manifest
+from collector.streams import IMU_REQUIRED
 
 
 @dataclass
@@ -82,17 +83,50 @@ def load_recording(folder: Path, streams: tuple[str, ...] | None = None) -> Reco
             path=folder / MANIFEST_NAME,
             hint="re-run 'collector ingest' with --force",
         ) from None
+    missing = [n for n in IMU_REQUIRED if n not in manifest.streams]
+    if missing:
+        raise RecordingError(
+            f"{MANIFEST_NAME} lists no {' and no '.join(missing)} stream",
+            path=folder / MANIFEST_NAME,
+            expected="the manifest 'collector ingest' wrote",
+            hint="re-run 'collector ingest' with --force",
+        )
     loaded = {}
     for name, info in manifest.streams.items():
         if streams is not None and name not in streams:
             continue
         file = folder / info.parquet
         try:
-            loaded[name] = Stream.from_table(name, pq.read_table(file))
+            table = pq.read_table(file)
         except (OSError, pa.ArrowException) as exc:
             raise RecordingError(
                 f"unreadable stream file: {exc}",
                 path=file,
                 hint="re-run 'collector ingest' with --force",
             ) from None
+        _check_table(table, name, info.columns, file)
+        loaded[name] = Stream.from_table(name, table)
     return Recording(folder, manifest, loaded)
+
+
+def _check_table(table: pa.Table, name: str, columns: list[str], file: Path) -> None:
+    """Refuse a stream file that is not the one ingest wrote for ``name`` (tampered, swapped)."""
+    meta = table.schema.metadata or {}
+    stream = meta.get(b"stream", b"").decode("utf-8", "replace")
+    expected = ["t_ns", *columns]
+    problem = None
+    if table.column_names != expected:
+        problem = f"columns {', '.join(table.column_names) or 'none'}"
+    elif not pa.types.is_int64(table.schema.field("t_ns").type):
+        problem = f"t_ns of type {table.schema.field('t_ns').type}"
+    elif not all(pa.types.is_floating(table.schema.field(c).type) for c in columns):
+        problem = "value columns that are not floating point"
+    elif stream != name:
+        problem = f"the data of stream {stream or 'unknown'}"
+    if problem is not None:
+        raise RecordingError(
+            f"stream file of {name} holds {problem}",
+            path=file,
+            expected=f"columns {', '.join(expected)} of stream {name}",
+            hint="re-run 'collector ingest' with --force",
+        )

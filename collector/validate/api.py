@@ -186,11 +186,13 @@ def validate_path(
     recipe: Recipe | Path | str | None = None,
     *,
     write: bool = True,
+    force: bool = False,
 ) -> Report | DatasetReport:
     """Validate ``path`` (any supported kind) and write ``report.json`` + ``report.html``.
 
     Returns the report; its ``status`` is ``fail`` when any check failed. Bad input (PATH is none
-    of the supported kinds, an unreadable recipe) raises :class:`ValidationError`.
+    of the supported kinds, an unreadable recipe) raises :class:`ValidationError`. The report of
+    another input already in the report folder is replaced only with ``force``.
     """
     path = Path(path)
     kind = detect_kind(path)
@@ -202,6 +204,8 @@ def validate_path(
             expected="a folder outside the dump (inputs are never modified)",
             hint="pass -o REPORT_DIR elsewhere",
         )
+    if write:
+        _check_report_of(out, path, force=force)
     if kind == "dataset":
         return validate_dataset(path, report_dir=out, recipe=recipe, write=write)
     ev = evaluate(path, kind, recipe)
@@ -893,6 +897,31 @@ def write_report(report: Report, series: ck.Series, out: Path) -> tuple[Path, Pa
             hint="pass -o REPORT_DIR somewhere writable",
         ) from None
     return path_json, path_html
+
+
+def _check_report_of(out: Path, path: Path, *, force: bool) -> None:
+    """Refuse to overwrite the report of another input without ``force`` (re-validating the
+    same input is fine), and a ``report.json`` we did not write in any case."""
+    file = out / REPORT_JSON
+    if not file.exists():
+        return
+    try:
+        old = json.loads(file.read_text())
+        subject = old.get("input_path") or old.get("dataset")
+    except (OSError, ValueError, AttributeError):
+        subject = None
+    if not isinstance(subject, str):
+        raise ValidationError(
+            f"the report folder holds a {REPORT_JSON} not written by collector",
+            path=file,
+            hint="choose another -o, or move the file away",
+        )
+    if not force and Path(subject) != path.resolve():
+        raise ValidationError(
+            f"the report folder holds the report of another input ({subject})",
+            path=out / REPORT_JSON,
+            hint="choose another -o, or pass --force to replace it",
+        )
 
 
 def _inside(child: Path, parent: Path) -> bool:

@@ -1032,11 +1032,24 @@ def _context(validate: bool = True) -> BaseContext:
 
 
 def _start_worker_server(validate: bool) -> None:
-    """Start the forkserver now, so that its imports (~1.5 s) overlap the parent's own work."""
-    if _context(validate).get_start_method() == "forkserver":
-        from multiprocessing import forkserver
+    """Start the forkserver now, so that its imports (~1.5 s) overlap the parent's own work.
 
+    It starts with Ctrl-C ignored (inherited through exec): the server never handles it, and
+    its workers take their own handler in :func:`_init_worker`, so a Ctrl-C while they start
+    prints no traceback.
+    """
+    if _context(validate).get_start_method() != "forkserver":
+        return  # pragma: no cover - Windows
+    from multiprocessing import forkserver
+
+    if threading.current_thread() is not threading.main_thread():
         forkserver.ensure_running()
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _complete(dataset_dir: Path) -> bool:
@@ -1048,6 +1061,7 @@ def _complete(dataset_dir: Path) -> bool:
 
 
 def _new_pool(n_workers: int, lock_path: Path, threads: int, validate: bool) -> ProcessPoolExecutor:
+    _start_worker_server(validate)  # when not started early; a no-op when it runs
     ctx = _context(validate)
     return ProcessPoolExecutor(
         max_workers=n_workers,

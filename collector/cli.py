@@ -36,7 +36,9 @@ class OneLineErrors(TyperGroup):
         from collector.errors import printable
 
         try:
-            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+            rv = super().main(
+                args, prog_name or "collector", complete_var, standalone_mode=False, **extra
+            )
         except NoArgsIsHelpError as exc:
             exc.show()  # the help text itself
             sys.exit(EXIT_BAD_INPUT)

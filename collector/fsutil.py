@@ -119,24 +119,35 @@ def atomic_dir(
     left beside ``out`` by killed processes are removed first.
     """
     check_output(out, force=force, ours=ours)
+    created = [p for p in [out.parent, *out.parent.parents] if not os.path.lexists(p)]
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         sweep_temporaries(out.parent)
         tmp, held = _locked_temporary(out)
     except OSError as exc:
+        _remove_empty(created)
         raise output_error(exc, out) from None
     try:
         os.chmod(tmp, OUTPUT_DIR_MODE)  # mkdtemp makes it private; outputs are shared
         yield tmp
         replace_dir(tmp, out)
-    except OSError as exc:
+    except BaseException as exc:
         shutil.rmtree(tmp, ignore_errors=True)
-        raise output_error(exc, out) from None
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        _remove_empty(created)
+        if isinstance(exc, OSError):
+            raise output_error(exc, out) from None
         raise
     finally:
         _release(held)
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Remove the folders we created for an output that failed (deepest first, if empty)."""
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:
+            return
 
 
 def replace_dir(src: Path, dst: Path) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shlex
 import shutil
 import signal
 import subprocess
@@ -254,3 +255,312 @@ def test_disk_full_during_build_force_keeps_the_index_consistent(
     assert not [p for p in ds.iterdir() if p.name.startswith(TMP_PREFIX)]
     assert tree_digest(raw) == raw_before
     json.loads((ds / DATASET_JSON).read_text())
+
+
+# --- 7: stamps beyond int64 ------------------------------------------------------------------
+
+
+def test_a_stamp_beyond_int64_is_a_dropped_row(walk: Path, tmp_path: Path) -> None:
+    path = walk / "acce.txt"
+    lines = path.read_text().splitlines(keepends=True)
+    lines.insert(5, "99999999999999999999999 0.1 0.2 9.8\n")
+    path.write_text("".join(lines))
+    result = cli("ingest", walk, "-o", tmp_path / "rec")
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((tmp_path / "rec" / "manifest.json").read_text())
+    assert manifest["streams"]["acce"]["dropped"]["bad_timestamp"] == 1
+
+
+# --- 8: inputs that cannot be read -----------------------------------------------------------
+
+
+def unprivileged(*args: object) -> subprocess.CompletedProcess:
+    """The CLI in a process without root's power to read and write any file."""
+    cmd = [*COLLECTOR, *map(str, args)]
+    if os.geteuid() == 0:
+        if shutil.which("capsh") is None:
+            pytest.skip("capsh is missing: cannot drop root's file capabilities")
+        drop = "--drop=cap_dac_override,cap_dac_read_search"
+        cmd = ["capsh", drop, "--", "-c", shlex.join(cmd)]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=DEADLINE_S)
+
+
+def test_a_file_without_read_permission_is_one_line(walk: Path, tmp_path: Path) -> None:
+    (walk / "gyro.txt").chmod(0)
+    before = tree_digest(walk)
+    for command in ("ingest", "run"):
+        done = unprivileged(command, walk, "-o", tmp_path / command)
+        assert_refused(done, "gyro.txt", "Permission denied")
+    walk.chmod(0)  # the dump folder itself
+    assert_refused(unprivileged("run", walk, "-o", tmp_path / "x"), str(walk), "readable")
+    walk.chmod(0o755)
+    assert tree_digest(walk) == before
+
+
+def test_an_io_error_is_one_line_naming_the_file(walk: Path, tmp_path: Path) -> None:
+    (walk / "magnet.txt").unlink(missing_ok=True)
+    (walk / "magnet.txt").symlink_to("/proc/self/mem")  # reading it fails with EIO
+    for command in ("ingest", "run"):
+        assert_refused(cli(command, walk, "-o", tmp_path / command), "magnet.txt", "error")
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    (raw / "w1").symlink_to(walk, target_is_directory=True)
+    result = cli("build", raw, "-o", tmp_path / "ds", "--quiet", "--workers", 1)
+    assert result.exit_code == 1 and "Traceback" not in result.stderr, result.output
+    (entry,) = DatasetIndex.load(tmp_path / "ds").recordings
+    assert entry.status == "failed" and "magnet.txt" in (entry.reason or ""), entry.reason
+
+
+# --- 9: outputs that cannot be written -------------------------------------------------------
+
+
+def test_an_existing_file_as_output_is_one_line(walk: Path, tmp_path: Path) -> None:
+    a_file = tmp_path / "taken"
+    a_file.write_text("mine\n")
+    for args in (
+        ("ingest", walk, "-o", a_file),
+        ("run", walk, "-o", a_file),
+        ("run", walk, "-o", a_file, "--force"),
+        ("validate", walk, "-o", a_file),
+        ("build", walk.parent, "-o", a_file),
+        ("simulate", a_file),
+    ):
+        assert_refused(cli(*args), str(a_file))
+    assert a_file.read_text() == "mine\n"
+
+
+def test_a_read_only_output_folder_is_one_line(walk: Path, tmp_path: Path) -> None:
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    for args in (("ingest", walk, "-o", ro / "rec"), ("run", walk, "-o", ro / "ds")):
+        assert_refused(unprivileged(*args), "Permission denied")
+    build = unprivileged("build", walk.parent, "-o", ro / "ds", "--quiet")
+    assert_refused(build, str(ro / "ds"), "Permission denied")
+    assert list(ro.iterdir()) == []
+
+
+def test_a_full_disk_is_one_line_and_leaves_nothing(walk: Path, small_disk: Path) -> None:
+    _fill(small_disk)
+    before = tree_digest(walk)
+    for command in ("ingest", "run"):
+        assert_refused(cli(command, walk, "-o", small_disk / command), "No space left")
+    assert [p.name for p in small_disk.iterdir()] == ["filler.bin"]
+    assert tree_digest(walk) == before
+
+
+# --- 12: names that are not UTF-8 ------------------------------------------------------------
+
+
+def test_names_that_are_not_utf8_are_one_line_or_escaped(sim_dump: Path, tmp_path: Path) -> None:
+    odd = Path(os.fsdecode(bytes(tmp_path) + b"/walk\xff"))
+    shutil.copytree(sim_dump, odd)
+    for command in ("ingest", "run"):
+        assert_refused(cli(command, odd, "-o", tmp_path / command), "UTF-8", "walk\\xff")
+    plain = Path(shutil.copytree(sim_dump, tmp_path / "plain"))
+    (plain / os.fsdecode(b"extra\xfe.txt")).write_text("1 2 3\n")
+    assert cli("ingest", plain, "-o", tmp_path / "rec").exit_code == 0
+    manifest = json.loads((tmp_path / "rec" / "manifest.json").read_text())
+    assert "extra\\xfe.txt" in manifest["ignored_files"]
+    out = Path(os.fsdecode(bytes(tmp_path) + b"/out\xff"))
+    for command in ("ingest", "run"):
+        assert_refused(cli(command, plain, "-o", out), "UTF-8")
+    assert_refused(cli("build", tmp_path, "-o", out, "--quiet"), "UTF-8")
+    assert not os.path.lexists(out)
+
+
+# --- 13: a tampered ingested recording -------------------------------------------------------
+
+
+@pytest.fixture
+def recording(walk: Path, tmp_path: Path) -> Path:
+    assert cli("ingest", walk, "-o", tmp_path / "rec").exit_code == 0
+    return tmp_path / "rec"
+
+
+def _drop_acce_from_manifest(rec: Path) -> str:
+    manifest = json.loads((rec / "manifest.json").read_text())
+    del manifest["streams"]["acce"]
+    (rec / "manifest.json").write_text(json.dumps(manifest))
+    return "manifest.json"
+
+
+def _rename_t_ns(rec: Path) -> str:
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(rec / "acce.parquet")
+    pq.write_table(table.rename_columns(["time", *table.column_names[1:]]), rec / "acce.parquet")
+    return "acce.parquet"
+
+
+def _copy_pose_over_acce(rec: Path) -> str:
+    shutil.copyfile(rec / "pose_sensor.parquet", rec / "acce.parquet")
+    return "acce.parquet"
+
+
+def _copy_gyro_over_acce(rec: Path) -> str:
+    shutil.copyfile(rec / "gyro.parquet", rec / "acce.parquet")
+    return "acce.parquet"
+
+
+@pytest.mark.parametrize(
+    "tamper", [_drop_acce_from_manifest, _rename_t_ns, _copy_pose_over_acce, _copy_gyro_over_acce]
+)
+def test_a_tampered_recording_is_one_line(recording: Path, tmp_path: Path, tamper) -> None:
+    file = tamper(recording)
+    before = tree_digest(recording)
+    assert_refused(cli("validate", recording, "-o", tmp_path / "report"), file)
+    assert_refused(cli("resample", recording, "-o", tmp_path / "ds"), file)
+    assert tree_digest(recording) == before
+
+
+# --- 15: a file too big for memory -----------------------------------------------------------
+
+
+def test_a_file_too_big_for_memory_is_refused_up_front(walk: Path, tmp_path: Path) -> None:
+    from collector.textparse import PARSE_MEMORY_FACTOR, available_memory
+
+    available = available_memory()
+    if available is None:
+        pytest.skip("no /proc/meminfo: the memory available is unknown")
+    size = max(8 << 30, available // PARSE_MEMORY_FACTOR + (1 << 30))
+    with open(walk / "magnet.txt", "wb") as fh:  # sparse: takes no disk space
+        fh.truncate(size)
+    t0 = time.perf_counter()
+    for command in ("ingest", "run"):
+        assert_refused(cli(command, walk, "-o", tmp_path / command), "magnet.txt", "too big")
+    assert time.perf_counter() - t0 < 10.0
+
+
+# --- 16: usage errors, warnings, Ctrl-C ------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["build", ".", "-o", "x", "--workers", "0"], "--workers"),
+        (["run", ".", "-o", "x", "--hz", "abc"], "--hz"),
+        (["simulate", "x", "--minutes", "nan"], "--minutes"),
+        (["run", "."], "-o"),
+        (["ingest", ".", "-o", "x", "--bogus"], "--bogus"),
+        (["frobnicate"], "frobnicate"),
+    ],
+)
+def test_usage_errors_are_one_line(args: list[str], needle: str) -> None:
+    assert_refused(cli(*args), needle, "--help")
+
+
+def test_numpy_warnings_do_not_reach_stderr(walk: Path, tmp_path: Path) -> None:
+    path = walk / "acce.txt"
+    lines = path.read_text().splitlines(keepends=True)
+    huge = [ln if ln.startswith("#") else ln.split(" ")[0] + " 1.7e308 -1.7e308 1.7e308\n"
+            for ln in lines]  # fmt: skip
+    path.write_text("".join(huge))
+    done = subprocess.run(
+        [*COLLECTOR, "run", str(walk), "-o", str(tmp_path / "ds")],
+        capture_output=True,
+        text=True,
+        timeout=DEADLINE_S,
+    )
+    assert "Warning" not in done.stderr, done.stderr
+
+
+@pytest.mark.parametrize("delay_s", [0.3, 1.0, 2.0])
+def test_ctrl_c_during_worker_start_up_prints_no_traceback(
+    sim_dump: Path, tmp_path: Path, delay_s: float
+) -> None:
+    raw = tmp_path / "raw"
+    for i in range(2):
+        shutil.copytree(sim_dump, raw / f"w{i}")
+        (raw / f"w{i}" / "step.txt").write_text(f"{i}\n")
+    proc = subprocess.Popen(
+        [*COLLECTOR, "build", str(raw), "-o", str(tmp_path / "ds"), "--workers", "2", "-q"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, like a terminal's foreground job
+    )
+    time.sleep(delay_s)
+    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C does: the whole group
+    _, stderr = proc.communicate(timeout=DEADLINE_S)
+    assert proc.returncode in (130, 0), stderr  # 0: it finished before the signal
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+
+
+# --- 17: list files --------------------------------------------------------------------------
+
+
+def test_list_entries_are_normalised_and_kept_inside_raw_root(
+    sim_dump: Path, tmp_path: Path
+) -> None:
+    raw = tmp_path / "raw"
+    shutil.copytree(sim_dump, raw / "w1")
+    (tmp_path / "outside").mkdir()
+    listing = tmp_path / "list.txt"
+    listing.write_bytes("\ufeffw1\r\nw1/\r\n./w1\r\n../outside\r\n/etc\r\n".encode())
+    result = cli("build", raw, "-o", tmp_path / "ds", "--list", listing, "-q", "--no-validate")
+    assert "Traceback" not in result.stderr
+    entries = {e.path: e for e in DatasetIndex.load(tmp_path / "ds").recordings}
+    assert set(entries) == {"w1", "../outside", "/etc"}, entries
+    assert entries["w1"].status == "ok", entries["w1"].reason
+    for bad in ("../outside", "/etc"):
+        assert entries[bad].status == "failed" and "outside RAW_ROOT" in (entries[bad].reason or "")
+    assert result.exit_code == 1
+
+
+# --- 18: validate -o never overwrites another input's report ---------------------------------
+
+
+def test_validate_never_overwrites_the_report_of_another_input(
+    recording: Path, walk: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "reports"
+    assert cli("validate", recording, "-o", out).exit_code in (0, 1)
+    before = (out / "report.json").read_bytes()
+    assert_refused(cli("validate", walk, "-o", out), "another input", "--force")
+    assert (out / "report.json").read_bytes() == before
+    assert cli("validate", recording, "-o", out).exit_code in (0, 1)  # the same input: fine
+    assert cli("validate", walk, "-o", out, "--force").exit_code in (0, 1)
+    assert json.loads((out / "report.json").read_text())["input_path"] == str(walk.resolve())
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "report.json").write_text('["my own"]\n')
+    for extra in ([], ["--force"]):
+        assert_refused(cli("validate", walk, "-o", tmp_path / "mine", *extra), "not written")
+
+
+# --- 19: temporaries of killed runs ----------------------------------------------------------
+
+
+def test_temporaries_of_a_killed_run_are_swept_by_the_next(walk: Path, tmp_path: Path) -> None:
+    from collector.fsutil import atomic_dir, sweep_temporaries
+
+    ds = tmp_path / "ds"
+    left = ds / f"{TMP_PREFIX}walk-killed"  # what a SIGKILL inside run --force leaves
+    (left / "processed").mkdir(parents=True)
+    (left / "data.hdf5").write_bytes(b"half")
+    with atomic_dir(ds / "other", force=False) as live:  # sweeps the abandoned one
+        assert not left.exists()
+        assert sweep_temporaries(ds) == 0 and live.is_dir()  # a run in progress: left alone
+    assert cli("run", walk, "-o", ds).exit_code in (0, 1)
+    (left / "x").mkdir(parents=True)
+    assert cli("run", walk, "-o", ds, "--force").exit_code in (0, 1)
+    assert not [p.name for p in ds.iterdir() if p.name.startswith(TMP_PREFIX)]
+
+
+def test_a_sigkill_during_run_force_leaves_nothing_the_next_run_keeps(
+    walk: Path, tmp_path: Path
+) -> None:
+    ds = tmp_path / "ds"
+    assert cli("run", walk, "-o", ds).exit_code in (0, 1)
+    args = [*COLLECTOR, "run", str(walk), "-o", str(ds), "--force"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + DEADLINE_S
+    while proc.poll() is None and time.monotonic() < deadline:
+        if any(p.name.startswith(TMP_PREFIX) for p in ds.iterdir()):
+            proc.kill()
+            break
+        time.sleep(0.005)
+    proc.wait()
+    assert (ds / "walk" / "data.hdf5").is_file()  # the old complete output, or the new one
+    assert cli("run", walk, "-o", ds, "--force").exit_code in (0, 1)
+    assert not [p.name for p in ds.iterdir() if p.name.startswith(TMP_PREFIX)]

@@ -564,3 +564,127 @@ def test_a_sigkill_during_run_force_leaves_nothing_the_next_run_keeps(
     assert (ds / "walk" / "data.hdf5").is_file()  # the old complete output, or the new one
     assert cli("run", walk, "-o", ds, "--force").exit_code in (0, 1)
     assert not [p.name for p in ds.iterdir() if p.name.startswith(TMP_PREFIX)]
+
+
+# --- the whole of `collector run`, fuzzed ----------------------------------------------------
+
+#: Examples of the fuzz test: fixed and derandomized, ~1 s each (a run that compiles also
+#: validates and renders its report), so the test takes ~20-30 s.
+FUZZ_EXAMPLES = int(os.environ.get("COLLECTOR_FUZZ_EXAMPLES", "24"))
+FUZZ_FILES = (
+    "acce.txt",
+    "gyro.txt",
+    "magnet.txt",
+    "orientation.txt",
+    "android_sensor_pose.txt",
+    "pose.txt",
+)
+
+
+@pytest.fixture(scope="module")
+def fuzz_dump(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A small dump that compiles: 15 s, IMU at 100 Hz, six of the ARCore files."""
+    path = tmp_path_factory.mktemp("fuzz") / "walk"
+    simulate(path, minutes=0.25, seed=5, imu_hz=100, junk_rows=False)
+    shutil.rmtree(path / "truth")
+    for p in path.iterdir():
+        if p.name not in FUZZ_FILES:
+            p.unlink()
+    return path
+
+
+def _mutations():
+    from hypothesis import strategies as st
+
+    files = st.sampled_from(FUZZ_FILES)
+    where = st.floats(0.0, 1.0)
+    stamp = st.one_of(
+        st.integers(-(2**70), 2**70).map(str),
+        st.sampled_from(["0", "-1", "1e9", "nan", "inf", "0x10", "1724919365238.5", ""]),
+    )
+    junk = st.binary(min_size=1, max_size=40)
+    return st.one_of(
+        st.tuples(st.just("bytes"), files, where, junk),
+        st.tuples(st.just("truncate"), files, where),
+        st.tuples(st.just("drop_line"), files, where),
+        st.tuples(st.just("duplicate_line"), files, where),
+        st.tuples(st.just("swap_lines"), files, where, where),
+        st.tuples(st.just("stamp"), files, where, stamp),
+        st.tuples(st.just("equal_stamps"), files),
+        st.tuples(st.just("remove"), files),
+        st.tuples(st.just("copy"), files, files),
+    )
+
+
+def _mutate(dump: Path, op: tuple) -> None:
+    kind, name, *args = op
+    path = dump / name
+    if not path.exists():
+        return
+    data = path.read_bytes()
+    lines = data.splitlines(keepends=True)
+    at = 0
+    if args and isinstance(args[0], float) and lines:
+        at = min(int(args[0] * len(lines)), len(lines) - 1)
+    if kind == "bytes":
+        pos = int(args[0] * len(data))
+        data = data[:pos] + args[1] + data[pos + len(args[1]) :]
+    elif kind == "truncate":
+        data = data[: int(args[0] * len(data))]
+    elif kind == "drop_line" and lines:
+        data = b"".join(lines[:at] + lines[at + 1 :])
+    elif kind == "duplicate_line" and lines:
+        data = b"".join(lines[: at + 1] + lines[at:])
+    elif kind == "swap_lines" and lines:
+        other = min(int(args[1] * len(lines)), len(lines) - 1)
+        lines[at], lines[other] = lines[other], lines[at]
+        data = b"".join(lines)
+    elif kind == "stamp" and lines:
+        _, _, rest = lines[at].partition(b" ")
+        lines[at] = args[1].encode() + b" " + rest if rest else lines[at]
+        data = b"".join(lines)
+    elif kind == "equal_stamps":
+        rows = [ln.partition(b" ") for ln in lines]
+        data = b"".join(b"1000 " + r[2] if not r[0].startswith(b"#") else b"".join(r) for r in rows)
+    elif kind == "remove":
+        path.unlink()
+        return
+    elif kind == "copy":  # one stream's file over another's
+        if args[0] != name:
+            shutil.copyfile(path, dump / args[0])
+        return
+    path.write_bytes(data)
+
+
+def test_fuzzed_run_never_tracebacks_or_changes_its_input(fuzz_dump: Path) -> None:
+    import tempfile
+
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    @settings(
+        max_examples=FUZZ_EXAMPLES,
+        derandomize=True,
+        deadline=None,
+        database=None,
+        suppress_health_check=list(HealthCheck),
+    )
+    @given(st.lists(_mutations(), min_size=1, max_size=3))
+    def run_mutated(ops: list[tuple]) -> None:
+        with tempfile.TemporaryDirectory() as tmp:
+            dump = Path(shutil.copytree(fuzz_dump, Path(tmp) / "walk"))
+            for op in ops:
+                _mutate(dump, op)
+            before = tree_digest(dump)
+            result = cli("run", dump, "-o", Path(tmp) / "ds")
+            assert result.exception is None or isinstance(result.exception, SystemExit), (
+                ops,
+                repr(result.exception),
+            )
+            assert result.exit_code in (0, 1, 2), (ops, result.output)
+            if result.exit_code == 2:
+                assert_refused(result)
+            assert "Traceback" not in result.output, (ops, result.output)
+            assert tree_digest(dump) == before, ops
+
+    run_mutated()

@@ -569,7 +569,8 @@ def test_a_sigkill_during_run_force_leaves_nothing_the_next_run_keeps(
 # --- the whole of `collector run`, fuzzed ----------------------------------------------------
 
 #: Examples of the fuzz test: fixed and derandomized, ~1 s each (a run that compiles also
-#: validates and renders its report), so the test takes ~20-30 s.
+#: validates and renders its report), so the test takes ~20-30 s; COLLECTOR_FUZZ_EXAMPLES=150
+#: runs a deeper search (~3 min).
 FUZZ_EXAMPLES = int(os.environ.get("COLLECTOR_FUZZ_EXAMPLES", "24"))
 FUZZ_FILES = (
     "acce.txt",

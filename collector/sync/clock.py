@@ -310,7 +310,7 @@ def estimate_offset(
     step = float(lags_s[1] - lags_s[0])
     d_s, fit = _refine(gyro, a, b, w, float(lags_s[ipk]), step)
     shown.update(fit=fit, estimate_ns=round(d_s * NS_PER_S))
-    chunks = _chunk_estimates(gyro, a, b, w, speed, overlap, search_s, step)
+    chunks = _chunk_estimates(gyro, a, b, w, speed, overlap, search_s, step, fit)
     model = _clock_model(chunks, d_s)
     for chunk in chunks:
         chunk.t_ns += gyro.ref_ns - round(model.offset_at(chunk.t_ns) * NS_PER_S)
@@ -359,6 +359,15 @@ class _Model:
         return self.d0_s + (self.drift if self.drift_applied else 0.0) * t_rel_ns / NS_PER_S
 
 
+def _jackknife_slope_se(t: np.ndarray, d: np.ndarray) -> float:
+    n = len(t)
+    if n < 4:
+        return math.inf
+    keep = ~np.eye(n, dtype=bool)
+    slopes = np.array([np.polyfit(t[k], d[k], 1)[0] for k in keep])  # n small fits, n <= chunks
+    return float(np.sqrt((n - 1) / n * np.sum((slopes - slopes.mean()) ** 2)))
+
+
 def _chunk_estimates(
     gyro: GyroIntegral,
     a: np.ndarray,
@@ -368,6 +377,7 @@ def _chunk_estimates(
     overlap: float,
     search_s: float,
     step: float,
+    held: RateFit,
 ) -> list[ChunkEstimate]:
     """Independent estimates on consecutive pieces of the pose time line (gaps included)."""
     mid = 0.5 * (a + b)
@@ -398,7 +408,7 @@ def _chunk_estimates(
         if ipk in (0, len(curve) - 1):
             chunk.status = "edge"
             continue
-        d_s, _fit = _refine(gyro, a[i:j], b[i:j], w[i:j], float(lags[ipk]), step)
+        d_s, _fit = _refine(gyro, a[i:j], b[i:j], w[i:j], float(lags[ipk]), step, held)
         chunk.offset_s = d_s
         chunk.status = "disagrees"  # until the clock model says otherwise
     return chunks
@@ -427,7 +437,9 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float) -> _Model:
         if np.count_nonzero(ok) >= 3:
             line = stats.linregress(t[ok], d[ok])
             drift = float(line.slope)
-            drift_se = float(line.stderr)
+            # chunk errors are not Gaussian (slow stretches give worse estimates): the larger of
+            # the textbook and the jackknife standard error decides
+            drift_se = max(float(line.stderr), _jackknife_slope_se(t[ok], d[ok]))
             applied = abs(drift) > MIN_DRIFT and abs(drift) > DRIFT_SIGMAS * drift_se
             if applied:
                 d0 = float(line.intercept)
@@ -578,11 +590,14 @@ def _refine(
     w_gt: np.ndarray,
     d0: float,
     step: float,
+    held: RateFit | None = None,
 ) -> tuple[float, RateFit]:
     """Minimise the vector misfit of the body rates as a continuous function of the offset.
 
     The rotation and bias are fitted at the current offset and held while Brent searches ``d``;
     two rounds, the second in a narrower bracket, make the result independent of the coarse grid.
+    A chunk passes the whole recording's fit as ``held``: the frames and the bias are shared, and
+    a rotation fitted on a few seconds of slow motion would trade off against the offset.
     """
     lo, hi = d0 - 1.5 * step, d0 + 1.5 * step
     keep = np.flatnonzero(gyro.covered(a - hi, b - lo))
@@ -590,7 +605,7 @@ def _refine(
     a, b, w_gt = a[keep], b[keep], w_gt[keep]
     d = d0
     for half in (1.5 * step, 0.25 * step):
-        fit = fit_rates(gyro, a, b, w_gt, d)
+        fit = held or fit_rates(gyro, a, b, w_gt, d)
         rt, bias = fit.rotation.T, fit.bias
 
         def misfit(x: float, rt: np.ndarray = rt, bias: np.ndarray = bias) -> float:
@@ -601,4 +616,4 @@ def _refine(
             misfit, bounds=bounds, method="bounded", options={"xatol": REFINE_TOLERANCE_S}
         )
         d = float(res.x)
-    return d, fit_rates(gyro, a, b, w_gt, d)
+    return d, held or fit_rates(gyro, a, b, w_gt, d)

@@ -64,6 +64,8 @@ def walks(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Walk]:
             minutes=6, seed=32, clock_drift_ms_per_min=3.0, time_offset_ms=-40.0, acce_bias=0.25
         ),
         "slow_gap": dict(minutes=3, seed=34, motion="slow", time_offset_ms=-25.0, gap_s=2.0),
+        # chunk errors that wander over a few ms: a line through them once looked like a drift
+        "slow_wander": dict(minutes=3, seed=42, motion="slow", time_offset_ms=25.0),
     }
     out = {}
     for name, spec in specs.items():
@@ -83,7 +85,7 @@ def model_offset_s(folder: Path, t_ns: np.ndarray) -> np.ndarray:
     return info["imu_time_offset"] + info["imu_time_drift"] * (t_ns - start) / 1e9
 
 
-@pytest.mark.parametrize("name", ["slow", "drift", "slow_gap"])
+@pytest.mark.parametrize("name", ["slow", "drift", "slow_gap", "slow_wander"])
 def test_every_walk_is_within_1ms_everywhere_along_it(walks: dict[str, Walk], name: str) -> None:
     walk = walks[name]
     for folder in map(Path, walk.result.outputs):
@@ -113,8 +115,9 @@ def test_drifting_camera_clock_is_modelled(walks: dict[str, Walk]) -> None:
     assert np.median(np.abs(d - truth_offset_s(walk.truth, t))) < OFFSET_TOLERANCE_S
 
 
-def test_constant_clock_is_not_given_a_drift(walks: dict[str, Walk]) -> None:
-    sync = SyncDiagnostics.load(Path(walks["slow"].result.outputs[0]))
+@pytest.mark.parametrize("name", ["slow", "slow_wander"])
+def test_constant_clock_is_not_given_a_drift(walks: dict[str, Walk], name: str) -> None:
+    sync = SyncDiagnostics.load(Path(walks[name].result.outputs[0]))
     assert sync.time_drift == 0.0 and sync.time_drift_fitted is not None
 
 

@@ -24,7 +24,8 @@ independent chunks of the recording (:data:`MIN_CHUNK_S`-:data:`MAX_CHUNK_S` s; 
 or too short are skipped). A robust line ``offset(t) = d0 + drift * (t - t_ref)`` is fitted
 through the chunk estimates; the drift is applied only when significant (over
 :data:`MIN_DRIFT` and :data:`DRIFT_SIGMAS` standard errors), else the constant is the
-whole-recording estimate. Its standard error is the spread of the agreeing chunks. The estimate is
+whole-recording estimate. Its standard error is the spread of the agreeing chunks. (A drift must
+also explain the chunks' spread, :data:`DRIFT_SCATTER_RATIO`.) The estimate is
 reliable when at least :data:`MIN_AGREEING_CHUNKS` chunks, and :data:`MIN_AGREE_FRACTION` of
 those estimated, agree within :data:`AGREE_S`, with a standard error under :data:`MAX_STDERR_S`.
 Too little rotation or data, or a peak at the edge of (or beyond) the search range also make it
@@ -86,6 +87,8 @@ MAX_STDERR_S = 1e-3
 #: Drift (s per s) is applied when over this (0.5 ms/min) and over DRIFT_SIGMAS stderr.
 MIN_DRIFT = 0.5e-3 / 60
 DRIFT_SIGMAS = 3.0
+#: ... and when the chunks' robust spread about a constant is this many times that about the line.
+DRIFT_SCATTER_RATIO = 2.0
 #: Fewer distinct timestamps than this in the gyro or the pose stream cannot define rates.
 MIN_DISTINCT_STAMPS = 10
 #: The refinement uses at most this many windows, evenly spread (an hour at 30 Hz has 108 000;
@@ -359,6 +362,10 @@ class _Model:
         return self.d0_s + (self.drift if self.drift_applied else 0.0) * t_rel_ns / NS_PER_S
 
 
+def _robust_sigma(r: np.ndarray) -> float:
+    return 1.4826 * float(np.median(np.abs(r - np.median(r))))
+
+
 def _jackknife_slope_se(t: np.ndarray, d: np.ndarray) -> float:
     n = len(t)
     if n < 4:
@@ -440,7 +447,15 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float) -> _Model:
             # chunk errors are not Gaussian (slow stretches give worse estimates): the larger of
             # the textbook and the jackknife standard error decides
             drift_se = max(float(line.stderr), _jackknife_slope_se(t[ok], d[ok]))
-            applied = abs(drift) > MIN_DRIFT and abs(drift) > DRIFT_SIGMAS * drift_se
+            # and the line must explain the spread: slow walks give chunk errors that wander
+            # over a few ms, which a line can follow by chance
+            flat = _robust_sigma(d[ok] - np.median(d[ok]))
+            sloped = _robust_sigma(d[ok] - (line.intercept + drift * t[ok]))
+            applied = (
+                abs(drift) > MIN_DRIFT
+                and abs(drift) > DRIFT_SIGMAS * drift_se
+                and flat >= DRIFT_SCATTER_RATIO * sloped
+            )
             if applied:
                 d0 = float(line.intercept)
     if not applied:

@@ -105,7 +105,14 @@ SPLIT_METHOD = (
 )
 _BAD_NAME = re.compile(r"^$|^[.#]|[,\s]")
 #: Names a recording cannot have: the files of the dataset folder (ours and the dataset report).
-_RESERVED = {DATASET_JSON, SUMMARY_TXT, *LIST_FILES.values(), "report.json", "report.html"}
+_RESERVED = {
+    DATASET_JSON,
+    SUMMARY_TXT,
+    *LIST_FILES.values(),
+    "report.json",
+    "report.html",
+    "index.html",
+}
 
 
 # --- results -----------------------------------------------------------------------------------
@@ -143,7 +150,10 @@ class BuildResult:
         return 1 if self.failed or self.validation_failed else 0
 
     def summary(self) -> str:
-        return summary_text(self.index, self.dataset_dir)
+        page = self.dataset_dir / "index.html"
+        return summary_text(self.index, self.dataset_dir) + (
+            f"\ndataset page: {page}" if page.is_file() else ""
+        )
 
 
 # --- finding recordings ------------------------------------------------------------------------

@@ -1,18 +1,21 @@
-"""Progress of a dataset build: an in-place bar on a terminal, plain lines otherwise.
+"""Progress of a dataset build: rich's bar on a terminal, plain lines otherwise.
 
 :func:`collector.build.build_dataset` calls a :class:`Progress`; the library default says
 nothing. :func:`make_progress` picks the bar when the stream is a terminal and ``quiet`` is off,
-else one line per event (what a log file or CI wants).
+else one line per event (what a log file or CI wants). Both print a line per finished recording
+(with its verdict) and a final line: counts, wall time, recordings per minute and how many times
+faster than real time the data was compiled.
 """
 
 from __future__ import annotations
 
-import shutil
 import time
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, TextIO
 
 if TYPE_CHECKING:
+    from rich.progress import TaskID
+
     from collector.build_models import RecordingEntry
 
 BAR_WIDTH = 24
@@ -43,7 +46,7 @@ class Progress:
 
 
 def describe(entry: RecordingEntry) -> str:
-    """One line about a finished recording."""
+    """One line about a finished recording: what was written, how long it took, its verdict."""
     if entry.status == "failed":
         return f"failed  {entry.name}: {entry.reason}"
     n = len(entry.segments)
@@ -57,19 +60,25 @@ def describe(entry: RecordingEntry) -> str:
         text += f" in {entry.seconds:.1f} s"
     if entry.validation == "fail":
         text += f"; validation FAILED ({', '.join(entry.validation_failed)})"
+    elif entry.validation is not None:
+        text += f"; validation {entry.validation.upper()}"
     return text
 
 
 class LineProgress(Progress):
-    """One line per event, no control characters."""
+    """One line per event, no control characters (a log file, CI, ``--quiet``)."""
 
     def __init__(self, stream: TextIO) -> None:
         self.stream = stream
         self.total = 0
         self.done = 0
+        self.counts = {"ok": 0, "failed": 0, "skipped": 0}
+        self.hours_built = 0.0
+        self.t0 = time.monotonic()
 
     def begin(self, total: int, to_build: int) -> None:
         self.total = total
+        self.t0 = time.monotonic()
         self._write(
             f"build: {total} recording(s), {to_build} to build, "
             f"{total - to_build} up to date or not buildable"
@@ -79,73 +88,116 @@ class LineProgress(Progress):
         self._write(f"[{self.done}/{self.total}] start   {name}")
 
     def finished(self, entry: RecordingEntry) -> None:
-        self.done += 1
+        self._count(entry)
         self._write(f"[{self.done}/{self.total}] {describe(entry)}")
 
     def message(self, text: str) -> None:
         self._write(text.rstrip("\n"))
+
+    def end(self) -> None:
+        self._write(self.final_line())
+
+    def final_line(self) -> str:
+        """The build in one line: counts, wall time and how fast data was compiled."""
+        elapsed = time.monotonic() - self.t0
+        c = self.counts
+        line = (
+            f"build: {self.total} recording(s) done in {_duration(elapsed)}: {c['ok']} built, "
+            f"{c['skipped']} up to date, {c['failed']} failed"
+        )
+        if c["ok"] and elapsed > 0:
+            line += f" ({c['ok'] / elapsed * 60:.1f} recordings/min, "
+            line += f"{self.hours_built * 3600 / elapsed:.0f}x real time)"
+        return line
+
+    def _count(self, entry: RecordingEntry) -> None:
+        self.done += 1
+        self.counts[entry.status] = self.counts.get(entry.status, 0) + 1
+        if entry.status == "ok":
+            self.hours_built += entry.hours
 
     def _write(self, line: str) -> None:
         self.stream.write(line + "\n")
         self.stream.flush()
 
 
+def _duration(seconds: float) -> str:
+    return f"{seconds:.1f} s" if seconds < 120 else f"{seconds / 60:.1f} min"
+
+
 class BarProgress(LineProgress):
-    """Finished recordings scroll above a bar redrawn in place: counts and the running ones."""
+    """rich's progress bar (rate, elapsed, time left, the recordings running), redrawn in place;
+    each finished recording's line scrolls above it."""
 
     def __init__(self, stream: TextIO) -> None:
         super().__init__(stream)
-        self.counts = {"ok": 0, "failed": 0, "skipped": 0}
-        self.running: dict[str, float] = {}
-        self.t0 = time.monotonic()
-        self.begun = False
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            SpinnerColumn,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+        from rich.progress import Progress as RichProgress
+
+        self.console = Console(file=stream, highlight=False, soft_wrap=False)
+        self.bar = RichProgress(
+            SpinnerColumn(),
+            TextColumn("build"),
+            BarColumn(bar_width=BAR_WIDTH),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]}"),
+            TimeElapsedColumn(),
+            TextColumn("left"),
+            TimeRemainingColumn(),
+            TextColumn("{task.fields[running]}"),
+            console=self.console,
+            transient=True,
+            refresh_per_second=1 / REDRAW_S,
+        )
+        self.task: TaskID | None = None
+        self.building: set[str] = set()
 
     def begin(self, total: int, to_build: int) -> None:
+        self.total = total
         self.t0 = time.monotonic()
-        super().begin(total, to_build)
-        self.begun = True
-        self._draw()
+        self.console.print(
+            f"build: {total} recording(s), {to_build} to build, "
+            f"{total - to_build} up to date or not buildable",
+            markup=False,
+        )
+        self.bar.start()
+        # only recordings that are built move the bar: skipped ones would fake the rate
+        self.task = self.bar.add_task("build", total=max(to_build, 1), rate="", running="")
 
     def started(self, name: str) -> None:
-        self.running[name] = time.monotonic()
-        self._draw()
+        self.building.add(name)
 
     def finished(self, entry: RecordingEntry) -> None:
-        self.running.pop(entry.name, None)
-        self.counts[entry.status] = self.counts.get(entry.status, 0) + 1
-        self.done += 1
-        self._write(f"[{self.done}/{self.total}] {describe(entry)}")
+        self._count(entry)
+        if self.task is not None and entry.name in self.building:
+            self.building.discard(entry.name)
+            self.bar.advance(self.task)
+            elapsed = time.monotonic() - self.t0
+            rate = f"{self.counts['ok'] / elapsed * 60:.1f} rec/min" if elapsed > 0 else ""
+            self.bar.update(self.task, rate=rate)
+        self.console.print(f"[{self.done}/{self.total}] {describe(entry)}", markup=False)
 
     def tick(self, running: Mapping[str, float]) -> None:
-        self.running = dict(running)
-        self._draw()
+        if self.task is None:
+            return
+        now = time.monotonic()
+        busy = ", ".join(f"{n} {now - t:.0f}s" for n, t in sorted(running.items()))
+        self.bar.update(self.task, running=busy)
+
+    def message(self, text: str) -> None:
+        self.console.print(text.rstrip("\n"), markup=False)
 
     def end(self) -> None:
-        self.stream.write("\r\x1b[2K")
-        self.stream.flush()
-
-    def _write(self, line: str) -> None:
-        self.stream.write("\r\x1b[2K" + line + "\n")
-        self._draw()
-
-    def _draw(self) -> None:
-        if not self.begun:
-            return
-        width = shutil.get_terminal_size((100, 20)).columns
-        frac = self.done / self.total if self.total else 1.0
-        filled = round(frac * BAR_WIDTH)
-        now = time.monotonic()
-        head = (
-            f"[{'#' * filled}{'.' * (BAR_WIDTH - filled)}] {self.done}/{self.total} "
-            f"ok {self.counts['ok']} skipped {self.counts['skipped']} "
-            f"failed {self.counts['failed']}  {now - self.t0:.0f} s"
-        )
-        busy = ", ".join(f"{n} {now - t:.0f}s" for n, t in sorted(self.running.items()))
-        line = head + (f" | {busy}" if busy else "")
-        if len(line) > width - 1:
-            line = line[: max(width - 4, 0)] + "..."
-        self.stream.write("\r\x1b[2K" + line)
-        self.stream.flush()
+        self.bar.stop()
+        self.console.print(self.final_line(), markup=False)
 
 
 def make_progress(stream: TextIO, *, quiet: bool = False) -> Progress:

@@ -95,7 +95,8 @@ class LineProgress(Progress):
         self._write(text.rstrip("\n"))
 
     def end(self) -> None:
-        self._write(self.final_line())
+        if self.done >= self.total:  # an interrupted build is reported by the command itself
+            self._write(self.final_line())
 
     def final_line(self) -> str:
         """The build in one line: counts, wall time and how fast data was compiled."""
@@ -197,7 +198,8 @@ class BarProgress(LineProgress):
 
     def end(self) -> None:
         self.bar.stop()
-        self.console.print(self.final_line(), markup=False)
+        if self.done >= self.total:
+            self.console.print(self.final_line(), markup=False)
 
 
 def make_progress(stream: TextIO, *, quiet: bool = False) -> Progress:

@@ -53,16 +53,21 @@ def main() -> None:
     )
     run = best_of(
         args.repeat,
-        "from pathlib import Path\nfrom collector.pipeline import run_pipeline\n"
-        + timed(f"run_pipeline(Path({str(dump)!r}), Path({str(dataset)!r}), force=True)"),
+        "from pathlib import Path\nfrom collector.options import JobOptions\n"
+        "from collector.pipeline import run_pipeline\n"
+        + timed(
+            f"run_pipeline(Path({str(dump)!r}), Path({str(dataset)!r}), JobOptions(force=True))"
+        ),
     )
     two_step = best_of(
         args.repeat,
         "from pathlib import Path\nfrom collector.ingest import ingest\n"
+        "from collector.options import JobOptions\n"
         "from collector.pipeline import resample_recording\n"
         + timed(
             f"ingest(Path({str(dump)!r}), Path({str(recording)!r}), force=True)\n"
-            f"resample_recording(Path({str(recording)!r}), Path({str(dataset)!r}), force=True)"
+            f"resample_recording(Path({str(recording)!r}), Path({str(dataset)!r}), "
+            "JobOptions(force=True))"
         ),
     )
     print(f"dump: {dump} ({dump_megabytes(dump):.0f} MB of text in {len(files)} files)")

@@ -24,9 +24,10 @@ def ensure_compiled(dump: Path) -> Path:
     dataset = WORK / "dataset_report"
     folders = sorted(p for p in dataset.glob(f"{dump.name}*") if (p / "data.hdf5").is_file())
     if not folders:
+        from collector.options import JobOptions
         from collector.pipeline import run_pipeline
 
-        result = run_pipeline(dump, dataset, force=True)
+        result = run_pipeline(dump, dataset, JobOptions(force=True))
         folders = [Path(p) for p in result.outputs]
     return max(folders, key=lambda p: (p / "data.hdf5").stat().st_size)
 

@@ -78,6 +78,7 @@ from collector.fsutil import (
     write_text_temporary,
 )
 from collector.layouts import LAYOUTS, detect_layout, looks_like_dump
+from collector.options import JobOptions
 from collector.progress import REDRAW_S, Progress
 from collector.recipe import Recipe
 
@@ -484,11 +485,7 @@ def _remove_stale(dataset_dir: Path, name: str, keep: Sequence[str]) -> None:
 class _Task:
     source: Source
     dataset_dir: str
-    layout: str
-    recipe: Recipe
-    formats: tuple[str, ...]
-    validate: bool
-    force: bool
+    options: JobOptions  # the build's, with the recording's layout and effective recipe
     base: RecordingEntry  # the pending entry: name, paths, input digest, fingerprint, settings
 
 
@@ -597,52 +594,51 @@ def build_recording(task: _Task) -> _Outcome:
 
 
 def _compile_into_place(task: _Task, staging: Path) -> RecordingEntry:
-    from collector.pipeline import run_pipeline
+    from collector.pipeline import PipelineResult, run_job
     from collector.writers.info import RoninInfo
 
     name = task.source.name
     dataset_dir = Path(task.dataset_dir)
-    result = run_pipeline(
-        task.source.dump, staging, layout=task.layout, recipe=task.recipe, formats=task.formats
-    )
-    if result.ground_truth_source and not result.time_offset_reliable:
-        why = next((w for w in result.warnings if w.startswith("clock offset not")), "")
-        raise SyncError(
-            why or "clock offset not estimated reliably",
-            path=task.source.dump,
-            hint="set resample.time_offset_s in a recipe (--recipe) when the clocks are known",
-        )
-    names = list(result.names)
-    for n in names:
-        target = dataset_dir / n
-        if not target.exists():
-            continue
-        if looks_like_dump(target):
-            raise BuildError(
-                "output folder would replace a raw dump",
-                path=target,
-                hint="choose another -o; inputs are never overwritten",
-            )
-        if _owner(target) != name:  # --force replaces only our own outputs
-            raise BuildError(
-                f"output folder exists and is not a compiled recording of {name}",
-                path=target,
-                hint="move it away, or choose another -o",
-            )
-    infos = [RoninInfo.load(staging / n) for n in names]
-    files = {n: _listing(staging / n) for n in names}
-    for n in names:
-        replace_dir(staging / n, dataset_dir / n)
-    verdict, failed_checks = None, []
-    if task.validate:
-        from collector.validate.api import validate_outputs
+    infos: list[RoninInfo] = []
+    files: dict[str, dict[str, int]] = {}
 
-        reports = validate_outputs([dataset_dir / n for n in names], task.recipe)
-        statuses = {r.status for r in reports}
-        verdict = "fail" if "fail" in statuses else "warn" if "warn" in statuses else "pass"
-        failed_checks = [
-            f"{n}: {c.label}" for n, r in zip(names, reports, strict=True) for c in r.failed()
-        ]
+    def place(result: PipelineResult) -> list[Path]:
+        """Move the staged folders into the dataset (validation then runs on them there)."""
+        if result.ground_truth_source and not result.time_offset_reliable:
+            why = next((w for w in result.warnings if w.startswith("clock offset not")), "")
+            raise SyncError(
+                why or "clock offset not estimated reliably",
+                path=task.source.dump,
+                hint="pass --time-offset S when the clocks are known",
+            )
+        for n in result.names:
+            target = dataset_dir / n
+            if not target.exists():
+                continue
+            if looks_like_dump(target):
+                raise BuildError(
+                    "output folder would replace a raw dump",
+                    path=target,
+                    hint="choose another -o; inputs are never overwritten",
+                )
+            if _owner(target) != name:  # --force replaces only our own outputs
+                raise BuildError(
+                    f"output folder exists and is not a compiled recording of {name}",
+                    path=target,
+                    hint="move it away, or choose another -o",
+                )
+        infos.extend(RoninInfo.load(staging / n) for n in result.names)
+        files.update({n: _listing(staging / n) for n in result.names})
+        for n in result.names:
+            replace_dir(staging / n, dataset_dir / n)
+        return [dataset_dir / n for n in result.names]
+
+    job = run_job(task.source.dump, staging, task.options, place=place)
+    result = job.pipeline
+    names = list(result.names)
+    failed_checks = [
+        f"{folder.name}: {c.label}" for folder, report in job.validated() for c in report.failed()
+    ]
     entry = task.base.model_copy(
         update={
             "status": "ok",
@@ -665,7 +661,7 @@ def _compile_into_place(task: _Task, staging: Path) -> RecordingEntry:
                 infos[0].imu_acce_bias if infos and infos[0].imu_acce_bias_stderr else None
             ),
             "acce_bias_stderr": infos[0].imu_acce_bias_stderr if infos else None,
-            "validation": verdict,
+            "validation": job.verdict,
             "validation_failed": failed_checks,
             "warnings": list(result.warnings),
             "built_at": _now(),
@@ -699,28 +695,26 @@ class _Plan:
 def build_dataset(
     raw_root: Path,
     dataset_dir: Path,
+    options: JobOptions | None = None,
     *,
     workers: int | None = None,
     list_file: Path | None = None,
     split: Sequence[float] = DEFAULT_SPLIT,
     seed: int = 0,
-    force: bool = False,
-    hz: float | None = None,
-    skip_front_s: float | None = None,
-    skip_end_s: float | None = None,
-    validate: bool = True,
-    formats: Sequence[str] | None = None,
     progress: Progress | None = None,
 ) -> BuildResult:
     """Build (or bring up to date) the dataset ``dataset_dir`` from the dumps under ``raw_root``.
 
-    ``workers`` processes compile recordings in parallel (default: the usable cores). Recordings
-    already built with the same input, settings and tool version are skipped unless ``force``.
+    Every recording runs the job of ``collector run`` with ``options`` (its layout, recipe,
+    overrides, formats, validation). ``workers`` processes compile recordings in parallel
+    (default: the usable cores). Recordings already built with the same input, settings and
+    tool version are skipped unless ``options.force``.
     Bad recordings are recorded as failed and never stop the others; bad arguments (a missing
     RAW_ROOT, an unreadable list file, a bad split) raise before any work. Ctrl-C stops the
     build cleanly (``dataset.json`` says ``complete: false``) and re-raises KeyboardInterrupt.
     """
     progress = progress or Progress()
+    options = options or JobOptions()
     raw_root, dataset_dir = Path(raw_root), Path(dataset_dir)
     fractions = check_split(split)
     if workers is not None and workers < 1:
@@ -747,18 +741,8 @@ def build_dataset(
                 hint="choose an -o outside every dump; inputs are never written to",
             )
     if not _complete(dataset_dir):  # likely work: the server imports while we hash the inputs
-        _start_worker_server(validate)
-    from collector.pipeline import with_overrides
-    from collector.recipe import default_recipe
-    from collector.writers import DEFAULT_FORMATS
-
-    overrides = {
-        k: v
-        for k, v in {"hz": hz, "skip_front_s": skip_front_s, "skip_end_s": skip_end_s}.items()
-        if v is not None
-    }
-    recipes = {name: with_overrides(default_recipe(name), **overrides) for name in LAYOUTS}
-    formats = tuple(formats or DEFAULT_FORMATS)
+        _start_worker_server(options.validation)
+    recipes = {name: options.effective_recipe(name) for name in LAYOUTS}
     sources, notes = _sources(raw_root, dataset_dir, None if list_file is None else Path(list_file))
 
     lock = _DatasetLock(dataset_dir)
@@ -774,7 +758,7 @@ def build_dataset(
         lock.share()
         for note in notes:
             progress.message(note)
-        plan = _plan(sources, dataset_dir, recipes, formats, validate, force, n_workers, progress)
+        plan = _plan(sources, dataset_dir, recipes, options, n_workers, progress)
         index_args = {
             "raw_root": str(raw_root.resolve()),
             "list_file": None if list_file is None else str(Path(list_file).resolve()),
@@ -784,7 +768,7 @@ def build_dataset(
                 method=SPLIT_METHOD,
                 lists=dict(LIST_FILES),
             ),
-            "overrides": overrides,
+            "overrides": options.overrides(),
         }
 
         def save(complete: bool) -> DatasetIndex:
@@ -834,9 +818,7 @@ def _plan(
     sources: list[Source],
     dataset_dir: Path,
     recipes: dict[str, Recipe],
-    formats: tuple[str, ...],
-    validate: bool,
-    force: bool,
+    options: JobOptions,
     n_workers: int,
     progress: Progress,
 ) -> _Plan:
@@ -848,7 +830,7 @@ def _plan(
     if len(buildable) > 1:
         progress.message(f"checking {len(buildable)} recordings (hashing their inputs)")
     with ThreadPoolExecutor(max_workers=max(2, n_workers)) as pool:  # hashlib releases the GIL
-        found = pool.map(_inspect, buildable)
+        found = pool.map(lambda s: _inspect(s, options.layout), buildable)
         inspected = dict(zip([s.path for s in buildable], found, strict=True))
     first_with: dict[str, Source] = {}
     folders = [p.name for p in dataset_dir.iterdir() if p.is_dir()]
@@ -886,15 +868,16 @@ def _plan(
         recipe = recipes[layout]
         plan.recipes[layout] = recipe
         settings = PipelineSettings(
+            layout=layout,
             recipe=recipe.name,
             recipe_sha256=recipe.sha256(),
             resample=recipe.resample,
-            formats=list(formats),
-            validated=validate,
+            formats=list(options.formats),
+            validated=options.validation,
         )
         fp = fingerprint(s.name, digest.sha256, settings, __version__)
         base = base.model_copy(update={"layout": layout, "settings": settings, "fingerprint": fp})
-        stamp = None if force else up_to_date(dataset_dir, s.name, fp, folders)
+        stamp = None if options.force else up_to_date(dataset_dir, s.name, fp, folders)
         if stamp is not None:
             _remove_stale(dataset_dir, s.name, stamp.segments)  # repairs a killed cleanup
             plan.entries[s.path] = stamp.entry.model_copy(
@@ -915,17 +898,22 @@ def _plan(
             )
             continue
         plan.entries[s.path] = base
-        plan.tasks.append(
-            _Task(s, str(dataset_dir), layout, recipe, formats, validate, force, base)
-        )
+        task_options = options.model_copy(update={"layout": layout, "recipe": recipe})
+        plan.tasks.append(_Task(s, str(dataset_dir), task_options, base))
     return plan
 
 
-def _inspect(source: Source) -> tuple[InputDigest | None, str | None, str | None]:
-    """Input digest and layout of a dump, or why it cannot be built (never raises for bad data)."""
+def _inspect(
+    source: Source, layout: str = "auto"
+) -> tuple[InputDigest | None, str | None, str | None]:
+    """Input digest and layout of a dump, or why it cannot be built (never raises for bad data).
+
+    ``layout`` other than ``auto`` is taken as given (``--layout``).
+    """
     try:
         digest = input_digest(source.dump)
-        layout = detect_layout(source.dump).name
+        if layout == "auto":
+            layout = detect_layout(source.dump).name
     except CollectorError as exc:
         return None, None, exc.one_line()
     except OSError as exc:
@@ -979,7 +967,7 @@ def _run_tasks(
                 pool, broken = None, False
                 _remove_leftovers(dataset_dir)  # staging folders of the workers that died
             if pool is None:
-                pool = _new_pool(n_workers, lock_path, threads, plan.tasks[0].validate)
+                pool = _new_pool(n_workers, lock_path, threads, plan.tasks[0].options.validation)
             if not broken and suspects:
                 if not running:  # a suspect runs alone: if its worker dies, it is the culprit
                     if submit(suspects[0], True):

@@ -40,6 +40,7 @@ class SegmentEntry(Strict):
 class PipelineSettings(Strict):
     """What a recording was compiled with (part of its fingerprint, with the tool version)."""
 
+    layout: str = Field(description="Layout the dump was read as (detected, or --layout)")
     recipe: str = Field(description="Recipe name; the full recipe is in DatasetIndex.recipes")
     recipe_sha256: str = Field(description="sha256 of the effective recipe's JSON")
     resample: ResampleSettings = Field(description="Effective resample settings (with overrides)")

@@ -18,6 +18,9 @@ import typer
 from typer._click.exceptions import ClickException, NoArgsIsHelpError
 from typer.core import TyperGroup
 
+from collector.layouts import LAYOUTS
+from collector.writers import DEFAULT_FORMATS
+
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
@@ -63,13 +66,29 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # plain help: metavars like DUMP and HZ, no '<bool>' type column
     context_settings={"help_option_names": ["-h", "--help"]},
 )
+#: ``--layout`` values, from the layout registry.
+LAYOUT_CHOICES = ("auto", *LAYOUTS)
 
 T = TypeVar("T")
 
 Force = Annotated[
     bool, typer.Option("--force", help="Replace an existing output instead of refusing.")
+]
+Dump = Annotated[
+    Path,
+    typer.Argument(metavar="DUMP", help="Raw dump folder (one recording).", show_default=False),
+]
+LayoutOpt = Annotated[
+    str,
+    typer.Option(
+        "--layout",
+        metavar="LAYOUT",
+        help="Input layout, one of: " + ", ".join(LAYOUT_CHOICES) + " (auto: recognised from "
+        "the file names).",
+    ),
 ]
 
 
@@ -118,12 +137,12 @@ def _guard(fn: Callable[[], T]) -> T:
 
 @app.command()
 def ingest(
-    dump: Annotated[Path, typer.Argument(help="Raw dump folder (one recording).")],
-    out: Annotated[Path, typer.Option("-o", "--out", help="Canonical recording folder to write.")],
-    layout: Annotated[
-        str,
-        typer.Option(help="Input layout: auto, arcore-android, tango or ronin-android."),
-    ] = "auto",
+    dump: Dump,
+    out: Annotated[
+        Path,
+        typer.Option("-o", "--out", metavar="REC", help="Canonical recording folder to write."),
+    ],
+    layout: LayoutOpt = "auto",
     force: Force = False,
 ) -> None:
     """Parse a raw phone dump into a canonical recording (Parquet per stream + manifest.json).
@@ -139,40 +158,74 @@ def ingest(
 
 @app.command()
 def simulate(
-    out: Annotated[Path, typer.Argument(help="Folder to write the simulated raw dump into.")],
-    minutes: Annotated[float, typer.Option(help="Length of the walk in minutes.", min=0.2)] = 3.0,
-    layout: Annotated[str, typer.Option(help="arcore-android or tango.")] = "arcore-android",
-    seed: Annotated[int, typer.Option(help="Random seed; the same seed gives the same bytes.")] = 0,
+    out: Annotated[
+        Path, typer.Argument(metavar="OUT", help="Folder to write the simulated raw dump into.")
+    ],
+    minutes: Annotated[
+        float, typer.Option(metavar="M", help="Length of the walk in minutes.", min=0.2)
+    ] = 3.0,
+    layout: Annotated[
+        str,
+        typer.Option(
+            metavar="LAYOUT",
+            help="Recorder to imitate: arcore-android or tango (the simulated ones).",
+        ),
+    ] = "arcore-android",
+    seed: Annotated[
+        int, typer.Option(metavar="S", help="Random seed; the same seed gives the same bytes.")
+    ] = 0,
     pose_hz: Annotated[
-        float, typer.Option("--pose-hz", help="ARCore pose rate (30 or 60); Tango uses ~200.")
+        float,
+        typer.Option(
+            "--pose-hz", metavar="HZ", help="ARCore pose rate (30 or 60); Tango uses ~200."
+        ),
     ] = 30.0,
     time_offset_ms: Annotated[
         float | None,
         typer.Option(
             "--time-offset-ms",
-            help="Pose clock minus IMU clock, ms (default: the simulator's non-zero default).",
+            metavar="MS",
+            help="Pose clock minus IMU clock, ms (default: +23 ms, the simulator's default, so "
+            "that the offset estimate has something to find).",
         ),
     ] = None,
     gap_s: Annotated[
-        float, typer.Option("--gap-s", help="Length of one tracking gap in the poses, s.", min=0)
+        float,
+        typer.Option(
+            "--gap-s", metavar="S", help="Length of one tracking gap in the poses, s.", min=0
+        ),
     ] = 0.0,
     imu_hz: Annotated[
         float | None,
         typer.Option(
             "--imu-hz",
-            help="Accelerometer and gyroscope rate, Hz (default: the layout recipe's rate).",
+            metavar="HZ",
+            help="Accelerometer and gyroscope rate, Hz (default: the layout recipe's rate, 500 "
+            "for arcore-android, 200 for tango).",
             min=50,
         ),
     ] = None,
     motion: Annotated[
-        str, typer.Option(help="walk, slow (slow turns, a steady hand) or still (never moves).")
+        str,
+        typer.Option(
+            metavar="MOTION",
+            help="walk, slow (slow turns, a steady hand) or still (never moves).",
+        ),
     ] = "walk",
     clock_drift_ms_per_min: Annotated[
-        float, typer.Option("--clock-drift-ms-per-min", help="Pose clock drift, ms per minute.")
+        float,
+        typer.Option(
+            "--clock-drift-ms-per-min", metavar="MS", help="Pose clock drift, ms per minute."
+        ),
     ] = 0.0,
     acce_bias: Annotated[
         float | None,
-        typer.Option("--acce-bias", help="Accelerometer bias per axis, m/s^2 (random signs)."),
+        typer.Option(
+            "--acce-bias",
+            metavar="M_S2",
+            help="Accelerometer bias per axis, m/s^2, random signs (default: 0.05 to 0.1, "
+            "drawn from the seed).",
+        ),
     ] = None,
     force: Force = False,
 ) -> None:
@@ -211,50 +264,99 @@ def simulate(
     )
 
 
-# --- resample / run (sync stage) ---------------------------------------------------------------
+# --- resample / run / build: the options of one job (collector.options.JobOptions) --------------
 
 SyncHz = Annotated[
     float | None,
-    typer.Option("--hz", help="Output grid rate in Hz (default: the recipe's, 200)."),
+    typer.Option(
+        "--hz",
+        metavar="HZ",
+        help="Output grid rate, Hz (default: the recipe's, 200; accepted: 1 to 1000 and at most "
+        "4x the IMU rate).",
+    ),
 ]
 SyncOffset = Annotated[
     float | None,
     typer.Option(
         "--time-offset",
+        metavar="S",
         help="Known clock offset in seconds, pose clock minus IMU clock (positive when pose "
         "stamps run ahead); skips the estimate. Default: estimated from the data.",
     ),
 ]
 SyncSkipFront = Annotated[
     float | None,
-    typer.Option("--skip-front", help="Seconds trimmed at the start of each segment."),
+    typer.Option(
+        "--skip-front",
+        metavar="S",
+        help="Seconds trimmed at the start of each segment (default: the recipe's, 0).",
+    ),
 ]
 SyncSkipEnd = Annotated[
     float | None,
-    typer.Option("--skip-end", help="Seconds trimmed at the end of each segment."),
+    typer.Option(
+        "--skip-end",
+        metavar="S",
+        help="Seconds trimmed at the end of each segment (default: the recipe's, 0).",
+    ),
 ]
 SyncRecipe = Annotated[
     Path | None,
-    typer.Option("--recipe", help="Pipeline recipe TOML (default: pipelines/<layout>.toml)."),
+    typer.Option(
+        "--recipe",
+        metavar="FILE",
+        help="Pipeline recipe TOML (default: the shipped recipe of the layout, "
+        "pipelines/<layout>.toml).",
+    ),
+]
+SyncFormats = Annotated[
+    str,
+    typer.Option(
+        "--formats",
+        metavar="LIST",
+        help="Output formats, comma-separated, from the writer registry (ronin: data.hdf5 + "
+        "info.json, parquet: data.parquet, imunet: processed/data.csv).",
+    ),
+]
+SyncNoValidate = Annotated[
+    bool,
+    typer.Option("--no-validate", help="Do not run 'collector validate' on each folder."),
 ]
 SyncOut = Annotated[
     Path,
     typer.Option(
-        "-o", "--out", help="Dataset folder; each recording becomes DATASET/<name>[_s<k>]/."
+        "-o",
+        "--out",
+        metavar="DATASET",
+        help="Dataset folder; each recording becomes DATASET/<name>[_s<k>]/.",
     ),
 ]
+DEFAULT_FORMATS_TEXT = ",".join(DEFAULT_FORMATS)
 
 
-def _sync_recipe(recipe: Path | None) -> Any:
-    from collector.recipe import load_recipe
+def _job_options(**values: Any) -> Any:
+    """The :class:`~collector.pipeline.JobOptions` of a command (range-checked: exit 2)."""
+    from collector.options import JobOptions
 
-    return load_recipe(recipe) if recipe is not None else None
+    return JobOptions(**values)
+
+
+def _report_job(job: Any) -> None:
+    """Print the job's summary and each folder's verdict; exit 1 when a check failed."""
+    from collector.validate.report import summary_text
+
+    typer.echo(job.pipeline.summary())
+    for folder, report in job.validated():
+        typer.echo(summary_text(report, folder))
+    if job.verdict == "fail":
+        raise typer.Exit(EXIT_CHECK_FAILED)
 
 
 @app.command()
 def resample(
     recording: Annotated[
-        Path, typer.Argument(help="Ingested recording folder (from 'collector ingest').")
+        Path,
+        typer.Argument(metavar="REC", help="Ingested recording folder (from 'collector ingest')."),
     ],
     out: SyncOut,
     hz: SyncHz = None,
@@ -262,85 +364,62 @@ def resample(
     skip_front: SyncSkipFront = None,
     skip_end: SyncSkipEnd = None,
     recipe: SyncRecipe = None,
+    formats: SyncFormats = DEFAULT_FORMATS_TEXT,
+    no_validate: SyncNoValidate = False,
     force: Force = False,
 ) -> None:
-    """Synchronise and resample an ingested recording into compiled recordings.
+    """Synchronise and resample an ingested recording into compiled recordings, validate them.
 
-    Writes data.hdf5 + info.json (RoNIN), data.parquet, processed/data.csv (IMUNet), sync.json
-    and manifest.json into DATASET/<name>/ (DATASET/<name>_s0/, _s1/, ... when gaps split it).
+    Writes data.hdf5 + info.json (RoNIN), data.parquet, processed/data.csv (IMUNet), sync.json,
+    manifest.json and the report into DATASET/<name>/ (DATASET/<name>_s0/, _s1/, ... when gaps
+    split it). Exit code 1 when a check failed.
 
     Example: collector resample recordings/walk1 -o dataset --hz 200
     """
-    from collector.pipeline import resample_recording
+    from collector.pipeline import run_job
 
-    result = _guard(
-        lambda: resample_recording(
-            recording,
-            out,
-            recipe=_sync_recipe(recipe),
-            hz=hz,
-            time_offset_s=time_offset,
-            skip_front_s=skip_front,
-            skip_end_s=skip_end,
-            force=force,
-        )
-    )
-    typer.echo(result.summary())
+    def job() -> Any:
+        options = _job_options(
+            recipe=recipe, hz=hz, time_offset_s=time_offset, skip_front_s=skip_front,
+            skip_end_s=skip_end, formats=formats, validation=not no_validate, force=force,
+        )  # fmt: skip
+        return run_job(recording, out, options, ingested=True)
+
+    _report_job(_guard(job))
 
 
 @app.command()
 def run(
-    dump: Annotated[Path, typer.Argument(help="Raw dump folder (one recording).")],
+    dump: Dump,
     out: SyncOut,
-    layout: Annotated[
-        str, typer.Option(help="Input layout: auto, arcore-android, tango or ronin-android.")
-    ] = "auto",
+    layout: LayoutOpt = "auto",
     hz: SyncHz = None,
     time_offset: SyncOffset = None,
     skip_front: SyncSkipFront = None,
     skip_end: SyncSkipEnd = None,
     recipe: SyncRecipe = None,
+    formats: SyncFormats = DEFAULT_FORMATS_TEXT,
+    no_validate: SyncNoValidate = False,
     force: Force = False,
 ) -> None:
-    """Ingest, synchronise, resample and write a raw dump in one go (the main job).
+    """Ingest, synchronise, resample, write and validate a raw dump in one go (the main job).
+
+    Exit code 1 when a check failed (the checks use the effective recipe: --hz 100 is judged
+    against 100 Hz).
 
     Example: collector run phone_dump/20240829041605 -o dataset
     """
-    from collector.pipeline import run_pipeline
-    from collector.validate.api import validate_outputs
-    from collector.validate.report import summary_text
+    from collector.pipeline import run_job
 
-    chosen = _guard(lambda: _sync_recipe(recipe))
-    histograms: dict[str, Any] = {}
+    def job() -> Any:
+        options = _job_options(
+            layout=layout, recipe=recipe, hz=hz, time_offset_s=time_offset,
+            skip_front_s=skip_front, skip_end_s=skip_end, formats=formats,
+            validation=not no_validate, force=force,
+        )  # fmt: skip
+        return run_job(dump, out, options)
 
-    def keep_histograms(rec: Any) -> None:  # the raw stamps are gone once compiled
-        from collector.recipe import default_recipe
-        from collector.validate.checks import interval_histograms
-
-        used = chosen or default_recipe(rec.manifest.layout)
-        stamps = {name: s.t_ns for name, s in rec.streams.items()}
-        histograms.update(interval_histograms(stamps, used.rates, used.checks))
-
-    result = _guard(
-        lambda: run_pipeline(
-            dump,
-            out,
-            layout=layout,
-            recipe=chosen,
-            hz=hz,
-            time_offset_s=time_offset,
-            skip_front_s=skip_front,
-            skip_end_s=skip_end,
-            force=force,
-            inspect=keep_histograms,
-        )
-    )
-    typer.echo(result.summary())
-    reports = _guard(lambda: validate_outputs(result.outputs, chosen, histograms))
-    for folder, report in zip(result.outputs, reports, strict=True):
-        typer.echo(summary_text(report, Path(folder)))
-    if any(r.status == "fail" for r in reports):
-        raise typer.Exit(EXIT_CHECK_FAILED)
+    _report_job(_guard(job))
 
 
 @app.command()
@@ -348,8 +427,9 @@ def validate(
     path: Annotated[
         Path,
         typer.Argument(
+            metavar="PATH",
             help="Raw dump, ingested recording, compiled recording, or a dataset folder of "
-            "compiled recordings."
+            "compiled recordings.",
         ),
     ],
     out: Annotated[
@@ -366,8 +446,9 @@ def validate(
         Path | None,
         typer.Option(
             "--recipe",
-            help="Recipe TOML whose check thresholds and nominal rates apply (default: "
-            "pipelines/<layout>.toml).",
+            metavar="FILE",
+            help="Recipe TOML whose check thresholds and nominal rates apply (default: the "
+            "shipped recipe of the layout, pipelines/<layout>.toml).",
         ),
     ] = None,
     force: Annotated[
@@ -404,8 +485,9 @@ def build(
     raw_root: Annotated[
         Path,
         typer.Argument(
+            metavar="RAW_ROOT",
             help="Folder searched (at any depth) for raw dumps; with --list, the folder the "
-            "listed names are relative to."
+            "listed names are relative to.",
         ),
     ],
     out: Annotated[
@@ -413,14 +495,16 @@ def build(
         typer.Option(
             "-o",
             "--out",
-            metavar="DATASET_DIR",
+            metavar="DATASET",
             help="Dataset folder: <name>/ or <name>_s<k>/ per recording, dataset.json, "
             "list_train.txt, list_val.txt, list_test.txt, dataset_summary.txt.",
         ),
     ],
     workers: Annotated[
         int | None,
-        typer.Option("--workers", min=1, help="Worker processes (default: the usable cores)."),
+        typer.Option(
+            "--workers", metavar="N", min=1, help="Worker processes (default: the usable cores)."
+        ),
     ] = None,
     list_file: Annotated[
         Path | None,
@@ -435,6 +519,7 @@ def build(
         str,
         typer.Option(
             "--split",
+            metavar="F,F,F",
             help="Train,val,test fractions; drawn per source recording, so the segments of one "
             "walk never land in two splits.",
         ),
@@ -442,16 +527,19 @@ def build(
     seed: Annotated[
         int,
         typer.Option(
-            "--seed", help="Seed of the split draw; adding recordings never moves existing ones."
+            "--seed",
+            metavar="S",
+            help="Seed of the split draw; adding recordings never moves existing ones.",
         ),
     ] = 0,
+    layout: LayoutOpt = "auto",
     hz: SyncHz = None,
+    time_offset: SyncOffset = None,
     skip_front: SyncSkipFront = None,
     skip_end: SyncSkipEnd = None,
-    no_validate: Annotated[
-        bool,
-        typer.Option("--no-validate", help="Do not run 'collector validate' on each folder."),
-    ] = False,
+    recipe: SyncRecipe = None,
+    formats: SyncFormats = DEFAULT_FORMATS_TEXT,
+    no_validate: SyncNoValidate = False,
     force: Annotated[
         bool, typer.Option("--force", help="Rebuild every recording, also those up to date.")
     ] = False,
@@ -465,7 +553,9 @@ def build(
     Resumable: recordings whose outputs are up to date (same input content, settings and tool
     version) are skipped; a killed build resumes where it stopped. A bad recording is recorded
     in dataset.json with its reason and the others still build. Exit code 0 when every
-    recording compiled (and none failed validation), 1 otherwise, 2 for bad arguments.
+    recording compiled (and none failed validation), 1 otherwise, 2 for bad arguments. The
+    job options (--layout, --recipe, --hz, ...) are those of 'collector run', for every
+    recording.
 
     Examples: collector build raw/ -o dataset --workers 4 ;
     collector build raw/ -o dataset --list lists/all.txt --split 0.7,0.15,0.15 --seed 1
@@ -474,10 +564,15 @@ def build(
     from collector.progress import make_progress
 
     def run() -> Any:
+        options = _job_options(
+            layout=layout, recipe=recipe, hz=hz, time_offset_s=time_offset,
+            skip_front_s=skip_front, skip_end_s=skip_end, formats=formats,
+            validation=not no_validate, force=force,
+        )  # fmt: skip
         return build_dataset(
-            raw_root, out, workers=workers, list_file=list_file, split=parse_split(split),
-            seed=seed, force=force, hz=hz, skip_front_s=skip_front, skip_end_s=skip_end,
-            validate=not no_validate, progress=make_progress(sys.stderr, quiet=quiet),
+            raw_root, out, options, workers=workers, list_file=list_file,
+            split=parse_split(split), seed=seed,
+            progress=make_progress(sys.stderr, quiet=quiet),
         )  # fmt: skip
 
     try:

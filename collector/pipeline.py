@@ -1,12 +1,18 @@
 """The main jobs: ``collector run`` (dump to dataset) and ``collector resample`` (recording).
 
-Both are pure functions of their arguments returning a picklable :class:`PipelineResult`, so a
-dataset builder can call :func:`run_pipeline` from worker processes. Outputs go to
-``DATASET_DIR/<name>/`` (or ``<name>_s0/``, ``<name>_s1/``, ... when gaps split the recording),
-each holding ``data.hdf5``, ``info.json``, ``data.parquet``, ``processed/data.csv``,
-``sync.json`` and a copy of the ingest ``manifest.json``. Every folder is built under a temporary
-name and renamed into place only when all segments are complete; existing outputs of the same
-recording are refused without ``force`` (checked before any work) and replaced with it.
+One options model, :class:`~collector.options.JobOptions`, carries every setting of a job
+(layout, recipe, grid rate, clock offset, trims, formats, validation, force); ``run``,
+``resample`` and ``build`` take the same one, and it range-checks every value before any work.
+:func:`run_job` is the whole job (ingest or load, compile, write, validate against the
+*effective* recipe); the CLI and ``collector build`` both call it. :func:`run_pipeline` and
+:func:`resample_recording` are its compile-and-write halves: pure functions of their arguments
+returning a picklable :class:`PipelineResult` (with the effective recipe), callable from worker
+processes. Outputs go to ``DATASET_DIR/<name>/`` (or ``<name>_s0/``, ``<name>_s1/``, ... when
+gaps split the recording), each holding ``data.hdf5``, ``info.json``, ``data.parquet``,
+``processed/data.csv``, ``sync.json`` and a copy of the ingest ``manifest.json``. Every folder is
+built under a temporary name and renamed into place only when all segments are complete;
+existing outputs of the same recording are refused without ``force`` (checked before any work)
+and replaced with it.
 """
 
 from __future__ import annotations
@@ -19,24 +25,23 @@ from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pyarrow as pa
-from pydantic import ValidationError
 
 from collector.errors import UsageError
 from collector.fsutil import atomic_dir, check_not_input
-from collector.recipe import Recipe, ResampleSettings, default_recipe
+from collector.models import Manifest
+from collector.options import MAX_UPSAMPLE, JobOptions
+from collector.recipe import Recipe
 from collector.recording import Recording
 from collector.sync.compile import CompiledRecording, compile_recording
 from collector.writers import DEFAULT_FORMATS
 from collector.writers.info import INFO_NAME
 
-SYNC_FLAGS = {
-    "hz": "--hz",
-    "time_offset_s": "--time-offset",
-    "skip_front_s": "--skip-front",
-    "skip_end_s": "--skip-end",
-}
+if TYPE_CHECKING:
+    from collector.validate.checks import IntervalHistogram
+    from collector.validate.models import Report
 
 
 @dataclass(frozen=True)
@@ -58,6 +63,7 @@ class PipelineResult:
     time_offset_reliable: bool
     formats: tuple[str, ...]
     warnings: tuple[str, ...]  # ingest warnings, then sync notices
+    recipe: Recipe  # the effective recipe: shipped or --recipe, with the overrides applied
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -89,15 +95,8 @@ class PipelineResult:
 def run_pipeline(
     dump: Path,
     dataset_dir: Path,
+    options: JobOptions | None = None,
     *,
-    layout: str = "auto",
-    recipe: Recipe | None = None,
-    hz: float | None = None,
-    time_offset_s: float | None = None,
-    skip_front_s: float | None = None,
-    skip_end_s: float | None = None,
-    formats: Sequence[str] = DEFAULT_FORMATS,
-    force: bool = False,
     inspect: Callable[[Recording], None] | None = None,
 ) -> PipelineResult:
     """Ingest ``dump`` in memory, synchronise and resample it, write every format.
@@ -106,62 +105,99 @@ def run_pipeline(
     """
     from collector.ingest import check_dump_folder, read_dump
 
+    options = options or JobOptions()
     dump = Path(dump)
     check_dump_folder(dump)
     dataset_dir = Path(dataset_dir)
     name = dump.resolve().name
-    writers = _writers(formats)
     _check_not_input(dataset_dir, [dataset_dir / name], dump)
-    _check_outputs(dataset_dir, name, force=force)
+    _check_outputs(dataset_dir, name, force=options.force)
     return _compile_and_write(
-        lambda: read_dump(dump, layout), dump, dataset_dir, recipe, writers, force,
-        inspect=inspect,
-        hz=hz, time_offset_s=time_offset_s, skip_front_s=skip_front_s, skip_end_s=skip_end_s,
-    )  # fmt: skip
+        lambda: read_dump(dump, options.layout), dump, dataset_dir, options, inspect
+    )
 
 
 def resample_recording(
     recording_dir: Path,
     dataset_dir: Path,
+    options: JobOptions | None = None,
     *,
-    recipe: Recipe | None = None,
-    hz: float | None = None,
-    time_offset_s: float | None = None,
-    skip_front_s: float | None = None,
-    skip_end_s: float | None = None,
-    formats: Sequence[str] = DEFAULT_FORMATS,
-    force: bool = False,
+    inspect: Callable[[Recording], None] | None = None,
 ) -> PipelineResult:
     """Synchronise and resample an ingested recording folder, write every format."""
     from collector.recording import load_recording
 
+    options = options or JobOptions()
     recording_dir = Path(recording_dir)
     manifest = load_recording(recording_dir, streams=()).manifest  # validates the folder
     dataset_dir = Path(dataset_dir)
-    writers = _writers(formats)
     _check_not_input(dataset_dir, [dataset_dir / manifest.name], recording_dir)
-    _check_outputs(dataset_dir, manifest.name, force=force)
+    _check_outputs(dataset_dir, manifest.name, force=options.force)
     return _compile_and_write(
-        lambda: load_recording(recording_dir), recording_dir, dataset_dir, recipe, writers, force,
-        hz=hz, time_offset_s=time_offset_s, skip_front_s=skip_front_s, skip_end_s=skip_end_s,
-    )  # fmt: skip
+        lambda: load_recording(recording_dir), recording_dir, dataset_dir, options, inspect
+    )
 
 
-def with_overrides(recipe: Recipe, **overrides: float | None) -> Recipe:
-    """``recipe`` with the given resample settings replaced (``None`` keeps the recipe's)."""
-    given = {k: v for k, v in overrides.items() if v is not None}
-    if not given:
-        return recipe
-    try:
-        settings = ResampleSettings.model_validate({**recipe.resample.model_dump(), **given})
-    except ValidationError as exc:
-        first = exc.errors()[0]
-        key = str(first["loc"][0])
-        raise UsageError(
-            f"{SYNC_FLAGS.get(key, key)} {given.get(key)!r}: {first['msg']}",
-            hint=f"check {SYNC_FLAGS.get(key, key)}",
-        ) from None
-    return recipe.model_copy(update={"resample": settings})
+@dataclass(frozen=True)
+class JobResult:
+    """A whole job: what was compiled, and the report of each folder (when validated)."""
+
+    pipeline: PipelineResult
+    outputs: tuple[Path, ...]  # where the folders are now (after ``place``)
+    reports: tuple[Report, ...] = ()
+
+    @property
+    def recipe(self) -> Recipe:
+        return self.pipeline.recipe
+
+    def validated(self) -> list[tuple[Path, Report]]:
+        """(folder, its report) for each folder; empty when the job did not validate."""
+        return list(zip(self.outputs, self.reports, strict=bool(self.reports)))
+
+    @property
+    def verdict(self) -> str | None:
+        """``fail`` / ``warn`` / ``pass``, the worst of the reports; ``None`` if not validated."""
+        statuses = {r.status for r in self.reports}
+        for status in ("fail", "warn", "pass"):
+            if status in statuses:
+                return status
+        return None
+
+
+def run_job(
+    source: Path,
+    dataset_dir: Path,
+    options: JobOptions | None = None,
+    *,
+    ingested: bool = False,
+    place: Callable[[PipelineResult], Sequence[Path]] | None = None,
+) -> JobResult:
+    """The whole job: compile ``source`` (a raw dump, or an ingested recording when
+    ``ingested``) into ``dataset_dir``, then validate each folder against the effective recipe.
+
+    ``place`` moves the written folders to their final place before validation (the dataset
+    builder compiles into a staging folder) and returns where they are.
+    """
+    options = options or JobOptions()
+    compile_ = resample_recording if ingested else run_pipeline
+    histograms: dict[str, IntervalHistogram] = {}
+
+    def keep_histograms(rec: Recording) -> None:  # the raw stamps are gone once compiled
+        from collector.validate.checks import interval_histograms
+
+        used = options.effective_recipe(rec.manifest.layout)
+        stamps = {name: s.t_ns for name, s in rec.streams.items()}
+        histograms.update(interval_histograms(stamps, used.rates, used.checks))
+
+    inspect = keep_histograms if options.validation else None
+    result = compile_(source, dataset_dir, options, inspect=inspect)
+    outputs = tuple(place(result) if place else map(Path, result.outputs))
+    if not options.validation:
+        return JobResult(result, outputs)
+    from collector.validate.api import validate_outputs
+
+    reports = validate_outputs(outputs, result.recipe, histograms)
+    return JobResult(result, outputs, tuple(reports))
 
 
 def write_compiled(
@@ -211,23 +247,21 @@ def _compile_and_write(
     load: Callable[[], Recording],
     source: Path,
     dataset_dir: Path,
-    recipe: Recipe | None,
-    writers: list,
-    force: bool,
-    *,
+    options: JobOptions,
     inspect: Callable[[Recording], None] | None = None,
-    **overrides: float | None,
 ) -> PipelineResult:
+    writers = _writers(options.formats)
     rec = load()
     if inspect is not None:
         inspect(rec)
     pa.default_memory_pool().release_unused()  # the parser's buffers, before the next peak
     manifest = rec.manifest
-    recipe = with_overrides(recipe or default_recipe(manifest.layout), **overrides)
+    recipe = options.effective_recipe(manifest.layout)
+    _check_grid(manifest, recipe, overridden="hz" in options.overrides())
     compiled = compile_recording(rec, recipe)
     del rec  # the raw streams are no longer needed: lower the writers' peak memory
     formats = tuple(w.name for w in writers)
-    outputs = write_compiled(compiled, dataset_dir, formats, force=force, protect=source)
+    outputs = write_compiled(compiled, dataset_dir, formats, force=options.force, protect=source)
     sync = compiled.sync
     return PipelineResult(
         recording=manifest.name,
@@ -245,14 +279,32 @@ def _compile_and_write(
         time_offset_reliable=sync.time_offset_reliable,
         formats=formats,
         warnings=tuple(manifest.warnings) + tuple(compiled.notices),
+        recipe=recipe,
     )
+
+
+def _check_grid(manifest: Manifest, recipe: Recipe, *, overridden: bool) -> None:
+    """Refuse a grid much denser than the IMU: its arrays would dwarf the input (--hz 1e5)."""
+    rates = [manifest.streams[n].rate_hz for n in ("acce", "gyro") if n in manifest.streams]
+    if not rates:
+        return  # ingest or compile says what is missing
+    limit = MAX_UPSAMPLE * max(rates)
+    hz = recipe.resample.hz
+    if hz > limit:
+        flag = "--hz" if overridden else f"recipe {recipe.name} resample.hz"
+        raise UsageError(
+            f"{flag} {hz:g}: the grid would be {hz / max(rates):.1f}x denser than the IMU "
+            f"({max(rates):.0f} Hz) of {manifest.name} (accepted: up to {limit:.0f} Hz, "
+            f"{MAX_UPSAMPLE:g}x the IMU rate)",
+            hint="choose a lower --hz",
+        )
 
 
 def _writers(formats: Sequence[str]) -> list:
     from collector.writers.base import get_writer
 
     if not formats:
-        raise UsageError("no output format given", hint="pass at least one --format")
+        raise UsageError("no output format given", hint="pass at least one --formats")
     return [get_writer(name) for name in dict.fromkeys(formats)]
 
 
@@ -311,9 +363,11 @@ def _refuse(existing: list[Path]) -> None:
 
 __all__ = [
     "INFO_NAME",
+    "JobOptions",
+    "JobResult",
     "PipelineResult",
     "resample_recording",
+    "run_job",
     "run_pipeline",
-    "with_overrides",
     "write_compiled",
 ]

@@ -42,7 +42,7 @@ from collector.build_models import (
 from collector.cli import app
 from collector.errors import UsageError
 from collector.fsutil import TMP_PREFIX
-from collector.recipe import default_recipe
+from collector.options import JobOptions
 from collector.simulate import simulate
 from tests.conftest import REAL_NS, REAL_ROOT, make_dump, real_recording
 
@@ -401,9 +401,8 @@ def test_a_bug_in_one_recording_is_recorded_with_its_traceback(tmp_path, monkeyp
     ds.mkdir()
     base = RecordingEntry(name="rec", path="rec", source=str(dump), status="pending",
                           fingerprint="f" * 64)  # fmt: skip
-    recipe = default_recipe("arcore-android")
-    task = _Task(Source("rec", "rec", dump), str(ds), "arcore-android", recipe, ("ronin",),
-                 False, False, base)  # fmt: skip
+    options = JobOptions(layout="arcore-android", formats=("ronin",), validation=False)
+    task = _Task(Source("rec", "rec", dump), str(ds), options, base)
     outcome = build_recording(task)
     assert outcome.entry.status == "failed"
     assert outcome.entry.error_type == "RuntimeError"
@@ -479,7 +478,9 @@ def test_an_unreadable_dump_fails_alone(tmp_path: Path, monkeypatch) -> None:
         return real_digest(dump)
 
     monkeypatch.setattr(build_module, "input_digest", digest)
-    result = build_module.build_dataset(raw, tmp_path / "ds", workers=1, validate=False)
+    result = build_module.build_dataset(
+        raw, tmp_path / "ds", JobOptions(validation=False), workers=1
+    )
     assert result.exit_code == 1
     entries = {e.name: e for e in result.entries}
     assert entries["fine"].status == "ok"

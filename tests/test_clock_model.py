@@ -22,6 +22,7 @@ from collector.build_models import RecordingEntry
 from collector.cli import app
 from collector.errors import SyncError
 from collector.ingest import read_dump
+from collector.options import JobOptions
 from collector.pipeline import PipelineResult, run_pipeline
 from collector.recipe import default_recipe
 from collector.recording import Stream
@@ -145,7 +146,7 @@ def test_a_phone_that_never_moves_is_refused_loudly(tmp_path: Path) -> None:
 
 
 def test_override_is_recorded_with_the_datas_estimate(walks: dict[str, Walk], tmp_path) -> None:
-    result = run_pipeline(walks["slow"].dump, tmp_path / "ds", time_offset_s=0.15)
+    result = run_pipeline(walks["slow"].dump, tmp_path / "ds", JobOptions(time_offset_s=0.15))
     sync = SyncDiagnostics.load(Path(result.outputs[0]))
     assert sync.time_offset_method == "override" and sync.time_offset_confidence == 0.0
     assert sync.time_offset_estimate_s == pytest.approx(0.150, abs=OFFSET_TOLERANCE_S)

@@ -19,6 +19,7 @@ from collector.cli import app
 from collector.errors import SyncError, UsageError
 from collector.ingest import ingest
 from collector.models import Manifest
+from collector.options import JobOptions
 from collector.pipeline import PipelineResult, resample_recording, run_pipeline
 from collector.simulate import simulate
 from collector.sync.models import SyncDiagnostics
@@ -153,14 +154,14 @@ def test_existing_output_is_refused_before_any_work(dump: Path, tmp_path: Path) 
     (ds / "walk" / "mine.txt").write_text("keep")
     for force in (False, True):  # not ours: --force does not replace it either
         with pytest.raises(UsageError, match="not written by collector"):
-            run_pipeline(dump, ds, force=force)
+            run_pipeline(dump, ds, JobOptions(force=force))
     assert (ds / "walk" / "mine.txt").read_text() == "keep"
     shutil.rmtree(ds / "walk")
     run_pipeline(dump, ds)
     with pytest.raises(UsageError, match="already exists"):
         run_pipeline(dump, ds)
     (ds / "walk" / "stale.txt").write_text("left by an earlier run")
-    run_pipeline(dump, ds, force=True)
+    run_pipeline(dump, ds, JobOptions(force=True))
     assert files_in(ds / "walk") == OUTPUT_FILES
 
 
@@ -174,7 +175,7 @@ def test_force_removes_stale_segments_of_the_same_recording_only(
     (ds / "walk_s2").mkdir()  # no info.json: not known to be ours, left alone
     with pytest.raises(UsageError, match="walk_s0, walk_s1"):
         run_pipeline(dump, ds)
-    run_pipeline(dump, ds, force=True)
+    run_pipeline(dump, ds, JobOptions(force=True))
     assert sorted(p.name for p in ds.iterdir()) == ["walk", "walk_s2", "walk_s7"]
 
 
@@ -184,13 +185,13 @@ def test_output_never_replaces_or_enters_the_input(dump: Path, tmp_path: Path) -
     before = tree_digest(copy)
     for out in (copy.parent, copy, copy / "dataset"):  # dataset/walk would be the dump itself
         with pytest.raises(UsageError, match="input"):
-            run_pipeline(copy, out, force=True)
+            run_pipeline(copy, out, JobOptions(force=True))
     assert_one_line_error(cli(["run", copy, "-o", copy.parent, "--force"]), "input")
     assert tree_digest(copy) == before
 
 
 def test_time_offset_override_is_used_and_recorded(dump: Path, tmp_path: Path) -> None:
-    result = run_pipeline(dump, tmp_path / "ds", time_offset_s=-0.02)
+    result = run_pipeline(dump, tmp_path / "ds", JobOptions(time_offset_s=-0.02))
     info = json.loads((Path(result.outputs[0]) / "info.json").read_text())
     assert info["imu_time_offset"] == pytest.approx(-0.02)
     assert info["imu_time_offset_method"] == "override"
@@ -201,7 +202,7 @@ def test_time_offset_override_is_used_and_recorded(dump: Path, tmp_path: Path) -
 
 def test_rate_and_trims(dump: Path, tmp_path: Path) -> None:
     plain = run_pipeline(dump, tmp_path / "a")
-    other = run_pipeline(dump, tmp_path / "b", hz=100, skip_front_s=2.0, skip_end_s=3.0)
+    other = run_pipeline(dump, tmp_path / "b", JobOptions(hz=100, skip_front_s=2.0, skip_end_s=3.0))
     with h5py.File(Path(other.outputs[0]) / "data.hdf5") as f:
         np.testing.assert_allclose(np.diff(f["synced/time"]), 0.01, atol=1e-12)
     assert plain.rows / 200 - other.rows / 100 == pytest.approx(5.0, abs=0.02)

@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 
 from collector import quat
+from collector.options import JobOptions
 from collector.pipeline import PipelineResult, run_pipeline
 from collector.simulate import SimulationTruth, load_truth_table, simulate
 from collector.sync.models import SyncDiagnostics
@@ -62,7 +63,7 @@ def _case(root: Path, name: str, *, layout: str = "arcore-android", drop=(), **s
         for p in dump.glob("*.txt"):
             if p.name not in drop:
                 (source / p.name).symlink_to(p)
-    result = run_pipeline(source, root / "dataset", layout=layout)
+    result = run_pipeline(source, root / "dataset", JobOptions(layout=layout))
     return Case(name, dump, truth, load_truth_table(dump), result)
 
 

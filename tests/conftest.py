@@ -1,24 +1,61 @@
-"""Shared fixtures: the real recordings (skipped when absent) and crafted raw dumps."""
+"""Shared fixtures: the real recordings (skipped when absent) and crafted raw dumps; the tiers.
+
+Two tiers: ``python -m pytest -m unit`` runs the fast unit tests (one function or module each,
+no whole pipeline; under 30 s), ``-m e2e`` the end-to-end rest; plain ``python -m pytest`` runs
+both. Modules listed in :data:`UNIT_MODULES` are unit tests whole; other modules mark single
+tests ``@pytest.mark.unit``; everything else is marked ``e2e`` here.
+
+The shared real recordings are found at ``$COLLECTOR_REAL_DATA`` (the folder holding
+``real/arcore-android/``), by default ``../shared/data`` beside the checkout.
+"""
 
 from __future__ import annotations
 
 import hashlib
+import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-REAL_ROOT = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "arcore-android"
+REAL_DATA = Path(
+    os.environ.get("COLLECTOR_REAL_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data"
+)
+REAL_ROOT = REAL_DATA / "real" / "arcore-android"
 REAL_NS = "20240829041605"  # boot-clock nanoseconds
 REAL_MS = "20240829_225513"  # epoch milliseconds
 HEADER = "# Created at 1724919365238\n"
 
 
+#: Test modules that are unit tests as a whole.
+UNIT_MODULES = {
+    "test_cli",
+    "test_ingest",
+    "test_recipes",
+    "test_schemas",
+    "test_sync_clock",
+    "test_sync_resample",
+    "test_textparse",
+    "test_writers",
+}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if item.module is not None and item.module.__name__.rpartition(".")[2] in UNIT_MODULES:
+            item.add_marker(pytest.mark.unit)
+        if item.get_closest_marker("unit") is None:
+            item.add_marker(pytest.mark.e2e)
+
+
 def real_recording(name: str) -> Path:
     path = REAL_ROOT / name
     if not path.is_dir():
-        pytest.skip(f"shared real recording {name} not present at {path}")
+        pytest.skip(
+            f"shared real recording {name} not present at {path} (set COLLECTOR_REAL_DATA to the "
+            "folder holding real/arcore-android/)"
+        )
     return path
 
 

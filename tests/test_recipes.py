@@ -12,7 +12,6 @@ from collector.layouts import LAYOUTS
 from collector.recipe import default_recipe, load_recipe, packaged_recipes
 
 REPO_PIPELINES = Path(__file__).resolve().parents[1] / "pipelines"
-pytestmark = pytest.mark.unit
 MINIMAL = 'name = "x"\nlayout = "tango"\n[rates]\nacce = 200.0\ngyro = 200.0\n'
 
 

@@ -12,7 +12,6 @@ from collector.errors import UsageError
 from collector.schemas import packaged, registry, render
 
 REPO_SCHEMAS = Path(__file__).resolve().parents[1] / "schemas"
-pytestmark = pytest.mark.unit
 
 
 @pytest.mark.parametrize("name", sorted(registry()))

@@ -510,7 +510,7 @@ def load_compiled(folder: Path) -> Compiled:
                 raise ValidationError(
                     "data.hdf5 has no synced/time",
                     path=folder / DATA_H5,
-                    expected="a RoNIN compiled recording (FORMATS.md section 3)",
+                    expected="a RoNIN compiled recording (see docs/outputs.md)",
                 )
             time_s = np.asarray(f["synced/time"][()], dtype=np.float64).ravel()
             n = len(time_s)

@@ -140,8 +140,8 @@ def gyro_integration_error(
 #: Both sides are low-passed by a Gaussian of this standard deviation (s): it removes the gait
 #: (2 Hz is attenuated 150-fold) and the noise that double differentiation of positions brings.
 ACCE_LOWPASS_S = 0.25
-#: The least squares uses one filtered sample every this many seconds (the filtered signals are
-#: smooth, and it bounds the work on hour-long recordings).
+#: The least squares uses one filtered sample every this many seconds, the mean of the block
+#: (the filtered signals are smooth, and it bounds the work on hour-long recordings).
 ACCE_FIT_STEP_S = 0.05
 #: Samples within this of a ground-truth jump (faster than the recipe's max_speed_mps) are left
 #: out, like everything within the filter's reach of a segment end.
@@ -203,39 +203,50 @@ def _gravity_angle_deg(world: np.ndarray) -> float:
 def _span_rows(
     span: AcceSpan, max_speed_mps: float, jump_window_s: float
 ) -> tuple[np.ndarray, ...] | None:
-    """Filtered ``(R diag(acce), R, F[a] + g)`` rows of one span, valid samples only."""
+    """Filtered ``(R diag(acce), R, F[a] + g)`` rows of one span, valid samples only.
+
+    ``F`` is a mean over blocks of :data:`ACCE_FIT_STEP_S` followed by the Gaussian on the block
+    series: both linear, applied alike to every term, and ten times cheaper than filtering at
+    the grid rate.
+    """
     from scipy.ndimage import convolve1d, gaussian_filter1d
 
     n = len(span.acce)
-    sigma = ACCE_LOWPASS_S * span.hz
+    stride = max(1, round(ACCE_FIT_STEP_S * span.hz))
+    hz = span.hz / stride
+    m = n // stride
+    sigma = ACCE_LOWPASS_S * hz
     reach = int(np.ceil(4.0 * sigma))  # gaussian_filter1d's default truncation
-    if n <= 2 * reach + 1:
+    if m <= 2 * reach + 1:
         return None
-    valid = np.zeros(n, dtype=bool)
-    valid[reach : n - reach] = True
+    ok = np.ones(n, dtype=bool)
     w = max(1, round(jump_window_s * span.hz))
     speed = np.linalg.norm(span.pos[w:] - span.pos[:-w], axis=1) * span.hz / w
     jumps = np.flatnonzero(speed > max_speed_mps)
     if len(jumps):
-        margin = round(ACCE_JUMP_MARGIN_S * span.hz) + reach
+        margin = round(ACCE_JUMP_MARGIN_S * span.hz) + reach * stride
         hit = np.zeros(n + 1, dtype=np.int64)
         np.add.at(hit, np.clip(jumps - margin, 0, n), 1)
-        np.add.at(hit, np.clip(jumps + margin + 1, 0, n), -1)
-        valid &= np.cumsum(hit[:n]) == 0
-    stride = max(1, round(ACCE_FIT_STEP_S * span.hz))
-    keep = np.flatnonzero(valid)[::stride]
+        np.add.at(hit, np.clip(jumps + margin + w + 1, 0, n), -1)
+        ok &= np.cumsum(hit[:n]) == 0
+    valid = np.asarray(ok[: m * stride].reshape(m, stride).all(axis=1))
+    valid[:reach] = valid[m - reach :] = False
+    keep = np.flatnonzero(valid)
     if not len(keep):
         return None
 
+    def blocks(x: np.ndarray) -> np.ndarray:
+        return x[: m * stride].reshape(m, stride, -1).mean(axis=1)
+
     def lowpass(x: np.ndarray) -> np.ndarray:
-        return gaussian_filter1d(x, sigma, axis=0, mode="nearest")[keep]
+        return gaussian_filter1d(blocks(x), sigma, axis=0, mode="nearest")[keep]
 
     r = quat.to_matrix(span.q_world_imu)  # (N, 3, 3): device vectors into the world
     r_m = lowpass((r * span.acce[:, None, :]).reshape(n, 9)).reshape(-1, 3, 3)
     r_f = lowpass(r.reshape(n, 9)).reshape(-1, 3, 3)
-    pos = span.pos - span.pos.mean(axis=0)
+    pos = blocks(span.pos - span.pos.mean(axis=0))
     acc = convolve1d(pos, _second_derivative_kernel(sigma, reach), axis=0, mode="nearest")
-    return r_m, r_f, acc[keep] * span.hz**2 + GRAVITY_M_S2 * _Z_UP
+    return r_m, r_f, acc[keep] * hz**2 + GRAVITY_M_S2 * _Z_UP
 
 
 def _second_derivative_kernel(sigma: float, reach: int) -> np.ndarray:

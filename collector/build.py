@@ -38,14 +38,14 @@ import re
 import select
 import shutil
 import signal
-import tempfile
 import threading
 import time
 import traceback
 from collections import Counter, deque
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from multiprocessing.context import BaseContext
@@ -75,6 +75,7 @@ from collector.fsutil import (
     replace_dir,
     require_utf8,
     shown,
+    temporary_folder,
     write_text_temporary,
 )
 from collector.layouts import LAYOUTS, detect_layout, looks_like_dump
@@ -570,11 +571,9 @@ def build_recording(task: _Task) -> _Outcome:
     _worker_busy = True
     t0 = time.perf_counter()
     dataset_dir = Path(task.dataset_dir)
-    staging = Path(
-        tempfile.mkdtemp(prefix=f"{TMP_PREFIX}build-{task.source.name}-", dir=dataset_dir)
-    )
     try:
-        entry = _compile_into_place(task, staging)
+        with temporary_folder(dataset_dir, f"{TMP_PREFIX}build-{task.source.name}-") as staging:
+            entry = _compile_into_place(task, staging)
         return _Outcome(entry.model_copy(update={"seconds": round(time.perf_counter() - t0, 3)}))
     except CollectorError as exc:
         return _Outcome(_failed(task.base, exc.one_line()))
@@ -590,7 +589,6 @@ def build_recording(task: _Task) -> _Outcome:
         )
     finally:
         _worker_busy = False
-        shutil.rmtree(staging, ignore_errors=True)
 
 
 def _compile_into_place(task: _Task, staging: Path) -> RecordingEntry:
@@ -952,7 +950,8 @@ def _run_tasks(
     def submit(task: _Task, alone: bool) -> bool:
         assert pool is not None
         try:
-            fut = pool.submit(build_recording, task)
+            with _ctrl_c_deferred():  # a worker it starts is then known to _interrupt
+                fut = pool.submit(build_recording, task)
         except BrokenProcessPool:  # a worker died since the last wait
             return False
         running[fut] = (task, time.monotonic(), alone)
@@ -1070,16 +1069,44 @@ def _new_pool(n_workers: int, lock_path: Path, threads: int, validate: bool) -> 
 
 
 def _interrupt(pool: ProcessPoolExecutor, running: dict) -> None:
-    """After Ctrl-C: workers that got it too clean up and return; interrupt the others."""
+    """After Ctrl-C: workers that got it too clean up and return; interrupt the others.
+
+    Then wait (bounded) for every worker to end: one still starting when the build exits would
+    find the pool's semaphores gone and print a traceback. A worker that is starting ignores
+    Ctrl-C until its handler is set, so the others are interrupted again once a second.
+    """
+    processes = list(getattr(pool, "_processes", {}).values())
     wait(running, timeout=INTERRUPT_GRACE_S)
     if any(not f.done() for f in running):
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            try:
-                os.kill(proc.pid, signal.SIGINT)
-            except OSError:
-                pass
+        _signal_all(processes, signal.SIGINT)
         wait(running, timeout=INTERRUPT_GRACE_S * 5)
     pool.shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + INTERRUPT_GRACE_S * 2
+    while any(p.is_alive() for p in processes) and time.monotonic() < deadline:
+        for p in processes:
+            p.join(timeout=max(0.0, min(1.0, deadline - time.monotonic())))
+        _signal_all([p for p in processes if p.is_alive()], signal.SIGINT)
+
+
+@contextmanager
+def _ctrl_c_deferred() -> Iterator[None]:
+    """Hold a Ctrl-C back until the block is done (it is delivered right after)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+def _signal_all(processes: list, signum: int) -> None:
+    for proc in processes:
+        try:
+            os.kill(proc.pid, signum)
+        except (OSError, TypeError):  # gone already, or never started
+            pass
 
 
 def _remove_leftovers(dataset_dir: Path) -> int:

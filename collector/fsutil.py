@@ -123,21 +123,26 @@ def atomic_dir(
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         sweep_temporaries(out.parent)
-        tmp, held = _locked_temporary(out)
-    except OSError as exc:
-        _remove_empty(created)
-        raise output_error(exc, out) from None
-    try:
-        os.chmod(tmp, OUTPUT_DIR_MODE)  # mkdtemp makes it private; outputs are shared
-        yield tmp
-        replace_dir(tmp, out)
+        with temporary_folder(out.parent, TMP_PREFIX + out.name + "-") as tmp:
+            os.chmod(tmp, OUTPUT_DIR_MODE)  # mkdtemp makes it private; outputs are shared
+            yield tmp
+            replace_dir(tmp, out)
     except BaseException as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
         _remove_empty(created)
         if isinstance(exc, OSError):
             raise output_error(exc, out) from None
         raise
+
+
+@contextmanager
+def temporary_folder(parent: Path, prefix: str) -> Iterator[Path]:
+    """A new folder in ``parent``, locked while in use (:func:`sweep_temporaries` leaves it
+    alone), removed at the end unless it was renamed away."""
+    tmp, held = _locked_temporary(parent, prefix)
+    try:
+        yield tmp
     finally:
+        shutil.rmtree(tmp, ignore_errors=True)
         _release(held)
 
 
@@ -216,10 +221,9 @@ def sweep_temporaries(folder: Path) -> int:
     return removed
 
 
-def _locked_temporary(out: Path) -> tuple[Path, int | None]:
-    """A new temporary folder beside ``out``, locked (see :func:`sweep_temporaries`)."""
+def _locked_temporary(parent: Path, prefix: str) -> tuple[Path, int | None]:
     while True:
-        tmp = Path(tempfile.mkdtemp(prefix=TMP_PREFIX + out.name + "-", dir=out.parent))
+        tmp = Path(tempfile.mkdtemp(prefix=prefix, dir=parent))
         held = _hold(tmp)
         if held is None:
             return tmp, held

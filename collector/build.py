@@ -276,6 +276,11 @@ def _name_problems(sources: list[Source]) -> list[Source]:
     out = []
     for s in sources:
         problem = s.problem
+        if problem is None and shown(s.dump.resolve()) != str(s.dump.resolve()):
+            problem = (
+                f"the path {shown(s.dump.resolve())} is not valid UTF-8 (it could not be "
+                "recorded in dataset.json or the HDF5 files); rename it"
+            )
         if problem is None and _BAD_NAME.search(s.name):
             problem = (
                 f"recording name {s.name!r} cannot be a dataset folder listed in RoNIN's list "
@@ -296,9 +301,9 @@ def _name_problems(sources: list[Source]) -> list[Source]:
                     f"name {s.name!r} is a segment folder name of recording {m.group(1)!r}; "
                     "rename the dump folder"
                 )
-        out.append(
-            s if problem == s.problem else Source(s.name, s.path, s.dump, s.list_type, problem)
-        )
+        if problem != s.problem:  # names as printable text: the entry is written to JSON
+            s = Source(shown(s.name), shown(s.path), s.dump, s.list_type, problem)
+        out.append(s)
     return out
 
 
@@ -836,7 +841,7 @@ def _plan(
         base = RecordingEntry(
             name=s.name,
             path=s.path,
-            source=str(s.dump.resolve()),
+            source=shown(s.dump.resolve()),
             status="pending",
             list_type=s.list_type,
             tool_version=__version__,
@@ -1090,15 +1095,21 @@ def _interrupt(pool: ProcessPoolExecutor, running: dict) -> None:
 
 @contextmanager
 def _ctrl_c_deferred() -> Iterator[None]:
-    """Hold a Ctrl-C back until the block is done (it is delivered right after)."""
+    """Hold a Ctrl-C back until the block is done, then raise it.
+
+    (Blocking the signal would not do: the kernel hands it to another thread of ours.)
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
 
 
 def _signal_all(processes: list, signum: int) -> None:

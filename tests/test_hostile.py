@@ -367,6 +367,14 @@ def test_names_that_are_not_utf8_are_one_line_or_escaped(sim_dump: Path, tmp_pat
         assert_refused(cli(command, plain, "-o", out), "UTF-8")
     assert_refused(cli("build", tmp_path, "-o", out, "--quiet"), "UTF-8")
     assert not os.path.lexists(out)
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    odd.rename(Path(os.fsdecode(bytes(raw) + b"/walk\xff")))
+    result = cli("build", raw, "-o", tmp_path / "ds", "--quiet", "--no-validate")
+    assert result.exit_code == 1 and "Traceback" not in result.stderr, result.output
+    (entry,) = DatasetIndex.load(tmp_path / "ds").recordings
+    assert entry.status == "failed" and "UTF-8" in (entry.reason or "")
+    assert entry.name == "walk\\xff", entry.name
 
 
 # --- 13: a tampered ingested recording -------------------------------------------------------

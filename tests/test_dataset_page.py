@@ -104,6 +104,9 @@ def test_page_in_chromium_every_figure_and_link(dataset: Path, tmp_path: Path) -
     for href in links:
         assert (dataset / href).is_file(), href
         assert (dataset / href).name == "report.html"
+    assert page["overflow_px"] <= 0
+    narrow = browser_probe(dataset / INDEX_HTML, tmp_path / "prof", width=700)
+    assert narrow["overflow_px"] <= 0, "the page does not reflow at 700 px"
 
 
 def test_validate_dataset_writes_the_same_page(dataset: Path, tmp_path: Path) -> None:

@@ -85,13 +85,16 @@ PROBE = (
     "<script>const out = document.createElement('pre'); out.id = 'probe'; "
     "out.textContent = JSON.stringify({images: [...document.images].map(i => [i.alt, "
     "i.naturalWidth, i.naturalHeight, i.getBoundingClientRect().height]), links: "
-    "[...document.links].map(a => a.getAttribute('href'))}); document.body.append(out);</script>"
+    "[...document.links].map(a => a.getAttribute('href')), overflow_px: "
+    "document.documentElement.scrollWidth - window.innerWidth}); document.body.append(out);"
+    "</script>"
 )
 
 
-def browser_probe(html: Path, profile: Path) -> dict:
-    """Chromium's view of a page: each image's alt text, decoded size and drawn height, and every
-    link. The page is scriptless: a copy with :data:`PROBE` appended is what Chromium loads."""
+def browser_probe(html: Path, profile: Path, width: int = WINDOW[0]) -> dict:
+    """Chromium's view of a page ``width`` px wide: each image's alt text, decoded size and drawn
+    height, every link, and how far the page overflows sideways. The page is scriptless: a copy
+    with :data:`PROBE` appended is what Chromium loads."""
     import json
     import re
 
@@ -101,7 +104,7 @@ def browser_probe(html: Path, profile: Path) -> dict:
     cmd = [
         CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        f"--user-data-dir={profile}", f"--window-size={WINDOW[0]},{WINDOW[1]}", "--dump-dom",
+        f"--user-data-dir={profile}", f"--window-size={width},{WINDOW[1]}", "--dump-dom",
         probe.resolve().as_uri(),
     ]  # fmt: skip
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=RENDER_TIMEOUT_S)
@@ -135,6 +138,9 @@ def test_run_report_draws_every_figure_in_chromium(tmp_path: Path) -> None:
     for alt, (w, h, drawn) in titles.items():
         assert w > 300 and h > 200, f"{alt} did not decode ({w} x {h})"
         assert 0 < drawn <= MAX_FIGURE_PX, f"{alt} drawn {drawn} px tall"
+    assert page["overflow_px"] <= 0
+    narrow = browser_probe(folder / REPORT_HTML, tmp_path / "prof", width=700)
+    assert narrow["overflow_px"] <= 0, "the report does not reflow at 700 px"
     html = (folder / REPORT_HTML).read_text()
     assert "passed</summary>" in html  # passes folded away
     assert "m/s^2" not in html and "synced/" not in html.split('id="all"')[1]

@@ -449,7 +449,8 @@ def render_page(
         if part:
             b.append(
                 f"<h3 id='{escape(v.replace(' ', '-'))}'>{escape(label)} ({len(part)})</h3>"
-                f"<table>{ROW_HEAD}{''.join(_row_html(r) for r in part)}</table>"
+                f"<div class='scroll'><table>{ROW_HEAD}{''.join(_row_html(r) for r in part)}"
+                "</table></div>"
             )
     if failed_builds:
         b.append(f"<h2 id='failed'>Did not build ({len(failed_builds)})</h2><table>")

@@ -84,6 +84,7 @@ figcaption b{color:#1d1f23}
 .toc{font-size:13.5px;margin:10px 0 0}.toc a{margin-right:14px}
 a{color:#1f5fbf}
 footer{margin-top:36px;font-size:12px;color:#7a7f87}
+.scroll{overflow-x:auto}
 .grid{display:flex;flex-wrap:wrap;gap:14px}.grid table.totals{width:auto;min-width:300px}
 """
 

@@ -258,8 +258,10 @@ def plausible(values: np.ndarray, kind: str) -> np.ndarray:
         return np.zeros(0, dtype=bool)
     v = np.asarray(values, np.float64).reshape(len(values), -1)
     limit = PLAUSIBLE_LIMIT.get(kind, np.inf)
-    with np.errstate(invalid="ignore"):
-        return np.all(np.isfinite(v) & (np.abs(v) <= limit), axis=1)
+    ok = np.ones(len(v), dtype=bool)
+    for k in range(v.shape[1]):  # column by column: a reduce over 3 values a row is slower
+        ok &= np.abs(v[:, k]) <= limit if np.isfinite(limit) else np.isfinite(v[:, k])
+    return ok  # NaN compares False and inf exceeds any finite limit
 
 
 def plausible_rows(values: np.ndarray, stream: str) -> np.ndarray:
@@ -269,10 +271,9 @@ def plausible_rows(values: np.ndarray, stream: str) -> np.ndarray:
         return np.zeros(0, dtype=bool)
     v = np.asarray(values, np.float64).reshape(len(values), -1)
     kind = _limit_kind(stream)
-    ok = np.all(np.isfinite(v), axis=1)
     if kind == "position":
-        return ok & plausible(v[:, :3], kind)
-    return ok & plausible(v, kind)
+        return plausible(v[:, :3], kind) & plausible(v[:, 3:], "finite")
+    return plausible(v, kind)
 
 
 def _limit_kind(stream: str) -> str:
@@ -689,12 +690,12 @@ def non_finite_check(
     t_s: np.ndarray | None = None,
 ) -> Check:
     """NaN/inf, and finite values no sensor produces (:data:`PLAUSIBLE_LIMIT`), fail."""
-    bad = int(np.count_nonzero(~np.isfinite(values))) if values is not None else 0
+    bad = 0
     wild = np.zeros(0, bool)
     if values is not None and len(values):
-        wild = np.all(np.isfinite(values.reshape(len(values), -1)), axis=1) & ~plausible_rows(
-            values, name
-        )
+        finite = np.isfinite(values.reshape(len(values), -1))
+        bad = int(finite.size - np.count_nonzero(finite))
+        wild = np.all(finite, axis=1) & ~plausible_rows(values, name)
     dropped = info.dropped.get("non_finite", 0) if info is not None else 0
     if bad or wild.any():
         parts = [f"{bad} non-finite values"] if bad else []

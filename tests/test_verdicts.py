@@ -162,3 +162,6 @@ def test_imu_only_dump_is_a_valid_inference_recording(work: Path) -> None:
     assert contract.status == "info" and "inference" in contract.message
     assert contract.details["problems"] == ["pose/tango_pos missing", "pose/tango_ori missing"]
     assert _only(report, "non_finite", "game_rv").status == "pass"  # orientation.txt was read
+    page = (Path(result.outputs[0]) / "report.html").read_text()
+    assert "ready for inference" in page and "ready for training" not in page
+    assert "µsed" not in page  # units are respelt, words are not

@@ -7,6 +7,7 @@ needs attention (failed, then warned checks), the figures, then every check by s
 
 from __future__ import annotations
 
+import re
 import sys
 from collections.abc import Mapping
 from html import escape
@@ -119,13 +120,14 @@ CHECK_TITLES = {
     "resample_residual": "Resampling residual",
 }
 COUNT_UNITS = ("jumps", "steps", "rows", "values", "problems")
-#: One spelling of each unit on the page and in the terminal (report.json keeps ASCII).
-UNIT_TEXT = (("m/s^2", "m/s²"), (" us", " µs"))
+#: One spelling of each unit on the page and in the terminal (report.json keeps ASCII): a
+#: pattern, matched after a number or at the start of a unit field, and its shown form.
+UNIT_TEXT = ((re.compile(r"m/s\^2"), "m/s²"), (re.compile(r"(?:(?<=\d )|^)us\b"), "µs"))
 
 
 def pretty(text: str) -> str:
-    for ascii_unit, shown in UNIT_TEXT:
-        text = text.replace(ascii_unit, shown)
+    for pattern, shown in UNIT_TEXT:
+        text = pattern.sub(shown, text)
     return text
 
 
@@ -220,6 +222,14 @@ def page(title: str, body: str) -> str:
     )
 
 
+def verdict_text(report: Report) -> str:
+    """The banner: an IMU-only recording that passes is ready for inference, not training."""
+    imu_only = any(c.id == "gt_source" and c.status == "skip" for c in report.checks)
+    if report.status == "pass" and imu_only:
+        return "PASS — ready for inference (IMU only: no ground truth to train on)"
+    return VERDICT_TEXT[report.status]
+
+
 def plural(n: int, word: str, many: str | None = None) -> str:
     """``1 warning``, ``2 warnings``."""
     return f"{n} {word if n == 1 else many or word + 's'}"
@@ -242,7 +252,7 @@ def render_html(report: Report, figures: list[Figure_], *, elapsed_s: float | No
     r = report
     kind = KIND_TEXT.get(r.input_kind, r.input_kind)
     b = [
-        f'<div class="banner {r.status}"><div class="verdict">{escape(VERDICT_TEXT[r.status])}'
+        f'<div class="banner {r.status}"><div class="verdict">{escape(verdict_text(r))}'
         f'</div><div class="counts">{escape(r.recording)} · {escape(kind)} · '
         f"{escape(_counts_line(r.counts))}</div></div>"
     ]

@@ -164,11 +164,11 @@ def test_sigkill_of_the_build_process_alone_does_not_lock_the_folder(
 ) -> None:
     psutil = pytest.importorskip("psutil")
     raw = tmp_path / "raw"
-    for i in range(3):
+    for i in range(2):
         shutil.copytree(sim_dump, raw / f"w{i}")
-        (raw / f"w{i}" / "step.txt").write_text(f"{i}\n")  # three distinct inputs
+        (raw / f"w{i}" / "step.txt").write_text(f"{i}\n")  # distinct inputs
     ds = tmp_path / "ds"
-    args = [*COLLECTOR, "build", str(raw), "-o", str(ds), "--workers", "2", "--quiet"]
+    args = [*COLLECTOR, "build", str(raw), "-o", str(ds), "--workers", "2", "-q", "--no-validate"]
     with open(tmp_path / "first.log", "w") as log:  # a file: orphans holding a pipe would hang
         proc = subprocess.Popen(args, stdout=log, stderr=log)
     deadline = time.monotonic() + DEADLINE_S

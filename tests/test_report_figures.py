@@ -4,6 +4,7 @@ sprayed RuntimeWarnings and printed "nan deg")."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import warnings
 from pathlib import Path
@@ -114,8 +115,7 @@ def test_trajectory_height_is_bounded_and_speed_scale_fits_the_walk(work: Path) 
     )
     fig = trajectory(ev.series, report)
     assert fig is not None and fig.height_px <= MAX_FIGURE_PX
-    lo = float(fig.caption.split("percentile, ")[1].split("-")[0])
-    assert lo > 0.1
+    assert _speed_scale(fig.caption)[0] > 0.1
     # a walk 50 m long and 2 m wide: the figure stays a figure, not a tower
     assert ev.series.trajectory is not None
     t = np.linspace(0, 60, 1800)
@@ -127,6 +127,24 @@ def test_trajectory_height_is_bounded_and_speed_scale_fits_the_walk(work: Path) 
     }
     tall = trajectory(ev.series, report)
     assert tall is not None and tall.height_px <= MAX_FIGURE_PX
+
+
+def _speed_scale(caption: str) -> tuple[float, float]:
+    m = re.search(r"percentile[^,]*, ([0-9.]+)-([0-9.]+) m/s", caption)
+    assert m, caption
+    return float(m.group(1)), float(m.group(2))
+
+
+def test_speed_scale_ignores_standing_still(work: Path, sim_dump: Path) -> None:
+    """The simulated walk stands still for 5 s first: the scale still spans the walking speeds."""
+    ev = evaluate(sim_dump, "raw_dump")
+    report = Report.model_validate(
+        {**_stub(ev.name), "checks": [c.model_dump() for c in ev.checks]}
+    )
+    fig = trajectory(ev.series, report)
+    assert fig is not None
+    lo, hi = _speed_scale(fig.caption)
+    assert lo > 0.5 and hi < 2.0  # the simulator walks at about 0.8-1.4 m/s
 
 
 def test_run_report_has_interval_histograms(work: Path, sim_dump: Path) -> None:

@@ -30,6 +30,8 @@ GREY = "#9e9e9e"
 AXES = ("#c62828", "#2e7d32", "#1f5fbf")  # x y z
 #: Narrowest speed colour scale (m/s): a steady walk still shows its slow and fast stretches.
 SPEED_MIN_RANGE = 0.3
+#: Samples slower than this (m/s) are standing still and do not set the speed colour scale.
+SPEED_MOVING = 0.2
 
 
 @dataclass
@@ -92,7 +94,10 @@ def trajectory(series: Series, report: Report) -> Figure_ | None:
     # no line across a tracking gap
     keep = np.diff(t) <= max(2.0, 5 * float(np.median(np.diff(t))) if len(t) > 2 else 2.0)
     finite = s[np.isfinite(s)]
-    lo, hi = np.percentile(finite, [2, 98]) if len(finite) else (0.0, 1.0)
+    # standing still (every walk may begin so) would pull the scale down to 0: one hue for a walk
+    moving = finite[finite > SPEED_MOVING]
+    scaled = moving if len(moving) else finite
+    lo, hi = np.percentile(scaled, [2, 98]) if len(scaled) else (0.0, 1.0)
     if hi - lo < SPEED_MIN_RANGE:  # a steady walk: a narrow scale around its speed
         mid = (hi + lo) / 2
         lo, hi = max(0.0, mid - SPEED_MIN_RANGE / 2), mid + SPEED_MIN_RANGE / 2
@@ -140,7 +145,7 @@ def trajectory(series: Series, report: Report) -> Figure_ | None:
     n_gaps = len(gap_xy)
     cap = (
         f"Ground-truth positions seen from above, coloured by speed over 1 s (scale from the "
-        f"2nd to the 98th percentile, {lo:.2f}-{hi:.2f} m/s)."
+        f"2nd to the 98th percentile while moving, {lo:.2f}-{hi:.2f} m/s)."
     )
     if n_gaps:
         cap += f" Red dashed lines bridge {n_gaps} tracking gap(s)."

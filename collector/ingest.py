@@ -19,7 +19,15 @@ from collector.fsutil import atomic_dir, check_not_input, check_output, require_
 from collector.layouts import detect_layout, get_layout, looks_like_dump
 from collector.models import MANIFEST_NAME, Manifest, StreamManifest
 from collector.recording import Recording, Stream, write_stream
-from collector.streams import IMU_REQUIRED, STREAMS, Kind, StreamKind
+from collector.streams import (
+    IMU_REQUIRED,
+    PLAUSIBLE_LIMIT,
+    STREAMS,
+    Kind,
+    StreamKind,
+    limit_kind,
+    plausible_rows,
+)
 from collector.textparse import ParsedText, parse_stream_text
 from collector.timing import (
     UNIT_NS,
@@ -94,6 +102,7 @@ def read_dump(dump: Path, layout: str = "auto") -> Recording:
                 expected=f"{file} with rows 't x y z'",
                 hint="this dump cannot be used for inertial navigation without it",
             )
+    warnings += _implausible_warnings(infos)
     warnings += _unit_warnings(infos)
     warnings += _clock_warnings(infos)
     used = {p.name for p in files.values()}
@@ -162,6 +171,9 @@ def _read_stream(
 
     keep = np.all(np.isfinite(values), axis=1)
     dropped["non_finite"] += int(np.count_nonzero(~keep))
+    wild = keep & ~plausible_rows(values, limit_kind(name))
+    dropped["implausible"] += int(np.count_nonzero(wild))
+    keep &= ~wild
     if kind.kind is not Kind.VECTOR:
         values, norm_ok = _reorder_quaternion(kind.kind, values)
         bad = keep & ~norm_ok
@@ -234,6 +246,21 @@ def _reorder_quaternion(kind: Kind, values: np.ndarray) -> tuple[np.ndarray, np.
         q = q / norm[:, None]
     values[:, q_slice] = q
     return values, ok
+
+
+def _implausible_warnings(infos: dict[str, StreamManifest]) -> list[str]:
+    out = []
+    for name, info in infos.items():
+        n = info.dropped.get("implausible", 0)
+        if n:
+            kind = limit_kind(name)
+            what = "position" if kind == "position" else "value"
+            unit = "m" if kind == "position" else info.unit
+            out.append(
+                f"{info.file}: {n} row{'s' if n > 1 else ''} with a {what} no phone produces (|{what}| over "
+                f"{PLAUSIBLE_LIMIT[kind]:g} {unit}) dropped as implausible; check the recorder"
+            )
+    return out
 
 
 def _unit_warnings(infos: dict[str, StreamManifest]) -> list[str]:

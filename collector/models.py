@@ -52,7 +52,7 @@ class StreamManifest(BaseModel):
     dropped: dict[str, int] = Field(
         default_factory=dict,
         description="Rows dropped, by reason: wrong_column_count, unparseable, non_finite, "
-        "bad_norm, bad_timestamp, duplicate, duplicate_timestamp, truncated_line",
+        "implausible, bad_norm, bad_timestamp, duplicate, duplicate_timestamp, truncated_line",
     )
     time_unit: TimeUnit = Field(description="Timestamp unit of the input file")
     reordered: int = Field(description="Backward steps in the input, fixed by a stable sort")

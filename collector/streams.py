@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
+import numpy as np
+
 
 class Kind(StrEnum):
     VECTOR = "vector"  # t x y z
@@ -43,3 +45,48 @@ STREAMS: dict[str, StreamKind] = {
 
 IMU_REQUIRED = ("acce", "gyro")
 POSE_STREAMS = ("pose_sensor", "pose", "pose_display")
+
+#: Magnitudes no phone sensor or walk produces: a finite value beyond its stream's limit is a
+#: corrupt sample, dropped at ingest as ``implausible`` and named by the validator's
+#: ``non_finite``. Android's widest ranges are about 16 g (157 m/s^2) and 35 rad/s; the limits
+#: leave a wide margin: 200 g, 100 rad/s, 10 mT, and 100 km for a position. Keys are stream
+#: names, and ``position`` for the position columns of a pose.
+PLAUSIBLE_LIMIT = {
+    "acce": 2000.0,
+    "linacce": 2000.0,
+    "gravity": 2000.0,
+    "gyro": 100.0,
+    "gyro_uncalib": 100.0,
+    "magnet": 1e4,
+    "position": 1e5,
+}
+
+
+def plausible(values: np.ndarray, kind: str) -> np.ndarray:
+    """Rows whose values are all finite and within :data:`PLAUSIBLE_LIMIT` of ``kind`` (any
+    other ``kind``: finite only)."""
+    if len(values) == 0:
+        return np.zeros(0, dtype=bool)
+    v = np.asarray(values, np.float64).reshape(len(values), -1)
+    limit = PLAUSIBLE_LIMIT.get(kind, np.inf)
+    ok = np.ones(len(v), dtype=bool)
+    for k in range(v.shape[1]):  # column by column: a reduce over 3 values a row is slower
+        ok &= np.abs(v[:, k]) <= limit if np.isfinite(limit) else np.isfinite(v[:, k])
+    return ok  # NaN compares False and inf exceeds any finite limit
+
+
+def limit_kind(stream: str) -> str:
+    """The :data:`PLAUSIBLE_LIMIT` key of a canonical stream: ``position`` for a pose."""
+    known = STREAMS.get(stream)
+    return "position" if known is not None and known.kind is Kind.POSE else stream
+
+
+def plausible_rows(values: np.ndarray, kind: str) -> np.ndarray:
+    """Rows fit to use: finite, and within the limit of ``kind`` (a :data:`PLAUSIBLE_LIMIT`
+    key); a ``position`` limit applies to the first three columns (a pose's position)."""
+    if len(values) == 0:
+        return np.zeros(0, dtype=bool)
+    v = np.asarray(values, np.float64).reshape(len(values), -1)
+    if kind == "position":
+        return plausible(v[:, :3], kind) & plausible(v[:, 3:], "finite")
+    return plausible(v, kind)

@@ -76,7 +76,15 @@ import numpy as np
 from collector import quat
 from collector.models import StreamManifest
 from collector.recipe import CheckSettings
-from collector.streams import POSE_STREAMS, STREAMS, Kind
+from collector.streams import (
+    PLAUSIBLE_LIMIT,
+    POSE_STREAMS,
+    STREAMS,
+    Kind,
+    limit_kind,
+    plausible,
+)
+from collector.streams import plausible_rows as plausible_kind_rows
 from collector.sync.clock import AGREE_S, MIN_ROTATION_STD
 from collector.sync.models import SplitPoint, SyncDiagnostics
 from collector.validate.models import CHECK_IDS, Check, Status
@@ -91,7 +99,7 @@ SATURATION_FLOOR = {
     "magnet": 200.0,
 }
 #: Reasons a row is dropped that are judged by their own check, or not a lost sample at all.
-OWN_CHECK_REASONS = {"duplicate", "duplicate_timestamp", "non_finite", "bad_norm"}
+OWN_CHECK_REASONS = {"duplicate", "duplicate_timestamp", "non_finite", "implausible", "bad_norm"}
 FOREIGN_ROW_REASONS = {"wrong_column_count"}
 SPEED_BASELINE_S = 1.0
 #: A window turning steadily faster than this (rad/s) is smooth motion, never a gyro bias.
@@ -238,49 +246,16 @@ class Series:
 # --- elementary measurements ----------------------------------------------------------------
 
 
-#: Magnitudes no phone sensor or walk produces (200 g, 100 rad/s, 10 mT, 100 km): a finite
-#: value beyond its stream's limit is a corrupt sample, named by ``non_finite`` and left out of
-#: every other check and figure.
-PLAUSIBLE_LIMIT = {
-    "acce": 2000.0,
-    "linacce": 2000.0,
-    "gravity": 2000.0,
-    "gyro": 100.0,
-    "gyro_uncalib": 100.0,
-    "magnet": 1e4,
-    "position": 1e5,
-}
-
-
-def plausible(values: np.ndarray, kind: str) -> np.ndarray:
-    """Rows whose values are all finite and within :data:`PLAUSIBLE_LIMIT` of ``kind``."""
-    if len(values) == 0:
-        return np.zeros(0, dtype=bool)
-    v = np.asarray(values, np.float64).reshape(len(values), -1)
-    limit = PLAUSIBLE_LIMIT.get(kind, np.inf)
-    ok = np.ones(len(v), dtype=bool)
-    for k in range(v.shape[1]):  # column by column: a reduce over 3 values a row is slower
-        ok &= np.abs(v[:, k]) <= limit if np.isfinite(limit) else np.isfinite(v[:, k])
-    return ok  # NaN compares False and inf exceeds any finite limit
-
-
 def plausible_rows(values: np.ndarray, stream: str) -> np.ndarray:
     """Rows of a stream (or a compiled dataset such as ``synced/acce``) fit to use: finite, and
-    within the stream's :data:`PLAUSIBLE_LIMIT` (a pose's limit applies to its position)."""
-    if len(values) == 0:
-        return np.zeros(0, dtype=bool)
-    v = np.asarray(values, np.float64).reshape(len(values), -1)
-    kind = _limit_kind(stream)
-    if kind == "position":
-        return plausible(v[:, :3], kind) & plausible(v[:, 3:], "finite")
-    return plausible(v, kind)
+    within the stream's :data:`~collector.streams.PLAUSIBLE_LIMIT`."""
+    return plausible_kind_rows(values, _limit_kind(stream))
 
 
 def _limit_kind(stream: str) -> str:
+    """The limit key of a stream or a compiled dataset (``synced/grav``, ``pose/tango_pos``)."""
     name = stream.rsplit("/", 1)[-1]
-    if is_pose(name) or name == "tango_pos":
-        return "position"
-    return {"grav": "gravity"}.get(name, name)
+    return limit_kind({"grav": "gravity", "tango_pos": "pose"}.get(name, name))
 
 
 def masked(values: np.ndarray, stream: str) -> np.ndarray:
@@ -696,7 +671,8 @@ def non_finite_check(
         finite = np.isfinite(values.reshape(len(values), -1))
         bad = int(finite.size - np.count_nonzero(finite))
         wild = np.all(finite, axis=1) & ~plausible_rows(values, name)
-    dropped = info.dropped.get("non_finite", 0) if info is not None else 0
+    nan_rows = info.dropped.get("non_finite", 0) if info is not None else 0
+    wild_rows = info.dropped.get("implausible", 0) if info is not None else 0
     if bad or wild.any():
         parts = [f"{bad} non-finite values"] if bad else []
         if wild.any():
@@ -721,13 +697,15 @@ def non_finite_check(
             threshold=0,
             unit="values",
         )
-    if dropped:
+    if nan_rows or wild_rows:
+        dropped = [f"{nan_rows} rows with NaN/inf"] if nan_rows else []
+        dropped += [f"{wild_rows} implausible rows"] if wild_rows else []
         return make_check(
             "non_finite",
             "warn",
-            f"{dropped} rows with NaN/inf dropped at ingest",
+            f"{' and '.join(dropped)} dropped at ingest",
             stream=name,
-            value=dropped,
+            value=nan_rows + wild_rows,
             threshold=0,
             unit="rows",
         )

@@ -26,6 +26,7 @@ from collector.build_models import (
     Totals,
 )
 from collector.fsutil import write_text_atomic
+from collector.streams import plausible
 from collector.validate.models import (
     INDEX_HTML,
     REPORT_HTML,
@@ -186,8 +187,6 @@ def _positions(folder: Path) -> np.ndarray | None:
             xy = np.asarray(ds[::step, :2], dtype=np.float64)
     except (OSError, KeyError, ValueError):
         return None
-    from collector.validate.checks import plausible
-
     xy = xy[plausible(xy, "position")]
     return xy if len(xy) >= 2 else None
 

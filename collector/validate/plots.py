@@ -19,7 +19,8 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
 
-from collector.validate.checks import Series, decimate_index, plausible
+from collector.streams import plausible
+from collector.validate.checks import Series, decimate_index
 from collector.validate.models import Report
 
 DPI = 100

@@ -257,8 +257,9 @@ def _implausible_warnings(infos: dict[str, StreamManifest]) -> list[str]:
             what = "position" if kind == "position" else "value"
             unit = "m" if kind == "position" else info.unit
             out.append(
-                f"{info.file}: {n} row{'s' if n > 1 else ''} with a {what} no phone produces (|{what}| over "
-                f"{PLAUSIBLE_LIMIT[kind]:g} {unit}) dropped as implausible; check the recorder"
+                f"{info.file}: {n} row{'s' if n > 1 else ''} with a {what} no phone produces "
+                f"(|{what}| over {PLAUSIBLE_LIMIT[kind]:g} {unit}) dropped as implausible; "
+                "check the recorder"
             )
     return out
 

@@ -139,6 +139,43 @@ def test_non_finite_rows_are_dropped_and_counted(tmp_path: Path) -> None:
     assert info.dropped == {"non_finite": 3}
 
 
+def test_values_no_phone_produces_are_dropped_as_implausible(tmp_path: Path) -> None:
+    """Limits leave a wide margin over Android's ranges (16 g, 35 rad/s): a real extreme stays,
+    a corrupt sample goes, counted apart from NaN/inf and named in one warning per file."""
+    acce, gyro, magnet, pose = imu_rows(15), imu_rows(15), imu_rows(15), pose_rows(30)
+    acce[3][1], acce[5][2], acce[7][3], acce[9][1] = "1.7e308", "-2000.5", "157.0", "nan"
+    gyro[4][1], gyro[6][2] = "1e10", "-35.0"
+    magnet[2][3], magnet[8][1] = "2e4", "-900.0"
+    pose[10][1], pose[12][3] = "1e300", "-9e4"  # position x; z at 90 km is still a position
+    dump = make_dump(tmp_path / "d", acce=acce, gyro=gyro, magnet=magnet, android_sensor_pose=pose)
+    before = tree_digest(dump)
+    rec = read_dump(dump)
+    manifest = rec.manifest
+    expected = {"acce": (12, 2, 1), "gyro": (14, 1, 0), "magnet": (14, 1, 0)}
+    expected["pose_sensor"] = (29, 1, 0)
+    for name, (rows, implausible, non_finite) in expected.items():
+        info = manifest.streams[name]
+        assert (info.rows, info.dropped.get("implausible"), info.dropped.get("non_finite", 0)) == (
+            rows,
+            implausible,
+            non_finite,
+        ), name
+    assert np.abs(rec.streams["acce"].values).max() == pytest.approx(157.0)
+    assert np.abs(rec.streams["pose_sensor"].values[:, :3]).max() == pytest.approx(9e4)
+    wild = [w for w in manifest.warnings if "implausible" in w]
+    assert wild == [
+        "acce.txt: 2 rows with a value no phone produces (|value| over 2000 m/s^2) dropped as "
+        "implausible; check the recorder",
+        "gyro.txt: 1 row with a value no phone produces (|value| over 100 rad/s) dropped as "
+        "implausible; check the recorder",
+        "magnet.txt: 1 row with a value no phone produces (|value| over 10000 uT) dropped as "
+        "implausible; check the recorder",
+        "android_sensor_pose.txt: 1 row with a position no phone produces (|position| over "
+        "100000 m) dropped as implausible; check the recorder",
+    ]
+    assert tree_digest(dump) == before
+
+
 def test_truncated_last_line_is_dropped_and_counted(tmp_path: Path) -> None:
     rows = imu_rows(10)
     text = HEADER + "".join(" ".join(map(str, r)) + "\n" for r in rows)

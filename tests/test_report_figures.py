@@ -5,13 +5,15 @@ sprayed RuntimeWarnings and printed "nan deg")."""
 from __future__ import annotations
 
 import re
-import shutil
 import warnings
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 
+from collector.ingest import ingest
 from collector.pipeline import run_pipeline
 from collector.simulate import simulate
 from collector.validate import Report, validate_path
@@ -40,15 +42,18 @@ def sim_dump(work: Path) -> Path:
     return dump
 
 
-def _corrupt(src: Path, dst: Path, file: str, rows: list[int], value: str) -> Path:
-    """Copy ``src`` with columns 1 and 2 of the given data rows of ``file`` set to ``value``."""
-    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("truth"))
-    lines = (dst / file).read_text().splitlines()
-    for i in rows:
-        fields = lines[1 + i].split()
-        fields[1], fields[2] = value, value
-        lines[1 + i] = " ".join(fields)
-    (dst / file).write_text("\n".join(lines) + "\n")
+def _corrupt(src: Path, dst: Path, stream: str, rows: list[int], value: float) -> Path:
+    """Ingest ``src`` into ``dst``, then set the first two value columns of the given rows of
+    ``stream`` to ``value``: ingest drops such rows (``implausible``), so they reach the
+    validator only in a recording written by other means."""
+    ingest(src, dst)
+    path = dst / f"{stream}.parquet"
+    table = pq.read_table(path)
+    for col in table.column_names[1:3]:
+        values = table[col].to_numpy().copy()
+        values[rows] = value
+        table = table.set_column(table.column_names.index(col), col, pa.array(values))
+    pq.write_table(table, path)
     return dst
 
 
@@ -58,7 +63,7 @@ def _by(report: Report, check_id: str, stream: str | None = None) -> ck.Check:
 
 
 def test_a_pose_at_1e300_is_named_and_the_report_renders(work: Path, sim_dump: Path) -> None:
-    dump = _corrupt(sim_dump, work / "walk_pose", "android_sensor_pose.txt", [300], "1e300")
+    dump = _corrupt(sim_dump, work / "walk_pose", "pose_sensor", [300], 1e300)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         report = validate_path(dump, work / "rep_pose")
@@ -71,7 +76,7 @@ def test_a_pose_at_1e300_is_named_and_the_report_renders(work: Path, sim_dump: P
 
 
 def test_accelerometer_at_1_7e308_is_named_without_warnings(work: Path, sim_dump: Path) -> None:
-    dump = _corrupt(sim_dump, work / "walk_acce", "acce.txt", [3000, 3001, 5000], "1.7e308")
+    dump = _corrupt(sim_dump, work / "walk_acce", "acce", [3000, 3001, 5000], 1.7e308)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         report = validate_path(dump, work / "rep_acce")

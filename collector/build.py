@@ -409,7 +409,7 @@ def assign_split(name: str, seed: int, fractions: Sequence[float]) -> SplitName:
 
 def _owner(folder: Path) -> str | None:
     """The recording a compiled folder belongs to (from its stamp, else its info.json)."""
-    from collector.writers.info import RoninInfo
+    from collector.writers.ronin.info import RoninInfo
 
     for load in (BuildStamp.load, RoninInfo.load):
         try:
@@ -598,7 +598,7 @@ def build_recording(task: _Task) -> _Outcome:
 
 def _compile_into_place(task: _Task, staging: Path) -> RecordingEntry:
     from collector.pipeline import PipelineResult, run_job
-    from collector.writers.info import RoninInfo
+    from collector.writers.ronin.info import RoninInfo
 
     name = task.source.name
     dataset_dir = Path(task.dataset_dir)

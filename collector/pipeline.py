@@ -29,15 +29,16 @@ from typing import TYPE_CHECKING
 
 import pyarrow as pa
 
+from collector.compiled import CompiledRecording
 from collector.errors import UsageError
 from collector.fsutil import atomic_dir, check_not_input
 from collector.models import Manifest
 from collector.options import MAX_UPSAMPLE, JobOptions
 from collector.recipe import Recipe
 from collector.recording import Recording
-from collector.sync.compile import CompiledRecording, compile_recording
+from collector.sync.compile import compile_recording
 from collector.writers import DEFAULT_FORMATS
-from collector.writers.info import INFO_NAME
+from collector.writers.ronin.info import INFO_NAME, write_info
 
 if TYPE_CHECKING:
     from collector.validate.checks import IntervalHistogram
@@ -231,7 +232,7 @@ def write_compiled(
                 jobs = [pool.submit(writer.write, seg, tmp) for writer in writers]
             for job in jobs:
                 job.result()
-            seg.info.save(tmp)
+            write_info(seg, tmp)
             seg.sync.save(tmp)
             seg.manifest.save(tmp)
     for old in stale:

@@ -28,8 +28,8 @@ def registry() -> dict[str, type[BaseModel]]:
     from collector.models import Manifest
     from collector.sync.models import SyncDiagnostics
     from collector.validate.models import DatasetReport, Report
-    from collector.writers.info import RoninInfo
     from collector.writers.parquet import CompiledParquetRow
+    from collector.writers.ronin.info import RoninInfo
 
     return {
         "manifest.schema.json": Manifest,

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from collector.writers.ronin.info import RoninInfo, write_info
 
 from collector.errors import UsageError
 from collector.ingest import read_dump
@@ -18,10 +19,10 @@ from collector.recipe import default_recipe
 from collector.recording import Recording
 from collector.schemas import registry
 from collector.simulate import simulate
-from collector.sync.compile import CompiledSegment, compile_recording
-from collector.writers.base import Writer, get_writer, registered
+from collector.compiled import CompiledSegment
+from collector.sync.compile import compile_recording
+from collector.writers.base import ReadableWriter, get_writer, registered
 from collector.writers.imunet_csv import DECIMALS
-from collector.writers.info import RoninInfo
 from collector.writers.parquet import CompiledParquetRow, read_info
 from tests.loaders import ronin_glob_speed
 
@@ -65,10 +66,10 @@ def imu_only(recording: Recording) -> CompiledSegment:
 
 
 def expected_arrays(seg: CompiledSegment, keys: frozenset[str] | None = None) -> dict:
-    arrays = {"t_ns": seg.t_ns, **seg.synced}
-    if seg.tango_pos is not None:
-        arrays["tango_pos"] = seg.tango_pos
-        arrays["tango_ori"] = seg.tango_ori
+    arrays = {"t_ns": seg.t_ns, **seg.imu}
+    if seg.position is not None:
+        arrays["position"] = seg.position
+        arrays["orientation"] = seg.orientation
     if keys is not None:
         arrays = {k: v for k, v in arrays.items() if k in keys}
     return arrays
@@ -85,8 +86,10 @@ class WriterRoundTrip:
     derived: frozenset[str] = frozenset()
 
     @property
-    def writer(self) -> Writer:
-        return get_writer(self.writer_name)
+    def writer(self) -> ReadableWriter:
+        writer = get_writer(self.writer_name)
+        assert hasattr(writer, "read")
+        return writer  # type: ignore[return-value]
 
     def prepare(self, seg: CompiledSegment, folder: Path) -> None:
         """Files the format's reader needs beside its own (none by default)."""
@@ -124,7 +127,7 @@ class TestRoninHdf5(WriterRoundTrip):
     writer_name = "ronin"
 
     def prepare(self, seg: CompiledSegment, folder: Path) -> None:
-        seg.info.save(folder)  # synced/time is relative to info.json's imu_reference_time
+        write_info(seg, folder)  # synced/time is relative to info.json's imu_reference_time
 
 
 class TestParquet(WriterRoundTrip):
@@ -136,8 +139,9 @@ class TestImunetCsv(WriterRoundTrip):
     writer_name = "imunet"
     atol = CSV_TOLERANCE
     holds = frozenset(
-        ("t_ns", "gyro", "acce", "linacce", "grav", "magnet", "game_rv", "tango_pos", "tango_ori")
-    )
+        ("t_ns", "gyro", "acce", "linacce", "gravity", "magnet", "game_rv", "position",
+         "orientation")
+    )  # fmt: skip
 
     def expected(self, seg: CompiledSegment) -> dict:
         """IMUNet's loader does not calibrate the accelerometer: the CSV holds it calibrated."""
@@ -151,7 +155,7 @@ def write_all(seg: CompiledSegment, folder: Path) -> Path:
     folder.mkdir()
     for name in registered():
         get_writer(name).write(seg, folder)
-    seg.info.save(folder)
+    write_info(seg, folder)
     return folder
 
 
@@ -256,10 +260,10 @@ def test_csv_has_the_imunet_layout(segment: CompiledSegment, tmp_path: Path) -> 
     assert df["time"].dtype == np.int64
     np.testing.assert_array_equal(df["time"].to_numpy(), segment.t_ns)
     np.testing.assert_allclose(
-        df[["gyro_x", "gyro_y", "gyro_z"]].to_numpy(), segment.synced["gyro"], atol=CSV_TOLERANCE
+        df[["gyro_x", "gyro_y", "gyro_z"]].to_numpy(), segment.imu["gyro"], atol=CSV_TOLERANCE
     )
     np.testing.assert_allclose(
-        df[["rv_w", "rv_x", "rv_y", "rv_z"]].to_numpy(), segment.synced["game_rv"], atol=1e-8
+        df[["rv_w", "rv_x", "rv_y", "rv_z"]].to_numpy(), segment.imu["game_rv"], atol=1e-8
     )
 
 

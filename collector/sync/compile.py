@@ -4,27 +4,31 @@
 returns one :class:`CompiledSegment` per continuous span, ready for the writers. Nothing here
 touches the file system.
 
-Conventions of the result:
-
-* ``t_ns``: the grid, exact int64 multiples of the period on the IMU clock;
-* ``synced``: RoNIN's ``synced/`` datasets, IMU in the device frame (``grav`` is the gravity
-  sensor; ``gyro_uncalib`` the raw gyro, ``gyro`` the calibrated one);
-* ``tango_pos`` / ``tango_ori``: the ground-truth position and the IMU's orientation in a Z-up
-  world (``start_calibration`` is therefore identity).
+The result is format-neutral (:mod:`collector.compiled` states its conventions); the writers
+derive their files from it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 
 from collector import __version__, quat
+from collector.compiled import (
+    BiasSource,
+    Calibration,
+    ClockModel,
+    CompiledRecording,
+    CompiledSegment,
+    Frames,
+    Provenance,
+    Quality,
+    SegmentMetadata,
+)
 from collector.errors import SyncError
-from collector.models import Manifest
 from collector.recipe import Recipe
 from collector.recording import Recording, Stream
 from collector.streams import POSE_STREAMS
@@ -44,7 +48,6 @@ from collector.sync.resample import (
     residual_slerp_deg,
 )
 from collector.sync.segments import Plan, plan_segments
-from collector.writers.info import RoninInfo
 
 NS_PER_S = 1_000_000_000
 GRAVITY_M_S2 = 9.80665
@@ -52,17 +55,6 @@ GRAVITY_M_S2 = 9.80665
 REQUIRED_IMU = ("acce", "gyro")
 OPTIONAL_IMU = ("gyro_uncalib", "game_rv", "rv", "linacce", "gravity", "magnet")
 QUATERNION_STREAMS = ("game_rv", "rv")
-#: RoNIN ``synced/`` name of each canonical stream.
-SYNCED_NAME = {
-    "acce": "acce",
-    "gyro": "gyro",
-    "gyro_uncalib": "gyro_uncalib",
-    "game_rv": "game_rv",
-    "rv": "rv",
-    "linacce": "linacce",
-    "gravity": "grav",
-    "magnet": "magnet",
-}
 #: An optional stream covering less than this fraction of the span of the required streams is
 #: left out (with a notice) rather than allowed to cut the recording short.
 OPTIONAL_MIN_COVERAGE = 0.9
@@ -73,46 +65,6 @@ GYRO_BIAS_DISAGREE = 0.01
 #: Resampling residuals are evaluated on at most this many source samples per stream.
 RESIDUAL_MAX_SAMPLES = 100_000
 IDENTITY = [1.0, 0.0, 0.0, 0.0]
-BiasSource = Literal["gyro_uncalib", "static", "ground_truth", "none"]
-
-
-@dataclass
-class CompiledSegment:
-    name: str
-    t_ns: np.ndarray
-    synced: dict[str, np.ndarray]
-    tango_pos: np.ndarray | None
-    tango_ori: np.ndarray | None
-    info: RoninInfo
-    sync: SyncDiagnostics
-    manifest: Manifest
-
-    @property
-    def time_s(self) -> np.ndarray:
-        """``synced/time``: seconds since ``info.imu_reference_time`` (exact for the grid)."""
-        return (self.t_ns - self.info.imu_reference_time).astype(np.float64) / NS_PER_S
-
-    @property
-    def has_ground_truth(self) -> bool:
-        return self.tango_pos is not None
-
-    @property
-    def acce_calibrated(self) -> np.ndarray:
-        """``imu_acce_scale * (synced/acce - imu_acce_bias)``: what RoNIN's loader computes."""
-        scale, bias = np.asarray(self.info.imu_acce_scale), np.asarray(self.info.imu_acce_bias)
-        return scale * (self.synced["acce"] - bias)
-
-
-@dataclass
-class CompiledRecording:
-    name: str
-    segments: list[CompiledSegment]
-    sync: SyncDiagnostics
-    notices: list[str] = field(default_factory=list)
-
-    @property
-    def hours(self) -> float:
-        return sum(s.info.length for s in self.segments) / 3600.0
 
 
 @dataclass
@@ -617,82 +569,81 @@ def _finish(
     date: str | None,
 ) -> CompiledSegment:
     t, v = p.t, p.values
-    synced: dict[str, np.ndarray] = {}
+    imu: dict[str, np.ndarray] = {}
     if bias is None:  # gyro_uncalib present: RoNIN's own definition, at the segment start
         seg_bias = calibration.uncalib_bias(t, v["gyro_uncalib"], v["gyro"])
-        synced["gyro_uncalib"] = v["gyro_uncalib"]
-        synced["gyro"] = v["gyro"]
+        imu["gyro_uncalib"] = v["gyro_uncalib"]
+        imu["gyro"] = v["gyro"]
     else:
         seg_bias = bias
-        synced["gyro_uncalib"] = v["gyro"]
-        synced["gyro"] = v["gyro"] - bias
+        imu["gyro_uncalib"] = v["gyro"]
+        imu["gyro"] = v["gyro"] - bias
     for canon in ("acce", "game_rv", "rv", "linacce", "magnet", "gravity"):
         if canon in v:
-            synced[SYNCED_NAME[canon]] = v[canon]
-    derived = (
-        {"grav": "gravity rotated from the game rotation vector: conj(game_rv) * (0, 0, g)"}
-        if p.gravity_derived
-        else {}
-    )
+            imu[canon] = v[canon]
+    derived = ["gravity"] if p.gravity_derived else []
     if bias is not None:
-        derived["gyro"] = "gyro_uncalib - imu_init_gyro_bias (the recorder wrote one gyro only)"
+        derived.append("gyro")
 
-    tango_ori = p.q_out
-    tango_pos = p.pos if tango_ori is not None else None
+    orientation = p.q_out
+    position = p.pos if orientation is not None else None
     grv_err = gyro_err = None
-    if tango_ori is not None:
+    if orientation is not None:
         calib = np.array(IDENTITY)
-        if "game_rv" in synced:
-            grv_err = round(calibration.grv_ori_error(tango_ori, synced["game_rv"], calib), 4)
-        gyro_cal = synced["gyro_uncalib"] - seg_bias
-        gyro_err = round(calibration.gyro_integration_error(t, gyro_cal, tango_ori, calib), 4)
+        if "game_rv" in imu:
+            grv_err = round(calibration.grv_ori_error(orientation, imu["game_rv"], calib), 4)
+        gyro_cal = imu["gyro_uncalib"] - seg_bias
+        gyro_err = round(calibration.gyro_integration_error(t, gyro_cal, orientation, calib), 4)
 
     seg_diag = diag.model_copy(deep=True)
     seg_diag.segment = name
     seg_diag.resample_residual = dict(p.residual)
-    info = RoninInfo(
-        imu_init_gyro_bias=[float(x) for x in seg_bias],
-        imu_acce_bias=diag.acce_bias or [0.0, 0.0, 0.0],
-        imu_acce_scale=diag.acce_scale or [1.0, 1.0, 1.0],
-        imu_acce_bias_stderr=diag.acce_bias_stderr if diag.acce_bias else None,
-        start_calibration=IDENTITY,
-        gyro_integration_error=gyro_err,
-        grv_ori_error=grv_err,
-        ekf_ori_error=calibration.EKF_ABSENT_ERROR_DEG,
-        device=recipe.device,
-        start_frame=0,
-        imu_reference_time=int(t[0]),
-        imu_time_offset=_offset_at(diag, int(t[0])),
-        imu_time_offset_stderr=diag.time_offset_stderr_s,
-        imu_time_drift=diag.time_drift,
-        imu_time_drift_stderr=diag.time_drift_stderr,
-        imu_time_offset_chunks_used=diag.time_offset_chunks_used,
-        imu_time_offset_chunks_agreeing=diag.time_offset_chunks_agreeing,
-        imu_time_offset_estimate=diag.time_offset_estimate_s,
-        imu_time_offset_confidence=diag.time_offset_confidence,
-        imu_time_offset_method=diag.time_offset_method,
-        imu_time_offset_reliable=diag.time_offset_reliable,
-        length=(int(t[-1]) - int(t[0])) / NS_PER_S,
-        date=date,
-        type=rec.manifest.layout,
-        tool_version=__version__,
-        recording=rec.name,
-        segment=index,
-        segments=count,
+    meta = SegmentMetadata(
         grid_hz=diag.grid_hz,
-        rows=len(t),
+        clock=ClockModel(
+            offset_s=_offset_at(diag, int(t[0])),
+            offset_stderr_s=diag.time_offset_stderr_s,
+            drift=diag.time_drift,
+            drift_stderr=diag.time_drift_stderr,
+            chunks_used=diag.time_offset_chunks_used,
+            chunks_agreeing=diag.time_offset_chunks_agreeing,
+            estimate_s=diag.time_offset_estimate_s,
+            confidence=diag.time_offset_confidence,
+            method=diag.time_offset_method,
+            reliable=diag.time_offset_reliable,
+        ),
+        calibration=Calibration(
+            gyro_bias=[float(x) for x in seg_bias],
+            gyro_bias_source=bias_source,
+            acce_bias=diag.acce_bias,
+            acce_bias_stderr=diag.acce_bias_stderr if diag.acce_bias else None,
+            acce_scale=diag.acce_scale,
+            acce_scale_stderr=diag.acce_scale_stderr if diag.acce_scale else None,
+            camera_to_imu_wxyz=diag.camera_to_imu_wxyz,
+        ),
+        frames=Frames(
+            start_calibration_wxyz=IDENTITY,
+            pose_world_to_output_wxyz=diag.pose_world_to_output_wxyz,
+            up_axis_tilt_deg=diag.up_axis_tilt_deg,
+        ),
+        provenance=Provenance(
+            tool_version=__version__,
+            recipe=recipe.name,
+            recipe_sha256=recipe.sha256(),
+            layout=rec.manifest.layout,
+            device=recipe.device,
+            date=date,
+            recording=rec.name,
+            segment=index,
+            segments=count,
+            input_files=sorted({s.file for s in rec.manifest.streams.values()}),
+        ),
+        quality=Quality(gyro_integration_error_deg=gyro_err, game_rv_error_deg=grv_err),
         ground_truth_source=diag.ground_truth_source,
-        camera_to_imu_rotation=diag.camera_to_imu_wxyz,
-        pose_world_to_output=diag.pose_world_to_output_wxyz,
-        up_axis_tilt_deg=diag.up_axis_tilt_deg,
-        gyro_bias_source=bias_source,
-        synced_streams=["time", *synced],
         derived_streams=derived,
         notices=list(diag.notices),
-        recipe=recipe.name,
-        recipe_sha256=recipe.sha256(),
     )
-    return CompiledSegment(name, t, synced, tango_pos, tango_ori, info, seg_diag, rec.manifest)
+    return CompiledSegment(name, t, imu, position, orientation, meta, seg_diag, rec.manifest)
 
 
 def _finite_or_none(x: float | None) -> float | None:

@@ -31,7 +31,6 @@ from collector.models import MANIFEST_NAME, Manifest, StreamManifest
 from collector.recipe import Recipe, default_recipe, load_recipe
 from collector.recording import Recording, is_recording, load_recording
 from collector.streams import POSE_STREAMS
-from collector.sync.loader_view import ronin_orientation
 from collector.sync.models import SYNC_NAME, SegmentSpan, SyncDiagnostics
 from collector.validate import checks as ck
 from collector.validate.models import (
@@ -44,6 +43,7 @@ from collector.validate.models import (
     Report,
     verdict,
 )
+from collector.writers.ronin.loader_view import ronin_orientation
 
 PathKind = Literal["raw_dump", "recording", "compiled", "dataset"]
 

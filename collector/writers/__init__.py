@@ -1,8 +1,8 @@
-"""Output formats: RoNIN HDF5 (+ info.json), Parquet, IMUNet CSV, behind one Writer interface.
+"""Output formats: each a writer of the format-neutral compiled segment (``collector.compiled``).
 
-``collector.writers.base.get_writer(name)`` returns a writer from the registry and
-``registered()`` lists them. This package module imports nothing itself, so that
-:mod:`collector.writers.info` can be imported by the sync stage without a cycle.
+``collector.writers.base`` holds the writer protocol and the registry (built-ins plus the
+``collector.writers`` entry points); ``get_writer(name)`` returns one, ``registered()`` lists them.
+This package module imports nothing, so ``--formats`` is checked without importing the writers.
 """
 
 DEFAULT_FORMATS: tuple[str, ...] = ("ronin", "parquet", "imunet")

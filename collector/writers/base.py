@@ -1,52 +1,66 @@
-"""The writer interface and the name -> class registry of output formats."""
+"""The writer protocol and the registry of output formats (``--formats``, ``collector --help``).
+
+A writer is any class with a ``name``, a one-line ``description``, the ``files`` it writes and
+``write(segment, folder)``; it reads only the format-neutral :class:`CompiledSegment`. The
+registry holds the built-in writers and every entry point of the group :data:`ENTRY_POINT_GROUP`
+of the installed distributions, so a third-party package adds a format with one line of its
+``pyproject.toml``::
+
+    [project.entry-points."collector.writers"]
+    tlio = "my_package.tlio:TlioWriter"
+"""
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from importlib import import_module
+from importlib.metadata import entry_points
 from pathlib import Path
-from typing import ClassVar
+from typing import ClassVar, Protocol, cast
 
 import numpy as np
 
+from collector.compiled import CompiledSegment
 from collector.errors import UsageError
-from collector.sync.compile import CompiledSegment
+from collector.writers import DEFAULT_FORMATS
 
-#: What :meth:`Writer.read` returns: ``t_ns`` plus arrays named like ``CompiledSegment.synced``,
-#: and ``tango_pos`` / ``tango_ori`` when the format holds ground truth.
+#: What :meth:`ReadableWriter.read` returns: ``t_ns`` plus arrays named like
+#: ``CompiledSegment.imu``, and ``position`` / ``orientation`` when the format holds ground truth.
 Arrays = dict[str, np.ndarray]
 
+ENTRY_POINT_GROUP = "collector.writers"
+#: The built-in writers, as ``module:class`` like an entry point's value.
+BUILTIN: dict[str, str] = {
+    "ronin": "collector.writers.ronin.hdf5:RoninHdf5Writer",
+    "parquet": "collector.writers.parquet:ParquetWriter",
+    "imunet": "collector.writers.imunet_csv:ImunetCsvWriter",
+}
 
-class Writer(ABC):
-    """Writes one compiled segment into a folder in one output format, and reads it back."""
+
+class Writer(Protocol):
+    """Writes one compiled segment into a folder in one output format."""
 
     name: ClassVar[str]
-    description: ClassVar[str]
-    files: ClassVar[tuple[str, ...]]  # relative paths this writer creates
+    description: ClassVar[str]  # one line, shown by --help
+    files: ClassVar[tuple[str, ...]]  # paths relative to the folder that write creates
 
-    @abstractmethod
     def write(self, segment: CompiledSegment, folder: Path) -> list[Path]:
         """Write ``segment`` into the existing ``folder``; return the files written."""
-
-    @abstractmethod
-    def read(self, folder: Path) -> Arrays:
-        """Read back what :meth:`write` wrote, as arrays (for round-trip tests and tools)."""
+        ...
 
 
-_REGISTRY: dict[str, type[Writer]] = {}
+class ReadableWriter(Writer, Protocol):
+    """A writer that also reads its files back (the built-in ones: round-trip tests, tools)."""
 
-
-def register(cls: type[Writer]) -> type[Writer]:
-    _REGISTRY[cls.name] = cls
-    return cls
+    def read(self, folder: Path) -> Arrays: ...
 
 
 def registered() -> dict[str, type[Writer]]:
     """Name -> writer class: the default formats first, in their order, then any others."""
-    from collector.writers import DEFAULT_FORMATS, imunet_csv, parquet, ronin_hdf5  # noqa: F401
-
+    specs = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    specs.update(BUILTIN)  # a plugin does not replace a built-in format
     order = {name: i for i, name in enumerate(DEFAULT_FORMATS)}
-    names = sorted(_REGISTRY, key=lambda n: (order.get(n, len(order)), n))
-    return {name: _REGISTRY[name] for name in names}
+    names = sorted(specs, key=lambda n: (order.get(n, len(order)), n))
+    return {name: _load(name, specs[name]) for name in names}
 
 
 def get_writer(name: str) -> Writer:
@@ -59,6 +73,20 @@ def get_writer(name: str) -> Writer:
             expected="one of " + ", ".join(writers),
             hint="choose a registered output format",
         ) from None
+
+
+def _load(name: str, spec: str) -> type[Writer]:
+    module, _, attr = spec.partition(":")
+    cls = getattr(import_module(module), attr)
+    members = ("name", "description", "files")
+    is_writer = all(hasattr(cls, m) for m in members) and callable(getattr(cls, "write", None))
+    if not isinstance(cls, type) or not is_writer or getattr(cls, "name", None) != name:
+        raise UsageError(
+            f"output format {name!r} ({spec}) is not a writer",
+            expected="a class with name, description, files and write(segment, folder)",
+            hint=f"fix or uninstall the package that declares it in {ENTRY_POINT_GROUP}",
+        )
+    return cast(type[Writer], cls)
 
 
 def vector_columns(prefix: str, width: int) -> list[str]:

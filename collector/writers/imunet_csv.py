@@ -19,38 +19,38 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
-from collector.sync.compile import CompiledSegment
-from collector.writers.base import Arrays, Writer, register, vector_columns
+from collector.compiled import CompiledSegment
+from collector.writers.base import Arrays, vector_columns
 
 CSV_NAME = "processed/data.csv"
 #: Decimals kept: 1e-9 in SI units is far below every sensor's noise.
 DECIMALS = 9
 
-#: CSV column group -> key in ``CompiledSegment.synced`` (or the ground truth), in IMUNet order.
+#: CSV column group -> canonical stream of ``CompiledSegment.imu`` (or the ground truth), in
+#: IMUNet order.
 GROUPS: dict[str, str] = {
     "gyro": "gyro",
     "acce": "acce",
     "linacce": "linacce",
-    "grav": "grav",
+    "grav": "gravity",
     "magnet": "magnet",
-    "pos": "tango_pos",
-    "ori": "tango_ori",
+    "pos": "position",
+    "ori": "orientation",
     "rv": "game_rv",
 }
 
 
-@register
-class ImunetCsvWriter(Writer):
+class ImunetCsvWriter:
     name: ClassVar[str] = "imunet"
     description: ClassVar[str] = "IMUNet / RIDI processed/data.csv"
     files: ClassVar[tuple[str, ...]] = (CSV_NAME,)
 
     def write(self, segment: CompiledSegment, folder: Path) -> list[Path]:
-        sources = dict(segment.synced)
+        sources = dict(segment.imu)
         sources["acce"] = segment.acce_calibrated
-        if segment.tango_pos is not None and segment.tango_ori is not None:
-            sources["tango_pos"] = segment.tango_pos
-            sources["tango_ori"] = segment.tango_ori
+        if segment.position is not None and segment.orientation is not None:
+            sources["position"] = segment.position
+            sources["orientation"] = segment.orientation
         n = len(segment.t_ns)
         names = ["", "time"]
         arrays = [pa.array(np.arange(n, dtype=np.int64)), pa.array(segment.t_ns, pa.int64())]

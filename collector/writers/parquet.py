@@ -20,9 +20,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
-from collector.sync.compile import CompiledSegment
-from collector.sync.loader_view import ronin_loader_view
-from collector.writers.base import Arrays, Writer, register, vector_columns
+from collector.compiled import CompiledSegment
+from collector.writers.base import Arrays, vector_columns
+from collector.writers.ronin.info import ronin_info
+from collector.writers.ronin.loader_view import ronin_loader_view
 
 PARQUET_NAME = "data.parquet"
 INFO_KEY = b"collector.info"
@@ -68,10 +69,11 @@ def _row_model() -> type[BaseModel]:
 
 
 CompiledParquetRow = _row_model()
+#: Column group of a canonical stream whose group is not its name (RoNIN's spelling).
+GROUP_OF = {"gravity": "grav"}
 
 
-@register
-class ParquetWriter(Writer):
+class ParquetWriter:
     name: ClassVar[str] = "parquet"
     description: ClassVar[str] = "One Parquet table per segment (t_ns, synced, truth, world IMU)"
     files: ClassVar[tuple[str, ...]] = (PARQUET_NAME,)
@@ -84,11 +86,11 @@ class ParquetWriter(Writer):
                 names.append(col)
                 arrays.append(pa.array(np.ascontiguousarray(values[:, i]), pa.float64()))
 
-        for key, values in segment.synced.items():
-            add(key, values)
-        if segment.tango_pos is not None and segment.tango_ori is not None:
-            add("pos", segment.tango_pos)
-            add("ori", segment.tango_ori)
+        for key, values in segment.imu.items():
+            add(GROUP_OF.get(key, key), values)
+        if segment.position is not None and segment.orientation is not None:
+            add("pos", segment.position)
+            add("ori", segment.orientation)
             view = ronin_loader_view(segment)
             if view is not None:
                 add("world_ori", view.ori)
@@ -98,7 +100,7 @@ class ParquetWriter(Writer):
         table = table.replace_schema_metadata(
             {
                 FORMAT_KEY: b"collector-compiled parquet 1",
-                INFO_KEY: segment.info.model_dump_json().encode(),
+                INFO_KEY: ronin_info(segment).model_dump_json().encode(),
             }
         )
         path = folder / PARQUET_NAME
@@ -109,7 +111,7 @@ class ParquetWriter(Writer):
     def read(self, folder: Path) -> Arrays:
         table = pq.read_table(folder / PARQUET_NAME)
         out: Arrays = {"t_ns": table.column("t_ns").to_numpy()}
-        rename = {"pos": "tango_pos", "ori": "tango_ori"}
+        rename = {"pos": "position", "ori": "orientation", **{g: k for k, g in GROUP_OF.items()}}
         for group, (width, *_rest) in GROUPS.items():
             cols = vector_columns(group, width)
             if all(c in table.column_names for c in cols):

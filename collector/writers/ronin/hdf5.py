@@ -16,8 +16,10 @@ from typing import ClassVar
 import h5py
 import numpy as np
 
-from collector.sync.compile import CompiledSegment
-from collector.writers.base import Arrays, Writer, register
+from collector.compiled import NS_PER_S, CompiledSegment
+from collector.writers.base import Arrays
+from collector.writers.ronin import SYNCED_NAME
+from collector.writers.ronin.info import INFO_NAME
 
 DATA_NAME = "data.hdf5"
 
@@ -52,8 +54,7 @@ DESCRIPTIONS = {
 }
 
 
-@register
-class RoninHdf5Writer(Writer):
+class RoninHdf5Writer:
     name: ClassVar[str] = "ronin"
     description: ClassVar[str] = "RoNIN compiled recording (data.hdf5 + info.json)"
     files: ClassVar[tuple[str, ...]] = (DATA_NAME,)
@@ -62,28 +63,28 @@ class RoninHdf5Writer(Writer):
         path = folder / DATA_NAME
         with h5py.File(path, "w") as f:
             f.attrs["format"] = "collector-compiled RoNIN"
-            f.attrs["recording"] = segment.info.recording
-            f.attrs["imu_reference_time_ns"] = segment.info.imu_reference_time
+            f.attrs["recording"] = segment.meta.provenance.recording
+            reference = int(segment.t_ns[0])  # info.json's imu_reference_time
+            f.attrs["imu_reference_time_ns"] = reference
             synced = f.create_group("synced")
-            _put(synced, "time", segment.time_s)
-            for key, values in segment.synced.items():
-                _put(synced, key, values)
+            _put(synced, "time", (segment.t_ns - reference).astype(np.float64) / NS_PER_S)
+            for key, values in segment.imu.items():
+                _put(synced, SYNCED_NAME[key], values)
             if "grav" in synced:
                 synced["gravity"] = synced["grav"]  # hard link: the same dataset, both names
-            if segment.tango_pos is not None and segment.tango_ori is not None:
+            if segment.position is not None and segment.orientation is not None:
                 pose = f.create_group("pose")
-                _put(pose, "tango_pos", segment.tango_pos)
-                _put(pose, "tango_ori", segment.tango_ori)
-                if "game_rv" in segment.synced:
-                    _put(pose, "ekf_ori", segment.synced["game_rv"])
+                _put(pose, "tango_pos", segment.position)
+                _put(pose, "tango_ori", segment.orientation)
+                if "game_rv" in segment.imu:
+                    _put(pose, "ekf_ori", segment.imu["game_rv"])
                     pose["ekf_ori"].attrs["placeholder"] = True
         return [path]
 
     def read(self, folder: Path) -> Arrays:
         import json
 
-        from collector.writers.info import INFO_NAME
-
+        canonical = {synced: name for name, synced in SYNCED_NAME.items()}
         ref = int(json.loads((folder / INFO_NAME).read_text())["imu_reference_time"])
         out: Arrays = {}
         with h5py.File(folder / DATA_NAME, "r") as f:
@@ -91,10 +92,10 @@ class RoninHdf5Writer(Writer):
             out["t_ns"] = ref + np.round(time_s * 1e9).astype(np.int64)
             for key in f["synced"]:
                 if key not in ("time", "gravity"):
-                    out[key] = np.asarray(f["synced"][key])
+                    out[canonical[key]] = np.asarray(f["synced"][key])
             if "pose" in f:
-                out["tango_pos"] = np.asarray(f["pose/tango_pos"])
-                out["tango_ori"] = np.asarray(f["pose/tango_ori"])
+                out["position"] = np.asarray(f["pose/tango_pos"])
+                out["orientation"] = np.asarray(f["pose/tango_ori"])
         return out
 
 

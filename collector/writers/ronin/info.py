@@ -6,11 +6,15 @@ model is exported as JSON Schema (``schemas/info.schema.json``).
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import ClassVar, Literal
 
 from pydantic import ConfigDict, Field
 
+from collector.compiled import CompiledSegment
 from collector.models import JsonFile
+from collector.sync.calibration import EKF_ABSENT_ERROR_DEG
+from collector.writers.ronin import SYNCED_NAME
 
 INFO_NAME = "info.json"
 
@@ -126,3 +130,65 @@ class RoninInfo(JsonFile):
     recipe_sha256: str | None = Field(
         None, description="sha256 of the effective recipe's JSON, command-line overrides included"
     )
+
+
+#: How each derived stream was computed, by its ``synced/`` name.
+DERIVED_TEXT = {
+    "grav": "gravity rotated from the game rotation vector: conj(game_rv) * (0, 0, g)",
+    "gyro": "gyro_uncalib - imu_init_gyro_bias (the recorder wrote one gyro only)",
+}
+
+
+def ronin_info(segment: CompiledSegment) -> RoninInfo:
+    """RoNIN's ``info.json`` of a compiled segment."""
+    m = segment.meta
+    clock, cal, prov = m.clock, m.calibration, m.provenance
+    derived = [SYNCED_NAME[name] for name in m.derived_streams]
+    return RoninInfo(
+        imu_init_gyro_bias=cal.gyro_bias,
+        imu_acce_bias=cal.acce_bias or [0.0, 0.0, 0.0],
+        imu_acce_scale=cal.acce_scale or [1.0, 1.0, 1.0],
+        imu_acce_bias_stderr=cal.acce_bias_stderr,
+        start_calibration=m.frames.start_calibration_wxyz,
+        gyro_integration_error=m.quality.gyro_integration_error_deg,
+        grv_ori_error=m.quality.game_rv_error_deg,
+        ekf_ori_error=EKF_ABSENT_ERROR_DEG,
+        device=prov.device,
+        start_frame=0,
+        imu_reference_time=int(segment.t_ns[0]),
+        imu_time_offset=clock.offset_s,
+        imu_time_offset_stderr=clock.offset_stderr_s,
+        imu_time_drift=clock.drift,
+        imu_time_drift_stderr=clock.drift_stderr,
+        imu_time_offset_chunks_used=clock.chunks_used,
+        imu_time_offset_chunks_agreeing=clock.chunks_agreeing,
+        imu_time_offset_estimate=clock.estimate_s,
+        imu_time_offset_confidence=clock.confidence,
+        imu_time_offset_method=clock.method,
+        imu_time_offset_reliable=clock.reliable,
+        length=segment.length_s,
+        date=prov.date,
+        type=prov.layout,
+        tool_version=prov.tool_version,
+        recording=prov.recording,
+        segment=prov.segment,
+        segments=prov.segments,
+        grid_hz=m.grid_hz,
+        rows=len(segment.t_ns),
+        ground_truth_source=m.ground_truth_source,
+        camera_to_imu_rotation=cal.camera_to_imu_wxyz,
+        pose_world_to_output=m.frames.pose_world_to_output_wxyz,
+        up_axis_tilt_deg=m.frames.up_axis_tilt_deg,
+        gyro_bias_source=cal.gyro_bias_source,
+        synced_streams=["time", *(SYNCED_NAME[name] for name in segment.imu)],
+        derived_streams={name: DERIVED_TEXT[name] for name in derived},
+        notices=list(m.notices),
+        recipe=prov.recipe,
+        recipe_sha256=prov.recipe_sha256,
+    )
+
+
+def write_info(segment: CompiledSegment, folder: Path) -> Path:
+    """Write ``info.json`` into ``folder``: every compiled folder carries it (validate and build
+    read it), whatever the formats."""
+    return ronin_info(segment).save(folder)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from collector import quat
-from collector.sync.compile import CompiledSegment
+from collector.compiled import CompiledSegment
 
 
 @dataclass
@@ -25,13 +25,11 @@ class LoaderView:
 def ronin_loader_view(segment: CompiledSegment) -> LoaderView | None:
     """``ori = tango_ori[0] * start_calibration * conj(game_rv[0]) * game_rv`` and the IMU rotated
     by it; ``None`` without ground truth or game rotation vector."""
-    if segment.tango_ori is None or "game_rv" not in segment.synced:
+    if segment.orientation is None or "game_rv" not in segment.imu:
         return None
-    info = segment.info
-    grv = segment.synced["game_rv"]
-    gyro = segment.synced["gyro_uncalib"] - np.asarray(info.imu_init_gyro_bias)
-    acce = segment.acce_calibrated
-    ori = ronin_orientation(segment.tango_ori, np.asarray(info.start_calibration), grv)
+    start_calibration = np.asarray(segment.meta.frames.start_calibration_wxyz)
+    ori = ronin_orientation(segment.orientation, start_calibration, segment.imu["game_rv"])
+    gyro, acce = segment.gyro_calibrated, segment.acce_calibrated
     return LoaderView(ori, quat.rotate(ori, gyro), quat.rotate(ori, acce))
 
 

@@ -157,6 +157,15 @@ def ingest(
 
 
 @app.command()
+def formats() -> None:
+    """List the registered output formats (--formats): name, files, one line each."""
+    from collector.writers.base import registered
+
+    for name, writer in _guard(registered).items():
+        typer.echo(f"{name:<10} {', '.join(writer.files):<28} {writer.description}")
+
+
+@app.command()
 def simulate(
     out: Annotated[
         Path, typer.Argument(metavar="OUT", help="Folder to write the simulated raw dump into.")
@@ -315,7 +324,8 @@ SyncFormats = Annotated[
         "--formats",
         metavar="LIST",
         help="Output formats, comma-separated, from the writer registry (ronin: data.hdf5 + "
-        "info.json, parquet: data.parquet, imunet: processed/data.csv).",
+        "info.json, parquet: data.parquet, imunet: processed/data.csv; 'collector formats' lists "
+        "every registered one, plug-ins included).",
     ),
 ]
 SyncNoValidate = Annotated[

@@ -119,10 +119,6 @@ class CompiledSegment:
     manifest: Manifest
 
     @property
-    def has_ground_truth(self) -> bool:
-        return self.position is not None
-
-    @property
     def length_s(self) -> float:
         return (int(self.t_ns[-1]) - int(self.t_ns[0])) / NS_PER_S
 

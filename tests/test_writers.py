@@ -11,19 +11,19 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from collector.writers.ronin.info import RoninInfo, write_info
 
+from collector.compiled import CompiledSegment
 from collector.errors import UsageError
 from collector.ingest import read_dump
 from collector.recipe import default_recipe
 from collector.recording import Recording
 from collector.schemas import registry
 from collector.simulate import simulate
-from collector.compiled import CompiledSegment
 from collector.sync.compile import compile_recording
 from collector.writers.base import ReadableWriter, get_writer, registered
 from collector.writers.imunet_csv import DECIMALS
 from collector.writers.parquet import CompiledParquetRow, read_info
+from collector.writers.ronin.info import RoninInfo, write_info
 from tests.loaders import ronin_glob_speed
 
 #: The CSV rounds to DECIMALS decimals; reading back is within half a unit of the last one.

@@ -158,7 +158,10 @@ def ingest(
 
 @app.command()
 def formats() -> None:
-    """List the registered output formats (--formats): name, files, one line each."""
+    """List the registered output formats (--formats): name, files, one line each.
+
+    Example: collector formats
+    """
     from collector.writers.base import registered
 
     for name, writer in _guard(registered).items():

@@ -19,7 +19,7 @@ from collector.pipeline import write_compiled
 from collector.recipe import default_recipe
 from collector.simulate import simulate
 from collector.sync.compile import compile_recording
-from collector.writers.base import ENTRY_POINT_GROUP, get_writer, registered
+from collector.writers.base import BUILTIN, ENTRY_POINT_GROUP, get_writer, registered
 
 runner = CliRunner()
 PACKAGE = Path(__file__).resolve().parent.parent / "collector"
@@ -103,7 +103,7 @@ def test_a_writer_from_an_entry_point_is_registered_and_writes(
         f"[{ENTRY_POINT_GROUP}]\ntoy = collector_toy:ToyWriter\n"
     )
     writers = registered()
-    assert list(writers) == ["ronin", "parquet", "imunet", "toy"]  # built-ins first
+    assert list(writers)[-1] == "toy" and set(BUILTIN) < set(writers)  # built-ins first
     assert get_writer("toy").files == ("toy.txt",)
     assert JobOptions(formats="ronin,toy").formats == ("ronin", "toy")
     listed = runner.invoke(app, ["formats"]).stdout.splitlines()

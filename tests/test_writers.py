@@ -39,6 +39,8 @@ RONIN_INFO_KEYS = {
     "ekf_ori_error",
     "device",
 }
+#: Formats that need the ground truth and refuse an IMU-only segment.
+TRAJECTORY_FORMATS = frozenset(("tum",))
 IMUNET_COLUMNS = (
     ["time"]
     + [f"{g}_{a}" for g in ("gyro", "acce", "linacce", "grav", "magnet", "pos") for a in "xyz"]
@@ -148,12 +150,26 @@ class TestImunetCsv(WriterRoundTrip):
         return {**expected_arrays(seg, self.holds), "acce": seg.acce_calibrated}
 
 
+class TestTum(WriterRoundTrip):
+    writer_name = "tum"
+    holds = frozenset(("t_ns", "position", "orientation"))
+
+    def test_round_trip_without_ground_truth(
+        self, imu_only: CompiledSegment, tmp_path: Path
+    ) -> None:
+        with pytest.raises(UsageError, match="no ground-truth poses"):
+            self.writer.write(imu_only, tmp_path)
+        assert not list(tmp_path.iterdir())
+
+
 # --- format contracts --------------------------------------------------------------------------
 
 
 def write_all(seg: CompiledSegment, folder: Path) -> Path:
     folder.mkdir()
     for name in registered():
+        if name in TRAJECTORY_FORMATS and seg.position is None:
+            continue  # they refuse an IMU-only segment (their own tests)
         get_writer(name).write(seg, folder)
     write_info(seg, folder)
     return folder
@@ -277,3 +293,35 @@ def test_output_contracts_are_registered_schemas() -> None:
     reg = registry()
     assert reg["info.schema.json"] is RoninInfo
     assert reg["compiled_parquet.schema.json"] is CompiledParquetRow
+
+
+def read_tum(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A TUM reader from the specification (FORMATS.md section 6), not from our writer: ``#``
+    lines are comments, every other line is ``timestamp tx ty tz qx qy qz qw`` split on spaces."""
+    rows = [
+        [float(v) for v in line.split(" ")]
+        for line in path.read_text().splitlines()
+        if line.strip() and not line.startswith("#")
+    ]
+    table = np.array(rows)
+    assert table.shape[1] == 8
+    return table[:, 0], table[:, 1:4], table[:, 4:8]
+
+
+def test_tum_poses_are_the_ronin_ground_truth(segment: CompiledSegment, tmp_path: Path) -> None:
+    folder = write_all(segment, tmp_path / "c")
+    text = (folder / "groundtruth.tum").read_text()
+    assert text.startswith("# t x y z qx qy qz qw")
+    t, pos, q_xyzw = read_tum(folder / "groundtruth.tum")
+    with h5py.File(folder / "data.hdf5", "r") as f:
+        tango_pos = np.asarray(f["pose/tango_pos"])
+        tango_ori = np.asarray(f["pose/tango_ori"])  # w x y z
+    assert len(t) == len(segment.t_ns)
+    # seconds on the IMU clock, the grid itself
+    np.testing.assert_allclose(t, segment.t_ns / 1e9, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(pos, tango_pos, atol=1e-6, rtol=0)
+    np.testing.assert_allclose(np.linalg.norm(q_xyzw, axis=1), 1.0, atol=1e-9)
+    # the same rotation (1e-6 rad) in x y z w order
+    q_wxyz = np.column_stack([q_xyzw[:, 3], q_xyzw[:, :3]])
+    dot = np.clip(np.abs(np.sum(q_wxyz * tango_ori, axis=1)), 0.0, 1.0)
+    assert np.max(2 * np.arccos(dot)) < 1e-6

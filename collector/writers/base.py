@@ -33,6 +33,7 @@ BUILTIN: dict[str, str] = {
     "ronin": "collector.writers.ronin.hdf5:RoninHdf5Writer",
     "parquet": "collector.writers.parquet:ParquetWriter",
     "imunet": "collector.writers.imunet_csv:ImunetCsvWriter",
+    "tum": "collector.writers.tum:TumWriter",
 }
 
 
@@ -55,11 +56,12 @@ class ReadableWriter(Writer, Protocol):
 
 
 def registered() -> dict[str, type[Writer]]:
-    """Name -> writer class: the default formats first, in their order, then any others."""
+    """Name -> writer class: the default formats first, in their order, then the other
+    built-ins, then the plugins (each by name)."""
     specs = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
     specs.update(BUILTIN)  # a plugin does not replace a built-in format
     order = {name: i for i, name in enumerate(DEFAULT_FORMATS)}
-    names = sorted(specs, key=lambda n: (order.get(n, len(order)), n))
+    names = sorted(specs, key=lambda n: (order.get(n, len(order)), n not in BUILTIN, n))
     return {name: _load(name, specs[name]) for name in names}
 
 

@@ -18,6 +18,7 @@ from collector.errors import UsageError
 from collector.layouts import LAYOUTS
 from collector.options import MAX_UPSAMPLE, JobOptions
 from collector.recipe import MAX_HZ, default_recipe
+from collector.writers import DEFAULT_FORMATS
 from collector.writers.base import registered
 
 runner = CliRunner()
@@ -77,9 +78,11 @@ def test_the_effective_recipe_carries_the_overrides() -> None:
 @pytest.mark.unit
 def test_formats_come_from_the_writer_registry() -> None:
     assert JobOptions(formats="parquet, ronin").formats == ("parquet", "ronin")
-    assert JobOptions().formats == tuple(registered())
-    with pytest.raises(UsageError, match="unknown format 'tlio'"):
-        JobOptions(formats="ronin,tlio")
+    assert JobOptions().formats == DEFAULT_FORMATS
+    assert set(DEFAULT_FORMATS) < set(registered())  # tum is opt-in
+    assert JobOptions(formats="tum").formats == ("tum",)
+    with pytest.raises(UsageError, match="unknown format 'matlab'"):
+        JobOptions(formats="ronin,matlab")
     with pytest.raises(UsageError, match="no format given"):
         JobOptions(formats=",")
 

@@ -1,6 +1,6 @@
 """Benchmark: ``collector build`` of 8 five-minute walks with 1 and with 2 workers.
 
-Goal (issue 5): 2 workers at least 1.6x faster than 1 on a 2-core machine. Each run is a fresh
+Goal: 2 workers at least 1.6x faster than 1 on a 2-core machine. Each run is a fresh
 ``collector build`` process into a fresh dataset folder (start-up, imports and the worker pool
 included); the best of ``--repeat`` runs counts, since other processes may share the CPU.
 Also timed: the rerun that finds everything up to date (hashing the inputs is most of it).

@@ -28,7 +28,7 @@ MOTIONS = ("walk", "slow")
 MINUTES = (1.0, 2.0, 3.0, 4.0, 6.0)
 OFFSETS_MS = (-180.0, -40.0, 25.0, 150.0)
 DRIFTS_MS_PER_MIN = (0.0, 3.0)
-#: Error allowed anywhere along a walk that exits 0 (issue 8: 1 ms).
+#: Error allowed anywhere along a walk that exits 0 (the clock model's accuracy goal).
 TOLERANCE_S = 1e-3
 
 

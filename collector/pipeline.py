@@ -62,6 +62,9 @@ class PipelineResult:
     time_offset_method: str
     time_offset_confidence: float
     time_offset_reliable: bool
+    time_offset_stderr_s: float | None
+    time_drift: float  # s per s, applied
+    time_offset_chunks: tuple[int, int]  # (agreeing, used)
     formats: tuple[str, ...]
     warnings: tuple[str, ...]  # ingest warnings, then sync notices
     recipe: Recipe  # the effective recipe: shipped or --recipe, with the overrides applied
@@ -79,10 +82,19 @@ class PipelineResult:
         if self.ground_truth_source is None:
             lines.append("ground truth: none (IMU-only)")
         else:
+            agreeing, used = self.time_offset_chunks
+            stderr = (
+                f" +- {self.time_offset_stderr_s * 1e3:.2f}"
+                if self.time_offset_stderr_s is not None
+                else ""
+            )
+            drift = f", drift {self.time_drift * 6e4:+.2f} ms/min" if self.time_drift else ""
+            verdict = "" if self.time_offset_reliable else " -- NOT RELIABLE, see the report"
             lines.append(
                 f"ground truth: {self.ground_truth_source}; clock offset (pose - IMU) "
-                f"{self.time_offset_s * 1e3:+.2f} ms, {self.time_offset_method}, confidence "
-                f"{self.time_offset_confidence:.2f}"
+                f"{self.time_offset_s * 1e3:+.2f}{stderr} ms{drift}, {self.time_offset_method}, "
+                f"{agreeing}/{used} chunks agree, confidence {self.time_offset_confidence:.2f}"
+                f"{verdict}"
             )
         lines.append(
             f"folder{'' if len(self.names) == 1 else 's'} written: {', '.join(self.names)}"
@@ -278,6 +290,9 @@ def _compile_and_write(
         time_offset_method=sync.time_offset_method,
         time_offset_confidence=sync.time_offset_confidence,
         time_offset_reliable=sync.time_offset_reliable,
+        time_offset_stderr_s=sync.time_offset_stderr_s,
+        time_drift=sync.time_drift,
+        time_offset_chunks=(sync.time_offset_chunks_agreeing, sync.time_offset_chunks_used),
         formats=formats,
         warnings=tuple(manifest.warnings) + tuple(compiled.notices),
         recipe=recipe,

@@ -137,6 +137,7 @@ def test_a_phone_that_never_moves_is_refused_loudly(tmp_path: Path) -> None:
     simulate(dump, minutes=1, seed=33, motion="still", time_offset_ms=25.0)
     res = runner.invoke(app, ["run", str(dump), "-o", str(tmp_path / "ds")])
     assert res.exit_code == 1, res.output
+    assert "NOT RELIABLE" in res.stdout  # the summary says so, not only the report
     report = json.loads((tmp_path / "ds" / "still" / "report.json").read_text())
     check = next(c for c in report["checks"] if c["id"] == "clock_offset")
     assert check["status"] == "fail"

@@ -267,6 +267,7 @@ def test_cli_run_and_resample(dump: Path, tmp_path: Path) -> None:
     result = cli(["run", dump, "-o", tmp_path / "ds"])
     assert result.exit_code == 0, result.output
     assert "walk" in result.stdout and "clock offset" in result.stdout
+    assert "chunks agree" in result.stdout and "NOT RELIABLE" not in result.stdout
     assert_one_line_error(cli(["run", dump, "-o", tmp_path / "ds"]), "already exists", "--force")
     assert cli(["run", dump, "-o", tmp_path / "ds", "--force"]).exit_code == 0
     rec = tmp_path / "rec"

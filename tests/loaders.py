@@ -147,3 +147,42 @@ def gravity_angle_deg(world_acce: np.ndarray) -> float:
     """Angle between the mean world-frame acceleration and +Z."""
     m = world_acce.mean(axis=0)
     return float(np.degrees(np.arccos(np.clip(m[2] / np.linalg.norm(m), -1.0, 1.0))))
+
+
+@dataclass
+class TlioSequence:
+    """What TLIO's ``MemMappedSequencesDataset`` (data_style="resampled") takes from a sequence."""
+
+    ts_us: np.ndarray
+    features: np.ndarray  # gyr, acc in the world
+    orientation_xyzw: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    description: dict
+
+
+def tlio_memmapped(root: Path, split: str, window_size: int = 200) -> dict[str, TlioSequence]:
+    """TLIO's reader contract (FORMATS.md section 5): ``{split}_list.txt`` (blank lines
+    ignored), per sequence ``imu0_resampled_description.json`` and ``imu0_resampled.npy`` opened
+    with ``mmap_mode='c'``, columns sliced ``[:, 1:7]``, ``[:, -10:-6]``, ``[:, -6:-3]``,
+    ``[:, -3:]``; at least ``window_size`` rows, the widths summing to the column count."""
+    names = [n.strip() for n in (root / f"{split}_list.txt").read_text().splitlines()]
+    out = {}
+    for name in filter(None, names):
+        desc = json.loads((root / name / "imu0_resampled_description.json").read_text())
+        widths = [int(c.split("(")[1].split(")")[0]) for c in desc["columns_name(width)"]]
+        data = np.load(root / name / "imu0_resampled.npy", mmap_mode="c")
+        assert data.dtype == np.float64 and data.shape == (desc["num_rows"], sum(widths))
+        assert desc["num_rows"] - window_size + 1 > 0
+        float(desc["approximate_frequency_hz"])
+        hours = 1e-6 * (desc["t_end_us"] - desc["t_start_us"]) / 3600
+        assert hours > 0
+        out[name] = TlioSequence(
+            ts_us=data[:, 0],
+            features=data[:, 1:7],
+            orientation_xyzw=data[:, -10:-6],
+            position=data[:, -6:-3],
+            velocity=data[:, -3:],
+            description=desc,
+        )
+    return out

@@ -40,7 +40,7 @@ RONIN_INFO_KEYS = {
     "device",
 }
 #: Formats that need the ground truth and refuse an IMU-only segment.
-TRAJECTORY_FORMATS = frozenset(("tum",))
+TRAJECTORY_FORMATS = frozenset(("tum", "tlio"))
 IMUNET_COLUMNS = (
     ["time"]
     + [f"{g}_{a}" for g in ("gyro", "acce", "linacce", "grav", "magnet", "pos") for a in "xyz"]
@@ -160,6 +160,13 @@ class TestTum(WriterRoundTrip):
         with pytest.raises(UsageError, match="no ground-truth poses"):
             self.writer.write(imu_only, tmp_path)
         assert not list(tmp_path.iterdir())
+
+
+class TestTlio(TestTum):
+    """The array holds the grid, the orientation and position exactly (float64); the IMU
+    columns, velocity and the reader's contract: tests/test_tlio.py."""
+
+    writer_name = "tlio"
 
 
 # --- format contracts --------------------------------------------------------------------------

@@ -34,6 +34,7 @@ BUILTIN: dict[str, str] = {
     "parquet": "collector.writers.parquet:ParquetWriter",
     "imunet": "collector.writers.imunet_csv:ImunetCsvWriter",
     "tum": "collector.writers.tum:TumWriter",
+    "tlio": "collector.writers.tlio:TlioWriter",
 }
 
 

@@ -89,6 +89,12 @@ LIST_FILES: dict[SplitName, str] = {
     "val": "list_val.txt",
     "test": "list_test.txt",
 }
+#: TLIO's names for the same lists, written beside RoNIN's when a recording has format tlio.
+TLIO_LIST_FILES: dict[SplitName, str] = {
+    "train": "train_list.txt",
+    "val": "val_list.txt",
+    "test": "test_list.txt",
+}
 SUMMARY_TXT = "dataset_summary.txt"
 LOCK_NAME = ".collector-build.lock"
 SPLIT_SUM_TOLERANCE = 1e-6
@@ -111,6 +117,7 @@ _RESERVED = {
     DATASET_JSON,
     SUMMARY_TXT,
     *LIST_FILES.values(),
+    *TLIO_LIST_FILES.values(),
     "report.json",
     "report.html",
     "index.html",
@@ -1290,9 +1297,12 @@ def write_index(dataset_dir: Path, index: DatasetIndex) -> None:
     """Write the lists, the summary and ``dataset.json`` together: all of them to temporary
     files first, renamed into place only once every one is written, so a full disk or a write
     error leaves the previous index whole (lists and ``dataset.json`` always agree)."""
+    lists = list(LIST_FILES.items())
+    if any(e.settings and "tlio" in e.settings.formats for e in index.recordings):
+        lists += TLIO_LIST_FILES.items()  # the same lists under TLIO's names
     texts = {
         filename: "".join(n + "\n" for n in list_names(index.recordings, split))
-        for split, filename in LIST_FILES.items()
+        for split, filename in lists
     }
     texts[SUMMARY_TXT] = summary_text(index, dataset_dir) + "\n"
     texts[DATASET_JSON] = index.text()  # renamed last

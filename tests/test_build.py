@@ -45,6 +45,7 @@ from collector.fsutil import TMP_PREFIX
 from collector.options import JobOptions
 from collector.simulate import simulate
 from tests.conftest import REAL_NS, REAL_ROOT, make_dump, real_recording
+from tests.loaders import tlio_memmapped
 
 runner = CliRunner()
 GOOD_SIM = ("walk_a", "walk_b", "walk_c")  # walk_b has a tracking gap: two segments
@@ -676,3 +677,17 @@ def test_build_json_and_dataset_json_schemas_are_exported() -> None:
     assert set(doc["$defs"]["RecordingEntry"]["properties"]["status"]["enum"]) == {
         "ok", "failed", "skipped", "pending",
     }  # fmt: skip
+
+
+def test_tlio_lists_are_written_when_tlio_is_a_format(tmp_path: Path) -> None:
+    raw = tmp_path / "raw"
+    simulate(raw / "walk", minutes=0.5, seed=11)
+    plain, tlio = tmp_path / "plain", tmp_path / "tlio"
+    assert cli(raw, "-o", plain, "--formats", "ronin", "--no-validate", "-q").exit_code == 0
+    assert not list(plain.glob("*_list.txt"))
+    result = cli(raw, "-o", tlio, "--formats", "ronin,tlio", "--no-validate", "-q")
+    assert result.exit_code == 0, result.output
+    for split in ("train", "val", "test"):  # the same folders as RoNIN's lists
+        assert (tlio / f"{split}_list.txt").read_text() == (tlio / f"list_{split}.txt").read_text()
+    split = next(s for s in ("train", "val", "test") if (tlio / f"{s}_list.txt").read_text())
+    assert list(tlio_memmapped(tlio, split)) == ["walk"]

@@ -116,3 +116,13 @@ def tree_digest(folder: Path) -> dict[str, str]:
         for p in sorted(folder.rglob("*"))
         if p.is_file()
     }
+
+
+def assert_one_line_error(result, *needles: str) -> None:
+    """A CLI result that is exit 2 with one line on stderr holding every needle."""
+    assert result.exit_code == 2, result.output
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("collector: error:") and "Traceback" not in result.stderr
+    for needle in needles:
+        assert needle in lines[0], lines[0]

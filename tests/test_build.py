@@ -44,7 +44,7 @@ from collector.errors import UsageError
 from collector.fsutil import TMP_PREFIX
 from collector.options import JobOptions
 from collector.simulate import simulate
-from tests.conftest import REAL_NS, REAL_ROOT, make_dump, real_recording
+from tests.conftest import REAL_NS, REAL_ROOT, assert_one_line_error, make_dump, real_recording
 from tests.loaders import tlio_memmapped
 
 runner = CliRunner()
@@ -635,15 +635,6 @@ def test_input_digest_sees_content_not_time(tmp_path: Path) -> None:
     text = (dump / "gyro.txt").read_text()
     (dump / "gyro.txt").write_text(text.replace("1", "2", 1))  # same size, other content
     assert input_digest(dump).sha256 != first.sha256
-
-
-def assert_one_line_error(result, *needles: str) -> None:
-    assert result.exit_code == 2, result.output
-    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("collector: error:") and "Traceback" not in result.stderr
-    for needle in needles:
-        assert needle in lines[0], lines[0]
 
 
 def test_bad_raw_root_is_one_line_and_exit_2(tmp_path: Path) -> None:

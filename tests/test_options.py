@@ -20,6 +20,7 @@ from collector.options import MAX_UPSAMPLE, JobOptions
 from collector.recipe import MAX_HZ, default_recipe
 from collector.writers import DEFAULT_FORMATS
 from collector.writers.base import registered
+from tests.conftest import assert_one_line_error
 
 runner = CliRunner()
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "walk_arcore"
@@ -27,15 +28,6 @@ SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "walk_arcore"
 
 def cli(*args: object):
     return runner.invoke(app, [str(a) for a in args])
-
-
-def assert_one_line_error(result, *needles: str) -> None:
-    assert result.exit_code == 2, result.output
-    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("collector: error:") and "Traceback" not in result.stderr
-    for needle in needles:
-        assert needle in lines[0], lines[0]
 
 
 # --- the model ---------------------------------------------------------------------------------

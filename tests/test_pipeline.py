@@ -23,7 +23,7 @@ from collector.options import JobOptions
 from collector.pipeline import PipelineResult, resample_recording, run_pipeline
 from collector.simulate import simulate
 from collector.sync.models import SyncDiagnostics
-from tests.conftest import REAL_NS, real_recording, tree_digest, write_rows
+from tests.conftest import REAL_NS, assert_one_line_error, real_recording, tree_digest, write_rows
 
 runner = CliRunner()
 NS = 1_000_000_000
@@ -48,15 +48,6 @@ def dump(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def cli(args: list[str]):
     return runner.invoke(app, [str(a) for a in args])
-
-
-def assert_one_line_error(result, *needles: str) -> None:
-    assert result.exit_code == 2, result.output
-    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("collector: error:") and "Traceback" not in result.stderr
-    for needle in needles:
-        assert needle in lines[0], lines[0]
 
 
 def files_in(folder: Path) -> set[str]:

@@ -46,6 +46,7 @@ from scipy.interpolate import BSpline
 
 from collector import quat
 from collector.errors import UsageError
+from collector.streams import STANDARD_GRAVITY
 
 Layout = Literal["arcore-android", "tango"]
 LAYOUTS: tuple[str, ...] = ("arcore-android", "tango")
@@ -64,7 +65,7 @@ FILES: dict[str, tuple[str, ...]] = {
 TRUTH_DIR = "truth"
 
 DEFAULT_TIME_OFFSET_MS = 23.0
-GRAVITY = 9.80665
+GRAVITY = STANDARD_GRAVITY
 STATIC_S = 5.0
 TRUTH_HZ = 200.0
 TANGO_POSE_HZ = 200.0

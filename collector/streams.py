@@ -46,6 +46,10 @@ STREAMS: dict[str, StreamKind] = {
 IMU_REQUIRED = ("acce", "gyro")
 POSE_STREAMS = ("pose_sensor", "pose", "pose_display")
 
+#: Standard gravity (m/s^2): what an accelerometer at rest reads, and what the ground truth
+#: adds to its acceleration to compare with one.
+STANDARD_GRAVITY = 9.80665
+
 #: Magnitudes no phone sensor or walk produces: a finite value beyond its stream's limit is a
 #: corrupt sample, dropped at ingest as ``implausible`` and named by the validator's
 #: ``non_finite``. Android's widest ranges are about 16 g (157 m/s^2) and 35 rad/s; the limits

@@ -13,7 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from collector import quat
+from collector.streams import STANDARD_GRAVITY
 from collector.sync import rotations
+from collector.sync.frames import Z_UP
 
 NS_PER_S = 1_000_000_000
 
@@ -157,8 +159,6 @@ ACCE_SCALE_MAX_STDERR = 0.002
 ACCE_SCALE_SIGMAS = 3.0
 #: Per-sample residuals beyond this many robust standard deviations are outliers (refit once).
 ACCE_OUTLIER_SIGMAS = 5.0
-GRAVITY_M_S2 = 9.80665
-_Z_UP = np.array([0.0, 0.0, 1.0])
 
 
 @dataclass
@@ -197,7 +197,7 @@ class AcceCalibration:
 
 def _gravity_angle_deg(world: np.ndarray) -> float:
     m = world.mean(axis=0)
-    return float(np.degrees(np.arccos(np.clip(m @ _Z_UP / np.linalg.norm(m), -1.0, 1.0))))
+    return float(np.degrees(np.arccos(np.clip(m @ Z_UP / np.linalg.norm(m), -1.0, 1.0))))
 
 
 def _span_rows(
@@ -246,7 +246,7 @@ def _span_rows(
     r_f = lowpass(r.reshape(n, 9)).reshape(-1, 3, 3)
     pos = blocks(span.pos - span.pos.mean(axis=0))
     acc = convolve1d(pos, _second_derivative_kernel(sigma, reach), axis=0, mode="nearest")
-    return r_m, r_f, acc[keep] * hz**2 + GRAVITY_M_S2 * _Z_UP
+    return r_m, r_f, acc[keep] * hz**2 + STANDARD_GRAVITY * Z_UP
 
 
 def _second_derivative_kernel(sigma: float, reach: int) -> np.ndarray:

@@ -31,7 +31,7 @@ from collector.compiled import (
 from collector.errors import SyncError
 from collector.recipe import Recipe
 from collector.recording import Recording, Stream
-from collector.streams import POSE_STREAMS
+from collector.streams import POSE_STREAMS, STANDARD_GRAVITY
 from collector.sync import calibration, clock, frames
 from collector.sync.models import (
     ChunkOffset,
@@ -50,7 +50,6 @@ from collector.sync.resample import (
 from collector.sync.segments import Plan, plan_segments
 
 NS_PER_S = 1_000_000_000
-GRAVITY_M_S2 = 9.80665
 
 REQUIRED_IMU = ("acce", "gyro")
 OPTIONAL_IMU = ("gyro_uncalib", "game_rv", "rv", "linacce", "gravity", "magnet")
@@ -548,7 +547,7 @@ def _derive_gravity(pieces: list[_Piece], used: list[str], notices: list[str]) -
         return
     if "game_rv" in used:
         for p in pieces:
-            g = np.array([0.0, 0.0, GRAVITY_M_S2])
+            g = np.array([0.0, 0.0, STANDARD_GRAVITY])
             p.values["gravity"] = quat.rotate(quat.conjugate(p.values["game_rv"]), g)
             p.gravity_derived = True
         notices.append("no gravity stream: synced/grav derived from the game rotation vector")

@@ -79,6 +79,7 @@ from collector.recipe import CheckSettings
 from collector.streams import (
     PLAUSIBLE_LIMIT,
     POSE_STREAMS,
+    STANDARD_GRAVITY,
     STREAMS,
     Kind,
     limit_kind,
@@ -89,7 +90,6 @@ from collector.sync.clock import AGREE_S, MIN_ROTATION_STD
 from collector.sync.models import SplitPoint, SyncDiagnostics
 from collector.validate.models import CHECK_IDS, Check, Status
 
-GRAVITY = 9.81
 #: |value| a sensor must reach before a flat top counts as saturation (2 g, 4 rad/s, 200 uT).
 SATURATION_FLOOR = {
     "acce": 19.0,
@@ -952,13 +952,13 @@ def imu_checks(
         g = float(np.nanmedian(np.linalg.norm(acce, axis=1)))
         how = "no still moment found; median over the whole recording"
     status, tol = graded(
-        abs(g - GRAVITY), cs.gravity_norm_tolerance, cs.gravity_norm_fail_tolerance
+        abs(g - STANDARD_GRAVITY), cs.gravity_norm_tolerance, cs.gravity_norm_fail_tolerance
     )
     checks.append(
         make_check(
             "gravity_at_rest",
             status,
-            f"|acce| at rest {g:.3f} m/s^2, expected {GRAVITY} +- {tol:g} ({how})",
+            f"|acce| at rest {g:.3f} m/s^2, expected {STANDARD_GRAVITY:.2f} +- {tol:g} ({how})",
             value=g,
             threshold=tol,
             unit="m/s^2",

@@ -24,8 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from collector.models import Manifest
 from collector.sync.models import SyncDiagnostics
-
-NS_PER_S = 1_000_000_000
+from collector.timing import NS_PER_S
 
 Vec3 = list[float]
 BiasSource = Literal["gyro_uncalib", "static", "ground_truth", "none"]

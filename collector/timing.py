@@ -9,8 +9,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: The project's one definition of a second in the int64 nanosecond time base.
+NS_PER_S = 1_000_000_000
+
 #: Nanoseconds per unit for the units recorders are known to write.
-UNIT_NS: dict[str, int] = {"ns": 1, "us": 1_000, "ms": 1_000_000, "s": 1_000_000_000}
+UNIT_NS: dict[str, int] = {"ns": 1, "us": 1_000, "ms": 1_000_000, "s": NS_PER_S}
 
 #: A clock whose resolution is at least this fraction of the sampling interval cannot separate
 #: jittered neighbours: two real samples land on one stamp (epoch milliseconds at 200-500 Hz).
@@ -22,6 +25,16 @@ UNIT_SAMPLE_ROWS = 20_000
 #: More repeated stamps than this fraction of the rows means the clock does not resolve the
 #: samples (whatever its nominal resolution); fewer are duplicate deliveries on a fine clock.
 REPEATED_STAMP_FRACTION = 0.005
+
+
+def gap_indices(t: np.ndarray, max_gap: float) -> np.ndarray:
+    """Indices ``i`` of every step ``t[i] -> t[i + 1]`` longer than ``max_gap`` (unit of ``t``).
+
+    The one definition of a gap, used where the recording is split and where a check reports it.
+    """
+    if len(t) < 2:
+        return np.zeros(0, dtype=np.intp)
+    return np.flatnonzero(np.diff(t) > max_gap)
 
 
 def median_interval(t: np.ndarray) -> float:

@@ -16,8 +16,7 @@ from collector import quat
 from collector.streams import STANDARD_GRAVITY
 from collector.sync import rotations
 from collector.sync.frames import Z_UP
-
-NS_PER_S = 1_000_000_000
+from collector.timing import NS_PER_S
 
 #: Per-axis standard deviation (rad/s) of the gyro below which a window counts as static.
 STATIC_GYRO_STD = 0.02

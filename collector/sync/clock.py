@@ -50,8 +50,7 @@ from scipy.optimize import minimize_scalar
 from collector import quat
 from collector.errors import SyncError
 from collector.sync import rotations
-
-NS_PER_S = 1_000_000_000
+from collector.timing import NS_PER_S
 
 #: Ground-truth angular velocity is taken over windows of about this length (noise averaging).
 WINDOW_S = 0.1

@@ -41,6 +41,7 @@ from collector.sync.models import (
     SyncDiagnostics,
 )
 from collector.sync.resample import (
+    grid,
     interp_linear,
     interp_slerp,
     period_ns,
@@ -48,8 +49,7 @@ from collector.sync.resample import (
     residual_slerp_deg,
 )
 from collector.sync.segments import Plan, plan_segments
-
-NS_PER_S = 1_000_000_000
+from collector.timing import NS_PER_S
 
 REQUIRED_IMU = ("acce", "gyro")
 OPTIONAL_IMU = ("gyro_uncalib", "game_rv", "rv", "linacce", "gravity", "magnet")
@@ -457,7 +457,7 @@ def _resample_span(
     end_ns: int,
     step: int,
 ) -> _Piece:
-    t = start_ns + np.arange((end_ns - start_ns) // step + 1, dtype=np.int64) * np.int64(step)
+    t = grid(start_ns, end_ns, step)
     piece = _Piece(t, {}, {})
     res = piece.residual
     for name in used:

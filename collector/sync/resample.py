@@ -12,8 +12,7 @@ import numpy as np
 
 from collector import quat
 from collector.errors import SyncError
-
-NS_PER_S = 1_000_000_000
+from collector.timing import NS_PER_S
 
 
 def period_ns(hz: float) -> int:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-NS_PER_S = 1_000_000_000
+from collector.timing import NS_PER_S, gap_indices
 
 
 @dataclass(frozen=True)
@@ -46,10 +46,7 @@ class Plan:
 
 def find_gaps(stream: str, t_ns: np.ndarray, max_gap_ns: int) -> list[Gap]:
     """Every interval between consecutive samples longer than ``max_gap_ns``."""
-    if len(t_ns) < 2:
-        return []
-    idx = np.flatnonzero(np.diff(t_ns) > max_gap_ns)
-    return [Gap(stream, int(t_ns[i]), int(t_ns[i + 1])) for i in idx]
+    return [Gap(stream, int(t_ns[i]), int(t_ns[i + 1])) for i in gap_indices(t_ns, max_gap_ns)]
 
 
 def plan_segments(

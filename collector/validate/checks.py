@@ -88,6 +88,7 @@ from collector.streams import (
 from collector.streams import plausible_rows as plausible_kind_rows
 from collector.sync.clock import AGREE_S, MIN_ROTATION_STD
 from collector.sync.models import SplitPoint, SyncDiagnostics
+from collector.timing import gap_indices
 from collector.validate.models import CHECK_IDS, Check, Status
 
 #: |value| a sensor must reach before a flat top counts as saturation (2 g, 4 rad/s, 200 uT).
@@ -271,11 +272,8 @@ def masked(values: np.ndarray, stream: str) -> np.ndarray:
 
 def find_gaps(t_s: np.ndarray, threshold_s: float) -> np.ndarray:
     """``(k, 2)`` array of ``[start_s, length_s]`` for every interval longer than threshold."""
-    if len(t_s) < 2:
-        return np.zeros((0, 2))
-    dt = np.diff(t_s)
-    idx = np.flatnonzero(dt > threshold_s)
-    return np.column_stack([t_s[idx], dt[idx]])
+    idx = gap_indices(t_s, threshold_s)
+    return np.column_stack([t_s[idx], t_s[idx + 1] - t_s[idx]])
 
 
 def window_stats(

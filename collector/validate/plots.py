@@ -19,7 +19,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
 
-from collector.streams import plausible
+from collector.streams import STANDARD_GRAVITY, plausible
 from collector.validate.checks import Series, decimate_index
 from collector.validate.models import Report
 
@@ -390,10 +390,10 @@ def world_frame(series: Series, report: Report) -> Figure_ | None:
     t = wd["t_s"][idx] / scale
     up_k = 1 if series.world_up == "y" else 2
     up = "+Y" if up_k == 1 else "+Z"
-    expected = ", ".join("9.81" if k == up_k else "0" for k in range(3))
+    expected = ", ".join(f"{STANDARD_GRAVITY:.2f}" if k == up_k else "0" for k in range(3))
     for k, axis in enumerate("xyz"):
         ax_a.plot(t, wd["acce"][idx, k], color=AXES[k], linewidth=1.1, label=f"world {axis}")
-    ax_a.axhline(9.81, color="black", linestyle="--", linewidth=0.9)
+    ax_a.axhline(STANDARD_GRAVITY, color="black", linestyle="--", linewidth=0.9)
     win = float(wd.get("window_s", 1.0))
     ax_a.set_ylabel(f"acce, {win:.3g} s means (m/s²)")
     ax_a.legend(fontsize=8, ncol=3, loc="center right")

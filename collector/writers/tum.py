@@ -16,8 +16,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
-from collector.compiled import NS_PER_S, CompiledSegment
+from collector.compiled import CompiledSegment
 from collector.errors import UsageError
+from collector.timing import NS_PER_S
 from collector.writers.base import Arrays
 
 TUM_NAME = "groundtruth.tum"

@@ -16,7 +16,8 @@ from typing import ClassVar
 import h5py
 import numpy as np
 
-from collector.compiled import NS_PER_S, CompiledSegment
+from collector.compiled import CompiledSegment
+from collector.timing import NS_PER_S
 from collector.writers.base import Arrays
 from collector.writers.ronin import SYNCED_NAME
 from collector.writers.ronin.info import INFO_NAME

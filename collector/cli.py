@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
 import typer
-from typer._click.exceptions import ClickException, NoArgsIsHelpError
 from typer.core import TyperGroup
 
 from collector.layouts import LAYOUTS
@@ -42,11 +41,11 @@ class OneLineErrors(TyperGroup):
             rv = super().main(
                 args, prog_name or "collector", complete_var, standalone_mode=False, **extra
             )
-        except NoArgsIsHelpError as exc:
-            exc.show()  # the help text itself
-            sys.exit(EXIT_BAD_INPUT)
-        except ClickException as exc:
+        except typer.TyperException as exc:  # the command line parser's errors (public API)
             ctx = getattr(exc, "ctx", None)
+            if ctx is not None and exc.format_message() == ctx.get_help():
+                typer.echo(ctx.get_help(), err=True)  # no arguments at all: the help is the answer
+                sys.exit(EXIT_BAD_INPUT)
             where = ctx.command_path if ctx is not None else "collector"
             message = printable(" ".join(exc.format_message().split()))
             typer.echo(f"collector: error: {message} (see '{where} --help')", err=True)

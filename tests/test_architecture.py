@@ -26,7 +26,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "collector"
 #: Modules below the writers: they must not import a writer (the writers read their output).
 BELOW_WRITERS = [*sorted((PACKAGE / "sync").glob("*.py")), PACKAGE / "compiled.py"]
 
-TOY_MODULE = '''
+TOY_MODULE = """
 from pathlib import Path
 
 
@@ -44,7 +44,7 @@ class ToyWriter:
 
 class NotAWriter:
     name = "broken"
-'''
+"""
 
 
 def imported_modules(path: Path) -> set[str]:
@@ -116,5 +116,3 @@ def test_a_writer_from_an_entry_point_is_registered_and_writes(
     rows = len(compiled.segments[0].t_ns)
     assert (folder / "toy.txt").read_text() == f"{rows} pose_sensor 200\n"
     assert not (folder / "data.hdf5").exists()
-
-

@@ -57,3 +57,10 @@ def test_version_and_python_dash_m() -> None:
         [sys.executable, "-m", "collector", "--help"], capture_output=True, text=True, check=True
     )
     assert "run" in out.stdout and "build" in out.stdout
+
+
+def test_no_arguments_print_the_help_and_exit_2() -> None:
+    out = subprocess.run([sys.executable, "-m", "collector"], capture_output=True, text=True)
+    assert out.returncode == 2
+    assert "Commands:" in out.stderr and "run" in out.stderr
+    assert "error" not in out.stderr

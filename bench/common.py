@@ -1,7 +1,7 @@
-"""Shared helpers of the benchmarks: the 60-minute dump, the bare-parse baseline, measuring.
+"""Shared helpers of the benchmarks: the simulated dumps, measuring.
 
-Figures are ratios against a bare pyarrow parse of the same files measured in the same run, so
-they carry over between machines better than seconds do.
+Figures are ratios against the I/O floor (bench/floor.py) measured in the same run, so they carry
+over between machines better than seconds do.
 """
 
 from __future__ import annotations
@@ -46,30 +46,6 @@ def dump_megabytes(dump: Path) -> float:
     return sum(p.stat().st_size for p in text_files(dump)) / 1e6
 
 
-def bare_parse(files: list[Path]) -> int:
-    """The baseline: pyarrow's CSV reader on each file, header skipped, odd rows skipped."""
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
-
-    rows = 0
-    for path in files:
-        with path.open() as fh:
-            first = fh.readline()
-            second = fh.readline()
-        width = max(len(second.split()), len(first.split()))
-        names = [f"c{i}" for i in range(width)]
-        table = pacsv.read_csv(
-            path,
-            read_options=pacsv.ReadOptions(skip_rows=1, column_names=names),
-            parse_options=pacsv.ParseOptions(delimiter=" ", invalid_row_handler=lambda r: "skip"),
-            convert_options=pacsv.ConvertOptions(
-                column_types={"c0": pa.int64(), **{n: pa.float64() for n in names[1:]}}
-            ),
-        )
-        rows += table.num_rows
-    return rows
-
-
 def measure(code: str) -> dict[str, float]:
     """Run ``code`` (which sets ``result``) in a fresh interpreter: seconds of the timed part
     (imports excluded, they are done before ``t0``) and the process's peak RSS in MB."""
@@ -96,12 +72,3 @@ def best_of(n: int, code: str) -> dict[str, float]:
 def timed(code: str) -> str:
     """Wrap a statement so :func:`measure` times it."""
     return f"t0 = time.perf_counter()\n{code}\nelapsed = time.perf_counter() - t0"
-
-
-def report(title: str, rows: list[tuple[str, dict[str, float], float]]) -> None:
-    print(title)
-    for name, r, base in rows:
-        print(
-            f"  {name:<34} {r['seconds']:7.2f} s  {r['seconds'] / base:5.2f}x bare parse"
-            f"  peak RSS {r['peak_rss_mb']:6.0f} MB"
-        )

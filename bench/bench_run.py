@@ -1,0 +1,90 @@
+"""Benchmark: ``collector run`` against its I/O floor (bench/floor.py), whole processes.
+
+Each round runs, one after the other in fresh processes: the floor, ``collector run``
+(validation and report included), ``collector run --no-validate`` and ``collector ingest``. The
+figures are the best of ``--repeat`` rounds as ratios to the best floor of the same run; the
+noise is the spread of each job's rounds ((slowest - fastest) / fastest). Wall time includes
+start-up and imports, peak RSS is the process's own (``os.wait4``).
+
+Goals (issue 13): run within 1.25x the floor, run --no-validate within 1.1x.
+
+Run: python bench/bench_run.py [--minutes 60] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import WORK, dump_megabytes, ensure_dump, text_files
+
+HERE = Path(__file__).resolve().parent
+#: Job -> most its best time may be, as a multiple of the floor's.
+GOALS = {"collector run": 1.25, "collector run --no-validate": 1.1}
+
+
+def jobs(dump: Path, out: Path) -> dict[str, list[str]]:
+    cli = [sys.executable, "-m", "collector.cli"]
+    return {
+        "I/O floor (bench/floor.py)": [sys.executable, str(HERE / "floor.py"), str(dump),
+                                       str(out / "floor")],
+        "collector run": [*cli, "run", str(dump), "-o", str(out / "run"), "--force"],
+        "collector run --no-validate": [*cli, "run", str(dump), "-o", str(out / "run_nv"),
+                                        "--no-validate", "--force"],
+        "collector ingest": [*cli, "ingest", str(dump), "-o", str(out / "recording"), "--force"],
+    }  # fmt: skip
+
+
+def timed_process(argv: list[str]) -> tuple[float, float]:
+    """Wall seconds and peak RSS (MB) of one process."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, cwd=HERE.parent)
+    _, status, usage = os.wait4(proc.pid, 0)
+    elapsed = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode not in (0, 1):  # 1: a check failed, the job still ran to the end
+        raise SystemExit(f"{' '.join(argv)} exited {proc.returncode}")
+    return elapsed, usage.ru_maxrss / 1024
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--minutes", type=float, default=60.0)
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    dump = ensure_dump(args.minutes)
+    out = WORK / "bench_run"
+    todo = jobs(dump, out)
+    seconds: dict[str, list[float]] = {name: [] for name in todo}
+    rss: dict[str, float] = dict.fromkeys(todo, 0.0)
+    for _ in range(args.repeat):
+        for name, argv in todo.items():
+            s, m = timed_process(argv)
+            seconds[name].append(s)
+            rss[name] = max(rss[name], m)
+    shutil.rmtree(out, ignore_errors=True)
+    floor = min(seconds["I/O floor (bench/floor.py)"])
+    load = os.getloadavg()[0]
+    print(
+        f"dump: {dump.name} ({dump_megabytes(dump):.0f} MB of text in {len(text_files(dump))} "
+        f"files); best of {args.repeat} rounds, load average {load:.1f} at the end"
+    )
+    print(f"  {'job':<30} {'best':>7} {'vs floor':>9} {'noise':>6} {'peak RSS':>9}")
+    for name, runs in seconds.items():
+        best = min(runs)
+        noise = (max(runs) - best) / best
+        print(f"  {name:<30} {best:6.2f}s {best / floor:8.2f}x {noise:6.0%} {rss[name]:6.0f} MB")
+    for name, goal in GOALS.items():
+        ratio = min(seconds[name]) / floor
+        print(f"goal: {name} <= {goal:g}x the floor: {'met' if ratio <= goal else 'NOT met'} "
+              f"({ratio:.2f}x)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

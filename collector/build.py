@@ -78,7 +78,15 @@ from collector.fsutil import (
     temporary_folder,
     write_text_temporary,
 )
-from collector.layouts import LAYOUTS, detect_layout, looks_like_dump
+from collector.inputs.base import (
+    InputBackend,
+    detect,
+    get_backend,
+    looks_like_dump,
+    recording_name,
+    registered,
+)
+from collector.inputs.base import names as layout_names
 from collector.options import JobOptions
 from collector.progress import REDRAW_S, Progress
 from collector.recipe import Recipe
@@ -180,11 +188,13 @@ class Source:
 
 
 def find_recordings(raw_root: Path, *, exclude: Iterable[Path] = ()) -> list[Path]:
-    """Every folder under ``raw_root`` holding a dump of a registered layout, sorted.
+    """Every raw dump of a registered layout under ``raw_root``, sorted: a folder (or tree)
+    that a backend recognises, or a single file one recognises (a ULog).
 
-    A dump's own subfolders are not searched; hidden folders and ``exclude`` are skipped;
+    A dump's own subfolders are not searched; hidden entries and ``exclude`` are skipped;
     symbolic links are followed once (a folder reached twice counts once).
     """
+    backends = list(registered().values())
     excluded = {Path(p).resolve() for p in exclude}
     found: list[Path] = []
     seen: set[Path] = set()
@@ -195,14 +205,16 @@ def find_recordings(raw_root: Path, *, exclude: Iterable[Path] = ()) -> list[Pat
         if real in seen or real in excluded:
             continue
         seen.add(real)
-        if looks_like_dump(folder):
+        if looks_like_dump(folder, backends):
             found.append(folder)
             continue
         try:
-            children = [p for p in folder.iterdir() if p.is_dir() and not p.name.startswith(".")]
+            children = [p for p in folder.iterdir() if not p.name.startswith(".")]
         except OSError:
             continue
-        stack.extend(sorted(children, reverse=True))
+        files = [p for p in children if p.is_file() and p.resolve() not in excluded]
+        found += [p for p in files if looks_like_dump(p, backends)]
+        stack.extend(sorted((p for p in children if p.is_dir()), reverse=True))
     return sorted(found)
 
 
@@ -240,14 +252,12 @@ def _sources(
     if list_file is None:
         for dump in find_recordings(raw_root, exclude=[dataset_dir]):
             rel = dump.relative_to(raw_root).as_posix()
-            sources.append(Source(dump.resolve().name, rel or ".", dump))
+            sources.append(Source(recording_name(dump), rel or ".", dump))
         if not sources:
             raise BuildError(
                 "no recordings found",
                 path=raw_root,
-                expected="folders holding a raw dump of one of the layouts "
-                + ", ".join(LAYOUTS)
-                + " (acce.txt, gyro.txt, ...)",
+                expected="raw dumps of one of the layouts " + ", ".join(layout_names()),
                 hint="point RAW_ROOT at the folder of dump folders, or pass --list FILE",
             )
         return sources, notes
@@ -265,12 +275,12 @@ def _sources(
                 "relative to RAW_ROOT); list it relative to RAW_ROOT, or pick another RAW_ROOT"
             )
             sources.append(Source(Path(listed).name, listed, dump, kind, problem))
-        elif not dump.is_dir():
+        elif not dump.is_dir() and not (dump.is_file() and looks_like_dump(dump)):
             what = "no such folder" if not dump.exists() else "not a folder"
             problem = f"listed in {list_file} but {what}: {dump}"
             sources.append(Source(Path(listed).name, listed, dump, kind, problem))
         else:
-            sources.append(Source(dump.resolve().name, listed, dump, kind))
+            sources.append(Source(recording_name(dump), listed, dump, kind))
     return sources, notes
 
 
@@ -324,16 +334,24 @@ class InputDigest:
     bytes: int
 
 
-def input_digest(dump: Path) -> InputDigest:
-    """sha256 over the dump's top-level files (name, size, content) and subfolder names.
+def input_digest(dump: Path, backend: InputBackend | None = None) -> InputDigest:
+    """sha256 over every file the dump's backend reads (relative path, size, content; in
+    subfolders too), and for a dump folder its top-level files and subfolder names.
 
-    These are everything the pipeline reads or records (subfolders appear in the manifest's
-    ignored files). Cost: ~0.5 s per 300 MB.
+    These are everything the pipeline reads or records (the top-level entries appear in the
+    manifest's ignored files). ``backend`` defaults to the detected one. Cost: ~0.5 s per
+    300 MB.
     """
+    dump = Path(dump)
+    backend = backend or detect(dump)
+    root = dump if dump.is_dir() else dump.parent
+    entries = {p.relative_to(root).as_posix(): p for p in backend.inputs(dump)}
+    if dump.is_dir():
+        entries.update({p.name: p for p in dump.iterdir()})
     h = hashlib.sha256(b"collector-input-v1\n")
     files = total = 0
-    for p in sorted(Path(dump).iterdir(), key=lambda q: q.name):
-        name = p.name.encode("utf-8", "surrogateescape")
+    for rel, p in sorted(entries.items()):
+        name = rel.encode("utf-8", "surrogateescape")
         if p.is_dir():
             h.update(b"d %d " % len(name) + name + b"\n")
             continue
@@ -752,7 +770,7 @@ def build_dataset(
             )
     if not _complete(dataset_dir):  # likely work: the server imports while we hash the inputs
         _start_worker_server(options.validation)
-    recipes = {name: options.effective_recipe(name) for name in LAYOUTS}
+    recipes = {name: options.effective_recipe(name) for name in layout_names()}
     sources, notes = _sources(raw_root, dataset_dir, None if list_file is None else Path(list_file))
 
     lock = _DatasetLock(dataset_dir)
@@ -921,9 +939,9 @@ def _inspect(
     ``layout`` other than ``auto`` is taken as given (``--layout``).
     """
     try:
-        digest = input_digest(source.dump)
-        if layout == "auto":
-            layout = detect_layout(source.dump).name
+        backend = detect(source.dump) if layout == "auto" else get_backend(layout, source.dump)
+        digest = input_digest(source.dump, backend)
+        layout = backend.name
     except CollectorError as exc:
         return None, None, exc.one_line()
     except OSError as exc:

@@ -17,7 +17,7 @@ from typing import Annotated, Any, TypeVar
 import typer
 from typer.core import TyperGroup
 
-from collector.layouts import LAYOUTS
+from collector.inputs.base import names as layout_names
 from collector.writers import DEFAULT_FORMATS
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -68,8 +68,8 @@ app = typer.Typer(
     rich_markup_mode=None,  # plain help: metavars like DUMP and HZ, no '<bool>' type column
     context_settings={"help_option_names": ["-h", "--help"]},
 )
-#: ``--layout`` values, from the layout registry.
-LAYOUT_CHOICES = ("auto", *LAYOUTS)
+#: ``--layout`` values, from the input-backend registry (plug-ins included).
+LAYOUT_CHOICES = ("auto", *layout_names())
 
 T = TypeVar("T")
 
@@ -85,8 +85,8 @@ LayoutOpt = Annotated[
     typer.Option(
         "--layout",
         metavar="LAYOUT",
-        help="Input layout, one of: " + ", ".join(LAYOUT_CHOICES) + " (auto: recognised from "
-        "the file names).",
+        help="Input layout, one of: " + ", ".join(LAYOUT_CHOICES) + " (auto: the registered "
+        "input backend that recognises the dump best).",
     ),
 ]
 

@@ -10,13 +10,14 @@ import json
 from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from collector import __version__, quat
 from collector.errors import IngestError
 from collector.fsutil import atomic_dir, check_not_input, check_output, require_utf8, shown
-from collector.layouts import detect_layout, get_layout, looks_like_dump
+from collector.inputs.base import detect, get_backend, looks_like_dump
 from collector.models import MANIFEST_NAME, Manifest, StreamManifest
 from collector.recording import Recording, Stream, write_stream
 from collector.streams import (
@@ -38,18 +39,22 @@ from collector.timing import (
     to_ns,
 )
 
+if TYPE_CHECKING:
+    from collector.inputs.android import TextLayout
+
 #: Rotation-vector and pose quaternions further than this from unit norm are corrupt rows.
 QUATERNION_NORM_TOLERANCE = 0.05
 
 
-def check_dump_folder(dump: Path) -> None:
-    require_utf8(dump.resolve(), "dump folder")
+def check_dump(dump: Path) -> None:
+    """Refuse a dump path that is missing, unreadable or an empty folder (before detection)."""
+    require_utf8(dump.resolve(), "dump")
     if not dump.exists():
-        raise IngestError("no such folder", path=dump, expected="a raw dump folder")
+        raise IngestError("no such file or folder", path=dump, expected="a raw dump")
     if not dump.is_dir():
-        raise IngestError(
-            "not a folder", path=dump, expected="a raw dump folder holding acce.txt, gyro.txt, ..."
-        )
+        if not dump.is_file():
+            raise IngestError("not a file or folder", path=dump, expected="a raw dump")
+        return  # a single-file dump (a ULog): its backend reads it, detection names it
     try:
         empty = not any(dump.iterdir())
     except OSError as exc:
@@ -65,11 +70,35 @@ def check_dump_folder(dump: Path) -> None:
 
 
 def read_dump(dump: Path, layout: str = "auto") -> Recording:
-    """Parse every stream of ``dump`` into memory; the manifest's ``parquet`` names are planned."""
+    """Parse the raw dump ``dump`` into memory with the backend of ``layout`` (``auto``:
+    detected); the manifest's ``parquet`` names are planned."""
     dump = Path(dump)
-    check_dump_folder(dump)
-    chosen = detect_layout(dump) if layout == "auto" else get_layout(layout, dump)
-    files = chosen.resolve(dump)
+    check_dump(dump)
+    if layout == "auto":
+        backend = detect(dump)
+    else:
+        backend = get_backend(layout, dump)
+        if dump.is_file() and not backend.can_open(dump):
+            raise IngestError(
+                f"layout {layout} does not read a single file",
+                path=dump,
+                expected="a raw dump folder",
+                hint="pass the dump's folder, or another --layout",
+            )
+    rec = backend.open(dump)
+    rec.manifest.layout_detected = layout == "auto"
+    return rec
+
+
+def read_text_dump(dump: Path, name: str, layout: TextLayout) -> Recording:
+    """Parse every stream file of an Android text recorder's dump folder."""
+    if not dump.is_dir():
+        raise IngestError(
+            "not a folder",
+            path=dump,
+            expected=f"a {name} dump folder holding acce.txt, gyro.txt, ...",
+        )
+    files = layout.resolve(dump)
     warnings: list[str] = []
     streams: dict[str, Stream] = {}
     infos: dict[str, StreamManifest] = {}
@@ -78,26 +107,26 @@ def read_dump(dump: Path, layout: str = "auto") -> Recording:
     # parse of one file with the post-processing of another.
     with ThreadPoolExecutor(max_workers=2) as pool:
         futures = {
-            name: pool.submit(_read_stream, name, STREAMS[name], path, dump)
-            for name, path in files.items()
+            stream: pool.submit(_read_stream, stream, STREAMS[stream], path, dump)
+            for stream, path in files.items()
         }
-    for name in chosen.files:
-        path = files.get(name)
+    for stream in layout.files:
+        path = files.get(stream)
         if path is None:
-            absent.append(name)
+            absent.append(stream)
             continue
-        result = futures[name].result()
+        result = futures[stream].result()
         if result is None:
-            absent.append(name)
-            warnings.append(f"{path.name}: no usable rows, stream {name} treated as absent")
+            absent.append(stream)
+            warnings.append(f"{path.name}: no usable rows, stream {stream} treated as absent")
             continue
-        streams[name], infos[name] = result
-    for name in IMU_REQUIRED:
-        if name not in streams:
-            file = chosen.files[name][0]
-            reason = "is missing" if name not in files else "holds no usable rows"
+        streams[stream], infos[stream] = result
+    for stream in IMU_REQUIRED:
+        if stream not in streams:
+            file = layout.files[stream][0]
+            reason = "is missing" if stream not in files else "holds no usable rows"
             raise IngestError(
-                f"required stream {name} {reason}",
+                f"required stream {stream} {reason}",
                 path=dump / file,
                 expected=f"{file} with rows 't x y z'",
                 hint="this dump cannot be used for inertial navigation without it",
@@ -109,18 +138,16 @@ def read_dump(dump: Path, layout: str = "auto") -> Recording:
     others = [p for p in dump.iterdir() if p.name not in used]
     ignored = sorted(shown(p.name) + ("/" if p.is_dir() else "") for p in others)
     unknown = sorted(
-        shown(p.name) for p in others if p.is_file() and p.name not in chosen.byproducts
+        shown(p.name) for p in others if p.is_file() and p.name not in layout.byproducts
     )
     if unknown:
-        warnings.append(
-            "ignored files not part of layout " + chosen.name + ": " + ", ".join(unknown)
-        )
+        warnings.append("ignored files not part of layout " + name + ": " + ", ".join(unknown))
     manifest = Manifest(
         tool_version=__version__,
         name=dump.resolve().name,
         source=str(dump.resolve()),
-        layout=chosen.name,
-        layout_detected=layout == "auto",
+        layout=name,
+        layout_detected=False,
         streams=infos,
         ignored_files=ignored,
         absent_streams=absent,
@@ -136,7 +163,7 @@ def ingest(dump: Path, out: Path, *, layout: str = "auto", force: bool = False) 
     recording (checked before any work).
     """
     dump, out = Path(dump), Path(out)
-    check_dump_folder(dump)
+    check_dump(dump)
     check_not_input(dump, replaced=[out])
     check_output(out, force=force, ours=is_ingested_recording)
     rec = read_dump(dump, layout)

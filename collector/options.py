@@ -18,7 +18,7 @@ import annotated_types
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
 from collector.errors import UsageError
-from collector.layouts import LAYOUTS
+from collector.inputs.base import names as layout_names
 from collector.recipe import Recipe, ResampleSettings, default_recipe, load_recipe
 from collector.writers import DEFAULT_FORMATS
 
@@ -62,10 +62,11 @@ class JobOptions(BaseModel):
     @field_validator("layout")
     @classmethod
     def _known_layout(cls, value: str) -> str:
-        if value != "auto" and value not in LAYOUTS:
+        known = layout_names()
+        if value != "auto" and value not in known:
             raise UsageError(
                 f"--layout {value!r}: unknown layout",
-                expected="one of " + ", ".join(["auto", *LAYOUTS]),
+                expected="one of " + ", ".join(["auto", *known]),
                 hint="check --layout",
             )
         return value

@@ -116,13 +116,14 @@ def run_pipeline(
 
     ``inspect`` sees the parsed recording before it is dropped (the report's raw-stamp figures).
     """
-    from collector.ingest import check_dump_folder, read_dump
+    from collector.ingest import check_dump, read_dump
+    from collector.inputs.base import recording_name
 
     options = options or JobOptions()
     dump = Path(dump)
-    check_dump_folder(dump)
+    check_dump(dump)
     dataset_dir = Path(dataset_dir)
-    name = dump.resolve().name
+    name = recording_name(dump)
     _check_not_input(dataset_dir, [dataset_dir / name], dump)
     _check_outputs(dataset_dir, name, force=options.force)
     return _compile_and_write(
@@ -348,7 +349,7 @@ def _existing_outputs(dataset_dir: Path, name: str) -> list[Path]:
 
 def _compiled_by_us(folder: Path, name: str) -> bool:
     """Whether ``folder`` is a compiled output of recording ``name`` (and not a raw dump)."""
-    from collector.layouts import looks_like_dump
+    from collector.inputs.base import looks_like_dump
 
     try:
         owner = json.loads((folder / INFO_NAME).read_text()).get("recording")

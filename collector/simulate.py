@@ -49,6 +49,7 @@ from collector.errors import UsageError
 from collector.streams import STANDARD_GRAVITY
 
 Layout = Literal["arcore-android", "tango"]
+#: The registered layouts (collector.inputs) the simulator imitates; FILES are their files.
 LAYOUTS: tuple[str, ...] = ("arcore-android", "tango")
 Motion = Literal["walk", "slow", "still"]
 MOTIONS: tuple[str, ...] = ("walk", "slow", "still")
@@ -282,9 +283,12 @@ def _check_args(
     imu_hz: float,
 ) -> None:
     if layout not in LAYOUTS:
-        raise UsageError(
-            f"unknown layout {layout!r}", expected="one of " + ", ".join(LAYOUTS), hint="--layout"
+        from collector.inputs.base import names
+
+        problem = f"layout {layout!r} cannot be simulated" if layout in names() else (
+            f"unknown layout {layout!r}"
         )
+        raise UsageError(problem, expected="one of " + ", ".join(LAYOUTS), hint="--layout")
     if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):
         raise UsageError(
             "output exists and is not an empty folder",

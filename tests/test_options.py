@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from collector import simulate as sim
 from collector.cli import app
 from collector.errors import UsageError
-from collector.layouts import LAYOUTS
+from collector.inputs.base import BUILTIN as LAYOUTS
 from collector.options import MAX_UPSAMPLE, JobOptions
 from collector.recipe import MAX_HZ, default_recipe
 from collector.writers import DEFAULT_FORMATS

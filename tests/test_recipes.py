@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from collector.errors import UsageError
-from collector.layouts import LAYOUTS
+from collector.inputs.base import BUILTIN as LAYOUTS
 from collector.recipe import default_recipe, load_recipe, packaged_recipes
 
 REPO_PIPELINES = Path(__file__).resolve().parents[1] / "pipelines"

@@ -26,7 +26,8 @@ import numpy as np
 from collector import __version__, quat
 from collector.errors import CollectorError, ValidationError
 from collector.fsutil import write_text_atomic
-from collector.layouts import looks_like_dump
+from collector.inputs.base import looks_like_dump
+from collector.inputs.base import names as layout_names
 from collector.models import MANIFEST_NAME, Manifest, StreamManifest
 from collector.recipe import Recipe, default_recipe, load_recipe
 from collector.recording import Recording, is_recording, load_recording
@@ -131,8 +132,10 @@ def detect_kind(path: Path) -> PathKind:
             expected="a raw dump, recording, compiled recording or dataset",
         )
     if not path.is_dir():
+        if looks_like_dump(path):  # a single-file dump (a ULog)
+            return "raw_dump"
         raise ValidationError(
-            "not a folder",
+            "not a folder, nor a single-file dump of a registered layout",
             path=path,
             expected="a raw dump, recording, compiled recording or dataset folder",
         )
@@ -150,8 +153,8 @@ def detect_kind(path: Path) -> PathKind:
         f"not a raw dump, ingested recording, compiled recording or dataset (holds "
         f"{shown or 'nothing'})",
         path=path,
-        expected="acce.txt + gyro.txt (+ pose files), manifest.json, data.hdf5 + info.json, or "
-        "subfolders with data.hdf5 + info.json",
+        expected="a raw dump of a registered layout (" + ", ".join(layout_names()) + "), "
+        "manifest.json, data.hdf5 + info.json, or subfolders with data.hdf5 + info.json",
         hint="point PATH at one of those",
     )
 

@@ -1,0 +1,1 @@
+"""Input backends: what ``collector`` reads (``base.py``: the protocol and the registry)."""

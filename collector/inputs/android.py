@@ -1,0 +1,200 @@
+"""The Android text recorders: one family of input backends over folders of text streams.
+
+Each recorder app writes one ``<stream>.txt`` per sensor (``t v1 v2 ...`` lines, parsed by
+:func:`collector.ingest.read_text_dump`); a :class:`TextLayout` says which file feeds which
+canonical stream, which files identify the app, and which streams are its ground truth. A new
+app of this family is one more subclass of :class:`AndroidTextBackend` registered in
+:data:`collector.inputs.base.BUILTIN` (or through an entry point).
+
+A dump that shows a pose-bearing recorder's files but lacks every one of its ground-truth
+streams is refused rather than compiled IMU-only: a user building training data must not get a
+success without ground truth. ``--layout ronin-android`` compiles such a dump IMU-only on
+purpose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+from collector.errors import IngestError
+from collector.ingest import read_text_dump
+from collector.recipe import Recipe, packaged_recipe
+from collector.recording import Recording
+
+
+@dataclass(frozen=True)
+class TextLayout:
+    #: canonical stream -> candidate file names, first existing one wins
+    files: dict[str, tuple[str, ...]]
+    #: how specific a match is: the most specific recorder recognising a folder wins
+    score: float
+    #: files of which at least one must exist (besides acce and gyro) to recognise the app
+    signature: tuple[str, ...] = ()
+    #: streams of which at least one must hold rows: the recorder's ground truth
+    ground_truth: tuple[str, ...] = ()
+    #: files known to be by-products of the recorder app, ignored without a warning
+    byproducts: tuple[str, ...] = ()
+
+    @property
+    def required(self) -> tuple[str, ...]:
+        return (self.files["acce"][0], self.files["gyro"][0])
+
+    def resolve(self, folder: Path) -> dict[str, Path]:
+        found = {}
+        for stream, names in self.files.items():
+            for name in names:
+                if (folder / name).is_file():
+                    found[stream] = folder / name
+                    break
+        return found
+
+
+_IMU = {
+    "acce": ("acce.txt",),
+    "gyro": ("gyro.txt",),
+    "linacce": ("linacce.txt",),
+    "gravity": ("gravity.txt",),
+    "magnet": ("magnet.txt",),
+}
+#: The IMU-only layout: what ``--layout ronin-android`` compiles a pose-less dump as.
+IMU_ONLY = "ronin-android"
+
+
+def file_names(path: Path) -> set[str]:
+    """Names of the files directly in ``path`` (empty for a file or an unreadable folder)."""
+    try:
+        return {p.name for p in Path(path).iterdir() if p.is_file()}
+    except OSError:
+        return set()
+
+
+class AndroidTextBackend:
+    """A recorder app writing one text file per stream into the dump folder."""
+
+    name: ClassVar[str]
+    description: ClassVar[str]
+    recorder: ClassVar[str]  # the app, as the refusal names it
+    layout: ClassVar[TextLayout]
+
+    def can_open(self, path: Path) -> float:
+        present = file_names(path)
+        if not all(name in present for name in self.layout.required):
+            return 0.0
+        signature = self.layout.signature
+        if signature and not any(name in present for name in signature):
+            return 0.0
+        return self.layout.score
+
+    def inputs(self, path: Path) -> list[Path]:
+        return sorted(self.layout.resolve(Path(path)).values())
+
+    def open(self, path: Path) -> Recording:
+        path = Path(path)
+        files = self.layout.resolve(path)
+        self._refuse_without_ground_truth(path, files, None)
+        rec = read_text_dump(path, self.name, self.layout)
+        self._refuse_without_ground_truth(path, files, set(rec.streams))
+        return rec
+
+    def recipe(self) -> Recipe:
+        return packaged_recipe(self.name)
+
+    def _refuse_without_ground_truth(
+        self, path: Path, files: dict[str, Path], parsed: set[str] | None
+    ) -> None:
+        """Refuse a dump of a pose-bearing recorder with no ground-truth stream to train on.
+
+        Before parsing (``parsed`` None) only missing files count; after, empty ones too.
+        """
+        wanted = self.layout.ground_truth
+        if not wanted or any(s in files and (parsed is None or s in parsed) for s in wanted):
+            return
+        states = [
+            f"{self.layout.files[s][0]} {'holds no usable rows' if s in files else 'missing'}"
+            for s in wanted
+        ]
+        present = file_names(path)
+        seen = [n for n in self.layout.signature if n in present]
+        because = f" (recognised by {', '.join(seen)})" if seen else ""
+        raise IngestError(
+            f"a dump of the {self.recorder}{because} without its ground truth: "
+            + ", ".join(states),
+            path=path,
+            hint=f"restore the pose files, or pass --layout {IMU_ONLY} to compile it IMU-only "
+            "on purpose",
+        )
+
+
+class ArcoreAndroid(AndroidTextBackend):
+    name = "arcore-android"
+    description = (
+        "ARCore Android recorder (IMUNet app and forks): sensor, camera and display poses"
+    )
+    recorder = "ARCore recorder"
+    layout = TextLayout(
+        files={
+            **_IMU,
+            "game_rv": ("orientation.txt", "game_rv.txt"),
+            "rv": ("rv.txt",),
+            "pose": ("pose.txt",),
+            "pose_sensor": ("android_sensor_pose.txt",),
+            "pose_display": ("display_oriented_pose.txt",),
+        },
+        score=0.9,
+        # ARCore's own pose files, and the by-products only this app writes: a camera-pose-only
+        # dump (pose.txt + display_oriented_pose.txt) is ARCore's, not Tango's
+        signature=(
+            "android_sensor_pose.txt",
+            "display_oriented_pose.txt",
+            "estimated.txt",
+            "acce_down.txt",
+            "gyro_down.txt",
+            "ori_down.txt",
+        ),
+        ground_truth=("pose_sensor", "pose", "pose_display"),
+        byproducts=("step.txt", "estimated.txt", "acce_down.txt", "gyro_down.txt", "ori_down.txt"),
+    )
+
+
+class Tango(AndroidTextBackend):
+    name = "tango"
+    description = "Tango recorder (RIDI, RoNIN's Tango app): Tango VIO pose at ~200 Hz"
+    recorder = "Tango recorder"
+    layout = TextLayout(
+        files={
+            **_IMU,
+            "game_rv": ("game_rv.txt", "orientation.txt"),
+            "rv": ("rv.txt",),
+            "pose": ("pose.txt",),
+        },
+        score=0.6,
+        signature=("pose.txt", "pose_adf.txt"),
+        ground_truth=("pose",),
+        byproducts=("pose_adf.txt", "step.txt", "pressure.txt", "info.json"),
+    )
+
+
+class RoninAndroid(AndroidTextBackend):
+    name = IMU_ONLY
+    description = "RoNIN 'any Android' recorder: IMU only, no ground truth"
+    recorder = "RoNIN Android recorder"
+    layout = TextLayout(
+        files={
+            **_IMU,
+            "gyro_uncalib": ("gyro_uncalib.txt",),
+            # the ARCore app's IMU-only dumps write the game rotation vector as orientation.txt
+            "game_rv": ("game_rv.txt", "orientation.txt"),
+            "rv": ("rv.txt",),
+        },
+        score=0.3,  # any folder with acce.txt and gyro.txt; the pose-bearing apps outrank it
+        byproducts=(
+            "step.txt",
+            "pressure.txt",
+            "reference_time.txt",
+            "gyro_bias.txt",
+            "acce_calib.txt",
+            "info.json",
+        ),
+    )

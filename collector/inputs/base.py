@@ -1,0 +1,220 @@
+"""The input-backend protocol and the registry of input layouts (``--layout``, detection).
+
+An input backend recognises one kind of recording on disk and reads it into a
+:class:`~collector.recording.Recording` (streams plus manifest). A recording may be a folder of
+files, a tree (EuRoC's ``mav0/``) or a single file (a PX4 ULog): a backend is handed the path
+and decides. The registry holds the built-in backends and every entry point of the group
+:data:`ENTRY_POINT_GROUP` of the installed distributions, so a third-party package adds a
+recorder with one line of its ``pyproject.toml``::
+
+    [project.entry-points."collector.inputs"]
+    arkit = "my_package.arkit:ArkitBackend"
+
+Detection (``--layout auto``) asks every backend how well it recognises the path
+(:meth:`InputBackend.can_open`, 0 = not at all) and takes the highest score; equal scores go to
+the earlier one (built-ins first).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from importlib import import_module
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, cast
+
+from collector.errors import IngestError, UsageError
+
+if TYPE_CHECKING:
+    from collector.recipe import Recipe
+    from collector.recording import Recording
+
+ENTRY_POINT_GROUP = "collector.inputs"
+#: The built-in backends, as ``module:class`` like an entry point's value.
+BUILTIN: dict[str, str] = {
+    "arcore-android": "collector.inputs.android:ArcoreAndroid",
+    "tango": "collector.inputs.android:Tango",
+    "ronin-android": "collector.inputs.android:RoninAndroid",
+}
+
+
+class InputBackend(Protocol):
+    """Reads one kind of raw recording (a folder, a tree or a single file)."""
+
+    name: ClassVar[str]  # what --layout takes, recorded as the manifest's layout
+    description: ClassVar[str]  # one line, shown by --help
+
+    def can_open(self, path: Path) -> float:
+        """0 when ``path`` is not this kind of recording, else how specifically it is (0-1].
+
+        Never raises: an unreadable path is 0. A recording that is recognisably this
+        recorder's but cannot be used (its ground truth deleted) still scores, so that
+        :meth:`open` refuses it with the reason instead of another backend taking it.
+        """
+        ...
+
+    def inputs(self, path: Path) -> list[Path]:
+        """Every file :meth:`open` reads, subfolders included (the build fingerprint)."""
+        ...
+
+    def open(self, path: Path) -> Recording:
+        """Parse the recording; bad input raises :class:`~collector.errors.IngestError`."""
+        ...
+
+    def recipe(self) -> Recipe:
+        """The pipeline recipe of this layout (nominal rates, grid, gap and check thresholds)."""
+        ...
+
+
+def _specs() -> dict[str, str]:
+    specs = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    specs.update(BUILTIN)  # a plugin does not replace a built-in layout
+    return {name: specs[name] for name in sorted(specs, key=lambda n: n not in BUILTIN)}
+
+
+def names() -> list[str]:
+    """The registered layout names, built-ins first (nothing is imported)."""
+    return list(_specs())
+
+
+def registered() -> dict[str, InputBackend]:
+    """Name -> backend: the built-ins first, in their order, then the plugins."""
+    return {name: _load(name, spec) for name, spec in _specs().items()}
+
+
+def find_backend(name: str) -> InputBackend | None:
+    """The backend registered as ``name``, or ``None`` (only that one is imported)."""
+    spec = _specs().get(name)
+    return None if spec is None else _load(name, spec)
+
+
+def get_backend(name: str, path: Path | None = None) -> InputBackend:
+    backend = find_backend(name)
+    if backend is None:
+        raise IngestError(
+            f"unknown layout {name!r}",
+            path=path,
+            expected="one of " + ", ".join(["auto", *names()]),
+            hint="pass a registered name to --layout",
+        )
+    return backend
+
+
+def recording_name(path: Path) -> str:
+    """The name of the recording at ``path``: a folder's name, a single file's stem."""
+    resolved = Path(path).resolve()
+    return resolved.stem if resolved.is_file() else resolved.name
+
+
+def recognise(path: Path, backends: Iterable[InputBackend] | None = None) -> InputBackend | None:
+    """The backend that recognises ``path`` best, or ``None``."""
+    best: tuple[float, InputBackend | None] = (0.0, None)
+    for backend in registered().values() if backends is None else backends:
+        try:
+            score = float(backend.can_open(path))
+        except OSError:
+            score = 0.0
+        if score > best[0]:
+            best = (score, backend)
+    return best[1]
+
+
+def detect(path: Path) -> InputBackend:
+    """The backend of ``path`` (``--layout auto``); none recognising it is a one-line error."""
+    backend = recognise(path)
+    if backend is not None:
+        return backend
+    known = registered()
+    if Path(path).is_file():
+        raise IngestError(
+            "not a folder, and no registered input layout reads a single file like it",
+            path=path,
+            expected="a raw dump folder, or a file of a layout in " + ", ".join(known),
+            hint="pass the dump's folder",
+        )
+    try:
+        listed = sorted(p.name for p in Path(path).iterdir()) if Path(path).is_dir() else []
+    except OSError:
+        listed = []
+    shown = ", ".join(listed[:8]) or "no files"
+    raise IngestError(
+        f"no registered input layout recognises this ({shown})",
+        path=path,
+        expected="; ".join(f"{n}: {b.description}" for n, b in known.items()),
+        hint="check the path, or force one with --layout " + "|".join(known),
+    )
+
+
+def looks_like_dump(path: Path, backends: Iterable[InputBackend] | None = None) -> bool:
+    """Whether ``path`` is a raw recording of any registered layout (never written to)."""
+    return recognise(path, backends) is not None
+
+
+def _load(name: str, spec: str) -> InputBackend:
+    module, _, attr = spec.partition(":")
+    cls: object = getattr(import_module(module), attr, None)
+    members = ("can_open", "inputs", "open", "recipe")
+    is_backend = isinstance(cls, type) and all(callable(getattr(cls, m, None)) for m in members)
+    if not isinstance(cls, type) or not is_backend or getattr(cls, "name", None) != name:
+        raise UsageError(
+            f"input layout {name!r} ({spec}) is not an input backend",
+            expected="a class with name, description, can_open, inputs, open and recipe",
+            hint=f"fix or uninstall the package that declares it in {ENTRY_POINT_GROUP}",
+        )
+    return cast(InputBackend, cls())
+
+
+def recording_from_arrays(
+    path: Path, layout: str, streams: dict[str, tuple[Path, Any, Any]]
+) -> Recording:
+    """A :class:`Recording` (with its manifest) from streams a backend has already parsed:
+    canonical name -> (source file, int64 ``t_ns``, float64 values with the stream's columns,
+    quaternions w x y z). Stamps must be strictly increasing nanoseconds on one clock."""
+    import numpy as np
+
+    from collector import __version__
+    from collector.models import Manifest, StreamManifest
+    from collector.recording import Recording, Stream
+    from collector.streams import STREAMS
+    from collector.timing import timing_stats
+
+    path = Path(path)
+    root = path if path.is_dir() else path.parent
+    kept: dict[str, Stream] = {}
+    infos: dict[str, StreamManifest] = {}
+    for name, (file, t, v) in streams.items():
+        kind = STREAMS[name]
+        t_ns = np.asarray(t, dtype=np.int64)
+        values = np.asarray(v, dtype=np.float64).reshape(len(t_ns), len(kind.columns))
+        if len(t_ns) < 2 or np.any(np.diff(t_ns) <= 0):
+            raise IngestError(
+                f"stream {name}: stamps are not strictly increasing (or fewer than 2 rows)",
+                path=file,
+                hint="the input backend must sort and deduplicate its rows",
+            )
+        stats = timing_stats(t_ns)
+        kept[name] = Stream(name, t_ns, values, kind.columns)
+        infos[name] = StreamManifest(
+            file=Path(file).relative_to(root).as_posix(),
+            parquet=f"{name}.parquet",
+            kind=kind.kind.value,
+            columns=list(kind.columns),
+            unit=kind.unit,
+            rows=len(t_ns),
+            input_rows=len(t_ns),
+            time_unit="ns",
+            reordered=0,
+            clock_resolution_ns=int(np.diff(t_ns).min()),
+            coarse_clock=False,
+            timestamps_reconstructed=0,
+            **vars(stats),
+        )
+    manifest = Manifest(
+        tool_version=__version__,
+        name=recording_name(path),
+        source=str(path.resolve()),
+        layout=layout,
+        layout_detected=False,
+        streams=infos,
+    )
+    return Recording(path, manifest, kept)

@@ -473,10 +473,10 @@ def test_an_unreadable_dump_fails_alone(tmp_path: Path, monkeypatch) -> None:
     make_dump(raw / "locked")
     real_digest = build_module.input_digest
 
-    def digest(dump: Path):
+    def digest(dump: Path, backend=None):  # type: ignore[no-untyped-def]
         if dump.name == "locked":
             raise PermissionError(13, "Permission denied", str(dump / "acce.txt"))
-        return real_digest(dump)
+        return real_digest(dump, backend)
 
     monkeypatch.setattr(build_module, "input_digest", digest)
     result = build_module.build_dataset(

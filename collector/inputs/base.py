@@ -138,9 +138,9 @@ def detect(path: Path) -> InputBackend:
         listed = []
     shown = ", ".join(listed[:8]) or "no files"
     raise IngestError(
-        f"no registered input layout recognises this ({shown})",
+        f"no known recorder layout recognises this ({shown})",
         path=path,
-        expected="; ".join(f"{n}: {b.description}" for n, b in known.items()),
+        expected="a raw dump of one of the registered layouts " + ", ".join(known),
         hint="check the path, or force one with --layout " + "|".join(known),
     )
 

@@ -75,7 +75,7 @@ def main() -> None:
                 verdict = "EXIT 0" + ("  <-- over 1 ms" if err > TOLERANCE_S else "")
             else:
                 failed += 1
-                verdict = "FAIL: " + est.note[:110]
+                verdict = "FAIL: " + est.note[:200]
             print(f"seed {seed} {motion:4} {minutes:3.0f} min {offset:+6.0f} ms {drift:g} ms/min: "
                   f"err {err * 1e3:5.2f} ms se {est.stderr_s * 1e3:5.2f} ms {verdict}",
                   flush=True)  # fmt: skip

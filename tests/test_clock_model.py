@@ -64,7 +64,7 @@ def walks(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Walk]:
         "drift": dict(
             minutes=6, seed=32, clock_drift_ms_per_min=3.0, time_offset_ms=-40.0, acce_bias=0.25
         ),
-        "slow_gap": dict(minutes=3, seed=34, motion="slow", time_offset_ms=-25.0, gap_s=2.0),
+        "gap": dict(minutes=3, seed=34, time_offset_ms=-25.0, gap_s=2.0),
         # chunk errors that wander over a few ms: a line through them once looked like a drift
         "slow_wander": dict(minutes=3, seed=42, motion="slow", time_offset_ms=25.0),
     }
@@ -86,12 +86,27 @@ def model_offset_s(folder: Path, t_ns: np.ndarray) -> np.ndarray:
     return info["imu_time_offset"] + info["imu_time_drift"] * (t_ns - start) / 1e9
 
 
-@pytest.mark.parametrize("name", ["slow", "drift", "slow_gap", "slow_wander"])
+#: Walks whose clock model the data pin (brisk turns); a 3-minute slow walk may not be.
+PINNED = ("drift", "gap")
+
+
+@pytest.mark.parametrize("name", ["slow", "drift", "gap", "slow_wander"])
 def test_every_walk_is_within_1ms_everywhere_along_it(walks: dict[str, Walk], name: str) -> None:
+    """Exit 0 only within 1 ms of the truth all along the walk; else a loud, reasoned failure."""
     walk = walks[name]
     for folder in map(Path, walk.result.outputs):
         sync = SyncDiagnostics.load(folder)
-        assert sync.time_offset_method == "xcorr" and sync.time_offset_reliable, sync.note
+        if name not in PINNED and not sync.time_offset_reliable:
+            # (an unreliable offset fails clock_offset: test_a_phone_that_never_moves_...)
+            assert "not pinned along the whole walk" in sync.time_offset_note
+            assert "--time-offset" in sync.time_offset_note
+            # what the data suggest is still close: the refusal is about the guarantee
+            assert sync.time_offset_estimate_s is not None
+            truth = truth_offset_s(walk.truth, np.array([walk.truth.t0_ns]))[0]
+            assert abs(sync.time_offset_estimate_s - truth) < 3 * OFFSET_TOLERANCE_S
+            continue
+        note = sync.time_offset_note
+        assert sync.time_offset_method == "xcorr" and sync.time_offset_reliable, note
         span = sync.segments[[s.name for s in sync.segments].index(folder.name)]
         t = np.linspace(span.start_ns, span.end_ns, 20).astype(np.int64)
         err = np.abs(model_offset_s(folder, t) - truth_offset_s(walk.truth, t))
@@ -123,7 +138,7 @@ def test_constant_clock_is_not_given_a_drift(walks: dict[str, Walk], name: str) 
 
 
 def test_segments_of_one_recording_share_the_clock_model(walks: dict[str, Walk]) -> None:
-    result = walks["slow_gap"].result
+    result = walks["gap"].result
     assert result.segments == 2
     offsets = [json.loads((Path(f) / "info.json").read_text())["imu_time_offset"]
                for f in result.outputs]  # fmt: skip
@@ -261,7 +276,7 @@ CALIBRATED_GRAVITY_DEG = 0.2
 LOADER_GRAVITY_DEG = 1.0
 
 
-@pytest.mark.parametrize("name", ["slow", "drift", "slow_gap"])
+@pytest.mark.parametrize("name", ["slow", "drift", "gap"])
 def test_accelerometer_bias_is_recovered(walks: dict[str, Walk], name: str) -> None:
     walk = walks[name]
     for folder in map(Path, walk.result.outputs):

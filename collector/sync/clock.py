@@ -52,8 +52,15 @@ from collector.errors import SyncError
 from collector.sync import rotations
 from collector.timing import NS_PER_S
 
-#: Ground-truth angular velocity is taken over windows of about this length (noise averaging).
+#: Ground-truth angular velocity is taken over windows of about this length (noise averaging)
+#: for the coarse correlation ...
 WINDOW_S = 0.1
+#: ... and for the continuous refinement, which compares the rotation over longer windows: the
+#: pose's orientation noise enters a window's mean rate as 1 / length, while a slow turn changes
+#: the rate across a window in proportion to its length. On the simulator (bench/sweep_clock.py
+#: walks) chunk errors against the truth drop from 1.55 to 0.56 ms RMS on slow walks going from
+#: 0.1 to 0.5 s, and stay at 0.22-0.26 ms on brisk ones.
+REFINE_WINDOW_S = 0.4
 #: Coarse correlation grid rate.
 GRID_HZ = 200.0
 #: Pose pairs further apart than this many median pose intervals span a gap and are not used.
@@ -72,17 +79,24 @@ MIN_PEAK_MARGIN = 0.05
 #: Length of the moving mean removed from both angular speeds before correlating (s).
 HIGHPASS_S = 1.0
 #: Chunk length: the span divided by TARGET_CHUNKS, within these bounds (s).
-MIN_CHUNK_S = 6.0
+MIN_CHUNK_S = 3.0
 MAX_CHUNK_S = 15.0
-TARGET_CHUNKS = 4
+TARGET_CHUNKS = 8
 #: A chunk whose valid windows cover less than this fraction of it is skipped (too short).
 MIN_CHUNK_COVERAGE = 0.6
 #: A chunk estimate within this of the clock model agrees with it (s).
 AGREE_S = 3e-3
-#: Reliable needs this many agreeing chunks, this fraction of the estimated ones, this stderr.
+#: Reliable needs this many agreeing chunks and this fraction of the estimated ones ...
 MIN_AGREEING_CHUNKS = 3
 MIN_AGREE_FRACTION = 0.6
-MAX_STDERR_S = 1e-3
+#: ... and the truth within this of the applied model at BOUND_SIGMAS all along the walk.
+MAX_MODEL_ERROR_S = 1e-3
+BOUND_SIGMAS = 1.96
+#: Prior on the drift between the two clocks (s per s, 1 ms/min = 17 ppm): a 3 ms/min drift
+#: (two devices, delivery stamps on an NTP-slewed clock) is three of these.
+DRIFT_PRIOR_SIGMA = 1.0e-3 / 60
+#: Chunk scatter is taken to be at least this (s): three chunks may agree by luck.
+MIN_CHUNK_SCATTER_S = 0.1e-3
 #: Drift (s per s) is applied when over this (0.5 ms/min) and over DRIFT_SIGMAS stderr.
 MIN_DRIFT = 0.5e-3 / 60
 DRIFT_SIGMAS = 3.0
@@ -93,6 +107,8 @@ MIN_DISTINCT_STAMPS = 10
 #: The refinement uses at most this many windows, evenly spread (an hour at 30 Hz has 108 000;
 #: 3 minutes already pin the offset to a few hundredths of a millisecond).
 MAX_REFINE_WINDOWS = 20_000
+#: The refinement follows the misfit at most this far from the coarse correlation peak (s).
+REFINE_REACH_S = 0.03
 #: Refinement tolerance, seconds.
 REFINE_TOLERANCE_S = 2e-6
 
@@ -279,7 +295,11 @@ def estimate_offset(
             f"{MIN_ROTATION_STD} rad/s): the phone hardly moves; record a walk that turns the "
             "phone, or pass --time-offset S when the clocks are known"
         )
-    a, b, w, speed = a[usable], b[usable], windows.w[usable], speed_gt[usable]
+    a, b, speed = a[usable], b[usable], speed_gt[usable]
+    long = pose_rate_windows(pose_t_ns, pose_q, REFINE_WINDOW_S)
+    ra, rb = gyro.rel_s(long.a_ns), gyro.rel_s(long.b_ns)
+    keep = gyro.covered(ra - outer_s, rb + outer_s) if len(ra) else np.zeros(0, bool)
+    rate = RateWindows(ra[keep], rb[keep], long.w[keep])  # relative seconds, not ns
     lags_all, curve_all = _coarse_curve(gyro, a, b, speed, outer_s)
     inner = np.abs(lags_all) <= search_s + 1e-9
     lags_s, curve = lags_all[inner], curve_all[inner]
@@ -310,10 +330,12 @@ def estimate_offset(
             **shown,
         )
     step = float(lags_s[1] - lags_s[0])
-    d_s, fit = _refine(gyro, a, b, w, float(lags_s[ipk]), step)
+    if len(rate) < 3:
+        return fallback(f"too few pose windows of {REFINE_WINDOW_S:g} s for the refinement")
+    d_s, fit = _refine(gyro, rate.a_ns, rate.b_ns, rate.w, float(lags_s[ipk]), step)
     shown.update(fit=fit, estimate_ns=round(d_s * NS_PER_S))
-    chunks = _chunk_estimates(gyro, a, b, w, speed, overlap, search_s, step, fit)
-    model = _clock_model(chunks, d_s)
+    chunks = _chunk_estimates(gyro, a, b, speed, rate, overlap, search_s, step, fit)
+    model = _clock_model(chunks, d_s, (float(rate.a_ns[0]), float(rate.b_ns[-1])))
     for chunk in chunks:
         chunk.t_ns += gyro.ref_ns - round(model.offset_at(chunk.t_ns) * NS_PER_S)
     shown.update(
@@ -378,14 +400,17 @@ def _chunk_estimates(
     gyro: GyroIntegral,
     a: np.ndarray,
     b: np.ndarray,
-    w: np.ndarray,
     speed: np.ndarray,
+    rate: RateWindows,
     overlap: float,
     search_s: float,
     step: float,
     held: RateFit,
 ) -> list[ChunkEstimate]:
-    """Independent estimates on consecutive pieces of the pose time line (gaps included)."""
+    """Independent estimates on consecutive pieces of the pose time line (gaps included).
+
+    ``a``, ``b``, ``speed``: the coarse windows; ``rate``: the refinement's (relative seconds).
+    """
     mid = 0.5 * (a + b)
     span = float(mid[-1] - mid[0])
     length = float(np.clip(span / TARGET_CHUNKS, MIN_CHUNK_S, MAX_CHUNK_S))
@@ -393,6 +418,9 @@ def _chunk_estimates(
     length = span / count
     which = np.minimum(((mid - mid[0]) // length).astype(np.int64), count - 1)
     bounds = np.searchsorted(which, np.arange(count + 1))
+    rmid = 0.5 * (rate.a_ns + rate.b_ns)
+    rbounds = np.searchsorted(rmid, mid[0] + np.arange(count + 1) * length)
+    rbounds[-1] = len(rmid)
     chunks = []
     for k in range(count):
         i, j = int(bounds[k]), int(bounds[k + 1])
@@ -414,19 +442,26 @@ def _chunk_estimates(
         if ipk in (0, len(curve) - 1):
             chunk.status = "edge"
             continue
-        d_s, _fit = _refine(gyro, a[i:j], b[i:j], w[i:j], float(lags[ipk]), step, held)
+        ri, rj = int(rbounds[k]), int(rbounds[k + 1])
+        if rj - ri < 3:
+            continue
+        d_s, _fit = _refine(
+            gyro, rate.a_ns[ri:rj], rate.b_ns[ri:rj], rate.w[ri:rj], float(lags[ipk]), step, held
+        )
         chunk.offset_s = d_s
         chunk.status = "disagrees"  # until the clock model says otherwise
     return chunks
 
 
-def _clock_model(chunks: list[ChunkEstimate], whole_s: float) -> _Model:
+def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float, float]) -> _Model:
     """Robust line through the chunk offsets; the drift is kept only when significant.
 
     Chunks agree with a line when within :data:`AGREE_S` of it. The line starts as Theil-Sen
     (robust to a minority of wrong chunks), then least squares over the agreeing chunks gives the
-    slope and its standard error. Without significant drift the model is the whole-recording
-    estimate (the most precise constant), its standard error the spread of the agreeing chunks.
+    slope and its standard error. Without significant drift the model is the mean of the
+    agreeing chunks, its standard error their spread (``whole_s``, the whole recording's estimate,
+    is only what the data suggest when no chunk gives one). ``span`` is the walk (s after the
+    reference): the model must hold all along it (:func:`_model_error_bound`).
     """
     est = [c for c in chunks if c.offset_s is not None]
     used = len(est)
@@ -436,38 +471,41 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float) -> _Model:
                       f"no chunk gave an estimate ({len(chunks)} chunks: {reasons})")  # fmt: skip
     t = np.array([c.t_ns for c in est], float) / NS_PER_S
     d = np.array([c.offset_s for c in est], float)
-    drift, drift_se, applied = 0.0, math.nan, False
+    ok = np.abs(d - np.median(d)) <= AGREE_S
     if used >= 3 and np.ptp(t) > 0:
         slope, intercept = stats.theilslopes(d, t)[:2]
         ok = np.abs(d - (intercept + slope * t)) <= AGREE_S
-        if np.count_nonzero(ok) >= 3:
-            line = stats.linregress(t[ok], d[ok])
-            drift = float(line.slope)
-            # chunk errors are not Gaussian (slow stretches give worse estimates): the larger of
-            # the textbook and the jackknife standard error decides
-            drift_se = max(float(line.stderr), _jackknife_slope_se(t[ok], d[ok]))
-            # and the line must explain the spread: slow walks give chunk errors that wander
-            # over a few ms, which a line can follow by chance
-            flat = _robust_sigma(d[ok] - np.median(d[ok]))
-            sloped = _robust_sigma(d[ok] - (line.intercept + drift * t[ok]))
-            applied = (
-                abs(drift) > MIN_DRIFT
-                and abs(drift) > DRIFT_SIGMAS * drift_se
-                and flat >= DRIFT_SCATTER_RATIO * sloped
-            )
-            if applied:
-                d0 = float(line.intercept)
-    if not applied:
-        d0 = whole_s
-    resid = d - (d0 + (drift if applied else 0.0) * t)
-    agree = np.abs(resid) <= AGREE_S
-    for c, ok in zip(est, agree, strict=True):
-        c.status = "agrees" if ok else "disagrees"
+    drift, drift_se, applied = 0.0, math.nan, False
+    if np.count_nonzero(ok) >= 3 and np.ptp(t[ok]) > 0:
+        line = stats.linregress(t[ok], d[ok])
+        drift = float(line.slope)
+        # chunk errors are not Gaussian (slow stretches give worse estimates): the larger of
+        # the textbook and the jackknife standard error decides
+        drift_se = max(float(line.stderr), _jackknife_slope_se(t[ok], d[ok]))
+        # and the line must explain the spread: slow walks give chunk errors that wander
+        # over a few ms, which a line can follow by chance
+        flat = _robust_sigma(d[ok] - np.median(d[ok]))
+        sloped = _robust_sigma(d[ok] - (line.intercept + drift * t[ok]))
+        applied = (
+            abs(drift) > MIN_DRIFT
+            and abs(drift) > DRIFT_SIGMAS * drift_se
+            and flat >= DRIFT_SCATTER_RATIO * sloped
+        )
+    if applied:
+        d0, slope_applied = float(line.intercept), drift
+    else:
+        d0, slope_applied = float(np.mean(d[ok])), 0.0
+    agree = np.abs(d - (d0 + slope_applied * t)) <= AGREE_S
+    if not applied and agree.any() and not np.array_equal(agree, ok):
+        d0 = float(np.mean(d[agree]))
+        agree = np.abs(d - d0) <= AGREE_S
+    for c, a_ok in zip(est, agree, strict=True):
+        c.status = "agrees" if a_ok else "disagrees"
     n = int(np.count_nonzero(agree))
     if applied:
         stderr = float(line.intercept_stderr)
     elif n >= 2:
-        stderr = float(np.std(resid[agree], ddof=1) / math.sqrt(n))
+        stderr = float(np.std(d[agree], ddof=1) / math.sqrt(n))
     else:
         stderr = math.nan
     why = ""
@@ -478,9 +516,52 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float) -> _Model:
         )
     elif n < MIN_AGREE_FRACTION * used:
         why = f"chunk estimates disagree: only {n} of {used} within {AGREE_S * 1e3:g} ms"
-    elif not stderr <= MAX_STDERR_S:
-        why = f"chunk spread too large: standard error {stderr * 1e3:.2f} ms"
+    else:
+        bound = _model_error_bound(t[agree], d[agree], d0, slope_applied, span)
+        if not bound <= MAX_MODEL_ERROR_S:
+            why = (
+                f"the clock model is not pinned along the whole walk: the truth may be "
+                f"{bound * 1e3:.2f} ms off it (need under {MAX_MODEL_ERROR_S * 1e3:g} ms; "
+                f"offset {d0 * 1e3:+.2f} +- {stderr * 1e3:.2f} ms, drift {drift * 6e4:+.2f} +- "
+                f"{drift_se * 6e4:.2f} ms/min from {n} chunks over {np.ptp(span) / 60:.1f} min): "
+                "the walk turns the phone too little or too slowly, or is too short to pin a "
+                "drift; record a walk with brisk turns, or pass --time-offset S when the clocks "
+                "are known"
+            )
     return _Model(d0, drift, drift_se, applied, stderr, used, n, not why, why)
+
+
+def _model_error_bound(
+    t: np.ndarray, d: np.ndarray, d0: float, slope: float, span: tuple[float, float]
+) -> float:
+    """How far the truth may be from the applied model ``d0 + slope * t`` along the walk (s).
+
+    The truth is a line whose drift has the prior :data:`DRIFT_PRIOR_SIGMA` (clocks of one rig
+    drift little, see the module docstring); with the agreeing chunk estimates ``(t, d)`` this
+    gives its posterior mean and covariance (chunk scatter from the data: about the applied
+    model, at least about the least-squares line). The bound is the worst, over the walk's two
+    ends, of the applied model's distance from that mean plus :data:`BOUND_SIGMAS` of its
+    standard error. A short walk is thereby not refused for a drift it cannot measure yet
+    could not suffer from, and a constant applied to a long walk must rule out a drift the
+    chunks cannot.
+    """
+    n = len(t)
+    centre = float(np.mean(t))
+    x = np.column_stack([np.ones(n), t - centre])
+    model = d0 + slope * t
+    scatter = float(np.sum((d - model) ** 2)) / max(n - (2 if slope else 1), 1)
+    lsq, *_ = np.linalg.lstsq(x, d, rcond=None)
+    if n > 2:
+        scatter = max(scatter, float(np.sum((d - x @ lsq) ** 2)) / (n - 2))
+    precision = x.T @ x / max(scatter, MIN_CHUNK_SCATTER_S**2) + np.diag(
+        [0.0, DRIFT_PRIOR_SIGMA**-2]
+    )
+    cov = np.linalg.inv(precision)
+    mean = cov @ (x.T @ d) / max(scatter, MIN_CHUNK_SCATTER_S**2)
+    ends = np.array([[1.0, span[0] - centre], [1.0, span[1] - centre]])
+    sigma = np.sqrt(np.einsum("ij,jk,ik->i", ends, cov, ends))
+    applied = d0 + slope * np.array(span)
+    return float(np.max(np.abs(applied - ends @ mean) + BOUND_SIGMAS * sigma))
 
 
 def _overlap_factor(windows: RateWindows) -> float:
@@ -608,26 +689,40 @@ def _refine(
 ) -> tuple[float, RateFit]:
     """Minimise the vector misfit of the body rates as a continuous function of the offset.
 
-    The rotation and bias are fitted at the current offset and held while Brent searches ``d``;
-    two rounds, the second in a narrower bracket, make the result independent of the coarse grid.
-    A chunk passes the whole recording's fit as ``held``: the frames and the bias are shared, and
-    a rotation fitted on a few seconds of slow motion would trade off against the offset.
+    The rotation and bias are fitted at the current offset and held while Brent searches ``d``
+    in a bracket of +-1.5 coarse steps. A minimum on the bracket's edge moves the bracket there
+    (at most :data:`REFINE_REACH_S` from the coarse peak: the correlation peak of a slow stretch
+    can sit several steps off its misfit minimum); a last round in a narrower bracket makes the
+    result independent of the coarse grid. A chunk passes the whole recording's fit as ``held``:
+    the frames and the bias are shared, and a rotation fitted on a few seconds of slow motion
+    would trade off against the offset.
     """
-    lo, hi = d0 - 1.5 * step, d0 + 1.5 * step
+    reach = max(REFINE_REACH_S, 1.5 * step)
+    lo, hi = d0 - reach, d0 + reach
     keep = np.flatnonzero(gyro.covered(a - hi, b - lo))
     keep = keep[:: max(1, len(keep) // MAX_REFINE_WINDOWS)]
     a, b, w_gt = a[keep], b[keep], w_gt[keep]
-    d = d0
-    for half in (1.5 * step, 0.25 * step):
+
+    def search(d: float, half: float) -> tuple[float, bool]:
+        """Brent around ``d`` with the fit at ``d``; whether the minimum hit the bracket edge."""
         fit = held or fit_rates(gyro, a, b, w_gt, d)
         rt, bias = fit.rotation.T, fit.bias
 
-        def misfit(x: float, rt: np.ndarray = rt, bias: np.ndarray = bias) -> float:
+        def misfit(x: float) -> float:
             return float(np.sum((w_gt - (gyro.mean(a - x, b - x) - bias) @ rt) ** 2))
 
         bounds = (max(lo, d - half), min(hi, d + half))
         res = minimize_scalar(
             misfit, bounds=bounds, method="bounded", options={"xatol": REFINE_TOLERANCE_S}
         )
-        d = float(res.x)
+        x = float(res.x)
+        edge = min(x - bounds[0], bounds[1] - x) < 0.05 * half and lo < x < hi
+        return x, edge
+
+    d, edge = search(d0, 1.5 * step)
+    moves = 0
+    while edge and moves < round(reach / step):
+        d, edge = search(d, 1.5 * step)
+        moves += 1
+    d, _ = search(d, 0.25 * step)
     return d, held or fit_rates(gyro, a, b, w_gt, d)

@@ -327,3 +327,25 @@ def test_report_draws_the_clock_model(walks: dict[str, Walk], tmp_path: Path) ->
     report = json.loads((tmp_path / "rep" / "report.json").read_text())
     check = next(c for c in report["checks"] if c["id"] == "acce_calibration")
     assert check["status"] == "pass" and "after" in check["message"]
+
+
+# --- a fast subset of bench/sweep_clock.py -------------------------------------------------------
+
+#: (motion, minutes, drift ms/min) of the subset: the drifting slow walks that once exited 0 while
+#: 1.3-4.6 ms off at one end, a constant slow walk, and brisk walks that must stay pinned.
+SWEEP_SUBSET = [("slow", 1.0, 3.0), ("slow", 2.0, 3.0), ("slow", 4.0, 3.0), ("slow", 2.0, 0.0),
+                ("walk", 1.0, 3.0), ("walk", 2.0, 3.0)]  # fmt: skip
+
+
+def test_sweep_subset_exits_0_only_within_1ms_along_the_walk() -> None:
+    from bench.sweep_clock import TOLERANCE_S, sweep
+
+    result = sweep(1, 1000, SWEEP_SUBSET)
+    for walk in result.exit0():
+        worst = float(np.max(np.abs(walk.error_s)))
+        assert worst < TOLERANCE_S == OFFSET_TOLERANCE_S, f"{walk}: {worst * 1e3:.2f} ms off"
+    for walk in result.walks:
+        if not walk.reliable:
+            assert "not pinned" in walk.note or "agree" in walk.note, walk.note
+    # brisk walks pin a 3 ms/min drift within 1 ms at both ends, even over one minute
+    assert all(w.reliable for w in result.walks if w.motion == "walk")

@@ -55,11 +55,12 @@ from collector.timing import NS_PER_S
 #: Ground-truth angular velocity is taken over windows of about this length (noise averaging)
 #: for the coarse correlation ...
 WINDOW_S = 0.1
-#: ... and for the continuous refinement, which compares the rotation over longer windows: the
-#: pose's orientation noise enters a window's mean rate as 1 / length, while a slow turn changes
-#: the rate across a window in proportion to its length. On the simulator (bench/sweep_clock.py
-#: walks) chunk errors against the truth drop from 1.55 to 0.56 ms RMS on slow walks going from
-#: 0.1 to 0.5 s, and stay at 0.22-0.26 ms on brisk ones.
+#: and the whole recording's refinement; the chunks' refinement compares the rotation over
+#: longer windows: the pose's orientation noise enters a window's mean rate as 1 / length, while
+#: a slow turn changes the rate across a window in proportion to its length. On simulated slow
+#: walks chunk errors against the truth drop from 1.55 to 0.70 ms RMS going from 0.1 to 0.4 s
+#: (0.22-0.23 ms on brisk ones either way); the whole recording keeps 0.1 s, whose mean rate
+#: has no coning error on brisk turns (0.1 ms less bias on the accuracy walks).
 REFINE_WINDOW_S = 0.4
 #: Coarse correlation grid rate.
 GRID_HZ = 200.0
@@ -332,7 +333,7 @@ def estimate_offset(
     step = float(lags_s[1] - lags_s[0])
     if len(rate) < 3:
         return fallback(f"too few pose windows of {REFINE_WINDOW_S:g} s for the refinement")
-    d_s, fit = _refine(gyro, rate.a_ns, rate.b_ns, rate.w, float(lags_s[ipk]), step)
+    d_s, fit = _refine(gyro, a, b, windows.w[usable], float(lags_s[ipk]), step)
     shown.update(fit=fit, estimate_ns=round(d_s * NS_PER_S))
     chunks = _chunk_estimates(gyro, a, b, speed, rate, overlap, search_s, step, fit)
     model = _clock_model(chunks, d_s, (float(rate.a_ns[0]), float(rate.b_ns[-1])))
@@ -458,10 +459,10 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float,
 
     Chunks agree with a line when within :data:`AGREE_S` of it. The line starts as Theil-Sen
     (robust to a minority of wrong chunks), then least squares over the agreeing chunks gives the
-    slope and its standard error. Without significant drift the model is the mean of the
-    agreeing chunks, its standard error their spread (``whole_s``, the whole recording's estimate,
-    is only what the data suggest when no chunk gives one). ``span`` is the walk (s after the
-    reference): the model must hold all along it (:func:`_model_error_bound`).
+    slope and its standard error. Without significant drift the model is a constant
+    (:func:`_constant`, from ``whole_s``, the whole recording's estimate, or the agreeing chunks),
+    its standard error their spread. ``span`` is the walk (s after the reference): the model must
+    hold all along it (:func:`_model_error_bound`).
     """
     est = [c for c in chunks if c.offset_s is not None]
     used = len(est)
@@ -494,10 +495,10 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float,
     if applied:
         d0, slope_applied = float(line.intercept), drift
     else:
-        d0, slope_applied = float(np.mean(d[ok])), 0.0
+        d0, slope_applied = _constant(d, ok, whole_s), 0.0
     agree = np.abs(d - (d0 + slope_applied * t)) <= AGREE_S
     if not applied and agree.any() and not np.array_equal(agree, ok):
-        d0 = float(np.mean(d[agree]))
+        d0 = _constant(d, agree, whole_s)
         agree = np.abs(d - d0) <= AGREE_S
     for c, a_ok in zip(est, agree, strict=True):
         c.status = "agrees" if a_ok else "disagrees"
@@ -529,6 +530,12 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float,
                 "are known"
             )
     return _Model(d0, drift, drift_se, applied, stderr, used, n, not why, why)
+
+
+def _constant(d: np.ndarray, agree: np.ndarray, whole_s: float) -> float:
+    """The whole recording's estimate when every chunk agrees (the most precise constant), else
+    the mean of the agreeing chunks (the data of a stretch that disagrees stay out)."""
+    return whole_s if agree.all() else float(np.mean(d[agree]))
 
 
 def _model_error_bound(

@@ -20,17 +20,24 @@ rates as a *continuous* function of ``d`` (bounded Brent) around the coarse peak
 is not tied to any sample grid.
 
 Confidence comes from the data, not from the curve's shape. The same estimate is made on
-independent chunks of the recording (:data:`MIN_CHUNK_S`-:data:`MAX_CHUNK_S` s; chunks too still
-or too short are skipped). A robust line ``offset(t) = d0 + drift * (t - t_ref)`` is fitted
-through the chunk estimates; the drift is applied only when significant (over
-:data:`MIN_DRIFT` and :data:`DRIFT_SIGMAS` standard errors), else the constant is the
-whole-recording estimate. Its standard error is the spread of the agreeing chunks. (A drift must
-also explain the chunks' spread, :data:`DRIFT_SCATTER_RATIO`.) The estimate is
-reliable when at least :data:`MIN_AGREEING_CHUNKS` chunks, and :data:`MIN_AGREE_FRACTION` of
-those estimated, agree within :data:`AGREE_S`, with a standard error under :data:`MAX_STDERR_S`.
-Too little rotation or data, or a peak at the edge of (or beyond) the search range also make it
-unreliable. An unreliable estimate is never used: the offset is 0, ``reliable`` is False, and
-the ``clock_offset`` check fails.
+independent chunks of the recording (:data:`MIN_CHUNK_S`-:data:`MAX_CHUNK_S` s, refined on
+:data:`REFINE_WINDOW_S` windows; chunks too still or too short are skipped). A robust line
+``offset(t) = d0 + drift * (t - t_ref)`` is fitted through the chunk estimates; the drift is
+applied only when significant (over :data:`MIN_DRIFT` and :data:`DRIFT_SIGMAS` standard errors,
+and explaining the chunks' spread, :data:`DRIFT_SCATTER_RATIO`), else a constant: the
+whole-recording estimate when every chunk agrees, else the mean of the agreeing ones. Its
+standard error is the spread of the agreeing chunks. The estimate is reliable when at least
+:data:`MIN_AGREEING_CHUNKS` chunks, and :data:`MIN_AGREE_FRACTION` of those estimated, agree
+within :data:`AGREE_S`, and the truth is within :data:`MAX_MODEL_ERROR_S` of the applied model
+all along the walk at :data:`BOUND_SIGMAS` (:func:`_model_error_bound`). That bound takes the
+truth to be a line with a drift prior of :data:`DRIFT_PRIOR_SIGMA` (1 ms/min): the IMU and the
+camera of one phone share an oscillator, and two devices or a slewed delivery clock drift by a
+few ms/min at most (3 ms/min, the simulator's drifting walks, is three sigma), which a walk of a
+few minutes measures from its own data. A short walk is thus not refused for a drift it is too
+short to suffer from, and a constant applied to a slow walk whose chunks cannot rule out a drift
+is refused. Too little rotation or data, or a peak at the edge of (or beyond) the search range
+also make it unreliable. An unreliable estimate is never used: the offset is 0, ``reliable`` is
+False, and the ``clock_offset`` check fails.
 
 Sign convention against Kalibr: Kalibr's ``timeshift_cam_imu`` satisfies
 ``t_imu = t_cam + shift``; here ``t_imu = t_pose - d``, so Kalibr's shift is ``-d``.

@@ -3,26 +3,42 @@
 Every quaternion inside the project is w x y z. A quaternion ``q`` describing an orientation maps
 vectors from the body frame to the world frame: ``v_world = q * v_body * conj(q)``.
 
-The arithmetic is delegated to numpy-quaternion; this module only fixes the array convention and
-adds the few operations the pipeline needs (slerp onto new times, hemisphere continuity, angles).
+All quaternion arithmetic (products, rotations, slerp, distances, Wahba's alignment, conversions)
+is numpy-quaternion's; this module fixes the array convention, finds the slerp brackets, refuses
+extrapolation and keeps the signs (unflip, positive w). Chosen by measurement at 60-minute sizes
+(``bench/bench_quat.py``, 720 000 samples): its C ufuncs multiply 10x and rotate 2.7x faster than
+numpy closed forms and slerp as fast, scipy's ``Rotation`` / ``Slerp`` are 3-100x slower than
+either (they normalise and convert on every call); its distance ``2 |log(a conj(b))|`` is exact
+at small angles, where ``2 arccos |a . b|`` loses 3e-8 rad. Only its ``unflip_rotors`` (a norm of
+differences) is 2.3x slower than a sign scan, so the scan stays. It is imported on first use: it
+pulls scipy.interpolate (0.3-0.4 s), which ingest never needs.
 """
 
 from __future__ import annotations
 
+import functools
+from types import ModuleType
+
 import numpy as np
-import quaternion as npq
 
 from collector.errors import CollectorError
 
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
+@functools.cache
+def _npq() -> ModuleType:
+    import quaternion
+
+    return quaternion
+
+
 def _as_q(q: np.ndarray) -> np.ndarray:
-    return npq.as_quat_array(np.ascontiguousarray(q, dtype=np.float64))
+    return _npq().as_quat_array(np.ascontiguousarray(q, dtype=np.float64))
 
 
 def _as_f(q: np.ndarray) -> np.ndarray:
-    return npq.as_float_array(q)
+    return _npq().as_float_array(q)
 
 
 def xyzw_to_wxyz(q_xyzw: np.ndarray) -> np.ndarray:
@@ -56,23 +72,18 @@ def conjugate(q: np.ndarray) -> np.ndarray:
 
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4): ``q * v * conj(q)``."""
-    q = np.asarray(q, dtype=np.float64)
-    v = np.asarray(v, dtype=np.float64)
-    q, _ = np.broadcast_arrays(q, np.empty((*v.shape[:-1], 4)))
-    w = q[..., :1]
-    u = q[..., 1:]
-    # v' = v + 2w (u x v) + 2 u x (u x v), valid for unit q
-    uv = np.cross(u, v)
-    return v + 2.0 * (w * uv + np.cross(u, uv))
+    npq = _npq()
+    r = _as_q(q)
+    return npq.as_vector_part(r * npq.from_vector_part(np.asarray(v, np.float64)) * np.conj(r))
 
 
 def from_rotvec(rotvec: np.ndarray) -> np.ndarray:
     """Quaternions from rotation vectors (axis * angle in radians)."""
-    return _as_f(npq.from_rotation_vector(np.asarray(rotvec, dtype=np.float64)))
+    return _as_f(_npq().from_rotation_vector(np.asarray(rotvec, dtype=np.float64)))
 
 
 def to_rotvec(q: np.ndarray) -> np.ndarray:
-    return npq.as_rotation_vector(_as_q(make_positive_w(q)))
+    return _npq().as_rotation_vector(_as_q(make_positive_w(q)))
 
 
 def from_axis_angle(axis: np.ndarray | list[float], angle_rad: float) -> np.ndarray:
@@ -81,11 +92,11 @@ def from_axis_angle(axis: np.ndarray | list[float], angle_rad: float) -> np.ndar
 
 
 def from_matrix(m: np.ndarray) -> np.ndarray:
-    return _as_f(npq.from_rotation_matrix(np.asarray(m, dtype=np.float64)))
+    return _as_f(_npq().from_rotation_matrix(np.asarray(m, dtype=np.float64)))
 
 
 def to_matrix(q: np.ndarray) -> np.ndarray:
-    return npq.as_rotation_matrix(_as_q(normalize(q)))
+    return _npq().as_rotation_matrix(_as_q(normalize(q)))
 
 
 def make_positive_w(q: np.ndarray) -> np.ndarray:
@@ -106,15 +117,23 @@ def unflip(q: np.ndarray) -> np.ndarray:
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rotation angle in degrees between orientations ``a`` and ``b`` (sign-insensitive)."""
-    dot = np.abs(np.sum(normalize(a) * normalize(b), axis=-1))
-    return np.degrees(2.0 * np.arccos(np.clip(dot, -1.0, 1.0)))
+    distance = _npq().rotation_intrinsic_distance(_as_q(normalize(a)), _as_q(normalize(b)))
+    return np.degrees(distance)
+
+
+def align_vectors(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """The rotation ``q`` minimising ``sum |dst_i - q src_i conj(q)|^2`` (Wahba's problem, the
+    quaternion form of Kabsch), by numpy-quaternion's Davenport q-method."""
+    src = np.asarray(src, dtype=np.float64)
+    dst = np.asarray(dst, dtype=np.float64)
+    return _as_f(_npq().optimal_alignment_in_Euclidean_metric(dst, src))
 
 
 def slerp(t_src: np.ndarray, q_src: np.ndarray, t_dst: np.ndarray) -> np.ndarray:
     """Spherical linear interpolation of ``q_src`` sampled at sorted ``t_src`` onto ``t_dst``.
 
-    Vectorised: one ``searchsorted``, then a closed-form slerp per output sample along the
-    shorter arc. ``t_dst`` must lie within ``[t_src[0], t_src[-1]]``: there is no extrapolation.
+    Vectorised: one ``searchsorted``, then numpy-quaternion's slerp ufunc per output sample along
+    the shorter arc. ``t_dst`` must lie within ``[t_src[0], t_src[-1]]``: there is no extrapolation.
     Times may be int64 nanoseconds or floats; they are differenced in float64 relative to
     ``t_src[0]`` so nanosecond stamps keep their precision.
     """
@@ -136,16 +155,9 @@ def slerp(t_src: np.ndarray, q_src: np.ndarray, t_dst: np.ndarray) -> np.ndarray
         u = np.where(span > 0, (td - ts[i]) / span, 0.0)
     qa = q_src[i]
     qb = q_src[i + 1]
-    dot = np.einsum("ij,ij->i", qa, qb)
-    qb = np.where(dot[:, None] < 0, -qb, qb)
-    dot = np.abs(dot)
-    theta = np.arccos(np.clip(dot, -1.0, 1.0))
-    sin_theta = np.sin(theta)
-    small = sin_theta < 1e-9
-    with np.errstate(invalid="ignore", divide="ignore"):
-        wa = np.where(small, 1.0 - u, np.sin((1.0 - u) * theta) / sin_theta)
-        wb = np.where(small, u, np.sin(u * theta) / sin_theta)
-    return normalize(wa[:, None] * qa + wb[:, None] * qb)
+    qb = np.where(np.einsum("ij,ij->i", qa, qb)[:, None] < 0, -qb, qb)  # along the shorter arc
+    _npq()  # registers np.slerp_vectorized
+    return normalize(_as_f(np.slerp_vectorized(_as_q(qa), _as_q(qb), u)))  # type: ignore[attr-defined]
 
 
 def angular_velocity_body(t_s: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -126,3 +126,12 @@ def assert_one_line_error(result, *needles: str) -> None:
     assert lines[0].startswith("collector: error:") and "Traceback" not in result.stderr
     for needle in needles:
         assert needle in lines[0], lines[0]
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _quaternion_backend_imported() -> None:
+    """collector.quat imports numpy-quaternion on first use (0.3-0.5 s): do it once before the
+    property tests, whose examples each have a deadline."""
+    from collector import quat
+
+    quat.multiply(quat.IDENTITY, quat.IDENTITY)

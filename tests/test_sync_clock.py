@@ -149,7 +149,7 @@ def test_too_little_overlap_falls_back(motion: Motion) -> None:
 # --- frames ------------------------------------------------------------------------------------
 
 
-def test_kabsch_recovers_a_rotation_and_bias() -> None:
+def test_rotation_fit_recovers_a_rotation_and_bias() -> None:
     rng = np.random.default_rng(7)
     r = quat.to_matrix(quat.normalize(rng.normal(size=4)))
     src = rng.normal(size=(500, 3))

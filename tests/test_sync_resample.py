@@ -17,7 +17,10 @@ REPRODUCE_TOLERANCE = 1e-9
 #: Quaternion outputs have unit norm to rounding.
 UNIT_NORM_TOLERANCE = 1e-12
 #: Rotating then interpolating equals interpolating then rotating, to rounding (deg).
-COMMUTE_TOLERANCE_DEG = 1e-4  # angle_deg resolves ~2.4e-6 deg (arccos near 1)
+COMMUTE_TOLERANCE_DEG = 1e-9
+#: A rotation distance is exact to rounding at every angle (2 arccos |a . b| was off by 3e-8 rad
+#: near zero).
+DISTANCE_TOLERANCE_RAD = 1e-14
 NS = 1_000_000_000
 
 times_st = st.lists(
@@ -146,6 +149,16 @@ def test_slerp_midpoint_takes_the_shorter_arc() -> None:
     mid = interp_slerp(t, np.vstack([a, b]), np.array([1], dtype=np.int64))
     expect = quat.from_axis_angle([0, 0, 1], np.radians(20))
     assert quat.angle_deg(mid[0], expect) < 1e-9
+
+
+@pytest.mark.parametrize("angle_rad", [1e-9, 1e-6, 1e-3, 1.0, 3.0])
+def test_rotation_distance_is_exact_at_small_angles(angle_rad: float) -> None:
+    rng = np.random.default_rng(3)
+    a = random_quats(rng, 50)
+    axis = quat.normalize(np.hstack([np.zeros((50, 1)), rng.normal(size=(50, 3))]))[:, 1:]
+    b = -quat.multiply(a, quat.from_rotvec(axis * angle_rad))  # other sign, same rotation
+    got = np.radians(quat.angle_deg(a, b))
+    np.testing.assert_allclose(got, angle_rad, rtol=0, atol=DISTANCE_TOLERANCE_RAD)
 
 
 def test_slerp_refuses_to_extrapolate() -> None:

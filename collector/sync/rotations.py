@@ -7,16 +7,9 @@ import numpy as np
 from collector import quat
 
 
-def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-    """Rotation matrix ``R`` minimising ``sum |dst_i - R src_i|^2`` (proper, det +1), by SVD."""
-    h = np.asarray(src, float).T @ np.asarray(dst, float)
-    u, _, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
-    return vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-
-
 def fit_rotation_bias(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``R, b`` minimising ``sum |dst_i - R (src_i - b)|^2``: Kabsch on centred data, then the bias.
+    """``R, b`` minimising ``sum |dst_i - R (src_i - b)|^2``: Wahba's problem on centred data, then
+    the bias.
 
     For body angular velocities, ``src`` a biased gyro and ``dst`` the ground truth's rates in its
     own frame, ``R`` rotates IMU-frame vectors into the ground-truth frame and ``b`` is the bias.
@@ -24,7 +17,7 @@ def fit_rotation_bias(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.
     src = np.asarray(src, float)
     dst = np.asarray(dst, float)
     ms, md = src.mean(axis=0), dst.mean(axis=0)
-    r = kabsch(src - ms, dst - md)
+    r = quat.to_matrix(quat.align_vectors(src - ms, dst - md))
     return r, ms - r.T @ md
 
 

@@ -40,6 +40,11 @@ from collector.sync.compile import compile_recording
 from collector.writers import DEFAULT_FORMATS
 from collector.writers.ronin.info import INFO_NAME, write_info
 
+#: ``(staged folder, final folder, effective recipe)``: see :func:`write_compiled`.
+WhileWriting = Callable[[Path, Path, Recipe], None]
+#: The format whose files the checks read.
+RONIN = "ronin"
+
 if TYPE_CHECKING:
     from collector.validate.checks import IntervalHistogram
     from collector.validate.models import Report
@@ -111,10 +116,12 @@ def run_pipeline(
     options: JobOptions | None = None,
     *,
     inspect: Callable[[Recording], None] | None = None,
+    while_writing: WhileWriting | None = None,
 ) -> PipelineResult:
     """Ingest ``dump`` in memory, synchronise and resample it, write every format.
 
-    ``inspect`` sees the parsed recording before it is dropped (the report's raw-stamp figures).
+    ``inspect`` sees the parsed recording before it is dropped (the report's raw-stamp figures);
+    ``while_writing`` see :func:`write_compiled`.
     """
     from collector.ingest import check_dump, read_dump
     from collector.inputs.base import recording_name
@@ -127,7 +134,7 @@ def run_pipeline(
     _check_not_input(dataset_dir, [dataset_dir / name], dump)
     _check_outputs(dataset_dir, name, force=options.force)
     return _compile_and_write(
-        lambda: read_dump(dump, options.layout), dump, dataset_dir, options, inspect
+        lambda: read_dump(dump, options.layout), dump, dataset_dir, options, inspect, while_writing
     )
 
 
@@ -137,6 +144,7 @@ def resample_recording(
     options: JobOptions | None = None,
     *,
     inspect: Callable[[Recording], None] | None = None,
+    while_writing: WhileWriting | None = None,
 ) -> PipelineResult:
     """Synchronise and resample an ingested recording folder, write every format."""
     from collector.recording import load_recording
@@ -148,7 +156,12 @@ def resample_recording(
     _check_not_input(dataset_dir, [dataset_dir / manifest.name], recording_dir)
     _check_outputs(dataset_dir, manifest.name, force=options.force)
     return _compile_and_write(
-        lambda: load_recording(recording_dir), recording_dir, dataset_dir, options, inspect
+        lambda: load_recording(recording_dir),
+        recording_dir,
+        dataset_dir,
+        options,
+        inspect,
+        while_writing,
     )
 
 
@@ -203,15 +216,37 @@ def run_job(
         stamps = {name: s.t_ns for name, s in rec.streams.items()}
         histograms.update(interval_histograms(stamps, used.rates, used.checks))
 
-    inspect = keep_histograms if options.validation else None
-    result = compile_(source, dataset_dir, options, inspect=inspect)
-    outputs = tuple(place(result) if place else map(Path, result.outputs))
     if not options.validation:
-        return JobResult(result, outputs)
-    from collector.validate.api import validate_outputs
+        result = compile_(source, dataset_dir, options)
+        return JobResult(result, tuple(place(result) if place else map(Path, result.outputs)))
+    from collector.validate.api import validate_output, validate_outputs
 
-    reports = validate_outputs(outputs, result.recipe, histograms)
-    return JobResult(result, outputs, tuple(reports))
+    if place is not None:
+        result = compile_(source, dataset_dir, options, inspect=keep_histograms)
+        outputs = tuple(place(result))
+        reports = validate_outputs(outputs, result.recipe, histograms)
+        return JobResult(result, outputs, tuple(reports))
+    # Each folder is validated while it is still staged, as soon as its RoNIN files are written:
+    # the checks and figures (Python) overlap the Parquet and CSV encoders (native, no GIL). An
+    # error of the checks is raised once the outputs are in place, as if they ran afterwards.
+    staged: dict[Path, Report] = {}
+    failed: list[Exception] = []
+
+    def validate_staged(folder: Path, final: Path, recipe: Recipe) -> None:
+        if failed:
+            return
+        try:
+            staged[final.resolve()] = validate_output(folder, recipe, histograms, final=final)
+        except Exception as exc:  # re-raised below, once the outputs are in place
+            failed.append(exc)
+
+    result = compile_(
+        source, dataset_dir, options, inspect=keep_histograms, while_writing=validate_staged
+    )
+    if failed:
+        raise failed[0]
+    outputs = tuple(map(Path, result.outputs))
+    return JobResult(result, outputs, tuple(staged[p] for p in outputs))
 
 
 def write_compiled(
@@ -221,10 +256,14 @@ def write_compiled(
     *,
     force: bool = False,
     protect: Path | None = None,
+    while_writing: Callable[[Path, Path], None] | None = None,
 ) -> list[Path]:
     """Write every segment of ``compiled`` into ``dataset_dir``; all folders appear together.
 
-    ``protect`` (the input folder) is never written into or replaced.
+    ``protect`` (the input folder) is never written into or replaced. ``while_writing(staged,
+    final)`` is called for each segment's folder, still under its temporary name, once its RoNIN
+    files and JSON files are written (after all its files without format ronin), while the other
+    writers run.
     """
     writers = _writers(formats)
     dataset_dir = Path(dataset_dir)
@@ -239,15 +278,20 @@ def write_compiled(
             tmp = stack.enter_context(
                 atomic_dir(out, force=force, ours=lambda p: _compiled_by_us(p, compiled.name))
             )
-            # The writers' heavy lifting (HDF5, Parquet, CSV encoding) runs in C without the
-            # GIL, so the formats are written side by side; .result() re-raises any error.
-            with ThreadPoolExecutor(max_workers=max(1, len(writers))) as pool:
-                jobs = [pool.submit(writer.write, seg, tmp) for writer in writers]
-            for job in jobs:
-                job.result()
             write_info(seg, tmp)
             seg.sync.save(tmp)
             seg.manifest.save(tmp)
+            # The writers' heavy lifting (HDF5, Parquet, CSV encoding) runs in C without the
+            # GIL, so the formats are written side by side; .result() re-raises any error.
+            with ThreadPoolExecutor(max_workers=max(1, len(writers))) as pool:
+                jobs = {writer.name: pool.submit(writer.write, seg, tmp) for writer in writers}
+                if while_writing is not None and RONIN in jobs:
+                    jobs[RONIN].result()
+                    while_writing(tmp, out)
+            for job in jobs.values():
+                job.result()
+            if while_writing is not None and RONIN not in jobs:
+                while_writing(tmp, out)
     for old in stale:
         if old not in outputs:
             shutil.rmtree(old, ignore_errors=True)
@@ -263,6 +307,7 @@ def _compile_and_write(
     dataset_dir: Path,
     options: JobOptions,
     inspect: Callable[[Recording], None] | None = None,
+    while_writing: WhileWriting | None = None,
 ) -> PipelineResult:
     writers = _writers(options.formats)
     rec = load()
@@ -275,7 +320,16 @@ def _compile_and_write(
     compiled = compile_recording(rec, recipe)
     del rec  # the raw streams are no longer needed: lower the writers' peak memory
     formats = tuple(w.name for w in writers)
-    outputs = write_compiled(compiled, dataset_dir, formats, force=options.force, protect=source)
+    hook = None
+    if while_writing is not None:
+        checks = while_writing
+
+        def hook(staged: Path, final: Path) -> None:
+            checks(staged, final, recipe)
+
+    outputs = write_compiled(
+        compiled, dataset_dir, formats, force=options.force, protect=source, while_writing=hook
+    )
     sync = compiled.sync
     return PipelineResult(
         recording=manifest.name,

@@ -16,13 +16,14 @@ from typer.testing import CliRunner
 
 from collector import quat
 from collector.cli import app
-from collector.errors import SyncError, UsageError
+from collector.errors import SyncError, UsageError, ValidationError
 from collector.ingest import ingest
 from collector.models import Manifest
 from collector.options import JobOptions
-from collector.pipeline import PipelineResult, resample_recording, run_pipeline
+from collector.pipeline import PipelineResult, resample_recording, run_job, run_pipeline
 from collector.simulate import simulate
 from collector.sync.models import SyncDiagnostics
+from collector.validate.api import validate_path
 from tests.conftest import REAL_NS, assert_one_line_error, real_recording, tree_digest, write_rows
 
 runner = CliRunner()
@@ -122,6 +123,32 @@ def test_run_writes_every_output_and_a_picklable_result(dump: Path, tmp_path: Pa
     assert SyncDiagnostics.load(folder).segment == "walk"
     assert tree_digest(dump) == before  # inputs untouched
     assert not [p for p in (tmp_path / "ds").iterdir() if p.name.startswith(".")]
+
+
+def test_run_validates_each_folder_before_it_is_placed(dump: Path, tmp_path: Path) -> None:
+    """The checks run on the staged folder while the last writers encode: the report names the
+    final folder and says what validating the placed folder says."""
+    job = run_job(dump, tmp_path / "ds")
+    ((folder, report),) = job.validated()
+    assert folder == (tmp_path / "ds" / "walk").resolve()
+    assert files_in(folder) == RUN_FILES
+    assert not [p for p in (tmp_path / "ds").iterdir() if p.name != "walk"]  # no temporaries
+    saved = json.loads((folder / "report.json").read_text())
+    assert saved["input_path"] == str(folder) and saved["recording"] == "walk"
+    again = validate_path(folder, tmp_path / "again", job.recipe, write=False)
+    assert [(c.id, c.status, c.message) for c in report.checks] == [
+        (c.id, c.status, c.message) for c in again.checks
+    ]
+
+
+def test_run_without_ronin_validates_nothing_and_says_why(dump: Path, tmp_path: Path) -> None:
+    """Validation reads the RoNIN files; without them the job fails after writing its outputs."""
+    with pytest.raises(ValidationError, match="not a compiled recording"):
+        run_job(dump, tmp_path / "ds", JobOptions(formats="parquet"))
+    assert files_in(tmp_path / "ds" / "walk") == OUTPUT_FILES - {
+        "data.hdf5",
+        "processed/data.csv",
+    }
 
 
 def test_resample_of_an_ingested_recording_equals_run(dump: Path, tmp_path: Path) -> None:

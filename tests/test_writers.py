@@ -20,8 +20,9 @@ from collector.recording import Recording
 from collector.schemas import registry
 from collector.simulate import simulate
 from collector.sync.compile import compile_recording
+from collector.writers import imunet_csv
 from collector.writers.base import ReadableWriter, get_writer, registered
-from collector.writers.imunet_csv import DECIMALS
+from collector.writers.imunet_csv import CSV_NAME, DECIMALS
 from collector.writers.parquet import CompiledParquetRow, read_info
 from collector.writers.ronin.info import RoninInfo, write_info
 from tests.loaders import ronin_glob_speed
@@ -288,6 +289,20 @@ def test_csv_has_the_imunet_layout(segment: CompiledSegment, tmp_path: Path) -> 
     np.testing.assert_allclose(
         df[["rv_w", "rv_x", "rv_y", "rv_z"]].to_numpy(), segment.imu["game_rv"], atol=1e-8
     )
+
+
+def test_csv_blocks_do_not_change_a_byte(
+    segment: CompiledSegment, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The CSV is encoded in blocks two at a time: any block size gives the one-block bytes."""
+    whole = (write_all(segment, tmp_path / "whole") / CSV_NAME).read_bytes()
+    assert len(segment.t_ns) < imunet_csv.CSV_BLOCK_ROWS  # one block: the plain encode
+    for rows in (1000, 4097):
+        monkeypatch.setattr(imunet_csv, "CSV_BLOCK_ROWS", rows)
+        blocks = (write_all(segment, tmp_path / f"b{rows}") / CSV_NAME).read_bytes()
+        assert blocks == whole
+    df = pd.read_csv(tmp_path / "b1000" / CSV_NAME, index_col=0)
+    np.testing.assert_array_equal(df.index.to_numpy(), np.arange(len(segment.t_ns)))
 
 
 def test_unknown_format_lists_the_registered_ones() -> None:

@@ -229,21 +229,38 @@ def validate_outputs(
     report's status is ``fail``. ``histograms``: the source's sample intervals per stream
     (:func:`collector.validate.checks.interval_histograms`), which only the raw stamps give.
     """
-    reports = []
-    for folder in map(Path, outputs):
-        if not is_compiled(folder):
-            raise ValidationError(
-                "not a compiled recording",
-                path=folder,
-                expected="data.hdf5 + info.json written by the pipeline",
-            )
-        ev = evaluate(folder, "compiled", recipe)
-        for span in ev.series.spans:
-            span.histogram = (histograms or {}).get(span.name)
-        report = build_report(ev, _provenance(recipe, ev.layout))
-        write_report(report, ev.series, folder)
-        reports.append(report)
-    return reports
+    return [validate_output(Path(folder), recipe, histograms) for folder in outputs]
+
+
+def validate_output(
+    folder: Path,
+    recipe: Recipe | Path | str | None = None,
+    histograms: Mapping[str, ck.IntervalHistogram] | None = None,
+    *,
+    final: Path | None = None,
+) -> Report:
+    """Validate one compiled folder and write its report into it (see :func:`validate_outputs`).
+
+    ``final``: where the folder is renamed to afterwards, when it is validated while still
+    staged (``collector run`` checks the RoNIN files while its last writers run); the report
+    names that place.
+    """
+    if not is_compiled(folder):
+        raise ValidationError(
+            "not a compiled recording",
+            path=final or folder,
+            expected="data.hdf5 + info.json written by the pipeline",
+        )
+    comp = load_compiled(folder)
+    if final is not None:
+        comp = replace(comp, path=Path(final))
+    layout = comp.manifest.layout if comp.manifest is not None else None
+    ev = evaluate_compiled(comp, _recipe_for(recipe, layout))
+    for span in ev.series.spans:
+        span.histogram = (histograms or {}).get(span.name)
+    report = build_report(ev, _provenance(recipe, ev.layout))
+    write_report(report, ev.series, folder)
+    return report
 
 
 def validate_dataset(
@@ -940,6 +957,7 @@ __all__ = [
     "detect_kind",
     "evaluate",
     "validate_dataset",
+    "validate_output",
     "validate_outputs",
     "validate_path",
 ]

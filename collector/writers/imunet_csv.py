@@ -6,12 +6,14 @@ Read by IMUNet's loader with ``pandas.read_csv`` (the first, unnamed column is t
 rotates it into the world without calibrating it), ``linacce_*``, ``grav_*``, ``magnet_*``,
 ``pos_*`` and ``ori_*`` (ground truth, Z-up world) and ``rv_*`` (the *game* rotation vector,
 which IMUNet aligns to ``ori`` at the first row). Written with pyarrow's CSV writer (several
-times faster than pandas); floats are rounded to :data:`DECIMALS` decimals first so they print
-short.
+times faster than pandas) in blocks, two at a time on two threads; floats are rounded to
+:data:`DECIMALS` decimals first so they print short.
 """
 
 from __future__ import annotations
 
+from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import ClassVar
 
@@ -25,6 +27,8 @@ from collector.writers.base import Arrays, vector_columns
 CSV_NAME = "processed/data.csv"
 #: Decimals kept: 1e-9 in SI units is far below every sensor's noise.
 DECIMALS = 9
+#: Rows encoded per block: two blocks are encoded at a time, so the text in memory stays small.
+CSV_BLOCK_ROWS = 65_536
 
 #: CSV column group -> canonical stream of ``CompiledSegment.imu`` (or the ground truth), in
 #: IMUNet order.
@@ -51,25 +55,27 @@ class ImunetCsvWriter:
         if segment.position is not None and segment.orientation is not None:
             sources["position"] = segment.position
             sources["orientation"] = segment.orientation
-        n = len(segment.t_ns)
-        names = ["", "time"]
-        arrays = [pa.array(np.arange(n, dtype=np.int64)), pa.array(segment.t_ns, pa.int64())]
+        columns: list[tuple[str, np.ndarray]] = [("time", segment.t_ns)]
         for group, key in GROUPS.items():
-            if key not in sources:
-                continue
-            values = sources[key]
-            for i, col in enumerate(vector_columns(group, values.shape[1])):
-                names.append(col)
-                arrays.append(pa.array(np.round(values[:, i], DECIMALS), pa.float64()))
+            if key in sources:
+                names = vector_columns(group, sources[key].shape[1])
+                columns += [(col, sources[key][:, i]) for i, col in enumerate(names)]
         path = folder / CSV_NAME
         path.parent.mkdir(parents=True, exist_ok=True)
-        with path.open("wb") as fh:
-            fh.write((",".join(names) + "\n").encode())  # pandas' own header: index unnamed
-            pacsv.write_csv(
-                pa.table(arrays, names=[n or "index" for n in names]),
-                fh,
-                pacsv.WriteOptions(include_header=False, quoting_style="none"),
-            )
+        n = len(segment.t_ns)
+        blocks = [(i, min(i + CSV_BLOCK_ROWS, n)) for i in range(0, n, CSV_BLOCK_ROWS)]
+        with path.open("wb") as fh, ThreadPoolExecutor(max_workers=2) as pool:
+            # pandas' own header: the index column unnamed
+            fh.write((",".join(["", *(name for name, _ in columns)]) + "\n").encode())
+            # Two blocks are encoded at a time (pyarrow's encoder is single-threaded and
+            # releases the GIL) and written in order; the rows do not depend on the blocks.
+            pending: deque[Future[pa.Buffer]] = deque()
+            for start, stop in blocks:
+                pending.append(pool.submit(_encode, columns, start, stop))
+                if len(pending) == 2:
+                    fh.write(pending.popleft().result())
+            while pending:
+                fh.write(pending.popleft().result())
         return [path]
 
     def read(self, folder: Path) -> Arrays:
@@ -83,3 +89,16 @@ class ImunetCsvWriter:
             if all(c in df.columns for c in cols):
                 out[key] = df[cols].to_numpy(dtype=np.float64)
         return out
+
+
+def _encode(columns: list[tuple[str, np.ndarray]], start: int, stop: int) -> pa.Buffer:
+    """Rows ``start:stop`` as CSV text: the row index, the integer time, the rounded floats."""
+    arrays = [pa.array(np.arange(start, stop, dtype=np.int64)), pa.array(columns[0][1][start:stop])]
+    arrays += [pa.array(np.round(v[start:stop], DECIMALS), pa.float64()) for _, v in columns[1:]]
+    sink = pa.BufferOutputStream()
+    pacsv.write_csv(
+        pa.table(arrays, names=["index"] + [name for name, _ in columns]),
+        sink,
+        pacsv.WriteOptions(include_header=False, quoting_style="none"),
+    )
+    return sink.getvalue()

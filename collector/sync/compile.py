@@ -10,6 +10,7 @@ derive their files from it.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -458,24 +459,33 @@ def _resample_span(
     step: int,
 ) -> _Piece:
     t = grid(start_ns, end_ns, step)
-    piece = _Piece(t, {}, {})
-    res = piece.residual
-    for name in used:
-        s = rec.streams[name]
-        ts, vs = _subsample(s.t_ns, s.values, t)
-        if name in QUATERNION_STREAMS:
-            piece.values[name] = interp_slerp(s.t_ns, s.values, t, what=name)
-            res[f"{name}_deg"] = residual_slerp_deg(ts, vs, t, piece.values[name])
-        else:
-            piece.values[name] = interp_linear(s.t_ns, s.values, t, what=name)
-            res[name] = residual_linear(ts, vs, t, piece.values[name])
+    sources = [(name, rec.streams[name].t_ns, rec.streams[name].values) for name in used]
     if gt is not None:
-        piece.pos = interp_linear(gt.t_ns, gt.pos, t, what=gt.source)
-        piece.q_ws = interp_slerp(gt.t_ns, gt.q_ws, t, what=gt.source)
-        ts, ps = _subsample(gt.t_ns, gt.pos, t)
-        res["pose_pos_m"] = residual_linear(ts, ps, t, piece.pos)
-        ts, qs = _subsample(gt.t_ns, gt.q_ws, t)
-        res["pose_ori_deg"] = residual_slerp_deg(ts, qs, t, piece.q_ws)
+        sources += [("pose_pos_m", gt.t_ns, gt.pos), ("pose_ori_deg", gt.t_ns, gt.q_ws)]
+
+    def resample(name: str, ts: np.ndarray, vs: np.ndarray) -> tuple[np.ndarray, float]:
+        what = gt.source if gt is not None and name.startswith("pose_") else name
+        sub_t, sub_v = _subsample(ts, vs, t)
+        if name in QUATERNION_STREAMS or name == "pose_ori_deg":
+            out = interp_slerp(ts, vs, t, what=what)
+            return out, residual_slerp_deg(sub_t, sub_v, t, out)
+        out = interp_linear(ts, vs, t, what=what)
+        return out, residual_linear(sub_t, sub_v, t, out)
+
+    # The streams are independent and numpy releases the GIL in their searches and arithmetic,
+    # so two threads resample them side by side.
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        done = list(pool.map(lambda src: resample(*src), sources))
+    piece = _Piece(t, {}, {})
+    res: dict[str, float] = {}
+    for (name, _, _), (out, residual) in zip(sources, done, strict=True):
+        if name == "pose_pos_m":
+            piece.pos = out
+        elif name == "pose_ori_deg":
+            piece.q_ws = out
+        else:
+            piece.values[name] = out
+        res[f"{name}_deg" if name in QUATERNION_STREAMS else name] = residual
     piece.residual = {k: round(v, 8) for k, v in res.items() if np.isfinite(v)}
     return piece
 

@@ -37,7 +37,7 @@ def main() -> None:
         dump = ensure_dump(minutes)
         peaks = []
         for extra in ([], ["--no-validate"]):
-            seconds, peak = timed_process([*cli, str(dump), "-o", str(out), "--force", *extra])
+            seconds, _, peak = timed_process([*cli, str(dump), "-o", str(out), "--force", *extra])
             peaks.append((seconds, peak))
         shutil.rmtree(out, ignore_errors=True)
         if minutes > 60 and not args.keep:

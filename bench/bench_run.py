@@ -4,7 +4,8 @@ Each round runs, one after the other in fresh processes: the floor, ``collector 
 (validation and report included), ``collector run --no-validate`` and ``collector ingest``. The
 figures are the best of ``--repeat`` rounds as ratios to the best floor of the same run; the
 noise is the spread of each job's rounds ((slowest - fastest) / fastest). Wall time includes
-start-up and imports, peak RSS is the process's own (``os.wait4``).
+start-up and imports; CPU time (user + system, all threads) is shown too, as it suffers less
+from other jobs sharing the machine; peak RSS is the process's own (``os.wait4``).
 
 Goals (issue 13): run within 1.25x the floor, run --no-validate within 1.1x.
 
@@ -41,8 +42,8 @@ def jobs(dump: Path, out: Path) -> dict[str, list[str]]:
     }  # fmt: skip
 
 
-def timed_process(argv: list[str]) -> tuple[float, float]:
-    """Wall seconds and peak RSS (MB) of one process."""
+def timed_process(argv: list[str]) -> tuple[float, float, float]:
+    """Wall seconds, CPU seconds (user + system) and peak RSS (MB) of one process."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, cwd=HERE.parent)
     _, status, usage = os.wait4(proc.pid, 0)
@@ -50,7 +51,7 @@ def timed_process(argv: list[str]) -> tuple[float, float]:
     proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode not in (0, 1):  # 1: a check failed, the job still ran to the end
         raise SystemExit(f"{' '.join(argv)} exited {proc.returncode}")
-    return elapsed, usage.ru_maxrss / 1024
+    return elapsed, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
 
 
 def main() -> None:
@@ -62,24 +63,33 @@ def main() -> None:
     out = WORK / "bench_run"
     todo = jobs(dump, out)
     seconds: dict[str, list[float]] = {name: [] for name in todo}
+    cpu: dict[str, list[float]] = {name: [] for name in todo}
     rss: dict[str, float] = dict.fromkeys(todo, 0.0)
     for _ in range(args.repeat):
         for name, argv in todo.items():
-            s, m = timed_process(argv)
+            s, c, m = timed_process(argv)
             seconds[name].append(s)
+            cpu[name].append(c)
             rss[name] = max(rss[name], m)
     shutil.rmtree(out, ignore_errors=True)
     floor = min(seconds["I/O floor (bench/floor.py)"])
+    floor_cpu = min(cpu["I/O floor (bench/floor.py)"])
     load = os.getloadavg()[0]
     print(
         f"dump: {dump.name} ({dump_megabytes(dump):.0f} MB of text in {len(text_files(dump))} "
         f"files); best of {args.repeat} rounds, load average {load:.1f} at the end"
     )
-    print(f"  {'job':<30} {'best':>7} {'vs floor':>9} {'noise':>6} {'peak RSS':>9}")
+    print(
+        f"  {'job':<30} {'best':>7} {'vs floor':>9} {'noise':>6} {'CPU':>7} {'vs floor':>9} "
+        f"{'peak RSS':>9}"
+    )
     for name, runs in seconds.items():
-        best = min(runs)
+        best, best_cpu = min(runs), min(cpu[name])
         noise = (max(runs) - best) / best
-        print(f"  {name:<30} {best:6.2f}s {best / floor:8.2f}x {noise:6.0%} {rss[name]:6.0f} MB")
+        print(
+            f"  {name:<30} {best:6.2f}s {best / floor:8.2f}x {noise:6.0%} {best_cpu:6.2f}s "
+            f"{best_cpu / floor_cpu:8.2f}x {rss[name]:6.0f} MB"
+        )
     for name, goal in GOALS.items():
         ratio = min(seconds[name]) / floor
         print(f"goal: {name} <= {goal:g}x the floor: {'met' if ratio <= goal else 'NOT met'} "

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import typer
@@ -64,3 +65,39 @@ def test_no_arguments_print_the_help_and_exit_2() -> None:
     assert out.returncode == 2
     assert "Commands:" in out.stderr and "run" in out.stderr
     assert "error" not in out.stderr
+
+
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "walk_arcore"
+#: Heavy modules (0.1-0.4 s each to import) that a command must leave alone when it does not use
+#: them: plotting only for a report, the optimiser and the quaternion library only for sync.
+NOT_FOR_LISTING = ("matplotlib", "scipy", "quaternion", "h5py")
+NOT_FOR_INGEST = ("matplotlib", "scipy", "quaternion", "h5py")
+NOT_WITHOUT_REPORT = ("matplotlib",)
+
+
+@pytest.mark.parametrize(
+    ("args", "forbidden"),
+    [
+        (["--help"], NOT_FOR_LISTING),
+        (["formats"], NOT_FOR_LISTING),
+        (["ingest", str(SAMPLE), "-o", "{tmp}/rec"], NOT_FOR_INGEST),
+        (["run", str(SAMPLE), "-o", "{tmp}/ds", "--no-validate"], NOT_WITHOUT_REPORT),
+    ],
+    ids=["help", "formats", "ingest", "run-no-validate"],
+)
+def test_a_command_imports_only_what_it_uses(
+    args: list[str], forbidden: tuple[str, ...], tmp_path: Path
+) -> None:
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    code = (
+        "import runpy, sys\n"
+        f"sys.argv = ['collector', *{argv!r}]\n"
+        "try:\n"
+        "    runpy.run_module('collector', run_name='__main__')\n"
+        "except SystemExit as exc:\n"
+        "    assert exc.code in (0, None), exc.code\n"
+        f"print('IMPORTED', *[m for m in {forbidden!r} if m in sys.modules])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    imported = out.stdout.splitlines()[-1].split()[1:]
+    assert not imported, f"collector {args[0]} imported {imported}"

@@ -24,9 +24,6 @@ STATIC_GYRO_STD = 0.02
 STATIC_ACCE_STD = 0.15
 #: The static stretch is looked for in this first part of the recording (the bias at the start).
 STATIC_SEARCH_S = 120.0
-#: Written as ``ekf_ori_error`` when no EKF orientation exists: far above any real angle, so
-#: RoNIN's loader (argmin over the three errors) never selects the EKF source.
-EKF_ABSENT_ERROR_DEG = 1.0e6
 #: Duration (s) at the start of a segment over which gyro_uncalib - gyro is averaged.
 UNCALIB_BIAS_WINDOW_S = 1.0
 

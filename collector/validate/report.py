@@ -12,7 +12,7 @@ import sys
 from collections.abc import Mapping
 from html import escape
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from collector.summary import table
 from collector.validate.models import (
@@ -23,7 +23,9 @@ from collector.validate.models import (
     DatasetReport,
     Report,
 )
-from collector.validate.plots import Figure_
+
+if TYPE_CHECKING:  # matplotlib is imported where the figures are drawn, not to write text
+    from collector.validate.plots import Figure_
 
 VERDICT_TEXT = {
     "pass": "PASS — ready for training",

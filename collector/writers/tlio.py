@@ -24,7 +24,6 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from collector import quat
 from collector.compiled import CompiledSegment
@@ -67,6 +66,8 @@ def world_velocity(t_ns: np.ndarray, position: np.ndarray, pose_hz: float) -> np
     period_s = float(np.median(np.diff(t_ns))) / 1e9
     window = round(VELOCITY_WINDOW_POSE_INTERVALS / (pose_hz * period_s)) | 1  # odd
     window = max(5, min(window, n if n % 2 else n - 1))
+    from scipy.signal import savgol_filter  # on use: 0.3 s that `collector formats` never needs
+
     return savgol_filter(position, window, 2, deriv=1, delta=period_s, axis=0, mode="interp")
 
 

@@ -11,9 +11,8 @@ above any angle so the loader never selects it.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
-import h5py
 import numpy as np
 
 from collector.compiled import CompiledSegment
@@ -21,6 +20,9 @@ from collector.timing import NS_PER_S
 from collector.writers.base import Arrays
 from collector.writers.ronin import SYNCED_NAME
 from collector.writers.ronin.info import INFO_NAME
+
+if TYPE_CHECKING:
+    import h5py
 
 DATA_NAME = "data.hdf5"
 
@@ -61,6 +63,8 @@ class RoninHdf5Writer:
     files: ClassVar[tuple[str, ...]] = (DATA_NAME,)
 
     def write(self, segment: CompiledSegment, folder: Path) -> list[Path]:
+        import h5py  # on use, like every heavy import of a writer: `collector formats` lists them
+
         path = folder / DATA_NAME
         with h5py.File(path, "w") as f:
             f.attrs["format"] = "collector-compiled RoNIN"
@@ -88,6 +92,8 @@ class RoninHdf5Writer:
         canonical = {synced: name for name, synced in SYNCED_NAME.items()}
         ref = int(json.loads((folder / INFO_NAME).read_text())["imu_reference_time"])
         out: Arrays = {}
+        import h5py
+
         with h5py.File(folder / DATA_NAME, "r") as f:
             time_s = np.asarray(f["synced/time"])
             out["t_ns"] = ref + np.round(time_s * 1e9).astype(np.int64)

@@ -13,10 +13,12 @@ from pydantic import ConfigDict, Field
 
 from collector.compiled import CompiledSegment
 from collector.models import JsonFile
-from collector.sync.calibration import EKF_ABSENT_ERROR_DEG
 from collector.writers.ronin import SYNCED_NAME
 
 INFO_NAME = "info.json"
+#: Written as ``ekf_ori_error`` when no EKF orientation exists: far above any real angle, so
+#: RoNIN's loader (argmin over the three errors) never selects the EKF source.
+EKF_ABSENT_ERROR_DEG = 1.0e6
 
 Vec3 = list[float]
 

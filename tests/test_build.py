@@ -22,7 +22,7 @@ from collector.build import (
     LOCK_NAME,
     SUMMARY_TXT,
     Source,
-    _Task,
+    Task,
     assign_split,
     assign_splits,
     build_recording,
@@ -403,7 +403,7 @@ def test_a_bug_in_one_recording_is_recorded_with_its_traceback(tmp_path, monkeyp
     base = RecordingEntry(name="rec", path="rec", source=str(dump), status="pending",
                           fingerprint="f" * 64)  # fmt: skip
     options = JobOptions(layout="arcore-android", formats=("ronin",), validation=False)
-    task = _Task(Source("rec", "rec", dump), str(ds), options, base)
+    task = Task(Source("rec", "rec", dump), str(ds), options, base)
     outcome = build_recording(task)
     assert outcome.entry.status == "failed"
     assert outcome.entry.error_type == "RuntimeError"
@@ -467,18 +467,19 @@ def test_clashing_names_duplicates_and_foreign_folders_fail_alone(tmp_path: Path
 
 def test_an_unreadable_dump_fails_alone(tmp_path: Path, monkeypatch) -> None:
     import collector.build as build_module
+    import collector.build.plan as plan_module
 
     raw = tmp_path / "raw"
     simulate(raw / "fine", minutes=0.5, seed=45)
     make_dump(raw / "locked")
-    real_digest = build_module.input_digest
+    real_digest = plan_module.input_digest
 
     def digest(dump: Path, backend=None):  # type: ignore[no-untyped-def]
         if dump.name == "locked":
             raise PermissionError(13, "Permission denied", str(dump / "acce.txt"))
         return real_digest(dump, backend)
 
-    monkeypatch.setattr(build_module, "input_digest", digest)
+    monkeypatch.setattr(plan_module, "input_digest", digest)
     result = build_module.build_dataset(
         raw, tmp_path / "ds", JobOptions(validation=False), workers=1
     )

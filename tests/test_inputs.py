@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from collector.build import Source, _inspect, find_recordings, input_digest
+from collector.build import Source, find_recordings, input_digest
+from collector.build.plan import inspect_source
 from collector.cli import app
 from collector.errors import IngestError, UsageError
 from collector.ingest import read_dump
@@ -205,7 +206,7 @@ def test_the_fingerprint_covers_the_files_a_backend_reads_in_subfolders(
     (raw / "notes" / "readme.txt").write_text("not a recording\n")
     assert find_recordings(raw) == [tree, raw / "log_walk.toylog"]
 
-    digest, layout, problem = _inspect(Source("euroc_walk", "euroc_walk", tree))
+    digest, layout, problem = inspect_source(Source("euroc_walk", "euroc_walk", tree))
     assert layout == "toy-euroc" and problem is None and digest is not None
     assert digest.files == 1 and digest.bytes == len(toy_csv.encode())
     csv.write_text(toy_csv.replace("1", "2", 1))  # same size, other content, two levels down

@@ -1,0 +1,91 @@
+"""``collector build``: every recording under a raw root -> one dataset folder, in parallel.
+
+:func:`build_dataset` finds the dumps under RAW_ROOT (or reads a RoNIN-style list file), runs the
+``collector run`` pipeline (and ``collector validate``) on each in worker processes, and writes
+
+* ``DATASET_DIR/<name>/`` or ``<name>_s<k>/`` per recording, each with a ``build.json`` stamp;
+* ``dataset.json`` (:class:`~collector.build_models.DatasetIndex`): one entry per recording with
+  its status (ok / failed / skipped), reason, hours, segments, split, settings and tool version;
+* ``list_train.txt``, ``list_val.txt``, ``list_test.txt``: compiled folder names, one per line
+  (RoNIN's list format), split by source recording;
+* ``dataset_summary.txt``: hours per split, device and layout.
+
+Resume: a recording is skipped when each of its folders holds a ``build.json`` whose fingerprint
+(sha256 over the input files' names, sizes and contents, the effective recipe, the formats and
+the tool version) matches, whose segment list names exactly the folders present, and whose
+recorded output files are all there. ``build.json`` is written only after the folders are in
+place and validated, so a stamp implies complete outputs.
+
+Crash safety: a recording is compiled into a private staging folder (``fsutil.TMP_PREFIX``)
+inside DATASET_DIR, each complete folder is renamed into place, validated, stamped; stale folders
+of the recording are removed last. A kill leaves only complete folders (possibly an unstamped or
+partial set, which the next run rebuilds) and temporary folders, which the next run removes.
+``dataset.json`` and the lists are rewritten atomically after every recording. An advisory lock
+(``.collector-build.lock``, held by the build and its workers) keeps two builds apart.
+
+Failure isolation: a recording that fails is recorded with its reason and the rest go on; a
+worker process that dies (out of memory, a crash in native code) is replaced, and the recordings
+it may have taken down are retried one at a time, so only the culprit is marked failed.
+
+The package, by concern: ``sources`` (finding recordings, their names), ``fingerprint`` (input
+digest and fingerprint), ``resume`` (what the folder holds, up to date or to repair),
+``splits``, ``plan`` (inspecting the sources into entries and tasks), ``worker`` (one
+recording), ``scheduler`` (the process pool and its supervision), ``lock``, ``index``
+(``dataset.json``, lists, summary) and ``dataset`` (:func:`build_dataset`).
+"""
+
+from collector.build.dataset import BuildResult, build_dataset
+from collector.build.fingerprint import InputDigest, fingerprint, input_digest
+from collector.build.index import (
+    LIST_FILES,
+    SUMMARY_TXT,
+    TLIO_LIST_FILES,
+    device_biases,
+    list_names,
+    summarise,
+    summary_text,
+    write_index,
+)
+from collector.build.lock import LOCK_NAME
+from collector.build.resume import owned_outputs, up_to_date
+from collector.build.scheduler import usable_cores
+from collector.build.sources import Source, find_recordings, read_list_file
+from collector.build.splits import (
+    DEFAULT_SPLIT,
+    assign_split,
+    assign_splits,
+    check_split,
+    parse_split,
+)
+from collector.build.worker import Outcome, Task, build_recording
+
+__all__ = [
+    "DEFAULT_SPLIT",
+    "LIST_FILES",
+    "LOCK_NAME",
+    "SUMMARY_TXT",
+    "TLIO_LIST_FILES",
+    "BuildResult",
+    "InputDigest",
+    "Outcome",
+    "Source",
+    "Task",
+    "assign_split",
+    "assign_splits",
+    "build_dataset",
+    "build_recording",
+    "check_split",
+    "device_biases",
+    "find_recordings",
+    "fingerprint",
+    "input_digest",
+    "list_names",
+    "owned_outputs",
+    "parse_split",
+    "read_list_file",
+    "summarise",
+    "summary_text",
+    "up_to_date",
+    "usable_cores",
+    "write_index",
+]

@@ -1,0 +1,204 @@
+"""``build_dataset``: the whole build of one dataset folder, and its result."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from collector import __version__
+from collector.build.index import LIST_FILES, now, summarise, summary_text, write_index
+from collector.build.lock import DatasetLock
+from collector.build.plan import Plan, make_plan
+from collector.build.resume import is_complete, remove_leftovers
+from collector.build.scheduler import run_tasks, start_worker_server, usable_cores
+from collector.build.sources import gather_sources
+from collector.build.splits import DEFAULT_SPLIT, SPLIT_METHOD, assign_splits, check_split
+from collector.build_models import (
+    SPLITS,
+    DatasetIndex,
+    RecordingEntry,
+    SplitSettings,
+    Status,
+)
+from collector.errors import BuildError, UsageError
+from collector.fsutil import output_error, require_utf8, shown
+from collector.inputs.base import looks_like_dump
+from collector.inputs.base import names as layout_names
+from collector.options import JobOptions
+from collector.progress import Progress
+
+
+@dataclass
+class BuildResult:
+    """What :func:`build_dataset` did; ``index`` is what ``dataset.json`` holds."""
+
+    dataset_dir: Path
+    index: DatasetIndex
+
+    @property
+    def entries(self) -> list[RecordingEntry]:
+        return self.index.recordings
+
+    def with_status(self, *statuses: Status) -> list[RecordingEntry]:
+        return [e for e in self.entries if e.status in statuses]
+
+    @property
+    def failed(self) -> list[RecordingEntry]:
+        return self.with_status("failed")
+
+    @property
+    def compiled(self) -> list[RecordingEntry]:
+        return self.with_status("ok", "skipped")
+
+    @property
+    def validation_failed(self) -> list[RecordingEntry]:
+        return [e for e in self.compiled if e.validation == "fail"]
+
+    @property
+    def exit_code(self) -> int:
+        """1 when a recording failed to build or its outputs failed validation, else 0."""
+        return 1 if self.failed or self.validation_failed else 0
+
+    def summary(self) -> str:
+        page = self.dataset_dir / "index.html"
+        return summary_text(self.index, self.dataset_dir) + (
+            f"\ndataset page: {page}" if page.is_file() else ""
+        )
+
+
+def build_dataset(
+    raw_root: Path,
+    dataset_dir: Path,
+    options: JobOptions | None = None,
+    *,
+    workers: int | None = None,
+    list_file: Path | None = None,
+    split: Sequence[float] = DEFAULT_SPLIT,
+    seed: int = 0,
+    progress: Progress | None = None,
+) -> BuildResult:
+    """Build (or bring up to date) the dataset ``dataset_dir`` from the dumps under ``raw_root``.
+
+    Every recording runs the job of ``collector run`` with ``options`` (its layout, recipe,
+    overrides, formats, validation). ``workers`` processes compile recordings in parallel
+    (default: the usable cores). Recordings already built with the same input, settings and
+    tool version are skipped unless ``options.force``.
+    Bad recordings are recorded as failed and never stop the others; bad arguments (a missing
+    RAW_ROOT, an unreadable list file, a bad split) raise before any work. Ctrl-C stops the
+    build cleanly (``dataset.json`` says ``complete: false``) and re-raises KeyboardInterrupt.
+    """
+    progress = progress or Progress()
+    options = options or JobOptions()
+    raw_root, dataset_dir = Path(raw_root), Path(dataset_dir)
+    fractions = check_split(split)
+    if workers is not None and workers < 1:
+        raise UsageError(f"--workers {workers}: need at least 1", hint="check --workers")
+    n_workers = workers or usable_cores()
+    if not raw_root.exists():
+        raise BuildError("no such folder", path=raw_root, expected="RAW_ROOT, a folder of dumps")
+    if not raw_root.is_dir():
+        raise BuildError("not a folder", path=raw_root, expected="RAW_ROOT, a folder of dumps")
+    if dataset_dir.exists() and not dataset_dir.is_dir():
+        raise BuildError("not a folder", path=dataset_dir, expected="a dataset folder for -o")
+    if dataset_dir.resolve() == raw_root.resolve():
+        raise BuildError(
+            "the dataset folder is RAW_ROOT itself",
+            path=dataset_dir,
+            hint="choose another -o; inputs are never written to",
+        )
+    require_utf8(dataset_dir.resolve(), "dataset folder")
+    for folder in [dataset_dir.resolve(), *dataset_dir.resolve().parents]:
+        if looks_like_dump(folder):
+            raise BuildError(
+                f"the dataset folder is inside the raw dump {shown(folder)}",
+                path=dataset_dir,
+                hint="choose an -o outside every dump; inputs are never written to",
+            )
+    if not is_complete(dataset_dir):  # likely work: the server imports while we hash the inputs
+        start_worker_server(options.validation)
+    recipes = {name: options.effective_recipe(name) for name in layout_names()}
+    sources, notes = gather_sources(
+        raw_root, dataset_dir, None if list_file is None else Path(list_file)
+    )
+
+    lock = DatasetLock(dataset_dir)
+    try:
+        dataset_dir.mkdir(parents=True, exist_ok=True)
+        lock.acquire()
+    except OSError as exc:
+        raise output_error(exc, dataset_dir) from None
+    try:
+        removed = remove_leftovers(dataset_dir)
+        if removed:
+            notes.append(f"removed {removed} temporary item(s) left by an interrupted build")
+        for note in notes:
+            progress.message(note)
+        plan = make_plan(sources, dataset_dir, recipes, options, n_workers, progress)
+        index_args = {
+            "raw_root": str(raw_root.resolve()),
+            "list_file": None if list_file is None else str(Path(list_file).resolve()),
+            "split": SplitSettings(
+                fractions=dict(zip(SPLITS, fractions, strict=True)),
+                seed=seed,
+                method=SPLIT_METHOD,
+                lists=dict(LIST_FILES),
+            ),
+            "overrides": options.overrides(),
+        }
+
+        def save(complete: bool) -> DatasetIndex:
+            index = make_index(plan, fractions, seed, complete, index_args)
+            write_index(dataset_dir, index)
+            return index
+
+        progress.begin(len(plan.entries), len(plan.tasks))
+        for entry in plan.entries.values():
+            if entry.status != "pending":
+                progress.finished(entry)
+        save(False)
+        try:
+            run_tasks(
+                plan.tasks, plan.entries, dataset_dir, n_workers, lock, progress,
+                lambda: save(False),
+            )  # fmt: skip
+        except KeyboardInterrupt:
+            save(False)
+            progress.end()
+            raise
+        index = save(True)
+        _write_page(dataset_dir, index, progress)
+        progress.end()
+    finally:
+        lock.release()
+    return BuildResult(dataset_dir, index)
+
+
+def _write_page(dataset_dir: Path, index: DatasetIndex, progress: Progress) -> None:
+    """``index.html`` from dataset.json and the folders' reports (no check is re-run)."""
+    from collector.validate.dataset_page import write_dataset_page
+
+    try:
+        write_dataset_page(
+            dataset_dir, index, generated_at=index.generated_at, tool_version=index.tool_version
+        )
+    except OSError as exc:  # the dataset itself is complete: say so, keep going
+        progress.message(f"index.html not written: {exc.strerror or exc}")
+
+
+def make_index(
+    plan: Plan, fractions: Sequence[float], seed: int, complete: bool, args: dict
+) -> DatasetIndex:
+    entries = assign_splits(plan.entries.values(), seed, fractions)
+    counts: Counter[str] = Counter(e.status for e in entries)
+    return DatasetIndex(
+        tool_version=__version__,
+        generated_at=now(),
+        complete=complete,
+        recipes={r.name: r for r in plan.recipes.values()},
+        counts={s: counts.get(s, 0) for s in ("ok", "skipped", "failed", "pending")},
+        summary=summarise(entries),
+        recordings=entries,
+        **args,
+    )

@@ -1,0 +1,232 @@
+"""Running the recordings' tasks in worker processes, at most N at a time, biggest first.
+
+Supervision is :class:`concurrent.futures.ProcessPoolExecutor`'s: a worker that dies breaks
+the pool (:class:`BrokenProcessPool`); the scheduler then starts a new pool and retries the
+recordings that were in flight one at a time, so only the culprit is marked failed. Workers
+fork from a forkserver that imported the pipeline once (:data:`WORKER_PRELOAD`).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
+from multiprocessing.context import BaseContext
+from pathlib import Path
+
+from collector.build.lock import DatasetLock
+from collector.build.resume import remove_leftovers
+from collector.build.worker import Outcome, Task, build_recording, failed, init_worker
+from collector.build_models import RecordingEntry
+from collector.progress import REDRAW_S, Progress
+
+#: Modules the forkserver imports once, so that each worker starts without paying for them
+#: (about 1.5 s per worker otherwise); a name that fails to import is skipped.
+WORKER_PRELOAD = ["collector.build.worker", "collector.pipeline", "h5py"]
+VALIDATE_PRELOAD = ["collector.validate.api", "collector.validate.report"]
+#: Seconds given to running workers to finish after Ctrl-C before they are interrupted too.
+INTERRUPT_GRACE_S = 2.0
+
+
+def usable_cores() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def run_tasks(
+    tasks: list[Task],
+    entries: dict[str, RecordingEntry],
+    dataset_dir: Path,
+    n_workers: int,
+    lock: DatasetLock,
+    progress: Progress,
+    checkpoint: Callable[[], object],
+) -> None:
+    """Run the tasks in a process pool, at most ``n_workers`` in flight, biggest first.
+
+    Each outcome goes into ``entries`` (by source path), then ``checkpoint`` runs.
+    """
+    if not tasks:
+        return
+    n_workers = min(n_workers, len(tasks))
+    threads = max(1, usable_cores() // n_workers)
+    queue = deque(sorted(tasks, key=lambda t: (-(t.base.input_bytes), t.source.path)))
+    suspects: deque[Task] = deque()  # in flight when a worker died: retried one at a time
+    running: dict[Future[Outcome], tuple[Task, float, bool]] = {}
+    pool: ProcessPoolExecutor | None = None
+    broken = False
+
+    def finish(entry: RecordingEntry) -> None:
+        entries[entry.path] = entry
+        progress.finished(entry)
+        checkpoint()
+
+    def submit(task: Task, alone: bool) -> bool:
+        assert pool is not None
+        try:
+            with _ctrl_c_deferred():  # a worker it starts is then known to _interrupt
+                fut = pool.submit(build_recording, task)
+        except BrokenProcessPool:  # a worker died since the last wait
+            return False
+        running[fut] = (task, time.monotonic(), alone)
+        progress.started(task.source.name)
+        return True
+
+    try:
+        while queue or suspects or running:
+            if broken and not running:  # every worker of the broken pool is gone now
+                assert pool is not None
+                pool.shutdown(wait=True)
+                pool, broken = None, False
+                remove_leftovers(dataset_dir)  # staging folders of the workers that died
+            if pool is None:
+                pool = _new_pool(n_workers, lock, threads, tasks[0].options.validation)
+            if not broken and suspects:
+                if not running:  # a suspect runs alone: if its worker dies, it is the culprit
+                    if submit(suspects[0], True):
+                        suspects.popleft()
+                    else:
+                        broken = True
+            elif not broken:
+                while queue and len(running) < n_workers:
+                    if not submit(queue[0], False):
+                        broken = True
+                        break
+                    queue.popleft()
+            done, _ = wait(running, timeout=REDRAW_S, return_when=FIRST_COMPLETED)
+            for fut in done:
+                task, _start, alone = running.pop(fut)
+                try:
+                    outcome = fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    if alone:
+                        finish(
+                            failed(
+                                task.base,
+                                "the worker process died while building it "
+                                "(killed, out of memory, or a crash in native code)",
+                            )
+                        )
+                    else:
+                        suspects.append(task)
+                    continue
+                if outcome.traceback:
+                    progress.message(outcome.traceback)
+                finish(outcome.entry)
+            progress.tick({t.source.name: start for t, start, _ in running.values()})
+    except KeyboardInterrupt:
+        if pool is not None:
+            _interrupt(pool, running)
+            pool = None
+        for fut in running:  # record what finished meanwhile
+            if fut.done() and not fut.cancelled() and fut.exception() is None:
+                outcome = fut.result()
+                if outcome.entry.status == "ok":
+                    entries[outcome.entry.path] = outcome.entry
+        raise
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _context(validate: bool = True) -> BaseContext:
+    """forkserver: workers fork from a clean server that imported the pipeline once (no fork of
+    a parent with threads, no per-worker import); spawn where there is no forkserver.
+
+    The preload list only matters before the server starts (once per process)."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(WORKER_PRELOAD + (VALIDATE_PRELOAD if validate else []))
+        return ctx
+    return multiprocessing.get_context("spawn")  # pragma: no cover - Windows
+
+
+def start_worker_server(validate: bool) -> None:
+    """Start the forkserver now, so that its imports (~1.5 s) overlap the parent's own work.
+
+    It starts with Ctrl-C ignored (inherited through exec): the server never handles it, and
+    its workers take their own handler in :func:`init_worker`, so a Ctrl-C while they start
+    prints no traceback.
+    """
+    if _context(validate).get_start_method() != "forkserver":
+        return  # pragma: no cover - Windows
+    from multiprocessing import forkserver
+
+    if threading.current_thread() is not threading.main_thread():
+        forkserver.ensure_running()
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _new_pool(
+    n_workers: int, lock: DatasetLock, threads: int, validate: bool
+) -> ProcessPoolExecutor:
+    start_worker_server(validate)  # when not started early; a no-op when it runs
+    ctx = _context(validate)
+    return ProcessPoolExecutor(
+        max_workers=n_workers,
+        mp_context=ctx,
+        initializer=init_worker,
+        initargs=(lock.for_workers(), threads, os.getpid()),
+    )
+
+
+def _interrupt(pool: ProcessPoolExecutor, running: dict) -> None:
+    """After Ctrl-C: workers that got it too clean up and return; interrupt the others.
+
+    Then wait (bounded) for every worker to end: one still starting when the build exits would
+    find the pool's semaphores gone and print a traceback. A worker that is starting ignores
+    Ctrl-C until its handler is set, so the others are interrupted again once a second.
+    """
+    processes = multiprocessing.active_children()  # the pool's workers: our only children
+    wait(running, timeout=INTERRUPT_GRACE_S)
+    if any(not f.done() for f in running):
+        _signal_all(processes, signal.SIGINT)
+        wait(running, timeout=INTERRUPT_GRACE_S * 5)
+    pool.shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + INTERRUPT_GRACE_S * 2
+    while any(p.is_alive() for p in processes) and time.monotonic() < deadline:
+        for p in processes:
+            p.join(timeout=max(0.0, min(1.0, deadline - time.monotonic())))
+        _signal_all([p for p in processes if p.is_alive()], signal.SIGINT)
+
+
+@contextmanager
+def _ctrl_c_deferred() -> Iterator[None]:
+    """Hold a Ctrl-C back until the block is done, then raise it.
+
+    (Blocking the signal would not do: the kernel hands it to another thread of ours.)
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
+def _signal_all(processes: list, signum: int) -> None:
+    for proc in processes:
+        try:
+            os.kill(proc.pid, signum)
+        except (OSError, TypeError):  # gone already, or never started
+            pass

@@ -1,0 +1,203 @@
+"""One recording in a worker process: compiled in a staging folder, moved into place,
+validated, stamped (:func:`build_recording`); and the worker's set-up (:func:`init_worker`)."""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+from collector.build.index import now
+from collector.build.lock import alive
+from collector.build.resume import listing, owner, remove_stale
+from collector.build.sources import Source
+from collector.build_models import BuildStamp, RecordingEntry, SegmentEntry
+from collector.errors import BuildError, CollectorError, SyncError
+from collector.fsutil import TMP_PREFIX, replace_dir, shown, temporary_folder
+from collector.inputs.base import looks_like_dump
+from collector.options import JobOptions
+
+
+@dataclass(frozen=True)
+class Task:
+    source: Source
+    dataset_dir: str
+    options: JobOptions  # the build's, with the recording's layout and effective recipe
+    base: RecordingEntry  # the pending entry: name, paths, input digest, fingerprint, settings
+
+
+@dataclass(frozen=True)
+class Outcome:
+    entry: RecordingEntry
+    traceback: str | None = None
+
+
+#: In a worker: whether it is building a recording (Ctrl-C then interrupts the build of it).
+_worker_busy = False
+
+
+def init_worker(lock: object, threads: int, build_pid: int) -> None:
+    """Size the thread pools, exit with the build process, and make Ctrl-C between recordings
+    a quiet exit. ``lock`` is the build's locked descriptor (:class:`~collector.build.lock.
+    SharedLock`): it stays open, so the dataset folder stays locked, until this worker ends."""
+    signal.signal(signal.SIGINT, _on_worker_interrupt)
+    _exit_with(build_pid)
+    try:
+        import pyarrow
+
+        pyarrow.set_cpu_count(threads)
+    except ImportError:  # pragma: no cover - pyarrow is a dependency
+        pass
+
+
+def _on_worker_interrupt(signum: int, frame: object) -> None:
+    if _worker_busy:
+        raise KeyboardInterrupt  # build_recording cleans its staging folder up
+    os._exit(128 + signum)  # idle or starting up: nothing to clean, no traceback to print
+
+
+def _exit_with(build_pid: int) -> None:
+    """End this worker as soon as the build process is gone (killed, out of memory).
+
+    Otherwise it would block forever on the pool's pipes, which it holds open itself, keeping
+    the dataset lock. multiprocessing's parent sentinel and PR_SET_PDEATHSIG both watch the
+    forkserver, which outlives the build, so the worker watches the build's pid: through a
+    pidfd (the kernel's notice of its exit, immune to pid reuse) where there is one, else by
+    polling.
+    """
+    try:
+        pidfd: int | None = os.pidfd_open(build_pid)
+    except ProcessLookupError:
+        os._exit(1)
+    except (AttributeError, OSError):  # pragma: no cover - not Linux >= 5.3
+        pidfd = None
+
+    def watch() -> None:
+        if pidfd is not None:
+            select.select([pidfd], [], [])
+        else:  # pragma: no cover
+            while alive(build_pid):
+                time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="collector-watch-build", daemon=True).start()
+
+
+def build_recording(task: Task) -> Outcome:
+    """Compile one recording into place (runs in a worker process; never raises for bad data)."""
+    global _worker_busy
+    _worker_busy = True
+    t0 = time.perf_counter()
+    dataset_dir = Path(task.dataset_dir)
+    try:
+        with temporary_folder(dataset_dir, f"{TMP_PREFIX}build-{task.source.name}-") as staging:
+            entry = _compile_into_place(task, staging)
+        return Outcome(entry.model_copy(update={"seconds": round(time.perf_counter() - t0, 3)}))
+    except CollectorError as exc:
+        return Outcome(failed(task.base, exc.one_line()))
+    except OSError as exc:  # the dataset folder cannot be written (disk full, permissions)
+        where = shown(exc.filename or dataset_dir)
+        return Outcome(failed(task.base, f"{where}: cannot be written ({exc.strerror or exc})"))
+    except Exception as exc:  # a bug: keep the traceback for stderr, go on with the others
+        reason = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+        return Outcome(
+            failed(task.base, reason, error_type=type(exc).__name__),
+            traceback=f"collector build: unexpected error in {task.source.name}:\n"
+            + traceback.format_exc(),
+        )
+    finally:
+        _worker_busy = False
+
+
+def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
+    from collector.pipeline import PipelineResult, run_job
+    from collector.writers.ronin.info import RoninInfo
+
+    name = task.source.name
+    dataset_dir = Path(task.dataset_dir)
+    infos: list[RoninInfo] = []
+    files: dict[str, dict[str, int]] = {}
+
+    def place(result: PipelineResult) -> list[Path]:
+        """Move the staged folders into the dataset (validation then runs on them there)."""
+        if result.ground_truth_source and not result.time_offset_reliable:
+            why = next((w for w in result.warnings if w.startswith("clock offset not")), "")
+            raise SyncError(
+                why or "clock offset not estimated reliably",
+                path=task.source.dump,
+                hint="pass --time-offset S when the clocks are known",
+            )
+        for n in result.names:
+            target = dataset_dir / n
+            if not target.exists():
+                continue
+            if looks_like_dump(target):
+                raise BuildError(
+                    "output folder would replace a raw dump",
+                    path=target,
+                    hint="choose another -o; inputs are never overwritten",
+                )
+            if owner(target) != name:  # --force replaces only our own outputs
+                raise BuildError(
+                    f"output folder exists and is not a compiled recording of {name}",
+                    path=target,
+                    hint="move it away, or choose another -o",
+                )
+        infos.extend(RoninInfo.load(staging / n) for n in result.names)
+        files.update({n: listing(staging / n) for n in result.names})
+        for n in result.names:
+            replace_dir(staging / n, dataset_dir / n)
+        return [dataset_dir / n for n in result.names]
+
+    job = run_job(task.source.dump, staging, task.options, place=place)
+    result = job.pipeline
+    names = list(result.names)
+    failed_checks = [
+        f"{folder.name}: {c.label}" for folder, report in job.validated() for c in report.failed()
+    ]
+    entry = task.base.model_copy(
+        update={
+            "status": "ok",
+            "device": infos[0].device if infos else None,
+            "hours": result.hours,
+            "rows": result.rows,
+            "segments": [
+                SegmentEntry(name=n, hours=i.length / 3600.0, rows=i.rows)
+                for n, i in zip(names, infos, strict=True)
+            ],
+            "dropped_segments": result.dropped_segments,
+            "ground_truth_source": result.ground_truth_source,
+            "time_offset_s": result.time_offset_s if result.ground_truth_source else None,
+            "time_offset_reliable": (
+                result.time_offset_reliable if result.ground_truth_source else None
+            ),
+            "time_offset_stderr_s": infos[0].imu_time_offset_stderr if infos else None,
+            "time_drift": infos[0].imu_time_drift if infos else None,
+            "acce_bias": (
+                infos[0].imu_acce_bias if infos and infos[0].imu_acce_bias_stderr else None
+            ),
+            "acce_bias_stderr": infos[0].imu_acce_bias_stderr if infos else None,
+            "validation": job.verdict,
+            "validation_failed": failed_checks,
+            "warnings": list(result.warnings),
+            "built_at": now(),
+        }
+    )
+    fp = task.base.fingerprint
+    assert fp is not None
+    for n in names:  # the stamps go last: a stamped folder is complete
+        stamp = BuildStamp(
+            recording=name, folder=n, fingerprint=fp, segments=names, files=files[n], entry=entry
+        )
+        stamp.save(dataset_dir / n)
+    remove_stale(dataset_dir, name, names)
+    return entry
+
+
+def failed(base: RecordingEntry, reason: str, *, error_type: str | None = None) -> RecordingEntry:
+    return base.model_copy(update={"status": "failed", "reason": reason, "error_type": error_type})

@@ -510,6 +510,36 @@ def test_a_second_build_into_the_same_folder_is_refused(tmp_path: Path) -> None:
     assert not (ds / DATASET_JSON).exists()
 
 
+def test_the_workers_hold_the_lock_of_their_build(tmp_path: Path) -> None:
+    """A worker holds the build's own locked file: the folder stays locked while it runs, even
+    once the build has let go of it (as when the build is killed), and is free once it ends."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from collector.build.lock import DatasetLock
+    from collector.build.worker import init_worker
+    from collector.errors import BuildError
+
+    build = DatasetLock(tmp_path)
+    build.acquire()
+    pool = ProcessPoolExecutor(
+        1, mp_context=multiprocessing.get_context("forkserver"), initializer=init_worker,
+        initargs=(build.for_workers(), 1, os.getpid()),
+    )  # fmt: skip
+    try:
+        assert pool.submit(os.getpid).result(timeout=DEADLINE_S) != os.getpid()
+        assert build.fd is not None
+        os.close(build.fd)  # the build's own descriptor is gone, not unlocked
+        build.fd = None
+        with pytest.raises(BuildError, match="another build"):
+            DatasetLock(tmp_path).acquire()
+    finally:
+        pool.shutdown(wait=True)
+    later = DatasetLock(tmp_path)
+    later.acquire()  # the worker ended: the folder is free
+    later.release()
+
+
 # --- list files --------------------------------------------------------------------------------
 
 

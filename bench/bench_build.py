@@ -1,10 +1,15 @@
-"""Benchmark: ``collector build`` of 8 five-minute walks with 1 and with 2 workers.
+"""Benchmark: ``collector build`` of 8 five-minute walks with 1 and with 2 workers, paired.
 
-Goal: 2 workers at least 1.6x faster than 1 on a 2-core machine. Each run is a fresh
-``collector build`` process into a fresh dataset folder (start-up, imports and the worker pool
-included); the best of ``--repeat`` runs counts, since other processes may share the CPU.
-Also timed: the rerun that finds everything up to date (hashing the inputs is most of it).
-Run: python bench/bench_build.py [--walks 8] [--minutes 5] [--repeat 3] [--no-validate]
+Each round builds the same raw root into fresh dataset folders with ``--workers 1`` and with
+``--workers 2`` back to back (the order alternating between rounds), each a fresh ``collector
+build`` process (start-up, imports, hashing, the worker pool and the dataset page included).
+Reported: the best of ``--repeat`` rounds for each, their ratio, the ratio of each round's pair
+(a busy spell hurts both of a pair alike), and the noise, the spread of each one's rounds
+((slowest - fastest) / fastest). Also timed: the rerun that finds everything up to date.
+
+Goal (issue 13): 2 workers at least 1.6x faster than 1 on a 2-core machine.
+
+Run: python bench/bench_build.py [--walks 8] [--minutes 5] [--repeat 5] [--no-validate]
 """
 
 from __future__ import annotations
@@ -19,6 +24,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import WORK
+
+GOAL = 1.6
 
 
 def ensure_walks(n: int, minutes: float) -> Path:
@@ -36,24 +43,31 @@ def ensure_walks(n: int, minutes: float) -> Path:
     return root
 
 
-def timed_build(raw: Path, out: Path, workers: int, extra: list[str]) -> float:
-    if out.exists():
-        shutil.rmtree(out)
-    args = [sys.executable, "-m", "collector.cli", "build", str(raw), "-o", str(out),
+def build_args(raw: Path, out: Path, workers: int, extra: list[str]) -> list[str]:
+    return [sys.executable, "-m", "collector.cli", "build", str(raw), "-o", str(out),
             "--workers", str(workers), "--quiet", *extra]  # fmt: skip
+
+
+def timed_build(raw: Path, out: Path, workers: int, extra: list[str], *, fresh: bool) -> float:
+    if fresh and out.exists():
+        shutil.rmtree(out)
     t0 = time.perf_counter()
-    done = subprocess.run(args, capture_output=True, text=True)
+    done = subprocess.run(build_args(raw, out, workers, extra), capture_output=True, text=True)
     elapsed = time.perf_counter() - t0
     if done.returncode != 0:
         sys.exit(f"build failed (exit {done.returncode}):\n{done.stdout}\n{done.stderr}")
     return elapsed
 
 
+def spread(runs: list[float]) -> float:
+    return (max(runs) - min(runs)) / min(runs)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--walks", type=int, default=8)
     parser.add_argument("--minutes", type=float, default=5.0)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--no-validate", action="store_true", help="time without validation")
     args = parser.parse_args()
     extra = ["--no-validate"] if args.no_validate else []
@@ -61,26 +75,26 @@ def main() -> None:
     megabytes = sum(p.stat().st_size for p in raw.rglob("*.txt")) / 1e6
     out = WORK / "build_out"
     times: dict[int, list[float]] = {1: [], 2: []}
-    for _ in range(args.repeat):  # interleaved, so a busy spell hurts both alike
-        for workers in (1, 2):
-            times[workers].append(timed_build(raw, out / f"w{workers}", workers, extra))
-    rerun = []
-    for _ in range(args.repeat):
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "collector.cli", "build", str(raw), "-o",
-                        str(out / "w2"), "--workers", "2", "--quiet", *extra],
-                       check=True, capture_output=True)  # fmt: skip
-        rerun.append(time.perf_counter() - t0)
+    for k in range(args.repeat):
+        for workers in (1, 2) if k % 2 == 0 else (2, 1):
+            times[workers].append(timed_build(raw, out / f"w{workers}", workers, extra, fresh=True))
+    rerun = [timed_build(raw, out / "w2", 2, extra, fresh=False) for _ in range(args.repeat)]
+    shutil.rmtree(out, ignore_errors=True)
     best = {w: min(ts) for w, ts in times.items()}
+    pairs = [one / two for one, two in zip(times[1], times[2], strict=True)]
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     print(f"raw root: {raw} ({args.walks} walks x {args.minutes:g} min, {megabytes:.0f} MB text)")
-    print(f"machine: {cores} usable core(s); validation {'off' if extra else 'on'}; "
-          f"best of {args.repeat}")  # fmt: skip
+    print(f"machine: {cores} usable core(s), load average {os.getloadavg()[0]:.1f} at the end; "
+          f"validation {'off' if extra else 'on'}; best of {args.repeat} rounds")  # fmt: skip
     for w in (1, 2):
-        runs = ", ".join(f"{t:.1f}" for t in times[w])
-        print(f"  --workers {w}: {best[w]:6.2f} s   (runs: {runs})")
-    print(f"  speedup 2 vs 1 workers: {best[1] / best[2]:.2f}x (goal >= 1.6x on 2 cores)")
-    print(f"  rerun, everything up to date: {min(rerun):.2f} s")
+        runs = ", ".join(f"{t:.2f}" for t in times[w])
+        print(f"  --workers {w}: {best[w]:6.2f} s  noise {spread(times[w]):4.0%}  (runs: {runs})")
+    ratio = best[1] / best[2]
+    median = sorted(pairs)[len(pairs) // 2]
+    print(f"  2 vs 1 workers, best against best: {ratio:.2f}x; per round: "
+          f"{min(pairs):.2f}-{max(pairs):.2f}x (median {median:.2f}x)")  # fmt: skip
+    print(f"  rerun, everything up to date: {min(rerun):.2f} s (noise {spread(rerun):.0%})")
+    print(f"goal: >= {GOAL:g}x: {'met' if ratio >= GOAL else 'NOT met'}")
 
 
 if __name__ == "__main__":

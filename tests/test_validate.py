@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 from pathlib import Path
-from typing import get_args
 
 import h5py
 import numpy as np
@@ -21,10 +21,10 @@ from collector.errors import ValidationError
 from collector.recipe import CheckSettings, default_recipe, load_recipe
 from collector.schemas import packaged, render
 from collector.simulate import simulate
-from collector.validate import CHECK_IDS, DatasetReport, Report, detect_kind, validate_path
+from collector.validate import CHECKS, DatasetReport, Report, detect_kind, validate_path
 from collector.validate import checks as ck
 from collector.validate.api import default_report_dir, validate_outputs
-from collector.validate.models import INDEX_HTML, REPORT_HTML, REPORT_JSON, Check, CheckId
+from collector.validate.models import INDEX_HTML, REPORT_HTML, REPORT_JSON, Check
 from collector.validate.report import render_html, summary_text
 from tests.compiled_fixture import make_compiled
 from tests.conftest import REAL_MS, REAL_NS, real_recording, tree_digest
@@ -365,12 +365,14 @@ def test_report_json_follows_the_exported_schema(bad_report: tuple[Report, Path]
 
 
 def test_check_ids_are_a_closed_documented_set(clean_report: Report) -> None:
-    assert set(get_args(CheckId)) == set(CHECK_IDS)
-    doc = ck.__doc__ or ""
-    for cid in CHECK_IDS:
-        assert f"``{cid}``" in doc, f"{cid} is not documented in collector.validate.checks"
+    for cid, spec in CHECKS.items():
+        for function in spec.functions.values():
+            doc = sys.modules[function.__module__].__doc__ or ""
+            assert f"``{cid}``" in doc, f"{cid} is not documented in {function.__module__}"
     for c in clean_report.checks:
-        assert c.section == CHECK_IDS[c.id]
+        assert c.section == CHECKS[c.id].section
+    with pytest.raises(ValueError, match="unknown check id"):
+        Check(id="no_such_check", section="input", status="pass", message="x")
 
 
 def test_html_is_self_contained_and_orders_failures_first(bad_report: tuple[Report, Path]) -> None:

@@ -4,10 +4,11 @@ Use :func:`validate_path` (any input kind) or :func:`evaluate` (in memory, no fi
 """
 
 from collector.validate.api import detect_kind, evaluate, validate_dataset, validate_path
-from collector.validate.models import CHECK_IDS, Check, DatasetReport, Report
+from collector.validate.checks import CHECKS
+from collector.validate.models import Check, DatasetReport, Report
 
 __all__ = [
-    "CHECK_IDS",
+    "CHECKS",
     "Check",
     "DatasetReport",
     "Report",

@@ -2,7 +2,8 @@
 
 A :class:`Report` covers one recording (raw dump, ingested or compiled); a :class:`DatasetReport`
 summarises a dataset folder of compiled recordings and links each recording's own report.
-Check ids form a closed set (:data:`CHECK_IDS`), documented in :mod:`collector.validate.checks`.
+Check ids form a closed set: the registry of :mod:`collector.validate.checks` (the schema lists
+the ids registered when it is written).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Literal, Self
 
-from pydantic import BaseModel, ConfigDict, Field, JsonValue, PrivateAttr
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, PrivateAttr, field_validator
 
 from collector.fsutil import write_text_atomic
 
@@ -25,72 +26,6 @@ Status = Literal["pass", "info", "warn", "fail", "skip"]
 Verdict = Literal["pass", "warn", "fail"]
 InputKind = Literal["raw_dump", "recording", "compiled"]
 Section = Literal["input", "stream", "imu", "ground_truth", "sync"]
-
-#: Every check id, with its section. Adding a check means adding it here (the schema lists them).
-CHECK_IDS: dict[str, Section] = {
-    # input: the files themselves
-    "readable": "input",
-    "compiled_contract": "input",
-    "grid_uniform": "input",
-    # per stream
-    "rate": "stream",
-    "jitter": "stream",
-    "gaps": "stream",
-    "duplicates": "stream",
-    "backwards": "stream",
-    "dropped": "stream",
-    "non_finite": "stream",
-    "saturation": "stream",
-    "quaternion_norm": "stream",
-    # IMU sanity
-    "gravity_at_rest": "imu",
-    "static_start": "imu",
-    "gyro_bias": "imu",
-    # ground truth
-    "gt_source": "ground_truth",
-    "gt_tracking_gaps": "ground_truth",
-    "gt_jumps": "ground_truth",
-    "gt_speed": "ground_truth",
-    "gt_path_length": "ground_truth",
-    # synchronisation and frames
-    "clock_offset": "sync",
-    "camera_to_imu": "sync",
-    "grv_drift": "sync",
-    "world_gravity": "sync",
-    "world_gyro": "sync",
-    "resample_residual": "sync",
-    "acce_calibration": "sync",
-}
-
-CheckId = Literal[
-    "readable",
-    "compiled_contract",
-    "grid_uniform",
-    "rate",
-    "jitter",
-    "gaps",
-    "duplicates",
-    "backwards",
-    "dropped",
-    "non_finite",
-    "saturation",
-    "quaternion_norm",
-    "gravity_at_rest",
-    "static_start",
-    "gyro_bias",
-    "gt_source",
-    "gt_tracking_gaps",
-    "gt_jumps",
-    "gt_speed",
-    "gt_path_length",
-    "clock_offset",
-    "camera_to_imu",
-    "grv_drift",
-    "world_gravity",
-    "world_gyro",
-    "resample_residual",
-    "acce_calibration",
-]
 
 STATUS_ORDER: dict[str, int] = {"fail": 0, "warn": 1, "info": 2, "pass": 3, "skip": 4}
 
@@ -115,7 +50,7 @@ class ReportFile(Strict):
 class Check(Strict):
     """One quality check: what was measured, against what, and the verdict in one line."""
 
-    id: CheckId
+    id: str = Field(json_schema_extra=lambda schema: schema.update(enum=list(_check_ids())))
     section: Section
     stream: str | None = Field(None, description="Canonical stream name for per-stream checks")
     status: Status
@@ -127,9 +62,22 @@ class Check(Strict):
         default_factory=dict, description="Extra figures, e.g. gap locations [[start_s, len_s]]"
     )
 
+    @field_validator("id")
+    @classmethod
+    def _registered(cls, value: str) -> str:
+        if value not in _check_ids():
+            raise ValueError(f"unknown check id {value!r}")
+        return value
+
     @property
     def label(self) -> str:
         return f"{self.stream} {self.id}" if self.stream else self.id
+
+
+def _check_ids() -> tuple[str, ...]:
+    from collector.validate.checks import CHECKS  # the registry builds Checks: import it late
+
+    return tuple(CHECKS)
 
 
 class Report(ReportFile):
@@ -195,6 +143,13 @@ class DatasetReport(ReportFile):
     def reports(self) -> list[Report]:
         """The full report of each recording (not serialised; read each recording's file)."""
         return self._reports
+
+
+def status_counts(checks: Sequence[Check]) -> dict[str, int]:
+    out = {"pass": 0, "info": 0, "warn": 0, "fail": 0, "skip": 0}
+    for c in checks:
+        out[c.status] += 1
+    return out
 
 
 def verdict(statuses: Sequence[str]) -> Verdict:

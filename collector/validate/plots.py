@@ -438,8 +438,8 @@ def world_frame(series: Series, report: Report) -> Figure_ | None:
 
 
 def world_gyro(series: Series, report: Report) -> Figure_ | None:
-    wd = series.world
-    if wd is None or "gyro_imu" not in wd:
+    wd = series.world_gyro
+    if wd is None:
         return None
     gi, gg = wd["gyro_imu"], wd["gyro_gt"]
     j = decimate_index(len(gi), 3000)

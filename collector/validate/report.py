@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from collector.summary import table
+from collector.validate.checks import CHECKS
 from collector.validate.models import (
     INDEX_HTML,
     REPORT_HTML,
@@ -93,34 +94,6 @@ footer{margin-top:36px;font-size:12px;color:#7a7f87}
 
 
 #: What each check is called on the page (the id stays in report.json and beside the title).
-CHECK_TITLES = {
-    "readable": "Readable",
-    "compiled_contract": "RoNIN file contract",
-    "grid_uniform": "Uniform time grid",
-    "rate": "Sampling rate",
-    "jitter": "Timing jitter",
-    "gaps": "Gaps",
-    "duplicates": "Duplicated rows",
-    "backwards": "Backward stamps",
-    "dropped": "Unusable rows",
-    "non_finite": "Corrupt values",
-    "saturation": "Saturation",
-    "quaternion_norm": "Quaternion norm",
-    "gravity_at_rest": "Gravity at rest",
-    "static_start": "Still start",
-    "gyro_bias": "Gyro bias",
-    "gt_source": "Ground-truth source",
-    "gt_tracking_gaps": "Tracking gaps",
-    "gt_jumps": "Ground-truth jumps",
-    "gt_speed": "Walking speed",
-    "gt_path_length": "Path length",
-    "clock_offset": "Clock offset",
-    "camera_to_imu": "Camera-to-IMU rotation",
-    "grv_drift": "Game rotation vector drift",
-    "world_gravity": "World-frame gravity",
-    "world_gyro": "World-frame gyro",
-    "resample_residual": "Resampling residual",
-}
 COUNT_UNITS = ("jumps", "steps", "rows", "values", "problems")
 #: One spelling of each unit on the page and in the terminal (report.json keeps ASCII): a
 #: pattern, matched after a number or at the start of a unit field, and its shown form.
@@ -134,7 +107,8 @@ def pretty(text: str) -> str:
 
 
 def check_title(check_id: str) -> str:
-    return CHECK_TITLES.get(check_id, check_id)
+    spec = CHECKS.get(check_id)
+    return spec.title if spec is not None else check_id
 
 
 def _fmt(v: float | int | str | None, unit: str = "") -> str:

@@ -1,0 +1,181 @@
+"""IMU sanity: gravity at rest, a still start, the gyro bias (one result each per input).
+
+``gravity_at_rest``    |acce| while still, off 9.81 by > ``gravity_norm_tolerance`` warns,
+                       by > ``gravity_norm_fail_tolerance`` fails
+``static_start``       still stretch at the start shorter than ``static_min_s``: an ``info``
+                       note (advice, not a defect; skipped for a compiled segment that starts
+                       mid-recording)
+``gyro_bias``          |mean gyro| while still > ``gyro_bias_warn`` warns
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from collector.recipe import CheckSettings
+from collector.streams import STANDARD_GRAVITY
+from collector.validate.checks.measure import runs, window_stats
+from collector.validate.checks.registry import Outcome, declare, graded, make_check, outcome, skip
+from collector.validate.models import Status
+
+if TYPE_CHECKING:
+    from collector.validate.checks.subjects import CompiledSubject, RecordingSubject
+
+#: A window turning steadily faster than this (rad/s) is smooth motion, never a gyro bias.
+MAX_STILL_GYRO = 0.5
+
+
+@dataclass
+class Stillness:
+    window_s: float
+    starts: np.ndarray  # window start times
+    still: np.ndarray  # bool per window
+    acce_mean: np.ndarray  # (W, 3)
+    gyro_mean: np.ndarray  # (W, 3)
+    gyro_weight: np.ndarray  # samples per window
+    static_start_s: float
+
+
+def find_stillness(
+    acce_t: np.ndarray, acce: np.ndarray, gyro_t: np.ndarray, gyro: np.ndarray, cs: CheckSettings
+) -> Stillness:
+    """Windows where the phone is still: steady |acce| and steady gyro."""
+    t0 = min(acce_t[0], gyro_t[0])
+    t1 = max(acce_t[-1], gyro_t[-1])
+    w = cs.static_window_s
+    edges = t0 + w * np.arange(int((t1 - t0) // w) + 2)
+    na, a_mean, _ = window_stats(acce_t, acce, edges)
+    _, _, an_std = window_stats(acce_t, np.linalg.norm(acce, axis=1), edges)
+    ng, g_mean, g_std = window_stats(gyro_t, gyro, edges)
+    still = (
+        (na >= 5)
+        & (ng >= 5)
+        & (an_std[:, 0] < cs.static_acce_std)
+        & (np.linalg.norm(g_std, axis=1) < cs.static_gyro_std)
+        & (np.linalg.norm(g_mean, axis=1) < MAX_STILL_GYRO)
+    )
+    # a still moment lasts: shorter steady stretches are smooth motion, not rest
+    min_run = max(1, int(np.ceil(cs.static_min_s / w - 1e-9)))
+    starts, lengths = runs(still)
+    still = np.zeros_like(still)
+    for s0, n in zip(starts[lengths >= min_run], lengths[lengths >= min_run], strict=True):
+        still[s0 : s0 + n] = True
+    moving = np.flatnonzero(~still)
+    lead = int(moving[0]) if len(moving) else len(still)
+    return Stillness(w, edges[:-1], still, a_mean, g_mean, ng, lead * w)
+
+
+@dataclass(frozen=True)
+class ImuData:
+    """What the IMU checks read: the stillness of acce and gyro and the arrays themselves."""
+
+    still: Stillness
+    acce: np.ndarray
+    gyro: np.ndarray
+    gyro_name: str
+    info_bias: Sequence[float] | None = None  # info.json's imu_init_gyro_bias
+    late_start: str | None = None  # why a still start cannot be expected (a later segment)
+
+
+def gravity_at_rest(s: RecordingSubject | CompiledSubject) -> Outcome:
+    imu, cs = s.imu, s.cs
+    if imu is None:
+        return outcome(skip("gravity_at_rest", s.no_imu))
+    still = imu.still
+    n_still = int(still.still.sum())
+    if n_still:
+        norms = np.linalg.norm(still.acce_mean[still.still], axis=1)
+        g = float(np.nanmedian(norms))
+        how = f"median over {n_still * still.window_s:.1f} s still"
+    else:
+        g = float(np.nanmedian(np.linalg.norm(imu.acce, axis=1)))
+        how = "no still moment found; median over the whole recording"
+    status, tol = graded(
+        abs(g - STANDARD_GRAVITY), cs.gravity_norm_tolerance, cs.gravity_norm_fail_tolerance
+    )
+    return outcome(
+        make_check(
+            "gravity_at_rest",
+            status,
+            f"|acce| at rest {g:.3f} m/s^2, expected {STANDARD_GRAVITY:.2f} +- {tol:g} ({how})",
+            value=g,
+            threshold=tol,
+            unit="m/s^2",
+            still_s=n_still * still.window_s,
+        )
+    )
+
+
+def static_start(s: RecordingSubject | CompiledSubject) -> Outcome:
+    imu, cs = s.imu, s.cs
+    if imu is None:
+        return outcome(skip("static_start", s.no_imu))
+    if imu.late_start is not None:
+        return outcome(skip("static_start", imu.late_start))
+    s0 = imu.still.static_start_s
+    # advice, not a defect: most real walks start moving, and the biases are then estimated
+    # from the still moments found later (gyro_bias) or not at all
+    status: Status = "pass" if s0 >= cs.static_min_s else "info"
+    msg = (
+        f"phone still for the first {s0:.1f} s"
+        if s0 > 0
+        else "the phone moves from the first sample"
+    )
+    if status == "info":
+        msg += (
+            f"; holding it still for {cs.static_min_s:g} s at the start would let the biases "
+            "be estimated there"
+        )
+    return outcome(
+        make_check("static_start", status, msg, value=s0, threshold=cs.static_min_s, unit="s")
+    )
+
+
+def gyro_bias(s: RecordingSubject | CompiledSubject) -> Outcome:
+    """The mean gyro over the still start, or over every still window when it starts moving."""
+    imu, cs = s.imu, s.cs
+    if imu is None:
+        return outcome(skip("gyro_bias", s.no_imu))
+    still = imu.still
+    s0 = still.static_start_s
+    n_still = int(still.still.sum())
+    lead = round(s0 / still.window_s)
+    use = np.zeros_like(still.still)
+    if lead >= 1:
+        use[:lead] = True
+        where = f"first {s0:.1f} s"
+    else:
+        use = still.still.copy()
+        where = f"{n_still * still.window_s:.1f} s of still windows"
+    weights = still.gyro_weight[use].astype(float)
+    if weights.sum() <= 0:
+        return outcome(skip("gyro_bias", "no still moment to measure the gyro bias"))
+    bias = (still.gyro_mean[use] * weights[:, None]).sum(axis=0) / weights.sum()
+    mag = float(np.linalg.norm(bias))
+    status: Status = "warn" if mag > cs.gyro_bias_warn else "pass"
+    msg = (
+        f"{imu.gyro_name} bias {mag:.4f} rad/s ({', '.join(f'{b:+.4f}' for b in bias)}) "
+        f"over the {where}"
+    )
+    if imu.info_bias is not None:
+        msg += f"; info.json imu_init_gyro_bias |{np.linalg.norm(imu.info_bias):.4f}|"
+    return outcome(
+        make_check(
+            "gyro_bias",
+            status,
+            msg,
+            value=mag,
+            threshold=cs.gyro_bias_warn,
+            unit="rad/s",
+            bias=bias,
+        )
+    )
+
+
+declare("gravity_at_rest", "imu", "Gravity at rest", raw=gravity_at_rest, compiled=gravity_at_rest)
+declare("static_start", "imu", "Still start", raw=static_start, compiled=static_start)
+declare("gyro_bias", "imu", "Gyro bias", raw=gyro_bias, compiled=gyro_bias)

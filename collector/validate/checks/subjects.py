@@ -1,0 +1,370 @@
+"""The inputs the checks read, prepared once: a raw dump or ingested recording
+(:class:`RecordingSubject`), a compiled recording (:class:`CompiledSubject`) and, for the
+per-stream checks, each of their streams (:class:`RawStream`, :class:`CompiledStream`).
+
+What several checks share (the stillness of the IMU, the ground-truth track, the orientations
+RoNIN's loader computes) is computed here, so every check stays a function of its subject.
+Implausible samples are masked (set to NaN) for every check but the per-stream ones, which
+name them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from collector import quat
+from collector.models import StreamManifest
+from collector.recipe import CheckSettings, Recipe
+from collector.recording import Recording, Stream
+from collector.streams import POSE_STREAMS
+from collector.sync.models import SplitPoint
+from collector.timing import TimingStats, timing_stats
+from collector.validate.checks.figures import StreamSpan, interval_histogram
+from collector.validate.checks.ground_truth import Track
+from collector.validate.checks.imu import ImuData, find_stillness
+from collector.validate.checks.measure import find_gaps, gap_threshold, masked
+from collector.validate.checks.streams import shared_pose_clocks
+from collector.validate.loading import Compiled, info_vec, segment_of
+from collector.writers.ronin.loader_view import ronin_orientation
+
+#: Canonical source stream -> compiled dataset holding it (first present wins).
+STREAM_DATASETS = {
+    "acce": ("synced/acce",),
+    "gyro": ("synced/gyro_uncalib", "synced/gyro"),
+    "gyro_uncalib": ("synced/gyro_uncalib",),
+    "linacce": ("synced/linacce",),
+    "gravity": ("synced/grav", "synced/gravity"),
+    "magnet": ("synced/magnet",),
+    "game_rv": ("synced/game_rv",),
+    "rv": ("synced/rv",),
+}
+#: The order of the streams in a report.
+STREAM_ORDER = (
+    "acce",
+    "gyro",
+    "gyro_uncalib",
+    "game_rv",
+    "rv",
+    "linacce",
+    "gravity",
+    "magnet",
+    *POSE_STREAMS,
+)
+
+
+def ordered(names: Any) -> list[str]:
+    names = list(names)
+    return [n for n in STREAM_ORDER if n in names] + [n for n in names if n not in STREAM_ORDER]
+
+
+# --- streams ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RawStream:
+    """One stream of a raw dump or ingested recording, ``t_s`` from the first IMU sample."""
+
+    name: str
+    t_s: np.ndarray
+    values: np.ndarray
+    info: StreamManifest | None
+    nominal_hz: float | None
+    cs: CheckSettings
+    clocks: Mapping[str, Sequence[str]]  # pose streams sharing one clock, timed once
+
+    @cached_property
+    def t_ns(self) -> np.ndarray:
+        return np.round(self.t_s * 1e9).astype(np.int64)
+
+    @cached_property
+    def stats(self) -> TimingStats:
+        return timing_stats(self.t_ns)
+
+    @cached_property
+    def gaps(self) -> np.ndarray:
+        return find_gaps(self.t_s, gap_threshold(self.name, self.cs))
+
+    def span(self) -> StreamSpan:
+        thr = gap_threshold(self.name, self.cs)
+        return StreamSpan(
+            self.name,
+            float(self.t_s[0]),
+            float(self.t_s[-1]),
+            self.gaps,
+            thr,
+            histogram=interval_histogram(self.t_ns, self.nominal_hz, thr),
+        )
+
+
+@dataclass(frozen=True)
+class CompiledStream:
+    """One source stream of a compiled recording: its timing from the manifest copy, its gaps
+    from sync.json's split points, its values from the written grid dataset."""
+
+    name: str
+    info: StreamManifest | None
+    values: np.ndarray | None
+    dataset: str | None
+    nominal_hz: float | None
+    cs: CheckSettings
+    inside: Sequence[SplitPoint]  # gaps inside this segment
+    outside: Sequence[SplitPoint]  # gaps split out of the segments
+    sync_known: bool
+    segment_start_ns: int | None
+    clocks: Mapping[str, Sequence[str]]
+    t_s: np.ndarray
+
+
+# --- a raw dump or ingested recording --------------------------------------------------------
+
+
+class RecordingSubject:
+    """A recording in memory: streams on one time axis from the first IMU sample."""
+
+    no_imu = "no acce or gyro"
+    no_track = "no ground truth"
+
+    def __init__(self, rec: Recording, recipe: Recipe) -> None:
+        self.rec, self.recipe, self.cs = rec, recipe, recipe.checks
+        self.layout: str | None = rec.manifest.layout
+        streams = rec.streams
+        self.t0 = min(int(streams[n].t_ns[0]) for n in ("acce", "gyro") if n in streams)
+        self.t_end = max(int(streams[n].t_ns[-1]) for n in ("acce", "gyro") if n in streams)
+        clocks = shared_pose_clocks(rec.manifest.streams)
+        self.stream_subjects = [
+            RawStream(
+                name,
+                self.rel(streams[name].t_ns),
+                streams[name].values,
+                rec.manifest.streams.get(name),
+                getattr(recipe.rates, name, None),
+                self.cs,
+                clocks or {name: []},
+            )
+            for name in ordered(streams)
+        ]
+        #: the streams with implausible samples masked
+        self.streams: dict[str, Stream] = {
+            n: replace(s, values=masked(s.values, n)) for n, s in streams.items()
+        }
+        acce, gyro = self.streams["acce"], self.streams["gyro"]
+        gyro_src = self.streams.get("gyro_uncalib") or gyro
+        still = find_stillness(
+            self.rel(acce.t_ns), acce.values, self.rel(gyro_src.t_ns), gyro_src.values, self.cs
+        )
+        self.imu: ImuData | None = ImuData(still, acce.values, gyro_src.values, gyro_src.name)
+        self.gt_source = next((n for n in POSE_STREAMS if n in self.streams), None)
+        self.up = pose_up_axis(self.layout, self.streams)
+        self.track: Track | None = None
+        if self.gt_source is not None:
+            gt = self.streams[self.gt_source]
+            imu_span = (0.0, (self.t_end - self.t0) / 1e9)
+            self.track = Track(
+                self.gt_source, self.rel(gt.t_ns), gt.values[:, :3], self.up, imu_span, self.cs
+            )
+
+    def rel(self, t_ns: np.ndarray) -> np.ndarray:
+        return (t_ns - self.t0).astype(np.float64) / 1e9
+
+    def timeline(self) -> dict[str, Any]:
+        """Figure data of the input itself: each stream's coverage, and the still start."""
+        spans = [s.span() for s in self.stream_subjects]
+        return {"spans": spans, "static_s": self.imu.still.static_start_s if self.imu else None}
+
+
+def pose_up_axis(layout: str | None, streams: Mapping[str, Stream]) -> str:
+    """The pose world's up axis: ARCore's is +Y by definition; for other layouts the axis along
+    which a walk's positions vary least (Z or Y), when the walk is long enough to tell."""
+    if layout == "arcore-android":
+        return "y"
+    gt = next((streams[n] for n in POSE_STREAMS if n in streams), None)
+    if gt is None or len(gt) < 10:
+        return "z"
+    spread = np.ptp(gt.values[:, :3], axis=0)
+    if max(spread[0], spread[1], spread[2]) < 3.0:
+        return "z"
+    return "y" if spread[1] < spread[2] else "z"
+
+
+# --- a compiled recording --------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RoninFrames:
+    """What RoNIN's loader computes from a compiled recording: the ground-truth orientation, the
+    game rotation vector aligned to it at the start, and the calibrated IMU."""
+
+    t_s: np.ndarray
+    q_gt: np.ndarray
+    q_est: np.ndarray
+    acce_cal: np.ndarray
+    gyro_cal: np.ndarray
+
+
+def split_applies(split_stream: str, name: str) -> bool:
+    """Pose streams come from the same tracked frames: a ground-truth split (the sync stage names
+    it after any pose stream) is a gap of all of them."""
+    return split_stream == name or (split_stream in POSE_STREAMS and name in POSE_STREAMS)
+
+
+class CompiledSubject:
+    """A compiled recording: the grid (``t_s`` from its first row), its datasets, sync.json and
+    the manifest copy."""
+
+    no_imu = "no synced/acce or synced/gyro_uncalib"
+    no_track = "no pose/tango_pos"
+    no_frames = "needs pose/tango_ori, synced/game_rv, synced/acce and gyro"
+
+    def __init__(self, comp: Compiled, recipe: Recipe) -> None:
+        self.comp, self.recipe, self.cs = comp, recipe, recipe.checks
+        self.sync = comp.sync
+        self.layout: str | None = comp.manifest.layout if comp.manifest else None
+        self.t_s = t = comp.time_s - comp.time_s[0]
+        n = len(t)
+        self.seg = seg = segment_of(comp)
+        self.splits = splits = comp.sync.splits if comp.sync is not None else []
+        self.mstreams: dict[str, StreamManifest] = comp.manifest.streams if comp.manifest else {}
+        gt_stream = comp.sync.ground_truth_source if comp.sync is not None else None
+        if gt_stream is None and self.mstreams:
+            gt_stream = next((p for p in POSE_STREAMS if p in self.mstreams), None)
+        names = list(self.mstreams) or [
+            s for s, ds in STREAM_DATASETS.items() if any(d in comp.arrays for d in ds)
+        ]
+        clocks = shared_pose_clocks(self.mstreams)
+        self.stream_subjects = []
+        for name in ordered(names):
+            ds = next((d for d in STREAM_DATASETS.get(name, ()) if d in comp.arrays), None)
+            values = comp.arrays[ds] if ds else None
+            if name in POSE_STREAMS and name == gt_stream and "pose/tango_ori" in comp.arrays:
+                ds = "pose/tango_pos, pose/tango_ori"
+                pos = comp.arrays.get("pose/tango_pos", np.zeros((n, 3)))
+                values = np.hstack([pos, comp.arrays["pose/tango_ori"]])
+            mine = [p for p in splits if split_applies(p.stream, name)]
+            if seg is not None:
+                inside = [p for p in mine if p.end_ns > seg.start_ns and p.start_ns < seg.end_ns]
+            else:
+                inside = []
+            self.stream_subjects.append(
+                CompiledStream(
+                    name,
+                    self.mstreams.get(name),
+                    values,
+                    ds,
+                    getattr(recipe.rates, name, None),
+                    self.cs,
+                    inside,
+                    [p for p in mine if p not in inside],
+                    comp.sync is not None,
+                    seg.start_ns if seg is not None else None,
+                    clocks or {name: []},
+                    t,
+                )
+            )
+        #: the datasets with implausible samples masked
+        self.arrays = {k: masked(v, k) for k, v in comp.arrays.items()}
+        acce = self.get("synced/acce")
+        gyro_raw = self.get("synced/gyro_uncalib", "synced/gyro")
+        self.imu: ImuData | None = None
+        if acce is not None and gyro_raw is not None:
+            info_bias = comp.info.get("imu_init_gyro_bias")
+            late_start = None
+            if seg is not None and comp.sync is not None and comp.sync.segments[0] != seg:
+                late_start = (
+                    f"segment {seg.name} starts mid-recording, after a gap; the still start "
+                    f"belongs to {comp.sync.segments[0].name}"
+                )
+            self.imu = ImuData(
+                find_stillness(t, acce, t, gyro_raw, self.cs),
+                acce,
+                gyro_raw,
+                "gyro_uncalib",
+                info_bias if isinstance(info_bias, list) else None,
+                late_start,
+            )
+        gt_pos = self.get("pose/tango_pos")
+        self.gt_source = gt_stream if gt_pos is not None else None
+        self.track: Track | None = None
+        if gt_pos is not None:
+            self.track = Track(
+                gt_stream or "pose",
+                t,
+                gt_pos,
+                "z",
+                (0.0, float(t[-1])),
+                self.cs,
+                split_gaps=[p for p in splits if p.stream in POSE_STREAMS],
+            )
+
+    def get(self, *names: str) -> np.ndarray | None:
+        """The first of ``names`` present among the (masked) datasets."""
+        return next((self.arrays[n] for n in names if n in self.arrays), None)
+
+    @cached_property
+    def frames(self) -> RoninFrames | None:
+        ori, grv = self.get("pose/tango_ori"), self.get("synced/game_rv")
+        acce = self.get("synced/acce")
+        if ori is None or grv is None or acce is None or self.imu is None:
+            return None
+        info = self.comp.info
+        start_cal = info_vec(info, "start_calibration", 4, 0.0)
+        if not np.any(start_cal):
+            start_cal = quat.IDENTITY.copy()
+        start_cal = quat.normalize(start_cal)
+        ori_n = quat.normalize(ori)
+        gyro_u = self.get("synced/gyro_uncalib")
+        if gyro_u is not None:
+            gyro_cal = gyro_u - info_vec(info, "imu_init_gyro_bias", 3, 0.0)
+        else:
+            gyro_cal = self.imu.gyro  # synced/gyro
+        acce_cal = info_vec(info, "imu_acce_scale", 3, 1.0) * (
+            acce - info_vec(info, "imu_acce_bias", 3, 0.0)
+        )
+        return RoninFrames(
+            self.t_s,
+            quat.multiply(ori_n, start_cal),
+            ronin_orientation(ori_n, start_cal, quat.normalize(grv)),
+            acce_cal,
+            gyro_cal,
+        )
+
+    def timeline(self) -> dict[str, Any]:
+        """Source coverage per stream (IMU clock, from the first IMU sample), this segment's span
+        in it, and the still start."""
+        static_s = self.imu.still.static_start_s if self.imu else None
+        mstreams, seg = self.mstreams, self.seg
+        if not mstreams:
+            end = float(self.t_s[-1])
+            spans = [StreamSpan("grid", 0.0, end, np.zeros((0, 2)), 0.0)]
+            return {"spans": spans, "segment": (0.0, end), "static_s": static_s}
+        offset_ns = round(self.sync.time_offset_s * 1e9) if self.sync is not None else 0
+        imu = [mstreams[n].start_ns for n in ("acce", "gyro") if n in mstreams]
+        ref = min(imu) if imu else min(s.start_ns for s in mstreams.values())
+        spans = []
+        for name in ordered(mstreams):
+            s = mstreams[name]
+            shift = offset_ns if name in POSE_STREAMS else 0
+            gaps = np.array(
+                [
+                    [(p.start_ns - ref) / 1e9, p.gap_s]
+                    for p in self.splits
+                    if split_applies(p.stream, name)
+                ]
+            )
+            spans.append(
+                StreamSpan(
+                    name,
+                    (s.start_ns - shift - ref) / 1e9,
+                    (s.end_ns - shift - ref) / 1e9,
+                    gaps.reshape(-1, 2),
+                    gap_threshold(name, self.cs),
+                )
+            )
+        segment = None
+        if seg is not None:
+            segment = ((seg.start_ns - ref) / 1e9, (seg.end_ns - ref) / 1e9)
+        return {"spans": spans, "segment": segment, "static_s": static_s}

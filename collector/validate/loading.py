@@ -1,0 +1,148 @@
+"""Reading a compiled recording for the checks: data.hdf5, info.json, sync.json and
+manifest.json fully in memory, with every problem of RoNIN's contract noted, not raised."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from collector.errors import ValidationError
+from collector.models import MANIFEST_NAME, Manifest
+from collector.sync.models import SYNC_NAME, SegmentSpan, SyncDiagnostics
+
+DATA_H5 = "data.hdf5"
+INFO_JSON = "info.json"
+#: Datasets RoNIN's loader reads, with their column counts.
+REQUIRED_DATASETS = {
+    "synced/time": 0,
+    "synced/gyro_uncalib": 3,
+    "synced/gyro": 3,
+    "synced/acce": 3,
+    "synced/game_rv": 4,
+    "pose/tango_pos": 3,
+    "pose/tango_ori": 4,
+}
+OPTIONAL_DATASETS = {
+    "synced/grav": 3,
+    "synced/gravity": 3,
+    "synced/linacce": 3,
+    "synced/magnet": 3,
+    "synced/rv": 4,
+    "pose/ekf_ori": 4,
+}
+REQUIRED_INFO = (
+    "imu_init_gyro_bias",
+    "imu_acce_bias",
+    "imu_acce_scale",
+    "start_calibration",
+    "gyro_integration_error",
+    "grv_ori_error",
+    "ekf_ori_error",
+    "device",
+)
+
+
+@dataclass
+class Compiled:
+    path: Path
+    time_s: np.ndarray
+    arrays: dict[str, np.ndarray]
+    info: dict[str, Any]
+    sync: SyncDiagnostics | None
+    manifest: Manifest | None
+    problems: list[str]
+    notes: list[str]
+
+    def get(self, *names: str) -> np.ndarray | None:
+        for n in names:
+            if n in self.arrays:
+                return self.arrays[n]
+        return None
+
+
+def load_compiled(folder: Path) -> Compiled:
+    """Read a compiled recording fully into memory and note every contract problem."""
+    import h5py
+
+    folder = Path(folder)
+    problems: list[str] = []
+    notes: list[str] = []
+    arrays: dict[str, np.ndarray] = {}
+    try:
+        with h5py.File(folder / DATA_H5, "r") as f:
+            if "synced/time" not in f:
+                raise ValidationError(
+                    "data.hdf5 has no synced/time",
+                    path=folder / DATA_H5,
+                    expected="a RoNIN compiled recording (see docs/outputs.md)",
+                )
+            time_s = np.asarray(f["synced/time"][()], dtype=np.float64).ravel()
+            n = len(time_s)
+            for name, cols in {**REQUIRED_DATASETS, **OPTIONAL_DATASETS}.items():
+                if name == "synced/time":
+                    continue
+                if name not in f:
+                    if name in REQUIRED_DATASETS:
+                        problems.append(f"{name} missing")
+                    continue
+                a = np.asarray(f[name][()], dtype=np.float64)
+                if a.shape != (n, cols):
+                    problems.append(f"{name} has shape {a.shape}, expected ({n}, {cols})")
+                    continue
+                arrays[name] = a
+            if "synced/grav" not in f and "synced/gravity" not in f:
+                problems.append("synced/grav missing (write synced/grav and synced/gravity)")
+    except OSError as exc:
+        raise ValidationError(f"unreadable {DATA_H5}: {exc}", path=folder / DATA_H5) from None
+    if n < 2:
+        raise ValidationError("synced/time has fewer than 2 rows", path=folder / DATA_H5)
+    try:
+        info = json.loads((folder / INFO_JSON).read_text())
+    except (OSError, ValueError) as exc:
+        raise ValidationError(f"unreadable {INFO_JSON}: {exc}", path=folder / INFO_JSON) from None
+    if not isinstance(info, dict):
+        raise ValidationError(f"{INFO_JSON} is not a JSON object", path=folder / INFO_JSON)
+    problems += [f"info.json key {k} missing" for k in REQUIRED_INFO if k not in info]
+    sync = None
+    if (folder / SYNC_NAME).is_file():
+        try:
+            sync = SyncDiagnostics.model_validate_json((folder / SYNC_NAME).read_text())
+        except ValueError as exc:
+            notes.append(
+                f"sync.json unreadable, its checks are skipped: {str(exc).splitlines()[0]}"
+            )
+    else:
+        notes.append("no sync.json: synchronisation checks are skipped")
+    manifest = None
+    if (folder / MANIFEST_NAME).is_file():
+        try:
+            manifest = Manifest.load(folder)
+        except ValueError as exc:
+            notes.append(f"manifest.json unreadable: {str(exc).splitlines()[0]}")
+    else:
+        notes.append("no manifest.json: source stream timing is not checked")
+    return Compiled(folder, time_s, arrays, info, sync, manifest, problems, notes)
+
+
+def info_vec(info: dict[str, Any], key: str, n: int, default: float) -> np.ndarray:
+    """A vector of info.json, or ``default`` when it is missing or not ``n`` finite numbers."""
+    try:
+        v = np.asarray(info.get(key, [default] * n), dtype=np.float64).reshape(n)
+    except (TypeError, ValueError):
+        v = np.full(n, default)
+    return v if np.all(np.isfinite(v)) else np.full(n, default)
+
+
+def segment_of(comp: Compiled) -> SegmentSpan | None:
+    """The segment of sync.json this compiled recording holds."""
+    if comp.sync is None:
+        return None
+    for want in (comp.sync.segment, comp.path.name):
+        for seg in comp.sync.segments:
+            if seg.name == want:
+                return seg
+    return comp.sync.segments[0] if len(comp.sync.segments) == 1 else None

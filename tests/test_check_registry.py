@@ -1,0 +1,98 @@
+"""The check registry: a new check is one function and one registration, and the report, its
+page and its schema follow the registry."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import h5py
+import pytest
+
+from collector.errors import ValidationError
+from collector.pipeline import run_job
+from collector.schemas import packaged, render
+from collector.validate import CHECKS, Report
+from collector.validate import checks as ck
+from collector.validate.api import evaluate, unreadable_report
+from collector.validate.models import REPORT_HTML, REPORT_JSON
+
+SAMPLE = Path(__file__).resolve().parent.parent / "sample_data" / "walk_arcore"
+TOY = "toy_grid_rows"
+TOY_ELSEWHERE = "toy needs the grid of a compiled recording"
+
+
+def toy_grid_rows(s: ck.CompiledSubject) -> ck.Outcome:
+    """A toy check: how many rows the grid has."""
+    rows = len(s.t_s)
+    return ck.outcome(ck.make_check(TOY, "pass", f"{rows} grid rows", value=rows, unit="rows"))
+
+
+@pytest.fixture
+def toy_check() -> Iterator[ck.CheckSpec]:
+    spec = ck.declare(
+        TOY, "input", "Toy grid rows", compiled=toy_grid_rows, elsewhere=TOY_ELSEWHERE
+    )
+    try:
+        yield spec
+    finally:
+        ck.unregister(TOY)
+
+
+def test_a_new_check_is_one_function_and_one_registration(
+    toy_check: ck.CheckSpec, tmp_path: Path
+) -> None:
+    outputs = run_job(SAMPLE, tmp_path / "ds").outputs
+    folder = Path(outputs[0])
+    data = json.loads((folder / REPORT_JSON).read_text())
+    toy = [c for c in data["checks"] if c["id"] == TOY]
+    with h5py.File(folder / "data.hdf5", "r") as f:
+        rows = len(f["synced/time"])
+    assert len(toy) == 1 and toy[0]["value"] == rows and toy[0]["section"] == "input"
+    # reported in its section: after the input checks declared before it, before the streams
+    ids = [c["id"] for c in data["checks"]]
+    assert ids.index("grid_uniform") < ids.index(TOY) < ids.index("rate")
+    assert "Toy grid rows" in (folder / REPORT_HTML).read_text()
+    # the schema lists it while it is registered, and the report validates against the model
+    schema = json.loads(render(Report))
+    assert TOY in schema["$defs"]["Check"]["properties"]["id"]["enum"]
+    Report.model_validate(data)
+    # where it has no function it is a skip with its reason, after every check that ran
+    raw = evaluate(SAMPLE, "raw_dump")
+    (skipped,) = [c for c in raw.checks if c.id == TOY]
+    assert skipped.status == "skip" and skipped.message == TOY_ELSEWHERE
+    raw_ids = [c.id for c in raw.checks]
+    assert raw_ids.index(TOY) > raw_ids.index("world_gyro")  # world_gyro: the last that ran
+
+
+def test_an_id_is_registered_once(toy_check: ck.CheckSpec) -> None:
+    with pytest.raises(ValueError, match="already registered"):
+        ck.declare(TOY, "sync", "Again", compiled=toy_grid_rows)
+
+
+def test_every_registered_check_is_reported_and_in_the_shipped_schema(tmp_path: Path) -> None:
+    """Each input kind reports every check that applies to it or names a reason elsewhere; the
+    shipped schema lists every registered id."""
+    shipped = json.loads((packaged() / "report.schema.json").read_text())
+    assert list(shipped["$defs"]["Check"]["properties"]["id"]["enum"]) == list(CHECKS)
+    outputs = run_job(SAMPLE, tmp_path / "ds").outputs
+    compiled = Report.load(Path(outputs[0]) / REPORT_JSON)
+    raw = evaluate(SAMPLE, "raw_dump")
+    unreadable = unreadable_report(tmp_path, ValidationError("broken", path=tmp_path))
+    seen: set[str] = set()
+    for kind, checks in (
+        ("compiled", compiled.checks),
+        ("raw_dump", raw.checks),
+        ("dataset", unreadable.checks),
+    ):
+        ran = [cid for cid, spec in CHECKS.items() if kind in spec.applies_to]
+        elsewhere = [
+            cid
+            for cid, spec in CHECKS.items()
+            if kind not in spec.applies_to and spec.elsewhere and kind != "dataset"
+        ]
+        # first appearances: the checks that ran in registry order, then the skipped ones
+        assert list(dict.fromkeys(c.id for c in checks)) == ran + elsewhere, kind
+        seen |= {c.id for c in checks}
+    assert seen == set(CHECKS)

@@ -525,7 +525,10 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float,
     elif n < MIN_AGREE_FRACTION * used:
         why = f"chunk estimates disagree: only {n} of {used} within {AGREE_S * 1e3:g} ms"
     else:
-        bound = _model_error_bound(t[agree], d[agree], d0, slope_applied, span)
+        # the whole recording's estimate stands for the agreeing chunks' mean: the same data, on
+        # windows without the coning bias of the chunks' longer ones (so at least as precise)
+        centre = d0 if applied or not agree.all() else float(np.mean(d[agree]))
+        bound = _model_error_bound(t[agree], d[agree], centre, slope_applied, span)
         if not bound <= MAX_MODEL_ERROR_S:
             why = (
                 f"the clock model is not pinned along the whole walk: the truth may be "

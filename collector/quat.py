@@ -117,7 +117,8 @@ def unflip(q: np.ndarray) -> np.ndarray:
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rotation angle in degrees between orientations ``a`` and ``b`` (sign-insensitive)."""
-    distance = _npq().rotation_intrinsic_distance(_as_q(normalize(a)), _as_q(normalize(b)))
+    with np.errstate(invalid="ignore"):  # a NaN orientation has a NaN distance, silently
+        distance = _npq().rotation_intrinsic_distance(_as_q(normalize(a)), _as_q(normalize(b)))
     return np.degrees(distance)
 
 
@@ -157,7 +158,9 @@ def slerp(t_src: np.ndarray, q_src: np.ndarray, t_dst: np.ndarray) -> np.ndarray
     qb = q_src[i + 1]
     qb = np.where(np.einsum("ij,ij->i", qa, qb)[:, None] < 0, -qb, qb)  # along the shorter arc
     _npq()  # registers np.slerp_vectorized
-    return normalize(_as_f(np.slerp_vectorized(_as_q(qa), _as_q(qb), u)))  # type: ignore[attr-defined]
+    with np.errstate(invalid="ignore"):  # a NaN orientation slerps to NaN, silently
+        out = np.slerp_vectorized(_as_q(qa), _as_q(qb), u)  # type: ignore[attr-defined]
+    return normalize(_as_f(out))
 
 
 def angular_velocity_body(t_s: np.ndarray, q: np.ndarray) -> np.ndarray:

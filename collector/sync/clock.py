@@ -626,8 +626,8 @@ def _coarse_curve(
     hp = max(1, round(HIGHPASS_S / h))
     x, y = _highpass(gt, m_gt, hp), _highpass(gy, m_gy, hp)
     mx, my = m_gt.astype(np.float64), m_gy.astype(np.float64)
-    n = len(u)
-    nfft = sfft.next_fast_len(2 * n - 1, real=True)
+    # a linear (not circular) correlation for lags up to nlag needs only n + nlag points
+    nfft = sfft.next_fast_len(len(u) + nlag, real=True)
 
     def spec(v: np.ndarray) -> np.ndarray:
         return sfft.rfft(v, nfft)

@@ -160,6 +160,7 @@ def compile_recording(rec: Recording, recipe: Recipe) -> CompiledRecording:
         cs = recipe.checks
         cal = calibration.fit_acce_calibration(spans, cs.max_speed_mps, cs.jump_window_s)
         _record_acce(diag, cal)
+        del spans  # they hold the pieces' arrays, which _finish hands over column-major
     bias, bias_source = _gyro_bias(rec, used, gt, recipe, diag, notices)
     _derive_gravity(pieces, used, notices)
 
@@ -603,6 +604,15 @@ def _finish(
             grv_err = round(calibration.grv_ori_error(orientation, imu["game_rv"], calib), 4)
         gyro_cal = imu["gyro_uncalib"] - seg_bias
         gyro_err = round(calibration.gyro_integration_error(t, gyro_cal, orientation, calib), 4)
+
+    # Column-major from here on: every column is contiguous, so the column writers (Parquet, CSV)
+    # take them without copies. The piece lets go of each array as it is converted.
+    p.values.clear()
+    p.pos = p.q_out = None
+    for key in imu:
+        imu[key] = np.asfortranarray(imu[key])
+    if orientation is not None and position is not None:
+        orientation, position = np.asfortranarray(orientation), np.asfortranarray(position)
 
     seg_diag = diag.model_copy(deep=True)
     seg_diag.segment = name

@@ -17,6 +17,8 @@ and replaced with it.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import json
 import re
 import shutil
@@ -313,12 +315,13 @@ def _compile_and_write(
     rec = load()
     if inspect is not None:
         inspect(rec)
-    pa.default_memory_pool().release_unused()  # the parser's buffers, before the next peak
+    _release_freed_memory()  # the parser's buffers, before the next peak
     manifest = rec.manifest
     recipe = options.effective_recipe(manifest.layout)
     _check_grid(manifest, recipe, overridden="hz" in options.overrides())
     compiled = compile_recording(rec, recipe)
     del rec  # the raw streams are no longer needed: lower the writers' peak memory
+    _release_freed_memory()
     formats = tuple(w.name for w in writers)
     hook = None
     if while_writing is not None:
@@ -352,6 +355,27 @@ def _compile_and_write(
         warnings=tuple(manifest.warnings) + tuple(compiled.notices),
         recipe=recipe,
     )
+
+
+def _glibc() -> ctypes.CDLL | None:
+    """The C library when it is glibc (its ``malloc_trim``), else ``None``."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+    except OSError:
+        return None
+    return libc if hasattr(libc, "malloc_trim") else None
+
+
+_LIBC = _glibc()
+
+
+def _release_freed_memory() -> None:
+    """Return freed memory to the system: pyarrow's pool, and glibc's heap, which otherwise
+    keeps the freed numpy arrays below its mmap threshold (about 80 MB after parsing a
+    60-minute dump) in the process until the writers' peak."""
+    pa.default_memory_pool().release_unused()
+    if _LIBC is not None:
+        _LIBC.malloc_trim(0)
 
 
 def _check_grid(manifest: Manifest, recipe: Recipe, *, overridden: bool) -> None:

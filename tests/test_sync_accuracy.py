@@ -303,3 +303,24 @@ def test_real_sensor_pose_rates_match_the_gyro_once_aligned(
     sync = SyncDiagnostics.load(Path(real_outputs[REAL_NS].outputs[0]))
     assert sync.rate_fit_rms_rad_s is not None and sync.rate_fit_rms_rad_s < REAL_RATE_FIT_RMS
     assert abs(sync.time_offset_s) < 0.005  # both on the boot clock, stamped by one phone
+
+
+def test_acce_fit_rows_do_not_depend_on_rotation_chunks(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The rotation matrices are built a few thousand blocks at a time: any chunking gives the
+    rows of building them all at once, bit for bit."""
+    from collector.sync import calibration
+
+    rng = np.random.default_rng(3)
+    n, hz = 30_001, 200.0
+    t = np.arange(n) / hz
+    q = quat.normalize(rng.normal(size=(n, 4)))
+    acce = rng.normal(size=(n, 3)) + np.array([0.0, 0.0, 9.81])
+    pos = np.column_stack([np.sin(0.3 * t), np.cos(0.2 * t), 0.01 * t])
+    span = calibration.AcceSpan(hz, acce, q, pos)
+    monkeypatch.setattr(calibration, "ROTATION_CHUNK_BLOCKS", 10**9)
+    whole = calibration._span_rows(span, 3.0, 0.5)
+    monkeypatch.setattr(calibration, "ROTATION_CHUNK_BLOCKS", 7)
+    chunked = calibration._span_rows(span, 3.0, 0.5)
+    assert whole is not None and chunked is not None and len(whole[0]) > 2000
+    for a, b in zip(whole, chunked, strict=True):
+        np.testing.assert_array_equal(a, b)

@@ -141,6 +141,8 @@ ACCE_LOWPASS_S = 0.25
 #: The least squares uses one filtered sample every this many seconds, the mean of the block
 #: (the filtered signals are smooth, and it bounds the work on hour-long recordings).
 ACCE_FIT_STEP_S = 0.05
+#: Blocks of ACCE_FIT_STEP_S whose rotation matrices are built at a time (a few MB).
+ROTATION_CHUNK_BLOCKS = 4096
 #: Samples within this of a ground-truth jump (faster than the recipe's max_speed_mps) are left
 #: out, like everything within the filter's reach of a segment end.
 ACCE_JUMP_MARGIN_S = 2.0
@@ -232,14 +234,21 @@ def _span_rows(
         return None
 
     def blocks(x: np.ndarray) -> np.ndarray:
-        return x[: m * stride].reshape(m, stride, -1).mean(axis=1)
+        return x[: m * stride].reshape(-1, stride, x.shape[-1]).mean(axis=1)
 
-    def lowpass(x: np.ndarray) -> np.ndarray:
-        return gaussian_filter1d(blocks(x), sigma, axis=0, mode="nearest")[keep]
+    def lowpass(b: np.ndarray) -> np.ndarray:
+        return gaussian_filter1d(b, sigma, axis=0, mode="nearest")[keep].reshape(-1, 3, 3)
 
-    r = quat.to_matrix(span.q_world_imu)  # (N, 3, 3): device vectors into the world
-    r_m = lowpass((r * span.acce[:, None, :]).reshape(n, 9)).reshape(-1, 3, 3)
-    r_f = lowpass(r.reshape(n, 9)).reshape(-1, 3, 3)
+    # Block means of R diag(acce) and R (R: device vectors into the world), a few thousand
+    # blocks at a time: the (N, 3, 3) matrices of a long walk never exist at once.
+    r_acce, r_blocks = np.empty((m, 9)), np.empty((m, 9))
+    chunk = ROTATION_CHUNK_BLOCKS
+    for b0 in range(0, m, chunk):
+        rows = slice(b0 * stride, min(m, b0 + chunk) * stride)
+        r = quat.to_matrix(span.q_world_imu[rows])
+        r_acce[b0 : b0 + chunk] = blocks((r * span.acce[rows, None, :]).reshape(-1, 9))
+        r_blocks[b0 : b0 + chunk] = blocks(r.reshape(-1, 9))
+    r_m, r_f = lowpass(r_acce), lowpass(r_blocks)
     pos = blocks(span.pos - span.pos.mean(axis=0))
     acc = convolve1d(pos, _second_derivative_kernel(sigma, reach), axis=0, mode="nearest")
     return r_m, r_f, acc[keep] * hz**2 + STANDARD_GRAVITY * Z_UP

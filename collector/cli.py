@@ -435,6 +435,52 @@ def run(
 
 
 @app.command()
+def convert(
+    src: Annotated[
+        Path,
+        typer.Argument(
+            metavar="SRC",
+            help="A compiled RoNIN-layout folder (data.hdf5 + info.json) or a dataset folder of "
+            "them: collector's own or RoNIN's.",
+        ),
+    ],
+    out: Annotated[
+        Path,
+        typer.Option(
+            "-o",
+            "--out",
+            metavar="DATASET",
+            help="Dataset folder to write: DATASET/<folder>/ per source folder, convert.json.",
+        ),
+    ],
+    formats: Annotated[
+        str,
+        typer.Option(
+            "--formats",
+            metavar="LIST",
+            help="Output formats, comma-separated, any registered writer ('collector formats' "
+            "lists them).",
+        ),
+    ],
+    force: Annotated[
+        bool,
+        typer.Option("--force", help="Replace an earlier output of 'collector convert'."),
+    ] = False,
+) -> None:
+    """Write other formats from an already compiled RoNIN-layout dataset (no raw dumps needed).
+
+    The arrays are taken as they are (no sync or calibration redone); every info.json key or
+    file the source lacks is listed in DATASET/convert.json with what it means for the output.
+
+    Example: collector convert dataset/ -o dataset_tlio --formats tlio,parquet
+    """
+    from collector.convert import convert as run_convert
+
+    result = _guard(lambda: run_convert(src, out, formats.split(","), force=force))
+    typer.echo(result.summary())
+
+
+@app.command()
 def validate(
     path: Annotated[
         Path,

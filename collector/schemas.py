@@ -25,6 +25,7 @@ SCHEMAS_PACKAGE = "collector.schemas_data"
 def registry() -> dict[str, type[BaseModel]]:
     """Schema file name -> model. Each file format we write has one entry."""
     from collector.build_models import BuildStamp, DatasetIndex
+    from collector.convert import ConvertIndex
     from collector.models import Manifest
     from collector.sync.models import SyncDiagnostics
     from collector.validate.models import DatasetReport, Report
@@ -40,6 +41,7 @@ def registry() -> dict[str, type[BaseModel]]:
         "dataset_report.schema.json": DatasetReport,
         "dataset.schema.json": DatasetIndex,
         "build_stamp.schema.json": BuildStamp,
+        "convert.schema.json": ConvertIndex,
     }
 
 

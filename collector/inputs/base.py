@@ -10,6 +10,11 @@ recorder with one line of its ``pyproject.toml``::
     [project.entry-points."collector.inputs"]
     arkit = "my_package.arkit:ArkitBackend"
 
+Compiled inputs (``collector convert``: a folder already on its grid, RoNIN's ``data.hdf5`` +
+``info.json``) are a second registry of the same shape, :data:`COMPILED_BUILTIN` plus the group
+:data:`COMPILED_ENTRY_POINT_GROUP`, whose backends :meth:`CompiledInput.read` a
+:class:`~collector.inputs.ronin_dataset.ReadBack` instead of opening a raw recording.
+
 Detection (``--layout auto``) asks every backend how well it recognises the path
 (:meth:`InputBackend.can_open`, 0 = not at all) and takes the highest score; equal scores go to
 the earlier one (built-ins first).
@@ -26,6 +31,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol, cast
 from collector.errors import IngestError, UsageError
 
 if TYPE_CHECKING:
+    from collector.inputs.ronin_dataset import ReadBack
     from collector.recipe import Recipe
     from collector.recording import Recording
 
@@ -35,6 +41,10 @@ BUILTIN: dict[str, str] = {
     "arcore-android": "collector.inputs.android:ArcoreAndroid",
     "tango": "collector.inputs.android:Tango",
     "ronin-android": "collector.inputs.android:RoninAndroid",
+}
+COMPILED_ENTRY_POINT_GROUP = "collector.compiled_inputs"
+COMPILED_BUILTIN: dict[str, str] = {
+    "ronin-dataset": "collector.inputs.ronin_dataset:RoninDataset",
 }
 
 
@@ -66,10 +76,32 @@ class InputBackend(Protocol):
         ...
 
 
-def _specs() -> dict[str, str]:
-    specs = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
-    specs.update(BUILTIN)  # a plugin does not replace a built-in layout
-    return {name: specs[name] for name in sorted(specs, key=lambda n: n not in BUILTIN)}
+class CompiledInput(Protocol):
+    """Reads one compiled folder (already on its grid) for ``collector convert``."""
+
+    name: ClassVar[str]
+    description: ClassVar[str]
+
+    def can_open(self, path: Path) -> float: ...
+
+    def inputs(self, path: Path) -> list[Path]: ...
+
+    def read(self, path: Path) -> ReadBack:
+        """The compiled segment, and every key or file the folder lacked with its meaning."""
+        ...
+
+
+def _specs(group: str = ENTRY_POINT_GROUP, builtin: dict[str, str] = BUILTIN) -> dict[str, str]:
+    specs = {ep.name: ep.value for ep in entry_points(group=group)}
+    specs.update(builtin)  # a plugin does not replace a built-in layout
+    return {name: specs[name] for name in sorted(specs, key=lambda n: n not in builtin)}
+
+
+def compiled_inputs() -> dict[str, CompiledInput]:
+    """Name -> compiled-input backend (``collector convert``), built-ins first."""
+    specs = _specs(COMPILED_ENTRY_POINT_GROUP, COMPILED_BUILTIN)
+    members = ("can_open", "inputs", "read")
+    return {n: cast(CompiledInput, _load(n, s, members)) for n, s in specs.items()}
 
 
 def names() -> list[str]:
@@ -106,9 +138,10 @@ def recording_name(path: Path) -> str:
     return resolved.stem if resolved.is_file() else resolved.name
 
 
-def recognise(path: Path, backends: Iterable[InputBackend] | None = None) -> InputBackend | None:
-    """The backend that recognises ``path`` best, or ``None``."""
-    best: tuple[float, InputBackend | None] = (0.0, None)
+def recognise(path: Path, backends: Iterable[Any] | None = None) -> Any:
+    """The backend (of ``backends``, default the raw ones) that recognises ``path`` best, or
+    ``None``."""
+    best: tuple[float, Any] = (0.0, None)
     for backend in registered().values() if backends is None else backends:
         try:
             score = float(backend.can_open(path))
@@ -150,15 +183,16 @@ def looks_like_dump(path: Path, backends: Iterable[InputBackend] | None = None) 
     return recognise(path, backends) is not None
 
 
-def _load(name: str, spec: str) -> InputBackend:
+def _load(
+    name: str, spec: str, members: tuple[str, ...] = ("can_open", "inputs", "open", "recipe")
+) -> InputBackend:
     module, _, attr = spec.partition(":")
     cls: object = getattr(import_module(module), attr, None)
-    members = ("can_open", "inputs", "open", "recipe")
     is_backend = isinstance(cls, type) and all(callable(getattr(cls, m, None)) for m in members)
     if not isinstance(cls, type) or not is_backend or getattr(cls, "name", None) != name:
         raise UsageError(
             f"input layout {name!r} ({spec}) is not an input backend",
-            expected="a class with name, description, can_open, inputs, open and recipe",
+            expected="a class with name, description and " + ", ".join(members),
             hint=f"fix or uninstall the package that declares it in {ENTRY_POINT_GROUP}",
         )
     return cast(InputBackend, cls())

@@ -72,15 +72,11 @@ def world_velocity(t_ns: np.ndarray, position: np.ndarray, pose_hz: float) -> np
 
 
 def pose_rate_hz(segment: CompiledSegment) -> float:
-    """The rate of the ground-truth stream the positions were interpolated from."""
-    source = segment.meta.ground_truth_source
-    stream = segment.manifest.streams.get(source or "")
-    if stream is None:
-        raise UsageError(
-            f"{segment.name}: ground-truth stream {source!r} missing from the manifest",
-            hint="recompile the recording",
-        )
-    return stream.rate_hz
+    """The rate of the ground-truth stream the positions were interpolated from; without the
+    source manifest (a RoNIN dataset's own files, ``collector convert``) the grid rate, which
+    ``collector convert`` states in the output's provenance."""
+    stream = segment.manifest.streams.get(segment.meta.ground_truth_source or "")
+    return segment.meta.grid_hz if stream is None else stream.rate_hz
 
 
 class TlioWriter:

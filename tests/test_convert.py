@@ -1,0 +1,238 @@
+"""``collector convert``: a compiled RoNIN-layout dataset to other formats, without the raw dumps.
+
+Judged against ``collector build`` writing the same formats from the raw dumps: the arrays of
+``tlio`` and ``parquet`` are the same floats (exact equality: convert copies the compiled arrays
+and redoes no arithmetic the writers do not do themselves). A RoNIN-style folder (our output
+with the keys and files RoNIN's own writer does not produce deleted) converts with every absence
+stated, and RoNIN's ``start_calibration`` is applied to its orientations.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from collector import quat
+from collector.build import build_dataset
+from collector.cli import app
+from collector.convert import ConvertIndex
+from collector.options import JobOptions
+from collector.simulate import simulate
+from collector.writers.tlio import NPY_NAME
+from tests.conftest import assert_one_line_error, tree_digest
+
+runner = CliRunner()
+#: The keys of RoNIN's own info.json (FORMATS.md section 3) that a RoNIN-style folder keeps.
+RONIN_OWN_KEYS = (
+    "imu_init_gyro_bias",
+    "start_calibration",
+    "gyro_integration_error",
+    "grv_ori_error",
+    "ekf_ori_error",
+    "device",
+    "start_frame",
+    "length",
+    "date",
+    "type",
+)
+KNOWN_OFFSET_MS = 25.0
+#: Orientation tolerance after applying a start_calibration and undoing it (float rounding).
+QUAT_TOLERANCE = 1e-12
+
+
+def cli(*args: object):  # type: ignore[no-untyped-def]
+    return runner.invoke(app, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """One raw root built twice by `collector build`: RoNIN's format only, and tlio + parquet
+    (the clock offset given, as --time-offset: one-minute walks, and the clock model is not
+    what this tests)."""
+    root = tmp_path_factory.mktemp("convert")
+    raw = root / "raw"
+    simulate(raw / "walk_a", minutes=1.0, seed=21, pose_hz=30, time_offset_ms=KNOWN_OFFSET_MS)
+    simulate(raw / "walk_b", minutes=1.0, seed=22, pose_hz=60, time_offset_ms=KNOWN_OFFSET_MS)
+    out = {}
+    for key, formats in (("ronin", "ronin"), ("direct", "tlio,parquet")):
+        options = JobOptions(formats=formats, validation=False, time_offset_s=KNOWN_OFFSET_MS / 1e3)
+        result = build_dataset(raw, root / key, options, workers=1)
+        assert result.exit_code == 0, [e.reason for e in result.entries]
+        out[key] = root / key
+    return out
+
+
+def folders(dataset: Path) -> list[str]:
+    return sorted(p.name for p in dataset.iterdir() if (p / "info.json").is_file())
+
+
+def test_convert_of_a_build_gives_the_arrays_of_building_those_formats_directly(
+    built: dict[str, Path], tmp_path: Path
+) -> None:
+    before = tree_digest(built["ronin"])
+    converted = tmp_path / "converted"
+    result = cli("convert", built["ronin"], "-o", converted, "--formats", "tlio,parquet")
+    assert result.exit_code == 0, result.output
+    assert tree_digest(built["ronin"]) == before  # the input is never modified
+    names = folders(built["direct"])
+    assert folders(converted) == names and len(names) == 2
+    for name in names:
+        direct, conv = built["direct"] / name, converted / name
+        np.testing.assert_array_equal(np.load(conv / NPY_NAME), np.load(direct / NPY_NAME))
+        for meta in ("imu0_resampled_description.json", "calibration.json"):
+            assert json.loads((conv / meta).read_text()) == json.loads((direct / meta).read_text())
+        a, b = pq.read_table(conv / "data.parquet"), pq.read_table(direct / "data.parquet")
+        assert a.column_names == b.column_names
+        for col in a.column_names:
+            np.testing.assert_array_equal(a[col].to_numpy(), b[col].to_numpy(), err_msg=col)
+        assert (conv / "sync.json").read_bytes() == (direct / "sync.json").read_bytes()
+    for split in ("train", "val", "test"):  # the split lists, in RoNIN's and TLIO's names
+        ronin_list = (built["direct"] / f"list_{split}.txt").read_text()
+        assert (converted / f"list_{split}.txt").read_text() == ronin_list
+        assert (converted / f"{split}_list.txt").read_text() == (
+            built["direct"] / f"{split}_list.txt"
+        ).read_text()
+    index = ConvertIndex.load(converted)
+    assert index.formats == ["tlio", "parquet"]
+    assert all(f.written_by == "collector" and not f.absent for f in index.folders)
+
+
+def _ronin_style(source: Path, folder: Path, drop_more: tuple[str, ...] = ()) -> dict:
+    """Our compiled folder as RoNIN's own writer leaves it: data.hdf5 and an info.json with
+    RoNIN's keys only (minus ``drop_more``); no sync.json, no manifest.json."""
+    folder.mkdir(parents=True)
+    shutil.copy(source / "data.hdf5", folder / "data.hdf5")
+    info = json.loads((source / "info.json").read_text())
+    kept = {k: info[k] for k in RONIN_OWN_KEYS if k in info and k not in drop_more}
+    (folder / "info.json").write_text(json.dumps(kept))
+    return info
+
+
+def test_a_ronin_style_folder_lacking_keys_converts_and_says_what_is_missing(
+    built: dict[str, Path], tmp_path: Path
+) -> None:
+    name = folders(built["ronin"])[0]
+    src = tmp_path / "theirs" / name
+    ours = _ronin_style(built["ronin"] / name, src, drop_more=("device",))
+    result = cli("convert", src.parent, "-o", tmp_path / "out", "--formats", "tlio,parquet")
+    assert result.exit_code == 0, result.output
+    assert f"note: {name}: without" in result.stdout
+    [entry] = ConvertIndex.load(tmp_path / "out").folders
+    assert entry.written_by == "other"
+    expected_absent = {
+        "imu_acce_bias": "no accelerometer bias removed",
+        "imu_acce_scale": "no accelerometer scale applied",
+        "imu_time_offset": "no clock model",
+        "imu_reference_time": "not on the device clock",
+        "device": "device unknown",
+        "grid_hz": "measured from synced/time",
+        "sync.json": "no sync diagnostics",
+        "manifest.json": "TLIO's velocity window assumes poses at the grid rate",
+    }
+    assert set(entry.absent) == set(expected_absent)
+    for key, meaning in expected_absent.items():
+        assert meaning in entry.absent[key], key
+    out = tmp_path / "out" / name
+    assert not (out / "sync.json").exists() and not (out / "manifest.json").exists()
+    info = json.loads((out / "info.json").read_text())  # the absences, not invented values
+    assert info["imu_acce_bias"] == [0.0, 0.0, 0.0] and info["imu_acce_bias_stderr"] is None
+    assert info["imu_time_offset_method"] == "none" and info["device"] == "unknown"
+    assert any("without imu_acce_bias" in n for n in info["notices"])
+    assert info["imu_init_gyro_bias"] == ours["imu_init_gyro_bias"]  # what was given is kept
+
+    rows = np.load(out / NPY_NAME)
+    with h5py.File(src / "data.hdf5") as f:
+        acce, ori = np.asarray(f["synced/acce"]), np.asarray(f["pose/tango_ori"])
+        pos, time_s = np.asarray(f["pose/tango_pos"]), np.asarray(f["synced/time"])
+    np.testing.assert_array_equal(rows[:, 4:7], quat.rotate(ori, acce))  # raw: no calibration
+    np.testing.assert_array_equal(rows[:, 11:14], pos)
+    np.testing.assert_allclose(rows[:, 0], time_s * 1e6, rtol=0, atol=1e-3)  # from 0, in us
+    direct = np.load(built["direct"] / name / NPY_NAME)
+    np.testing.assert_array_equal(rows[:, 1:4], direct[:, 1:4])  # the given gyro bias applied
+    assert not np.array_equal(rows[:, 14:], direct[:, 14:])  # another velocity window, stated
+
+
+def test_ronins_start_calibration_is_applied_to_its_orientations(
+    built: dict[str, Path], tmp_path: Path
+) -> None:
+    """RoNIN's tango_ori may be another frame's: tango_ori * start_calibration is the IMU's."""
+    name = folders(built["ronin"])[0]
+    src = tmp_path / "theirs" / name
+    _ronin_style(built["ronin"] / name, src)
+    q_cal = quat.from_axis_angle([0.3, -0.2, 0.9], 0.7)
+    info = json.loads((src / "info.json").read_text())
+    info["start_calibration"] = [float(x) for x in q_cal]
+    (src / "info.json").write_text(json.dumps(info))
+    with h5py.File(src / "data.hdf5", "r+") as f:
+        imu_ori = np.asarray(f["pose/tango_ori"])
+        f["pose/tango_ori"][...] = quat.multiply(imu_ori, quat.conjugate(q_cal))
+    result = cli("convert", src, "-o", tmp_path / "out", "--formats", "tlio")
+    assert result.exit_code == 0, result.output
+    q = np.load(tmp_path / "out" / name / NPY_NAME)[:, 7:11]  # x y z w
+    back = np.column_stack([q[:, 3], q[:, :3]])
+    same_sign = np.sign(np.sum(back * imu_ori, axis=1))[:, None]
+    np.testing.assert_allclose(back * same_sign, imu_ori, atol=QUAT_TOLERANCE)
+    info = json.loads((tmp_path / "out" / name / "info.json").read_text())
+    assert info["start_calibration"] == [1.0, 0.0, 0.0, 0.0]  # applied, so identity now
+
+
+def test_bad_input_is_one_line_and_exit_2(built: dict[str, Path], tmp_path: Path) -> None:
+    ds = built["ronin"]
+    one = ds / folders(ds)[0]
+    raw = tmp_path / "raw_dump"
+    raw.mkdir()
+    for f in ("acce.txt", "gyro.txt"):
+        (raw / f).write_text("# Created at 0\n")
+    out = tmp_path / "out"
+    assert_one_line_error(
+        cli("convert", raw, "-o", out, "--formats", "tlio"), "not a RoNIN dataset"
+    )
+    assert_one_line_error(
+        cli("convert", tmp_path / "nope", "-o", out, "--formats", "tlio"), "no such"
+    )
+    assert_one_line_error(
+        cli("convert", ds, "-o", out, "--formats", "tlio,matlab"), "unknown format 'matlab'"
+    )
+    for source, bad in ((ds, ds), (ds, one), (ds, ds.parent), (one, one / "x")):
+        assert_one_line_error(  # equal to, inside, holding the input
+            cli("convert", source, "-o", bad, "--formats", "tum"),
+            "would overwrite or write into the input",
+        )
+    assert not out.exists()
+    assert cli("convert", one, "-o", out, "--formats", "tum").exit_code == 0
+    assert_one_line_error(cli("convert", one, "-o", out, "--formats", "tum"), "already exists")
+    assert cli("convert", one, "-o", out, "--formats", "tum", "--force").exit_code == 0
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "mine.txt").write_text("keep\n")
+    assert_one_line_error(
+        cli("convert", one, "-o", foreign, "--formats", "tum", "--force"), "not written by"
+    )
+    assert (foreign / "mine.txt").read_text() == "keep\n"
+
+
+def test_convert_of_a_real_recording_gives_the_arrays_of_running_those_formats(
+    tmp_path: Path,
+) -> None:
+    from collector.pipeline import run_pipeline
+    from tests.conftest import REAL_NS, real_recording
+
+    dump = real_recording(REAL_NS)
+    compiled = run_pipeline(dump, tmp_path / "ronin", JobOptions(formats="ronin"))
+    direct = run_pipeline(dump, tmp_path / "direct", JobOptions(formats="tlio,parquet"))
+    result = cli(
+        "convert", tmp_path / "ronin", "-o", tmp_path / "conv", "--formats", "tlio,parquet"
+    )
+    assert result.exit_code == 0, result.output
+    assert compiled.names == direct.names
+    for name in direct.names:
+        a, b = tmp_path / "conv" / name, tmp_path / "direct" / name
+        np.testing.assert_array_equal(np.load(a / NPY_NAME), np.load(b / NPY_NAME))
+        assert pq.read_table(a / "data.parquet").equals(pq.read_table(b / "data.parquet"))

@@ -24,9 +24,10 @@ from collector.build import build_dataset
 from collector.cli import app
 from collector.convert import ConvertIndex
 from collector.options import JobOptions
+from collector.pipeline import run_pipeline
 from collector.simulate import simulate
 from collector.writers.tlio import NPY_NAME
-from tests.conftest import assert_one_line_error, tree_digest
+from tests.conftest import REAL_NS, assert_one_line_error, real_recording, tree_digest
 
 runner = CliRunner()
 #: The keys of RoNIN's own info.json (FORMATS.md section 3) that a RoNIN-style folder keeps.
@@ -221,9 +222,6 @@ def test_bad_input_is_one_line_and_exit_2(built: dict[str, Path], tmp_path: Path
 def test_convert_of_a_real_recording_gives_the_arrays_of_running_those_formats(
     tmp_path: Path,
 ) -> None:
-    from collector.pipeline import run_pipeline
-    from tests.conftest import REAL_NS, real_recording
-
     dump = real_recording(REAL_NS)
     compiled = run_pipeline(dump, tmp_path / "ronin", JobOptions(formats="ronin"))
     direct = run_pipeline(dump, tmp_path / "direct", JobOptions(formats="tlio,parquet"))

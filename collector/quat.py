@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 from types import ModuleType
+from typing import Literal
 
 import numpy as np
 
@@ -163,6 +164,15 @@ def slerp(t_src: np.ndarray, q_src: np.ndarray, t_dst: np.ndarray) -> np.ndarray
     return normalize(_as_f(out))
 
 
+def mean_angular_velocity(
+    q_a: np.ndarray, q_b: np.ndarray, dt_s: np.ndarray, frame: Literal["body", "world"]
+) -> np.ndarray:
+    """The constant angular velocity (rad/s) that turns ``q_a`` into ``q_b`` in ``dt_s`` seconds:
+    from ``conj(q_a) * q_b`` in the body frame, ``q_b * conj(q_a)`` in the world frame."""
+    rel = multiply(conjugate(q_a), q_b) if frame == "body" else multiply(q_b, conjugate(q_a))
+    return to_rotvec(rel) / np.asarray(dt_s, dtype=np.float64)[:, None]
+
+
 def angular_velocity_body(t_s: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Body-frame angular velocity (rad/s) at the midpoints of consecutive orientations.
 
@@ -170,14 +180,10 @@ def angular_velocity_body(t_s: np.ndarray, q: np.ndarray) -> np.ndarray:
     time step: returns ``(len(q) - 1, 3)`` values valid at ``(t_s[:-1] + t_s[1:]) / 2``.
     """
     q = unflip(normalize(q))
-    rel = multiply(conjugate(q[:-1]), q[1:])
-    dt = np.diff(np.asarray(t_s, dtype=np.float64))
-    return to_rotvec(rel) / dt[:, None]
+    return mean_angular_velocity(q[:-1], q[1:], np.diff(np.asarray(t_s, np.float64)), "body")
 
 
 def angular_velocity_world(t_s: np.ndarray, q: np.ndarray) -> np.ndarray:
     """World-frame angular velocity (rad/s) at midpoints; see :func:`angular_velocity_body`."""
     q = unflip(normalize(q))
-    rel = multiply(q[1:], conjugate(q[:-1]))
-    dt = np.diff(np.asarray(t_s, dtype=np.float64))
-    return to_rotvec(rel) / dt[:, None]
+    return mean_angular_velocity(q[:-1], q[1:], np.diff(np.asarray(t_s, np.float64)), "world")

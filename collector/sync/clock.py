@@ -203,8 +203,8 @@ def pose_rate_windows(t_ns: np.ndarray, q: np.ndarray, window_s: float = WINDOW_
     a, b = t_ns[:-k], t_ns[k:]
     ok = (b - a) <= WINDOW_GAP_FACTOR * k * dt_med
     q = quat.unflip(quat.normalize(q))
-    rel = quat.multiply(quat.conjugate(q[:-k][ok]), q[k:][ok])
-    w = quat.to_rotvec(rel) / ((b[ok] - a[ok]).astype(np.float64) / NS_PER_S)[:, None]
+    dt_s = (b[ok] - a[ok]).astype(np.float64) / NS_PER_S
+    w = quat.mean_angular_velocity(q[:-k][ok], q[k:][ok], dt_s, "body")
     return RateWindows(a[ok], b[ok], w)
 
 

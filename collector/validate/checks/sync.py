@@ -255,8 +255,7 @@ def world_gyro_check(
     if len(idx) < 3:
         return outcome(skip("world_gyro", "recording too short"))
     q = quat.unflip(quat.normalize(q_gt))
-    rel = quat.multiply(q[idx + k], quat.conjugate(q[idx]))
-    omega_gt = quat.to_rotvec(rel) / (t_s[idx + k] - t_s[idx])[:, None]
+    omega_gt = quat.mean_angular_velocity(q[idx], q[idx + k], t_s[idx + k] - t_s[idx], "world")
     cs_g = np.vstack([np.zeros((1, 3)), np.cumsum(np.nan_to_num(gyro_world), axis=0)])
     omega_imu = (cs_g[idx + k] - cs_g[idx]) / k
     diff = np.linalg.norm(omega_imu - omega_gt, axis=1)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+import threading
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -28,6 +30,8 @@ from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
 from collector.options import JobOptions
 from collector.progress import Progress
+
+PAGE_MODULE = "collector.validate.dataset_page"
 
 
 @dataclass
@@ -117,7 +121,7 @@ def build_dataset(
                 hint="choose an -o outside every dump; inputs are never written to",
             )
     if not is_complete(dataset_dir):  # likely work: the server imports while we hash the inputs
-        start_worker_server(options.validation)
+        start_worker_server(options)
     recipes = {name: options.effective_recipe(name) for name in layout_names()}
     sources, notes = gather_sources(
         raw_root, dataset_dir, None if list_file is None else Path(list_file)
@@ -153,6 +157,11 @@ def build_dataset(
             write_index(dataset_dir, index)
             return index
 
+        # The dataset page's modules (~1.5 s of imports) load on a free core while the last
+        # recordings build, not after them.
+        page_imports = threading.Thread(
+            target=importlib.import_module, args=(PAGE_MODULE,), daemon=True
+        )
         progress.begin(len(plan.entries), len(plan.tasks))
         for entry in plan.entries.values():
             if entry.status != "pending":
@@ -161,13 +170,15 @@ def build_dataset(
         try:
             run_tasks(
                 plan.tasks, plan.entries, dataset_dir, n_workers, lock, progress,
-                lambda: save(False),
+                lambda: save(False), page_imports.start,
             )  # fmt: skip
         except KeyboardInterrupt:
             save(False)
             progress.end()
             raise
         index = save(True)
+        if page_imports.is_alive():
+            page_imports.join()
         _write_page(dataset_dir, index, progress)
         progress.end()
     finally:
@@ -177,7 +188,7 @@ def build_dataset(
 
 def _write_page(dataset_dir: Path, index: DatasetIndex, progress: Progress) -> None:
     """``index.html`` from dataset.json and the folders' reports (no check is re-run)."""
-    from collector.validate.dataset_page import write_dataset_page
+    write_dataset_page = importlib.import_module(PAGE_MODULE).write_dataset_page
 
     try:
         write_dataset_page(

@@ -25,12 +25,27 @@ from collector.build.lock import DatasetLock
 from collector.build.resume import remove_leftovers
 from collector.build.worker import Outcome, Task, build_recording, failed, init_worker
 from collector.build_models import RecordingEntry
+from collector.options import JobOptions
 from collector.progress import REDRAW_S, Progress
 
-#: Modules the forkserver imports once, so that each worker starts without paying for them
-#: (about 1.5 s per worker otherwise); a name that fails to import is skipped.
-WORKER_PRELOAD = ["collector.build.worker", "collector.pipeline", "h5py"]
-VALIDATE_PRELOAD = ["collector.validate.api", "collector.validate.report"]
+#: Modules the forkserver imports once, so that no worker pays for them (the library imports
+#: them lazily, on first use); a name that fails to import is skipped. Then the writers of the
+#: build's formats, and with validation the checks, the figures and the dataset page.
+WORKER_PRELOAD = [
+    "collector.build.worker",
+    "collector.pipeline",
+    "collector.ingest",
+    "collector.inputs.android",
+    "quaternion",
+    "pandas",  # pyarrow's to_numpy imports it, in every parse
+]
+VALIDATE_PRELOAD = [
+    "collector.validate.api",
+    "collector.validate.report",
+    "collector.validate.plots",
+]
+#: What a format's writer imports only when it writes.
+FORMAT_PRELOAD = {"ronin": ["h5py"], "tlio": ["scipy.signal"]}
 #: Seconds given to running workers to finish after Ctrl-C before they are interrupted too.
 INTERRUPT_GRACE_S = 2.0
 
@@ -50,12 +65,16 @@ def run_tasks(
     lock: DatasetLock,
     progress: Progress,
     checkpoint: Callable[[], object],
+    drained: Callable[[], object] = lambda: None,
 ) -> None:
     """Run the tasks in a process pool, at most ``n_workers`` in flight, biggest first.
 
     Each outcome goes into ``entries`` (by source path), then ``checkpoint`` runs.
+    ``drained`` runs once the last task is handed to a worker and a core is free (fewer
+    recordings running than cores): work for the end of the build can start then.
     """
     if not tasks:
+        drained()
         return
     n_workers = min(n_workers, len(tasks))
     threads = max(1, usable_cores() // n_workers)
@@ -63,7 +82,8 @@ def run_tasks(
     suspects: deque[Task] = deque()  # in flight when a worker died: retried one at a time
     running: dict[Future[Outcome], tuple[Task, float, bool]] = {}
     pool: ProcessPoolExecutor | None = None
-    broken = False
+    broken = was_drained = False
+    cores = usable_cores()
 
     def finish(entry: RecordingEntry) -> None:
         entries[entry.path] = entry
@@ -89,7 +109,7 @@ def run_tasks(
                 pool, broken = None, False
                 remove_leftovers(dataset_dir)  # staging folders of the workers that died
             if pool is None:
-                pool = _new_pool(n_workers, lock, threads, tasks[0].options.validation)
+                pool = _new_pool(n_workers, lock, threads, tasks[0].options)
             if not broken and suspects:
                 if not running:  # a suspect runs alone: if its worker dies, it is the culprit
                     if submit(suspects[0], True):
@@ -102,6 +122,9 @@ def run_tasks(
                         broken = True
                         break
                     queue.popleft()
+            if not (queue or suspects or was_drained) and len(running) < cores:
+                was_drained = True
+                drained()
             done, _ = wait(running, timeout=REDRAW_S, return_when=FIRST_COMPLETED)
             for fut in done:
                 task, _start, alone = running.pop(fut)
@@ -139,26 +162,35 @@ def run_tasks(
             pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _context(validate: bool = True) -> BaseContext:
+def preload(options: JobOptions) -> list[str]:
+    """The modules the worker server imports for a build with ``options``."""
+    from collector.writers.base import BUILTIN
+
+    writers = [BUILTIN[f].partition(":")[0] for f in options.formats if f in BUILTIN]
+    by_format = [m for f in options.formats for m in FORMAT_PRELOAD.get(f, [])]
+    return WORKER_PRELOAD + writers + by_format + (VALIDATE_PRELOAD if options.validation else [])
+
+
+def _context(options: JobOptions) -> BaseContext:
     """forkserver: workers fork from a clean server that imported the pipeline once (no fork of
     a parent with threads, no per-worker import); spawn where there is no forkserver.
 
     The preload list only matters before the server starts (once per process)."""
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(WORKER_PRELOAD + (VALIDATE_PRELOAD if validate else []))
+        ctx.set_forkserver_preload(preload(options))
         return ctx
     return multiprocessing.get_context("spawn")  # pragma: no cover - Windows
 
 
-def start_worker_server(validate: bool) -> None:
+def start_worker_server(options: JobOptions) -> None:
     """Start the forkserver now, so that its imports (~1.5 s) overlap the parent's own work.
 
     It starts with Ctrl-C ignored (inherited through exec): the server never handles it, and
     its workers take their own handler in :func:`init_worker`, so a Ctrl-C while they start
     prints no traceback.
     """
-    if _context(validate).get_start_method() != "forkserver":
+    if _context(options).get_start_method() != "forkserver":
         return  # pragma: no cover - Windows
     from multiprocessing import forkserver
 
@@ -173,10 +205,10 @@ def start_worker_server(validate: bool) -> None:
 
 
 def _new_pool(
-    n_workers: int, lock: DatasetLock, threads: int, validate: bool
+    n_workers: int, lock: DatasetLock, threads: int, options: JobOptions
 ) -> ProcessPoolExecutor:
-    start_worker_server(validate)  # when not started early; a no-op when it runs
-    ctx = _context(validate)
+    start_worker_server(options)  # when not started early; a no-op when it runs
+    ctx = _context(options)
     return ProcessPoolExecutor(
         max_workers=n_workers,
         mp_context=ctx,

@@ -211,7 +211,7 @@ def _read_stream(
     if len(t_int) == 0:
         return None
 
-    unit = detect_unit(ParsedText(t_int, t_frac, values).t_float(), kind.nominal_hz)
+    unit = detect_unit(ParsedText(t_int, t_frac, values).t_float(), kind.typical_hz)
     fits = representable(t_int, unit)
     if not fits.all():
         dropped["bad_timestamp"] += int(np.count_nonzero(~fits))

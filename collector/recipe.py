@@ -38,6 +38,8 @@ class StreamRates(Strict):
     Only the recipe states them; a stream the layout does not record has none.
     """
 
+    # one field per input stream of collector.streams.STREAMS (tests/test_stream_catalogue.py)
+
     acce: float = Field(gt=0)
     gyro: float = Field(gt=0)
     gyro_uncalib: float | None = Field(None, gt=0)

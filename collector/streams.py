@@ -1,4 +1,13 @@
-"""The canonical streams: their names, value columns and how their raw rows look."""
+"""The stream catalogue: every canonical stream once, with its kind, value columns, unit, the
+short name the output formats give it, and how its raw rows look.
+
+The parsers (:mod:`collector.ingest`, :mod:`collector.inputs`), the recipes' ``[rates]``
+(:class:`collector.recipe.StreamRates`, one field per input stream), the sync stage, the writers
+and the checks take names, columns and units from here; ``tests/test_stream_catalogue.py``
+fails when one of them names a stream or column the catalogue does not define. The nominal
+rate of a stream on a given recorder is the recipe's; :attr:`StreamKind.typical_hz` is only an
+order of magnitude, to tell a file's timestamp unit.
+"""
 
 from __future__ import annotations
 
@@ -22,29 +31,65 @@ class StreamKind:
     #: (a rotation vector's heading accuracy, an uncalibrated gyro's bias estimate) are ignored.
     value_counts: tuple[int, ...]
     unit: str
-    nominal_hz: float  # a typical rate, used to decide the timestamp unit
+    typical_hz: float  # an order of magnitude of its rate, to tell the timestamp unit
+    #: The name the output formats give it (RoNIN's ``synced/`` dataset, the column prefix of
+    #: Parquet and IMUNet's CSV); empty: the stream's own name.
+    short: str = ""
+    #: |value| a sensor must reach before a flat top counts as saturation; None: not judged.
+    saturation_floor: float | None = None
+
+    @property
+    def unit_text(self) -> str:
+        """The unit with a quaternion's component order, as the files' attributes state it."""
+        if self.kind is Kind.QUATERNION:
+            return f"{self.unit} ({' '.join(self.columns)})"
+        return self.unit
 
 
 VECTOR_COLUMNS = ("x", "y", "z")
 QUATERNION_COLUMNS = ("w", "x", "y", "z")
 POSE_COLUMNS = ("px", "py", "pz", "qw", "qx", "qy", "qz")
 
+#: The input streams (saturation floors: 2 g, 4 rad/s, 200 uT).
 STREAMS: dict[str, StreamKind] = {
-    "acce": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "m/s^2", 400.0),
-    "gyro": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "rad/s", 400.0),
-    "gyro_uncalib": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3, 6), "rad/s", 400.0),
-    "linacce": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "m/s^2", 200.0),
-    "gravity": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "m/s^2", 200.0),
-    "magnet": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3, 6), "uT", 100.0),
+    "acce": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "m/s^2", 400.0, saturation_floor=19.0),
+    "gyro": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "rad/s", 400.0, saturation_floor=4.0),
+    "gyro_uncalib": StreamKind(
+        Kind.VECTOR, VECTOR_COLUMNS, (3, 6), "rad/s", 400.0, saturation_floor=4.0
+    ),
+    "linacce": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "m/s^2", 200.0, saturation_floor=19.0),
+    "gravity": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "m/s^2", 200.0, short="grav"),
+    "magnet": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3, 6), "uT", 100.0, saturation_floor=200.0),
     "game_rv": StreamKind(Kind.QUATERNION, QUATERNION_COLUMNS, (4, 5), "1", 200.0),
     "rv": StreamKind(Kind.QUATERNION, QUATERNION_COLUMNS, (4, 5), "1", 200.0),
     "pose": StreamKind(Kind.POSE, POSE_COLUMNS, (7,), "m, 1", 30.0),
     "pose_sensor": StreamKind(Kind.POSE, POSE_COLUMNS, (7,), "m, 1", 30.0),
     "pose_display": StreamKind(Kind.POSE, POSE_COLUMNS, (7,), "m, 1", 30.0),
 }
+#: The ground truth of a compiled segment (Z-up world), as the output formats carry it.
+GROUND_TRUTH: dict[str, StreamKind] = {
+    "position": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "m", 30.0, short="pos"),
+    "orientation": StreamKind(Kind.QUATERNION, QUATERNION_COLUMNS, (4,), "1", 30.0, short="ori"),
+}
+#: Every stream a compiled segment may hold, by name.
+CATALOGUE: dict[str, StreamKind] = {**STREAMS, **GROUND_TRUTH}
+
+
+def short_name(stream: str) -> str:
+    """The name the output formats give ``stream`` (``grav`` for ``gravity``)."""
+    return CATALOGUE[stream].short or stream
+
+
+def by_short_name(short: str) -> str:
+    """The stream an output format's name stands for (``grav`` -> ``gravity``)."""
+    return next((n for n in CATALOGUE if short_name(n) == short), short)
+
 
 IMU_REQUIRED = ("acce", "gyro")
 POSE_STREAMS = ("pose_sensor", "pose", "pose_display")
+#: The input streams resampled onto the grid (every one but the poses).
+IMU_STREAMS = tuple(n for n, s in STREAMS.items() if s.kind is not Kind.POSE)
+QUATERNION_STREAMS = tuple(n for n, s in STREAMS.items() if s.kind is Kind.QUATERNION)
 
 #: Standard gravity (m/s^2): what an accelerometer at rest reads, and what the ground truth
 #: adds to its acceleration to compare with one.

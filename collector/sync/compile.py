@@ -32,7 +32,12 @@ from collector.compiled import (
 from collector.errors import SyncError
 from collector.recipe import Recipe
 from collector.recording import Recording, Stream
-from collector.streams import POSE_STREAMS, STANDARD_GRAVITY
+from collector.streams import (
+    IMU_REQUIRED,
+    POSE_STREAMS,
+    QUATERNION_STREAMS,
+    STANDARD_GRAVITY,
+)
 from collector.sync import calibration, clock, frames
 from collector.sync.models import (
     ChunkOffset,
@@ -52,9 +57,8 @@ from collector.sync.resample import (
 from collector.sync.segments import Plan, plan_segments
 from collector.timing import NS_PER_S
 
-REQUIRED_IMU = ("acce", "gyro")
+#: The catalogue's IMU streams beyond the required ones, in the order they are resampled.
 OPTIONAL_IMU = ("gyro_uncalib", "game_rv", "rv", "linacce", "gravity", "magnet")
-QUATERNION_STREAMS = ("game_rv", "rv")
 #: An optional stream covering less than this fraction of the span of the required streams is
 #: left out (with a notice) rather than allowed to cut the recording short.
 OPTIONAL_MIN_COVERAGE = 0.9
@@ -102,7 +106,7 @@ def compile_recording(rec: Recording, recipe: Recipe) -> CompiledRecording:
     """Synchronise, split and resample ``rec`` into compiled segments (in memory)."""
     rs = recipe.resample
     step = period_ns(rs.hz)
-    for name in REQUIRED_IMU:
+    for name in IMU_REQUIRED:
         if rec.get(name) is None or len(rec.streams[name]) < 2:
             raise SyncError(f"stream {name} is missing or empty", path=rec.path)
     gyro = rec.streams["gyro"]
@@ -396,8 +400,8 @@ def _plan(
 ) -> tuple[Plan, list[str]]:
     rs = recipe.resample
     imu_gap = round(rs.imu_gap_s * NS_PER_S)
-    times = {name: rec.streams[name].t_ns for name in REQUIRED_IMU}
-    gaps = dict.fromkeys(REQUIRED_IMU, imu_gap)
+    times = {name: rec.streams[name].t_ns for name in IMU_REQUIRED}
+    gaps = dict.fromkeys(IMU_REQUIRED, imu_gap)
     if gt is not None:
         times["pose"] = gt.t_ns
         gaps["pose"] = round(rs.pose_gap_s * NS_PER_S)
@@ -408,7 +412,7 @@ def _plan(
             "the ground truth and the IMU streams share no time span", path=rec.path,
             hint="check that the files belong to one recording",
         )  # fmt: skip
-    used = list(REQUIRED_IMU)
+    used = list(IMU_REQUIRED)
     for name in OPTIONAL_IMU:
         s = rec.get(name)
         if s is None or len(s) < 2:

@@ -22,6 +22,7 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 
 from collector.compiled import CompiledSegment
+from collector.streams import CATALOGUE, short_name
 from collector.writers.base import Arrays, vector_columns
 
 CSV_NAME = "processed/data.csv"
@@ -30,16 +31,13 @@ DECIMALS = 9
 #: Rows encoded per block: two blocks are encoded at a time, so the text in memory stays small.
 CSV_BLOCK_ROWS = 65_536
 
-#: CSV column group -> canonical stream of ``CompiledSegment.imu`` (or the ground truth), in
-#: IMUNet order.
+#: CSV column group -> catalogue stream of ``CompiledSegment.imu`` (or the ground truth), in
+#: IMUNet order: each stream's short name, but ``rv``, which holds the *game* rotation vector.
 GROUPS: dict[str, str] = {
-    "gyro": "gyro",
-    "acce": "acce",
-    "linacce": "linacce",
-    "grav": "gravity",
-    "magnet": "magnet",
-    "pos": "position",
-    "ori": "orientation",
+    **{
+        short_name(name): name
+        for name in ("gyro", "acce", "linacce", "gravity", "magnet", "position", "orientation")
+    },
     "rv": "game_rv",
 }
 
@@ -84,7 +82,7 @@ class ImunetCsvWriter:
         df = pd.read_csv(folder / CSV_NAME, index_col=0)
         out: Arrays = {"t_ns": df["time"].to_numpy(dtype=np.int64)}
         for group, key in GROUPS.items():
-            width = 4 if group in ("ori", "rv") else 3
+            width = len(CATALOGUE[key].columns)
             cols = vector_columns(group, width)
             if all(c in df.columns for c in cols):
                 out[key] = df[cols].to_numpy(dtype=np.float64)

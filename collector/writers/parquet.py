@@ -21,6 +21,7 @@ import pyarrow.parquet as pq
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
 from collector.compiled import CompiledSegment
+from collector.streams import CATALOGUE, by_short_name, short_name
 from collector.writers.base import Arrays, vector_columns
 from collector.writers.ronin.info import ronin_info
 from collector.writers.ronin.loader_view import ronin_loader_view
@@ -29,23 +30,37 @@ PARQUET_NAME = "data.parquet"
 INFO_KEY = b"collector.info"
 FORMAT_KEY = b"collector.format"
 
+#: Catalogue stream -> (description, required); its column group is the stream's short name.
+STREAM_GROUPS: dict[str, tuple[str, bool]] = {
+    "gyro_uncalib": ("raw gyroscope, device frame", True),
+    "gyro": ("calibrated gyroscope (gyro_uncalib - imu_init_gyro_bias)", True),
+    "acce": ("accelerometer including gravity, device frame", True),
+    "game_rv": ("game rotation vector, w x y z", False),
+    "rv": ("rotation vector, w x y z", False),
+    "linacce": ("linear acceleration, device frame", False),
+    "magnet": ("magnetic field, device frame", False),
+    "gravity": ("gravity, device frame", False),
+    "position": ("ground-truth position, Z-up world (RoNIN pose/tango_pos)", False),
+    "orientation": ("ground-truth IMU orientation, Z-up world, w x y z (pose/tango_ori)", False),
+}
+#: RoNIN's features: column group -> (the catalogue stream it is a world-frame copy of, text).
+WORLD_GROUPS: dict[str, tuple[str, str]] = {
+    "world_ori": ("orientation", "RoNIN loader orientation tango_ori[0] conj(game_rv[0]) game_rv"),
+    "world_gyro": ("gyro", "calibrated gyroscope rotated by world_ori (RoNIN feature)"),
+    "world_acce": ("acce", "calibrated accelerometer imu_acce_scale * (acce - "
+                   "imu_acce_bias) rotated by world_ori (RoNIN feature)"),
+}  # fmt: skip
 #: group -> (width, unit, description, required). Column names are ``<group>_<axis>``.
 GROUPS: dict[str, tuple[int, str, str, bool]] = {
-    "gyro_uncalib": (3, "rad/s", "raw gyroscope, device frame", True),
-    "gyro": (3, "rad/s", "calibrated gyroscope (gyro_uncalib - imu_init_gyro_bias)", True),
-    "acce": (3, "m/s^2", "accelerometer including gravity, device frame", True),
-    "game_rv": (4, "1", "game rotation vector, w x y z", False),
-    "rv": (4, "1", "rotation vector, w x y z", False),
-    "linacce": (3, "m/s^2", "linear acceleration, device frame", False),
-    "magnet": (3, "uT", "magnetic field, device frame", False),
-    "grav": (3, "m/s^2", "gravity, device frame", False),
-    "pos": (3, "m", "ground-truth position, Z-up world (RoNIN pose/tango_pos)", False),
-    "ori": (4, "1", "ground-truth IMU orientation, Z-up world, w x y z (pose/tango_ori)", False),
-    "world_ori": (4, "1", "RoNIN loader orientation tango_ori[0] conj(game_rv[0]) game_rv", False),
-    "world_gyro": (3, "rad/s", "calibrated gyroscope rotated by world_ori (RoNIN feature)", False),
-    "world_acce": (3, "m/s^2", "calibrated accelerometer imu_acce_scale * (acce - "
-                   "imu_acce_bias) rotated by world_ori (RoNIN feature)", False),
-}  # fmt: skip
+    **{
+        short_name(name): (len(CATALOGUE[name].columns), CATALOGUE[name].unit, text, required)
+        for name, (text, required) in STREAM_GROUPS.items()
+    },
+    **{
+        group: (len(CATALOGUE[name].columns), CATALOGUE[name].unit, text, False)
+        for group, (name, text) in WORLD_GROUPS.items()
+    },
+}
 
 
 def _row_model() -> type[BaseModel]:
@@ -69,8 +84,6 @@ def _row_model() -> type[BaseModel]:
 
 
 CompiledParquetRow = _row_model()
-#: Column group of a canonical stream whose group is not its name (RoNIN's spelling).
-GROUP_OF = {"gravity": "grav"}
 
 
 class ParquetWriter:
@@ -87,10 +100,10 @@ class ParquetWriter:
                 arrays.append(pa.array(np.ascontiguousarray(values[:, i]), pa.float64()))
 
         for key, values in segment.imu.items():
-            add(GROUP_OF.get(key, key), values)
+            add(short_name(key), values)
         if segment.position is not None and segment.orientation is not None:
-            add("pos", segment.position)
-            add("ori", segment.orientation)
+            add(short_name("position"), segment.position)
+            add(short_name("orientation"), segment.orientation)
             view = ronin_loader_view(segment)
             if view is not None:
                 add("world_ori", view.ori)
@@ -111,11 +124,10 @@ class ParquetWriter:
     def read(self, folder: Path) -> Arrays:
         table = pq.read_table(folder / PARQUET_NAME)
         out: Arrays = {"t_ns": table.column("t_ns").to_numpy()}
-        rename = {"pos": "position", "ori": "orientation", **{g: k for k, g in GROUP_OF.items()}}
         for group, (width, *_rest) in GROUPS.items():
             cols = vector_columns(group, width)
             if all(c in table.column_names for c in cols):
-                out[rename.get(group, group)] = np.column_stack(
+                out[by_short_name(group)] = np.column_stack(
                     [table.column(c).to_numpy() for c in cols]
                 )
         return out

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from collector.recipe import CheckSettings
-from collector.streams import POSE_STREAMS, limit_kind
+from collector.streams import POSE_STREAMS, by_short_name, limit_kind
 from collector.streams import plausible_rows as plausible_kind_rows
 from collector.timing import gap_indices
 
@@ -31,7 +31,7 @@ def plausible_rows(values: np.ndarray, stream: str) -> np.ndarray:
 def limit_key(stream: str) -> str:
     """The limit key of a stream or a compiled dataset (``synced/grav``, ``pose/tango_pos``)."""
     name = stream.rsplit("/", 1)[-1]
-    return limit_kind({"grav": "gravity", "tango_pos": "pose"}.get(name, name))
+    return limit_kind("pose" if name == "tango_pos" else by_short_name(name))
 
 
 def masked(values: np.ndarray, stream: str) -> np.ndarray:

@@ -45,14 +45,6 @@ from collector.validate.models import Check, Status
 if TYPE_CHECKING:
     from collector.validate.checks.subjects import CompiledStream, RawStream
 
-#: |value| a sensor must reach before a flat top counts as saturation (2 g, 4 rad/s, 200 uT).
-SATURATION_FLOOR = {
-    "acce": 19.0,
-    "linacce": 19.0,
-    "gyro": 4.0,
-    "gyro_uncalib": 4.0,
-    "magnet": 200.0,
-}
 #: Reasons a row is dropped that are judged by their own check, or not a lost sample at all.
 OWN_CHECK_REASONS = {"duplicate", "duplicate_timestamp", "non_finite", "implausible", "bad_norm"}
 FOREIGN_ROW_REASONS = {"wrong_column_count"}
@@ -345,7 +337,7 @@ def non_finite_check(
 
 
 def saturation_check(name: str, values: np.ndarray, cs: CheckSettings) -> Check | None:
-    floor = SATURATION_FLOOR.get(name)
+    floor = STREAMS[name].saturation_floor if name in STREAMS else None
     if floor is None or len(values) == 0:
         return None
     stuck = 0

@@ -30,19 +30,16 @@ from collector.validate.checks.imu import ImuData, find_stillness
 from collector.validate.checks.measure import find_gaps, gap_threshold, masked
 from collector.validate.checks.streams import shared_pose_clocks
 from collector.validate.loading import Compiled, info_vec, segment_of
+from collector.writers.ronin import SYNCED_NAME
 from collector.writers.ronin.loader_view import ronin_orientation
 
-#: Canonical source stream -> compiled dataset holding it (first present wins).
+#: Canonical source stream -> compiled dataset holding it (first present wins): RoNIN's
+#: ``synced/`` name, and ``synced/gravity`` beside ``synced/grav``; the source gyro is judged
+#: on the uncalibrated gyro when there is one.
 STREAM_DATASETS = {
-    "acce": ("synced/acce",),
-    "gyro": ("synced/gyro_uncalib", "synced/gyro"),
-    "gyro_uncalib": ("synced/gyro_uncalib",),
-    "linacce": ("synced/linacce",),
-    "gravity": ("synced/grav", "synced/gravity"),
-    "magnet": ("synced/magnet",),
-    "game_rv": ("synced/game_rv",),
-    "rv": ("synced/rv",),
-}
+    name: (f"synced/{synced}",) + ((f"synced/{name}",) if synced != name else ())
+    for name, synced in SYNCED_NAME.items()
+} | {"gyro": ("synced/gyro_uncalib", "synced/gyro")}
 #: The order of the streams in a report.
 STREAM_ORDER = (
     "acce",

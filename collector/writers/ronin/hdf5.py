@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from collector.compiled import CompiledSegment
+from collector.streams import GROUND_TRUTH, STREAMS, by_short_name
 from collector.timing import NS_PER_S
 from collector.writers.base import Arrays
 from collector.writers.ronin import SYNCED_NAME
@@ -26,19 +27,13 @@ if TYPE_CHECKING:
 
 DATA_NAME = "data.hdf5"
 
+#: Dataset -> its unit attribute, from the stream catalogue.
 UNITS = {
     "time": "s",
-    "gyro_uncalib": "rad/s",
-    "gyro": "rad/s",
-    "acce": "m/s^2",
-    "linacce": "m/s^2",
-    "grav": "m/s^2",
-    "magnet": "uT",
-    "game_rv": "1 (w x y z)",
-    "rv": "1 (w x y z)",
-    "tango_pos": "m",
-    "tango_ori": "1 (w x y z)",
-    "ekf_ori": "1 (w x y z)",
+    **{synced: STREAMS[name].unit_text for name, synced in SYNCED_NAME.items()},
+    "tango_pos": GROUND_TRUTH["position"].unit_text,
+    "tango_ori": GROUND_TRUTH["orientation"].unit_text,
+    "ekf_ori": GROUND_TRUTH["orientation"].unit_text,
 }
 DESCRIPTIONS = {
     "time": "grid, seconds since info.json imu_reference_time (IMU clock)",
@@ -89,7 +84,7 @@ class RoninHdf5Writer:
     def read(self, folder: Path) -> Arrays:
         import json
 
-        canonical = {synced: name for name, synced in SYNCED_NAME.items()}
+        canonical = {synced: by_short_name(synced) for synced in SYNCED_NAME.values()}
         ref = int(json.loads((folder / INFO_NAME).read_text())["imu_reference_time"])
         out: Arrays = {}
         import h5py

@@ -24,11 +24,12 @@ independent chunks of the recording (:data:`MIN_CHUNK_S`-:data:`MAX_CHUNK_S` s, 
 :data:`REFINE_WINDOW_S` windows; chunks too still or too short are skipped). A robust line
 ``offset(t) = d0 + drift * (t - t_ref)`` is fitted through the chunk estimates; the drift is
 applied only when significant (over :data:`MIN_DRIFT` and :data:`DRIFT_SIGMAS` standard errors,
-and explaining the chunks' spread, :data:`DRIFT_SCATTER_RATIO`), else a constant: the
-whole-recording estimate when every chunk agrees, else the mean of the agreeing ones. Its
-standard error is the spread of the agreeing chunks. The estimate is reliable when at least
-:data:`MIN_AGREEING_CHUNKS` chunks, and :data:`MIN_AGREE_FRACTION` of those estimated, agree
-within :data:`AGREE_S`, and the truth is within :data:`MAX_MODEL_ERROR_S` of the applied model
+and explaining the chunks' spread, :data:`DRIFT_SCATTER_RATIO`), else a constant, the mean of
+the agreeing chunks (the whole recording's estimate gives the rotation and bias they hold, and
+the coarse peak). Its standard error is the spread of the agreeing chunks. The estimate is
+reliable when at least :data:`MIN_AGREEING_CHUNKS` chunks, and :data:`MIN_AGREE_FRACTION` of
+those estimated, agree within :data:`AGREE_S`, and the truth is within
+:data:`MAX_MODEL_ERROR_S` of the applied model
 all along the walk at :data:`BOUND_SIGMAS` (:func:`_model_error_bound`). That bound takes the
 truth to be a line with a drift prior of :data:`DRIFT_PRIOR_SIGMA` (1 ms/min): the IMU and the
 camera of one phone share an oscillator, and two devices or a slewed delivery clock drift by a
@@ -466,9 +467,10 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float,
 
     Chunks agree with a line when within :data:`AGREE_S` of it. The line starts as Theil-Sen
     (robust to a minority of wrong chunks), then least squares over the agreeing chunks gives the
-    slope and its standard error. Without significant drift the model is a constant
-    (:func:`_constant`, from ``whole_s``, the whole recording's estimate, or the agreeing chunks),
-    its standard error their spread. ``span`` is the walk (s after the reference): the model must
+    slope and its standard error. Without significant drift the model is the mean of the
+    agreeing chunks (a stretch that disagrees stays out; ``whole_s``, the whole recording's
+    estimate, is only what the data suggest when no chunk gives one), its standard error their
+    spread. ``span`` is the walk (s after the reference): the model must
     hold all along it (:func:`_model_error_bound`).
     """
     est = [c for c in chunks if c.offset_s is not None]
@@ -502,10 +504,10 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float,
     if applied:
         d0, slope_applied = float(line.intercept), drift
     else:
-        d0, slope_applied = _constant(d, ok, whole_s), 0.0
+        d0, slope_applied = float(np.mean(d[ok])), 0.0
     agree = np.abs(d - (d0 + slope_applied * t)) <= AGREE_S
     if not applied and agree.any() and not np.array_equal(agree, ok):
-        d0 = _constant(d, agree, whole_s)
+        d0 = float(np.mean(d[agree]))
         agree = np.abs(d - d0) <= AGREE_S
     for c, a_ok in zip(est, agree, strict=True):
         c.status = "agrees" if a_ok else "disagrees"
@@ -525,10 +527,7 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float,
     elif n < MIN_AGREE_FRACTION * used:
         why = f"chunk estimates disagree: only {n} of {used} within {AGREE_S * 1e3:g} ms"
     else:
-        # the whole recording's estimate stands for the agreeing chunks' mean: the same data, on
-        # windows without the coning bias of the chunks' longer ones (so at least as precise)
-        centre = d0 if applied or not agree.all() else float(np.mean(d[agree]))
-        bound = _model_error_bound(t[agree], d[agree], centre, slope_applied, span)
+        bound = _model_error_bound(t[agree], d[agree], d0, slope_applied, span)
         if not bound <= MAX_MODEL_ERROR_S:
             why = (
                 f"the clock model is not pinned along the whole walk: the truth may be "
@@ -540,12 +539,6 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float,
                 "are known"
             )
     return _Model(d0, drift, drift_se, applied, stderr, used, n, not why, why)
-
-
-def _constant(d: np.ndarray, agree: np.ndarray, whole_s: float) -> float:
-    """The whole recording's estimate when every chunk agrees (the most precise constant), else
-    the mean of the agreeing chunks (the data of a stretch that disagrees stay out)."""
-    return whole_s if agree.all() else float(np.mean(d[agree]))
 
 
 def _model_error_bound(

@@ -221,6 +221,7 @@ def run_job(
     if not options.validation:
         result = compile_(source, dataset_dir, options)
         return JobResult(result, tuple(place(result) if place else map(Path, result.outputs)))
+    options.check_validation_possible()
     from collector.validate.api import validate_output, validate_outputs
 
     if place is not None:

@@ -175,6 +175,17 @@ def test_formats_select_the_writers(tmp_path: Path) -> None:
     assert not files & {"data.parquet", "processed", "report.json"}
 
 
+@pytest.mark.parametrize("command", ["run", "build"])
+def test_validation_without_the_ronin_files_is_refused_before_any_work(
+    tmp_path: Path, command: str
+) -> None:
+    out = tmp_path / "ds"
+    source = SAMPLE if command == "run" else SAMPLE.parent
+    result = cli(command, source, "-o", out, "--formats", "tlio,tum")
+    assert_one_line_error(result, "--formats 'tlio,tum'", "validation reads the RoNIN files")
+    assert "--no-validate" in result.stderr and not out.exists()
+
+
 def test_build_takes_the_job_options(tmp_path: Path) -> None:
     raw = tmp_path / "raw"
     shutil.copytree(SAMPLE, raw / "walk")

@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 
 from collector import quat
 from collector.cli import app
-from collector.errors import SyncError, UsageError, ValidationError
+from collector.errors import SyncError, UsageError
 from collector.ingest import ingest
 from collector.models import Manifest
 from collector.options import JobOptions
@@ -141,14 +141,17 @@ def test_run_validates_each_folder_before_it_is_placed(dump: Path, tmp_path: Pat
     ]
 
 
-def test_run_without_ronin_validates_nothing_and_says_why(dump: Path, tmp_path: Path) -> None:
-    """Validation reads the RoNIN files; without them the job fails after writing its outputs."""
-    with pytest.raises(ValidationError, match="not a compiled recording"):
+def test_validation_without_ronin_is_refused_before_writing(dump: Path, tmp_path: Path) -> None:
+    """Validation reads the RoNIN files back: asked for without them, the job is refused
+    before anything is written (not after writing, with a verdict it cannot give)."""
+    with pytest.raises(UsageError, match="validation reads the RoNIN files"):
         run_job(dump, tmp_path / "ds", JobOptions(formats="parquet"))
+    assert not (tmp_path / "ds").exists()
+    result = run_job(dump, tmp_path / "ds", JobOptions(formats="parquet", validation=False))
     assert files_in(tmp_path / "ds" / "walk") == OUTPUT_FILES - {
         "data.hdf5",
         "processed/data.csv",
-    }
+    } and result.reports == ()
 
 
 def test_resample_of_an_ingested_recording_equals_run(dump: Path, tmp_path: Path) -> None:

@@ -97,6 +97,7 @@ def build_dataset(
     options = options or JobOptions()
     raw_root, dataset_dir = Path(raw_root), Path(dataset_dir)
     fractions = check_split(split)
+    options.check_validation_possible()
     if workers is not None and workers < 1:
         raise UsageError(f"--workers {workers}: need at least 1", hint="check --workers")
     n_workers = workers or usable_cores()

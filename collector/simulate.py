@@ -285,8 +285,10 @@ def _check_args(
     if layout not in LAYOUTS:
         from collector.inputs.base import names
 
-        problem = f"layout {layout!r} cannot be simulated" if layout in names() else (
-            f"unknown layout {layout!r}"
+        problem = (
+            f"layout {layout!r} cannot be simulated"
+            if layout in names()
+            else (f"unknown layout {layout!r}")
         )
         raise UsageError(problem, expected="one of " + ", ".join(LAYOUTS), hint="--layout")
     if out_dir.exists() and (not out_dir.is_dir() or any(out_dir.iterdir())):

@@ -148,10 +148,8 @@ def test_validation_without_ronin_is_refused_before_writing(dump: Path, tmp_path
         run_job(dump, tmp_path / "ds", JobOptions(formats="parquet"))
     assert not (tmp_path / "ds").exists()
     result = run_job(dump, tmp_path / "ds", JobOptions(formats="parquet", validation=False))
-    assert files_in(tmp_path / "ds" / "walk") == OUTPUT_FILES - {
-        "data.hdf5",
-        "processed/data.csv",
-    } and result.reports == ()
+    assert files_in(tmp_path / "ds" / "walk") == OUTPUT_FILES - {"data.hdf5", "processed/data.csv"}
+    assert result.reports == ()
 
 
 def test_resample_of_an_ingested_recording_equals_run(dump: Path, tmp_path: Path) -> None:

@@ -129,9 +129,7 @@ class AndroidTextBackend:
 
 class ArcoreAndroid(AndroidTextBackend):
     name = "arcore-android"
-    description = (
-        "ARCore Android recorder (IMUNet app and forks): sensor, camera and display poses"
-    )
+    description = "ARCore Android recorder (IMUNet app and forks): sensor, camera and display poses"
     recorder = "ARCore recorder"
     layout = TextLayout(
         files={

@@ -226,9 +226,7 @@ def _clock(info: dict[str, Any], given: Any) -> ClockModel:
     )
 
 
-def _calibration(
-    info: dict[str, Any], sync: SyncDiagnostics | None, given: Any
-) -> Calibration:
+def _calibration(info: dict[str, Any], sync: SyncDiagnostics | None, given: Any) -> Calibration:
     bias = given("imu_init_gyro_bias", None)
     source = info.get("gyro_bias_source") or ("gyro_uncalib" if bias is not None else "none")
     if sync is not None:  # ours: null when not fitted, and the standard errors

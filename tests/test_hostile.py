@@ -495,6 +495,29 @@ def test_ctrl_c_during_worker_start_up_prints_no_traceback(
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
 
 
+def test_a_ctrl_c_swallowed_in_a_destructor_is_delivered_again(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A worker's Ctrl-C that lands in ``__del__`` or a weakref callback must still stop the
+    recording (and print no "Exception ignored" traceback)."""
+    from collector.build.worker import _interrupt_again_if_swallowed
+
+    class InterruptedOnCollection:
+        def __del__(self) -> None:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(sys, "unraisablehook", _interrupt_again_if_swallowed)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            InterruptedOnCollection()  # collected at once: __del__ raises, Python swallows it
+            for _ in range(200):  # redelivered a moment later, in ordinary code
+                time.sleep(0.01)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert "Exception ignored" not in capsys.readouterr().err
+
+
 # --- 17: list files --------------------------------------------------------------------------
 
 

@@ -6,11 +6,13 @@ from __future__ import annotations
 import os
 import select
 import signal
+import sys
 import threading
 import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from collector.build.index import now
 from collector.build.lock import alive
@@ -46,6 +48,7 @@ def init_worker(lock: object, threads: int, build_pid: int) -> None:
     a quiet exit. ``lock`` is the build's locked descriptor (:class:`~collector.build.lock.
     SharedLock`): it stays open, so the dataset folder stays locked, until this worker ends."""
     signal.signal(signal.SIGINT, _on_worker_interrupt)
+    sys.unraisablehook = _interrupt_again_if_swallowed
     _exit_with(build_pid)
     try:
         import pyarrow
@@ -59,6 +62,17 @@ def _on_worker_interrupt(signum: int, frame: object) -> None:
     if _worker_busy:
         raise KeyboardInterrupt  # build_recording cleans its staging folder up
     os._exit(128 + signum)  # idle or starting up: nothing to clean, no traceback to print
+
+
+def _interrupt_again_if_swallowed(unraisable: Any) -> None:
+    """A Ctrl-C that lands in a weakref callback or ``__del__`` is swallowed there, and Python
+    prints it as "Exception ignored" with a traceback. Deliver it again instead, from another
+    thread a moment later (raised here, it would be swallowed again), so that the handler runs
+    in ordinary code and the KeyboardInterrupt reaches build_recording."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt):
+        threading.Timer(0.01, os.kill, (os.getpid(), signal.SIGINT)).start()
+        return
+    sys.__unraisablehook__(unraisable)
 
 
 def _exit_with(build_pid: int) -> None:

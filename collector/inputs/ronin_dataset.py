@@ -36,12 +36,11 @@ from collector.errors import RecordingError
 from collector.models import MANIFEST_NAME, Manifest
 from collector.sync.models import SYNC_NAME, SyncDiagnostics
 from collector.writers.ronin import SYNCED_NAME
+from collector.writers.ronin.hdf5 import CANONICAL, DATA_NAME, read_arrays
+from collector.writers.ronin.info import INFO_NAME
 
-DATA_NAME = "data.hdf5"
-INFO_NAME = "info.json"
 #: Canonical stream of each ``synced/`` dataset; ``gravity`` is the name RoNIN's own writer
 #: sometimes used for ``grav``.
-CANONICAL = {synced: name for name, synced in SYNCED_NAME.items()} | {"gravity": "gravity"}
 IDENTITY = [1.0, 0.0, 0.0, 0.0]
 #: What each absent info.json key (or file) means for the converted output.
 ABSENT_MEANS = {
@@ -93,7 +92,7 @@ class RoninDataset:
     def read(self, path: Path) -> ReadBack:
         folder = Path(path)
         info = _load_info(folder)
-        arrays = _load_arrays(folder)
+        arrays = read_arrays(folder)
         ours = info.get("format") == "collector-compiled"
         absent: dict[str, str] = {}
 
@@ -281,43 +280,6 @@ def _load_info(folder: Path) -> dict[str, Any]:
     if not isinstance(info, dict):
         raise RecordingError(f"{INFO_NAME} is not a JSON object", path=path)
     return info
-
-
-def _load_arrays(folder: Path) -> dict[str, np.ndarray]:
-    """``time``, canonical IMU streams, ``position`` / ``orientation`` from data.hdf5."""
-    import h5py
-
-    path = folder / DATA_NAME
-    out: dict[str, np.ndarray] = {}
-    try:
-        with h5py.File(path, "r") as f:
-            if "synced/time" not in f:
-                raise RecordingError(
-                    "data.hdf5 has no synced/time",
-                    path=path,
-                    expected="a RoNIN compiled recording (synced/time, synced/acce, ...)",
-                )
-            out["time"] = np.asarray(f["synced/time"][()], dtype=np.float64).ravel()
-            n = len(out["time"])
-            for key, stream in CANONICAL.items():
-                if f"synced/{key}" in f and stream not in out:
-                    out[stream] = _column_block(f[f"synced/{key}"], n, path, key)
-            if "pose/tango_pos" in f and "pose/tango_ori" in f:
-                out["position"] = _column_block(f["pose/tango_pos"], n, path, "tango_pos")
-                out["orientation"] = _column_block(f["pose/tango_ori"], n, path, "tango_ori")
-    except OSError as exc:
-        raise RecordingError(f"unreadable {DATA_NAME}: {exc}", path=path) from None
-    return out
-
-
-def _column_block(dataset: Any, n: int, path: Path, key: str) -> np.ndarray:
-    values = np.asarray(dataset[()], dtype=np.float64)
-    if values.ndim != 2 or values.shape[0] != n:
-        raise RecordingError(
-            f"{key} has shape {values.shape}, expected ({n}, columns) like synced/time",
-            path=path,
-        )
-    return values
 
 
 def _load_model(path: Path, model: Any) -> Any:

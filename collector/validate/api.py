@@ -26,10 +26,11 @@ from collector.errors import CollectorError, ValidationError
 from collector.fsutil import write_text_atomic
 from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
+from collector.inputs.ronin_dataset import is_compiled_folder as is_compiled
 from collector.recipe import Recipe, default_recipe, load_recipe
 from collector.recording import Recording, is_recording, load_recording
 from collector.validate import checks as ck
-from collector.validate.loading import DATA_H5, INFO_JSON, Compiled, load_compiled
+from collector.validate.loading import Compiled, load_compiled
 from collector.validate.models import (
     REPORT_HTML,
     REPORT_JSON,
@@ -60,10 +61,6 @@ class Evaluation:
 
 
 # --- what is PATH ----------------------------------------------------------------------------
-
-
-def is_compiled(folder: Path) -> bool:
-    return (folder / DATA_H5).is_file() and (folder / INFO_JSON).is_file()
 
 
 def detect_kind(path: Path) -> PathKind:

@@ -38,6 +38,7 @@ from collector.validate.models import (
 )
 from collector.validate.plots import BLUE, COLORS, GREY, Figure_, _new, _png
 from collector.validate.report import check_title, page
+from collector.writers.ronin.hdf5 import DATA_NAME
 
 #: Top views drawn as small multiples; a larger dataset shows the first ones by verdict, then name.
 MAX_TOP_VIEWS = 48
@@ -179,7 +180,7 @@ def _positions(folder: Path) -> np.ndarray | None:
     import h5py
 
     try:
-        with h5py.File(folder / "data.hdf5", "r") as f:
+        with h5py.File(folder / DATA_NAME, "r") as f:
             if "pose/tango_pos" not in f:
                 return None
             ds = f["pose/tango_pos"]

@@ -13,9 +13,9 @@ import numpy as np
 from collector.errors import ValidationError
 from collector.models import MANIFEST_NAME, Manifest
 from collector.sync.models import SYNC_NAME, SegmentSpan, SyncDiagnostics
+from collector.writers.ronin.hdf5 import DATA_NAME
+from collector.writers.ronin.info import INFO_NAME
 
-DATA_H5 = "data.hdf5"
-INFO_JSON = "info.json"
 #: Datasets RoNIN's loader reads, with their column counts.
 REQUIRED_DATASETS = {
     "synced/time": 0,
@@ -73,11 +73,11 @@ def load_compiled(folder: Path) -> Compiled:
     notes: list[str] = []
     arrays: dict[str, np.ndarray] = {}
     try:
-        with h5py.File(folder / DATA_H5, "r") as f:
+        with h5py.File(folder / DATA_NAME, "r") as f:
             if "synced/time" not in f:
                 raise ValidationError(
                     "data.hdf5 has no synced/time",
-                    path=folder / DATA_H5,
+                    path=folder / DATA_NAME,
                     expected="a RoNIN compiled recording (see docs/outputs.md)",
                 )
             time_s = np.asarray(f["synced/time"][()], dtype=np.float64).ravel()
@@ -97,15 +97,15 @@ def load_compiled(folder: Path) -> Compiled:
             if "synced/grav" not in f and "synced/gravity" not in f:
                 problems.append("synced/grav missing (write synced/grav and synced/gravity)")
     except OSError as exc:
-        raise ValidationError(f"unreadable {DATA_H5}: {exc}", path=folder / DATA_H5) from None
+        raise ValidationError(f"unreadable {DATA_NAME}: {exc}", path=folder / DATA_NAME) from None
     if n < 2:
-        raise ValidationError("synced/time has fewer than 2 rows", path=folder / DATA_H5)
+        raise ValidationError("synced/time has fewer than 2 rows", path=folder / DATA_NAME)
     try:
-        info = json.loads((folder / INFO_JSON).read_text())
+        info = json.loads((folder / INFO_NAME).read_text())
     except (OSError, ValueError) as exc:
-        raise ValidationError(f"unreadable {INFO_JSON}: {exc}", path=folder / INFO_JSON) from None
+        raise ValidationError(f"unreadable {INFO_NAME}: {exc}", path=folder / INFO_NAME) from None
     if not isinstance(info, dict):
-        raise ValidationError(f"{INFO_JSON} is not a JSON object", path=folder / INFO_JSON)
+        raise ValidationError(f"{INFO_NAME} is not a JSON object", path=folder / INFO_NAME)
     problems += [f"info.json key {k} missing" for k in REQUIRED_INFO if k not in info]
     sync = None
     if (folder / SYNC_NAME).is_file():

@@ -11,12 +11,13 @@ above any angle so the loader never selects it.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from collector.compiled import CompiledSegment
-from collector.streams import GROUND_TRUTH, STREAMS, by_short_name
+from collector.errors import RecordingError
+from collector.streams import GROUND_TRUTH, STREAMS
 from collector.timing import NS_PER_S
 from collector.writers.base import Arrays
 from collector.writers.ronin import SYNCED_NAME
@@ -84,21 +85,52 @@ class RoninHdf5Writer:
     def read(self, folder: Path) -> Arrays:
         import json
 
-        canonical = {synced: by_short_name(synced) for synced in SYNCED_NAME.values()}
         ref = int(json.loads((folder / INFO_NAME).read_text())["imu_reference_time"])
-        out: Arrays = {}
-        import h5py
+        arrays = read_arrays(folder)
+        out: Arrays = {"t_ns": ref + np.round(arrays.pop("time") * 1e9).astype(np.int64)}
+        return out | arrays
 
-        with h5py.File(folder / DATA_NAME, "r") as f:
-            time_s = np.asarray(f["synced/time"])
-            out["t_ns"] = ref + np.round(time_s * 1e9).astype(np.int64)
-            for key in f["synced"]:
-                if key not in ("time", "gravity"):
-                    out[canonical[key]] = np.asarray(f["synced"][key])
-            if "pose" in f:
-                out["position"] = np.asarray(f["pose/tango_pos"])
-                out["orientation"] = np.asarray(f["pose/tango_ori"])
-        return out
+
+#: ``synced/<name>`` -> the stream it holds (``synced/gravity`` is the hard link of ``grav``).
+CANONICAL = {synced: name for name, synced in SYNCED_NAME.items()} | {"gravity": "gravity"}
+
+
+def read_arrays(folder: Path) -> Arrays:
+    """``time`` (s), the streams under their catalogue names, and ``position`` / ``orientation``
+    from a RoNIN ``data.hdf5`` (ours or RoNIN's own), each checked to have one row per stamp."""
+    import h5py
+
+    path = folder / DATA_NAME
+    out: Arrays = {}
+    try:
+        with h5py.File(path, "r") as f:
+            if "synced/time" not in f:
+                raise RecordingError(
+                    "data.hdf5 has no synced/time",
+                    path=path,
+                    expected="a RoNIN compiled recording (synced/time, synced/acce, ...)",
+                )
+            out["time"] = np.asarray(f["synced/time"][()], dtype=np.float64).ravel()
+            n = len(out["time"])
+            for key, stream in CANONICAL.items():
+                if f"synced/{key}" in f and stream not in out:
+                    out[stream] = _column_block(f[f"synced/{key}"], n, path, key)
+            if "pose/tango_pos" in f and "pose/tango_ori" in f:
+                out["position"] = _column_block(f["pose/tango_pos"], n, path, "tango_pos")
+                out["orientation"] = _column_block(f["pose/tango_ori"], n, path, "tango_ori")
+    except OSError as exc:
+        raise RecordingError(f"unreadable {DATA_NAME}: {exc}", path=path) from None
+    return out
+
+
+def _column_block(dataset: Any, n: int, path: Path, key: str) -> np.ndarray:
+    values = np.asarray(dataset[()], dtype=np.float64)
+    if values.ndim != 2 or values.shape[0] != n:
+        raise RecordingError(
+            f"{key} has shape {values.shape}, expected ({n}, columns) like synced/time",
+            path=path,
+        )
+    return values
 
 
 def _put(group: h5py.Group, key: str, values: np.ndarray) -> None:

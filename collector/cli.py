@@ -269,9 +269,11 @@ def simulate(
         )
 
     truth = _guard(run)
+    from collector.timing import NS_PER_MS  # on use: timing imports numpy
+
     typer.echo(
         f"simulated {truth.minutes:g} min {truth.layout} walk into {out} "
-        f"(truth in {out / 'truth'}, time offset {truth.time_offset_ns / 1e6:+.1f} ms)"
+        f"(truth in {out / 'truth'}, time offset {truth.time_offset_ns / NS_PER_MS:+.1f} ms)"
     )
 
 

@@ -31,6 +31,7 @@ from collector.streams import (
 )
 from collector.textparse import ParsedText, parse_stream_text
 from collector.timing import (
+    NS_PER_MS,
     UNIT_NS,
     clean_times,
     detect_unit,
@@ -301,7 +302,7 @@ def _unit_warnings(infos: dict[str, StreamManifest]) -> list[str]:
 
 def _clock_warnings(infos: dict[str, StreamManifest]) -> list[str]:
     return [
-        f"{i.file}: clock resolution {i.clock_resolution_ns / 1e6:g} ms is coarse for "
+        f"{i.file}: clock resolution {i.clock_resolution_ns / NS_PER_MS:g} ms is coarse for "
         f"{i.rate_hz:.0f} Hz; {i.timestamps_reconstructed} stamps reconstructed from sample order"
         for i in infos.values()
         if i.timestamps_reconstructed

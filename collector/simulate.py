@@ -9,7 +9,7 @@ Gauss-Legendre per 0.1 s, accurate far below 1e-6 m).
 
 Frames and clocks (all recorded in ``truth/truth.json``):
 
-- W, the truth world: Z up, gravity ``(0, 0, -GRAVITY)``; ``q_WS`` maps the Android sensor frame S
+- W, the truth world: Z up, gravity ``(0, 0, -g)``; ``q_WS`` maps the Android sensor frame S
   (X right, Y up along the screen, Z out of the screen) to W.
 - A, the pose world: Y up (ARCore). ``p_A = R_AW p_W + o_A``, ``q_AS = q_AW * q_WS`` with
   ``q_AW = q_x(-90 deg) * q_z(random yaw)``; converting back with ``q_x(+90 deg)``, i.e.
@@ -47,6 +47,7 @@ from scipy.interpolate import BSpline
 from collector import quat
 from collector.errors import UsageError
 from collector.streams import STANDARD_GRAVITY
+from collector.timing import NS_PER_MS, NS_PER_S
 
 Layout = Literal["arcore-android", "tango"]
 #: The registered layouts (collector.inputs) the simulator imitates; FILES are their files.
@@ -66,7 +67,6 @@ FILES: dict[str, tuple[str, ...]] = {
 TRUTH_DIR = "truth"
 
 DEFAULT_TIME_OFFSET_MS = 23.0
-GRAVITY = STANDARD_GRAVITY
 STATIC_S = 5.0
 TRUTH_HZ = 200.0
 TANGO_POSE_HZ = 200.0
@@ -340,7 +340,7 @@ def _simulate_into(
     walk = _Walk.random(r_walk, duration_s, motion)
 
     t0 = int(r_setup.integers(500_000_000_000_000, 2_000_000_000_000_000))
-    t_end = t0 + round(duration_s * 1e9)
+    t_end = t0 + round(duration_s * NS_PER_S)
     created_at_ms = CREATED_AT_MS + int(r_setup.integers(0, 365 * 86_400_000))
     gyro_bias = _random_signed(r_setup, GYRO_BIAS_RANGE)
     acce_bias = _random_signed(r_setup, ACCE_BIAS_RANGE)
@@ -354,18 +354,18 @@ def _simulate_into(
     grv_yaw0 = r_setup.uniform(-180.0, 180.0)
     grv_drift = r_setup.uniform(0.5, 2.0) * r_setup.choice([-1.0, 1.0])
     rv_yaw = r_setup.uniform(-180.0, 180.0) if layout == "tango" else None
-    offset_ns = round(time_offset_ms * 1e6)
+    offset_ns = round(time_offset_ms * NS_PER_MS)
     gaps: list[tuple[int, int]] = []
     if gap_s > 0:
-        start = t0 + round((STATIC_S + GAP_AT * (duration_s - STATIC_S)) * 1e9)
-        gaps.append((start, start + round(gap_s * 1e9)))
+        start = t0 + round((STATIC_S + GAP_AT * (duration_s - STATIC_S)) * NS_PER_S)
+        gaps.append((start, start + round(gap_s * NS_PER_S)))
 
     header = f"# Created at {created_at_ms}\n".encode()
     rows: dict[str, FileRows] = {}
     written: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # junk sources, as written
 
     def tau_of(t: np.ndarray) -> np.ndarray:
-        return (t - t0).astype(np.float64) / 1e9
+        return (t - t0).astype(np.float64) / NS_PER_S
 
     (out / TRUTH_DIR).mkdir()
     _write_truth_table(out / TRUTH_DIR / "truth.parquet", walk, t0, t_end)
@@ -376,7 +376,7 @@ def _simulate_into(
     n = len(t_imu)
     streams = {
         "gyro.txt": k["omega"] + gyro_bias + r_imu.normal(0.0, GYRO_NOISE, (n, 3)),
-        "acce.txt": quat.rotate(quat.conjugate(k["q"]), k["acc"] + [0.0, 0.0, GRAVITY])
+        "acce.txt": quat.rotate(quat.conjugate(k["q"]), k["acc"] + [0.0, 0.0, STANDARD_GRAVITY])
         + acce_bias
         + r_imu.normal(0.0, ACCE_NOISE, (n, 3)),
     }
@@ -393,7 +393,7 @@ def _simulate_into(
     k = walk.evaluate(tau_of(t_fused), position=False)
     n = len(t_fused)
     q_sw = quat.conjugate(k["q"])
-    gravity_s = quat.rotate(q_sw, np.array([0.0, 0.0, GRAVITY]))
+    gravity_s = quat.rotate(q_sw, np.array([0.0, 0.0, STANDARD_GRAVITY]))
     fused = {
         "gravity.txt": gravity_s + r_fused.normal(0.0, GRAVITY_NOISE, (n, 3)),
         "linacce.txt": quat.rotate(q_sw, k["acc"]) + r_fused.normal(0.0, LINACCE_NOISE, (n, 3)),
@@ -475,7 +475,7 @@ def _simulate_into(
         clock_drift=clock_drift,
         motion=motion,
         created_at_ms=created_at_ms,
-        gravity=GRAVITY,
+        gravity=STANDARD_GRAVITY,
         gyro_bias=gyro_bias.tolist(),
         acce_bias=acce_bias.tolist(),
         gyro_noise=GYRO_NOISE,
@@ -512,7 +512,7 @@ def _sample_times(
 
     The first sample falls at a random phase of the period, like a sensor started independently.
     """
-    period = 1e9 / rate_hz
+    period = NS_PER_S / rate_hz
     clip = min(3.0 * jitter_ns, 0.4 * period)
     first = clip + rng.uniform(0.0, period)  # relative to t_from, so float64 keeps the ns
     n = int((t_to - t_from - clip - first) // period) + 1
@@ -755,7 +755,7 @@ class _Walk:
 
 
 def _write_truth_table(path: Path, walk: _Walk, t0: int, t_end: int) -> None:
-    step = round(1e9 / TRUTH_HZ)
+    step = round(NS_PER_S / TRUTH_HZ)
     t_ns = np.arange(t0, t_end + 1, step, dtype=np.int64)
     schema = pa.schema(
         [("t_ns", pa.int64())]
@@ -766,7 +766,7 @@ def _write_truth_table(path: Path, walk: _Walk, t0: int, t_end: int) -> None:
     with pq.ParquetWriter(path, schema, compression="zstd") as writer:
         for lo in range(0, len(t_ns), BLOCK):
             t = t_ns[lo : lo + BLOCK]
-            k = walk.evaluate((t - t0).astype(np.float64) / 1e9, position=True)
+            k = walk.evaluate((t - t0).astype(np.float64) / NS_PER_S, position=True)
             values = np.hstack([k["pos"], k["vel"], k["acc"], k["q"], k["omega"]])
             cols = [pa.array(t)] + [pa.array(values[:, i]) for i in range(values.shape[1])]
             writer.write_table(pa.table(cols, schema=schema))

@@ -24,6 +24,7 @@ import pyarrow.compute as pc
 import pyarrow.csv as pacsv
 
 from collector.errors import IngestError
+from collector.timing import NS_PER_S
 
 #: Bound on the peak memory of a parse, as a multiple of the file's size (the text, its lines
 #: and tokens, the columns); a file needing more than the machine has is refused up front.
@@ -56,7 +57,7 @@ class ParsedText:
         return len(self.t_int)
 
     def t_float(self) -> np.ndarray:
-        return self.t_int.astype(np.float64) + self.t_frac_e9 / 1e9
+        return self.t_int.astype(np.float64) + self.t_frac_e9 / NS_PER_S
 
 
 class _Fallback(Exception):

@@ -12,8 +12,12 @@ import numpy as np
 #: The project's one definition of a second in the int64 nanosecond time base.
 NS_PER_S = 1_000_000_000
 
+#: Nanoseconds per millisecond and per microsecond (the same time base).
+NS_PER_MS = 1_000_000
+NS_PER_US = 1_000
+
 #: Nanoseconds per unit for the units recorders are known to write.
-UNIT_NS: dict[str, int] = {"ns": 1, "us": 1_000, "ms": 1_000_000, "s": NS_PER_S}
+UNIT_NS: dict[str, int] = {"ns": 1, "us": NS_PER_US, "ms": NS_PER_MS, "s": NS_PER_S}
 
 #: A clock whose resolution is at least this fraction of the sampling interval cannot separate
 #: jittered neighbours: two real samples land on one stamp (epoch milliseconds at 200-500 Hz).
@@ -96,7 +100,7 @@ def to_ns(t_int: np.ndarray, t_frac_e9: np.ndarray, unit: str) -> np.ndarray:
     scale = UNIT_NS[unit]
     t_ns = np.asarray(t_int, dtype=np.int64) * scale
     if np.any(t_frac_e9):
-        t_ns = t_ns + (np.asarray(t_frac_e9, dtype=np.int64) * scale) // 1_000_000_000
+        t_ns = t_ns + (np.asarray(t_frac_e9, dtype=np.int64) * scale) // NS_PER_S
     return t_ns
 
 
@@ -234,8 +238,8 @@ def timing_stats(t_ns: np.ndarray) -> TimingStats:
     return TimingStats(
         start_ns=int(t_ns[0]),
         end_ns=int(t_ns[-1]),
-        duration_s=float(t_ns[-1] - t_ns[0]) / 1e9,
-        rate_hz=1e9 / med if med > 0 else 0.0,
-        jitter_ms=1.4826 * mad / 1e6,
-        longest_gap_s=float(dt.max()) / 1e9,
+        duration_s=float(t_ns[-1] - t_ns[0]) / NS_PER_S,
+        rate_hz=NS_PER_S / med if med > 0 else 0.0,
+        jitter_ms=1.4826 * mad / NS_PER_MS,
+        longest_gap_s=float(dt.max()) / NS_PER_S,
     )

@@ -5,7 +5,9 @@ and the writer registry's entry-point group (a third-party format is one module 
 from __future__ import annotations
 
 import ast
+import io
 import sys
+import tokenize
 from pathlib import Path
 
 import pytest
@@ -47,6 +49,19 @@ class NotAWriter:
 """
 
 
+#: Constants with one home: the definition's module -> the literal it alone may spell.
+ONE_HOME = {"NS_PER_S": ("timing.py", 1e9), "STANDARD_GRAVITY": ("streams.py", 9.80665)}
+
+
+def numeric_literals(source: str) -> list[tuple[int, float]]:
+    """(line, value) of every number in the code (strings, docstrings and comments excluded)."""
+    return [
+        (tok.start[0], float(ast.literal_eval(tok.string)))
+        for tok in tokenize.generate_tokens(io.StringIO(source).readline)
+        if tok.type == tokenize.NUMBER and not tok.string.lower().endswith("j")
+    ]
+
+
 def imported_modules(path: Path) -> set[str]:
     modules = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
@@ -73,6 +88,29 @@ def test_the_scan_sees_an_upward_import(tmp_path: Path) -> None:
     bad = tmp_path / "bad.py"
     bad.write_text("def f():\n    from collector.writers.ronin.info import RoninInfo\n")
     assert "collector.writers.ronin.info" in imported_modules(bad)
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("name", ONE_HOME)
+def test_each_unit_constant_is_defined_once_and_never_spelled_out(name: str) -> None:
+    home, value = ONE_HOME[name]
+    defined, spelled = [], []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        source = path.read_text()
+        rel = path.relative_to(PACKAGE).as_posix()
+        defined += [f"{rel}:{i}" for i, line in enumerate(source.splitlines(), 1)
+                    if line.startswith(f"{name} =")]  # fmt: skip
+        spelled += [
+            f"{rel}:{i}" for i, v in numeric_literals(source) if abs(v - value) < 1e-3 * value
+        ]
+    assert len(defined) == 1 and defined[0].startswith(f"{home}:"), f"{name} defined at {defined}"
+    assert spelled == [defined[0]], f"{value:g} spelled out instead of {name}: {spelled}"
+
+
+@pytest.mark.unit
+def test_the_literal_scan_sees_code_and_not_text() -> None:
+    source = 'x = t / 1e9  # 1e9\ny = round(s * 1_000_000_000)\n"""1e9 in a docstring"""\n'
+    assert [(i, v) for i, v in numeric_literals(source) if v == 1e9] == [(1, 1e9), (2, 1e9)]
 
 
 @pytest.fixture

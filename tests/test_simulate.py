@@ -16,7 +16,6 @@ from collector import quat
 from collector.errors import UsageError
 from collector.simulate import (
     FILES,
-    GRAVITY,
     JUNK_SOURCES,
     TANGO_POSE_HZ,
     TRUTH_HZ,
@@ -24,6 +23,7 @@ from collector.simulate import (
     load_truth_table,
     simulate,
 )
+from collector.streams import STANDARD_GRAVITY
 
 SEED = 7
 GAP_S = 4.0
@@ -220,7 +220,7 @@ def test_gyro_is_truth_rate_plus_bias_plus_noise(arcore) -> None:
 def test_acce_is_specific_force_in_sensor_frame_plus_bias_plus_noise(arcore) -> None:
     dump, truth = arcore
     table = load_truth_table(dump)
-    f_w = table[["acc_x", "acc_y", "acc_z"]].to_numpy() + np.array([0.0, 0.0, GRAVITY])
+    f_w = table[["acc_x", "acc_y", "acc_z"]].to_numpy() + np.array([0.0, 0.0, STANDARD_GRAVITY])
     q = table[["q_w", "q_x", "q_y", "q_z"]].to_numpy()
     f_s = quat.rotate(quat.conjugate(q), f_w)
     t, acce = _rows(dump / "acce.txt", 4)
@@ -241,8 +241,8 @@ def test_acce_at_rest_averages_to_gravity_reading_plus_bias(arcore) -> None:
     up_s = quat.rotate(quat.conjugate(q_rest[0]), np.array([0.0, 0.0, 1.0]))
     mean = acce[rest].mean(axis=0)
     tolerance = MEAN_SIGMAS * truth.acce_noise / math.sqrt(rest.sum())
-    assert np.all(np.abs(mean - GRAVITY * up_s - truth.acce_bias) < tolerance)
-    assert np.dot(mean, up_s) == pytest.approx(GRAVITY, abs=0.2)  # +g on the up axis
+    assert np.all(np.abs(mean - STANDARD_GRAVITY * up_s - truth.acce_bias) < tolerance)
+    assert np.dot(mean, up_s) == pytest.approx(STANDARD_GRAVITY, abs=0.2)  # +g on the up axis
 
 
 def test_sensor_poses_are_truth_in_pose_world_on_the_camera_clock(arcore) -> None:
@@ -343,7 +343,7 @@ def test_y_up_to_z_up_conversion_gives_a_z_up_world(arcore) -> None:
     order = np.argsort(t_a, kind="stable")
     nearest = order[np.clip(np.searchsorted(t_a[order], t_imu), 0, len(t_a) - 1)]
     mean = quat.rotate(q_z, acce[nearest] - truth.acce_bias)[walking].mean(axis=0)
-    assert np.allclose(mean, [0.0, 0.0, GRAVITY], atol=UP_TOLERANCE), mean
+    assert np.allclose(mean, [0.0, 0.0, STANDARD_GRAVITY], atol=UP_TOLERANCE), mean
 
 
 def test_game_rotation_vector_is_drifting_yaw_times_truth(arcore) -> None:

@@ -35,6 +35,7 @@ from collector.compiled import (
 from collector.errors import RecordingError
 from collector.models import MANIFEST_NAME, Manifest
 from collector.sync.models import SYNC_NAME, SyncDiagnostics
+from collector.timing import NS_PER_S
 from collector.writers.ronin import SYNCED_NAME
 from collector.writers.ronin.hdf5 import CANONICAL, DATA_NAME, read_arrays
 from collector.writers.ronin.info import INFO_NAME
@@ -104,7 +105,7 @@ class RoninDataset:
             return default
 
         time_s = arrays.pop("time")
-        t_ns = int(given("imu_reference_time", 0)) + np.round(time_s * 1e9).astype(np.int64)
+        t_ns = int(given("imu_reference_time", 0)) + np.round(time_s * NS_PER_S).astype(np.int64)
         if len(t_ns) < 2 or np.any(np.diff(t_ns) <= 0):
             raise RecordingError(
                 "synced/time is not strictly increasing (or has fewer than 2 rows)",
@@ -140,7 +141,7 @@ class RoninDataset:
         if "grid_hz" in info:
             grid_hz = float(info["grid_hz"])
         else:
-            grid_hz = 1e9 / float(np.median(np.diff(t_ns)))
+            grid_hz = NS_PER_S / float(np.median(np.diff(t_ns)))
             absent["grid_hz"] = ABSENT_MEANS["grid_hz"]
         meta = SegmentMetadata(
             grid_hz=grid_hz,

@@ -58,7 +58,7 @@ from scipy.optimize import minimize_scalar
 from collector import quat
 from collector.errors import SyncError
 from collector.sync import rotations
-from collector.timing import NS_PER_S
+from collector.timing import NS_PER_MS, NS_PER_S
 
 #: Ground-truth angular velocity is taken over windows of about this length (noise averaging)
 #: for the coarse correlation ...
@@ -289,7 +289,7 @@ def estimate_offset(
         for key, value in extra.items():
             setattr(est, key, value)
         if est.estimate_ns is not None:
-            est.note += f"; the data suggest {est.estimate_ns / 1e6:+.1f} ms"
+            est.note += f"; the data suggest {est.estimate_ns / NS_PER_MS:+.1f} ms"
         est.note += "; offset set to 0"
         return est
 

@@ -55,7 +55,7 @@ from collector.sync.resample import (
     residual_slerp_deg,
 )
 from collector.sync.segments import Plan, plan_segments
-from collector.timing import NS_PER_S
+from collector.timing import NS_PER_MS, NS_PER_S
 
 #: The catalogue's IMU streams beyond the required ones, in the order they are resampled.
 OPTIONAL_IMU = ("gyro_uncalib", "game_rv", "rv", "linacce", "gravity", "magnet")
@@ -246,7 +246,7 @@ def _synchronise(
     if rs.time_offset_s is not None:
         offset_ns = round(rs.time_offset_s * NS_PER_S)
         suggested = (
-            f"; the data suggest {est.estimate_ns / 1e6:+.2f} ms"
+            f"; the data suggest {est.estimate_ns / NS_PER_MS:+.2f} ms"
             f"{_pm_ms(est.stderr_s)} ({'reliable' if est.reliable else 'not reliable'})"
             if est.estimate_ns is not None
             else "; the data gave no estimate"
@@ -279,7 +279,7 @@ def _synchronise(
         raise SyncError(
             f"ground truth {source} never overlaps the IMU: poses span "
             f"[{int(t_imu[0])}, {int(t_imu[-1])}] ns, gyro [{int(gyro.t_ns[0])}, "
-            f"{int(gyro.t_ns[-1])}] ns on the IMU clock (offset {offset_ns / 1e6:+.1f} ms)",
+            f"{int(gyro.t_ns[-1])}] ns on the IMU clock (offset {offset_ns / NS_PER_MS:+.1f} ms)",
             path=rec.path,
             expected="poses recorded while the IMU was running",
             hint="check that the files belong to one recording, or pass --time-offset",

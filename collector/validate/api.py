@@ -29,6 +29,7 @@ from collector.inputs.base import names as layout_names
 from collector.inputs.ronin_dataset import is_compiled_folder as is_compiled
 from collector.recipe import Recipe, default_recipe, load_recipe
 from collector.recording import Recording, is_recording, load_recording
+from collector.timing import NS_PER_S
 from collector.validate import checks as ck
 from collector.validate.loading import Compiled, load_compiled
 from collector.validate.models import (
@@ -319,7 +320,7 @@ def evaluate_recording(rec: Recording, recipe: Recipe, kind: InputKind) -> Evalu
         checks,
         ck.Series(**subject.timeline(), **figures),
         notes,
-        duration_s=(subject.t_end - subject.t0) / 1e9,
+        duration_s=(subject.t_end - subject.t0) / NS_PER_S,
     )
 
 

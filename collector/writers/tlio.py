@@ -28,6 +28,7 @@ import numpy as np
 from collector import quat
 from collector.compiled import CompiledSegment
 from collector.errors import UsageError
+from collector.timing import NS_PER_S, NS_PER_US
 from collector.writers.base import Arrays
 
 NPY_NAME = "imu0_resampled.npy"
@@ -63,7 +64,7 @@ def world_velocity(t_ns: np.ndarray, position: np.ndarray, pose_hz: float) -> np
     n = len(t_ns)
     if n < 5:
         raise UsageError(f"{n} rows: too short for format tlio", hint="drop tlio from --formats")
-    period_s = float(np.median(np.diff(t_ns))) / 1e9
+    period_s = float(np.median(np.diff(t_ns))) / NS_PER_S
     window = round(VELOCITY_WINDOW_POSE_INTERVALS / (pose_hz * period_s)) | 1  # odd
     window = max(5, min(window, n if n % 2 else n - 1))
     from scipy.signal import savgol_filter  # on use: 0.3 s that `collector formats` never needs
@@ -94,7 +95,7 @@ class TlioWriter:
         ori = segment.orientation
         rows = np.column_stack(
             [
-                segment.t_ns / 1e3,
+                segment.t_ns / NS_PER_US,
                 quat.rotate(ori, segment.gyro_calibrated),
                 quat.rotate(ori, segment.acce_calibrated),
                 ori[:, 1:],
@@ -109,8 +110,8 @@ class TlioWriter:
             "columns_name(width)": [f"{name}({width})" for name, width in COLUMNS],
             "num_rows": int(rows.shape[0]),
             "approximate_frequency_hz": segment.meta.grid_hz,
-            "t_start_us": int(segment.t_ns[0]) / 1e3,
-            "t_end_us": int(segment.t_ns[-1]) / 1e3,
+            "t_start_us": float(segment.t_ns[0]) / NS_PER_US,
+            "t_end_us": float(segment.t_ns[-1]) / NS_PER_US,
         }
         paths = [npy, folder / DESCRIPTION_NAME, folder / CALIBRATION_NAME]
         paths[1].write_text(json.dumps(description, indent=2) + "\n")
@@ -121,7 +122,7 @@ class TlioWriter:
         rows = np.load(folder / NPY_NAME)
         ori = rows[:, 7:11]
         return {
-            "t_ns": np.round(rows[:, 0] * 1e3).astype(np.int64),
+            "t_ns": np.round(rows[:, 0] * NS_PER_US).astype(np.int64),
             "orientation": np.column_stack([ori[:, 3], ori[:, :3]]),
             "position": rows[:, 11:14],
         }

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from collector.recipe import CheckSettings
+from collector.timing import NS_PER_MS
 from collector.validate.checks.measure import gap_threshold
 
 HISTOGRAM_BINS = 80
@@ -31,7 +32,7 @@ def interval_histogram(
     """Histogram of the raw stamps' intervals; longer intervals land in the last bin."""
     if len(t_ns) < 3:
         return None
-    d = np.diff(np.asarray(t_ns, np.int64)).astype(np.float64) / 1e6
+    d = np.diff(np.asarray(t_ns, np.int64)).astype(np.float64) / NS_PER_MS
     med = float(np.median(d))
     nominal = 1e3 / nominal_hz if nominal_hz else med
     hi = max(2.5 * max(med, nominal), float(np.percentile(d, 99.5)), 1e-3)

@@ -31,6 +31,7 @@ import numpy as np
 from collector.models import StreamManifest
 from collector.recipe import CheckSettings
 from collector.streams import PLAUSIBLE_LIMIT, POSE_STREAMS, STREAMS, Kind
+from collector.timing import NS_PER_MS, NS_PER_S
 from collector.validate.checks.measure import (
     gap_threshold,
     is_pose,
@@ -105,7 +106,7 @@ def jitter_check(
     """
     period_ms = 1e3 / rate_hz if rate_hz > 0 else float("nan")
     limit_ms = cs.jitter_warn_fraction * period_ms
-    tick_ms = resolution_ns / 1e6 if resolution_ns else 0.0
+    tick_ms = resolution_ns / NS_PER_MS if resolution_ns else 0.0
     quantised = 0 < jitter_ms <= JITTER_TICKS * tick_ms
     status: Status = "warn" if not quantised and jitter_ms > limit_ms else "pass"
     frac = jitter_ms / period_ms if period_ms > 0 else float("nan")
@@ -473,7 +474,7 @@ def gaps_of_compiled(s: CompiledStream) -> Outcome:
     thr = gap_threshold(name, cs)
     if s.inside:
         t0 = s.segment_start_ns if s.segment_start_ns is not None else s.inside[0].start_ns
-        gaps = np.array([[(p.start_ns - t0) / 1e9, p.gap_s] for p in s.inside])
+        gaps = np.array([[(p.start_ns - t0) / NS_PER_S, p.gap_s] for p in s.inside])
         return outcome(
             gaps_check(
                 name,

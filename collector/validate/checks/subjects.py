@@ -23,7 +23,7 @@ from collector.recipe import CheckSettings, Recipe
 from collector.recording import Recording, Stream
 from collector.streams import POSE_STREAMS
 from collector.sync.models import SplitPoint
-from collector.timing import TimingStats, timing_stats
+from collector.timing import NS_PER_S, TimingStats, timing_stats
 from collector.validate.checks.figures import StreamSpan, interval_histogram
 from collector.validate.checks.ground_truth import Track
 from collector.validate.checks.imu import ImuData, find_stillness
@@ -76,7 +76,7 @@ class RawStream:
 
     @cached_property
     def t_ns(self) -> np.ndarray:
-        return np.round(self.t_s * 1e9).astype(np.int64)
+        return np.round(self.t_s * NS_PER_S).astype(np.int64)
 
     @cached_property
     def stats(self) -> TimingStats:
@@ -160,13 +160,13 @@ class RecordingSubject:
         self.track: Track | None = None
         if self.gt_source is not None:
             gt = self.streams[self.gt_source]
-            imu_span = (0.0, (self.t_end - self.t0) / 1e9)
+            imu_span = (0.0, (self.t_end - self.t0) / NS_PER_S)
             self.track = Track(
                 self.gt_source, self.rel(gt.t_ns), gt.values[:, :3], self.up, imu_span, self.cs
             )
 
     def rel(self, t_ns: np.ndarray) -> np.ndarray:
-        return (t_ns - self.t0).astype(np.float64) / 1e9
+        return (t_ns - self.t0).astype(np.float64) / NS_PER_S
 
     def timeline(self) -> dict[str, Any]:
         """Figure data of the input itself: each stream's coverage, and the still start."""
@@ -338,7 +338,7 @@ class CompiledSubject:
             end = float(self.t_s[-1])
             spans = [StreamSpan("grid", 0.0, end, np.zeros((0, 2)), 0.0)]
             return {"spans": spans, "segment": (0.0, end), "static_s": static_s}
-        offset_ns = round(self.sync.time_offset_s * 1e9) if self.sync is not None else 0
+        offset_ns = round(self.sync.time_offset_s * NS_PER_S) if self.sync is not None else 0
         imu = [mstreams[n].start_ns for n in ("acce", "gyro") if n in mstreams]
         ref = min(imu) if imu else min(s.start_ns for s in mstreams.values())
         spans = []
@@ -347,7 +347,7 @@ class CompiledSubject:
             shift = offset_ns if name in POSE_STREAMS else 0
             gaps = np.array(
                 [
-                    [(p.start_ns - ref) / 1e9, p.gap_s]
+                    [(p.start_ns - ref) / NS_PER_S, p.gap_s]
                     for p in self.splits
                     if split_applies(p.stream, name)
                 ]
@@ -355,13 +355,13 @@ class CompiledSubject:
             spans.append(
                 StreamSpan(
                     name,
-                    (s.start_ns - shift - ref) / 1e9,
-                    (s.end_ns - shift - ref) / 1e9,
+                    (s.start_ns - shift - ref) / NS_PER_S,
+                    (s.end_ns - shift - ref) / NS_PER_S,
                     gaps.reshape(-1, 2),
                     gap_threshold(name, self.cs),
                 )
             )
         segment = None
         if seg is not None:
-            segment = ((seg.start_ns - ref) / 1e9, (seg.end_ns - ref) / 1e9)
+            segment = ((seg.start_ns - ref) / NS_PER_S, (seg.end_ns - ref) / NS_PER_S)
         return {"spans": spans, "segment": segment, "static_s": static_s}

@@ -29,6 +29,7 @@ from collector.recipe import CheckSettings
 from collector.streams import STREAMS, plausible
 from collector.sync.clock import AGREE_S, MIN_ROTATION_STD
 from collector.sync.models import SyncDiagnostics
+from collector.timing import NS_PER_S
 from collector.validate.checks.measure import angle_between_deg, decimate_index, window_stats
 from collector.validate.checks.registry import Outcome, declare, graded, make_check, outcome, skip
 from collector.validate.models import Check, Status
@@ -61,7 +62,7 @@ def clock_model_series(sync: SyncDiagnostics) -> dict[str, Any]:
         d0, drift = sync.time_offset_estimate_s, 0.0  # the data's own estimate, not applied
 
     def model_ms(t_ns: np.ndarray) -> np.ndarray:
-        return (d0 + drift * ((t_ns - ref) / 1e9 + d0)) * 1e3
+        return (d0 + drift * ((t_ns - ref) / NS_PER_S + d0)) * 1e3
 
     est = [c for c in chunks if c.offset_s is not None]
     t_est = np.array([c.t_ns for c in est], dtype=np.int64)
@@ -71,18 +72,20 @@ def clock_model_series(sync: SyncDiagnostics) -> dict[str, Any]:
     sigma = float(np.std(resid, ddof=1)) if len(resid) >= 2 else float("nan")
     line_t = np.array([min(c.t_ns for c in chunks), max(c.t_ns for c in chunks)], np.int64)
     return {
-        "t_s": (t_est - t0) / 1e9,
+        "t_s": (t_est - t0) / NS_PER_S,
         "offset_ms": off,
         "agrees": agree,
         "sigma_ms": sigma,
-        "skipped_t_s": np.array([(c.t_ns - t0) / 1e9 for c in chunks if c.offset_s is None]),
-        "line_t_s": (line_t - t0) / 1e9,
+        "skipped_t_s": np.array([(c.t_ns - t0) / NS_PER_S for c in chunks if c.offset_s is None]),
+        "line_t_s": (line_t - t0) / NS_PER_S,
         "line_ms": model_ms(line_t),
         "stderr_ms": (sync.time_offset_stderr_s or float("nan")) * 1e3,
         "drift_ms_per_min": sync.time_drift * 6e4,
         "method": sync.time_offset_method,
         "reliable": sync.time_offset_reliable,
-        "segments_s": [((s.start_ns - t0) / 1e9, (s.end_ns - t0) / 1e9) for s in sync.segments],
+        "segments_s": [
+            ((s.start_ns - t0) / NS_PER_S, (s.end_ns - t0) / NS_PER_S) for s in sync.segments
+        ],
     }
 
 

@@ -87,7 +87,7 @@ class RoninHdf5Writer:
 
         ref = int(json.loads((folder / INFO_NAME).read_text())["imu_reference_time"])
         arrays = read_arrays(folder)
-        out: Arrays = {"t_ns": ref + np.round(arrays.pop("time") * 1e9).astype(np.int64)}
+        out: Arrays = {"t_ns": ref + np.round(arrays.pop("time") * NS_PER_S).astype(np.int64)}
         return out | arrays
 
 

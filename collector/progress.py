@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, TextIO
 if TYPE_CHECKING:
     from rich.progress import TaskID
 
-    from collector.build_models import RecordingEntry
+    from collector.build.models import RecordingEntry
 
 BAR_WIDTH = 24
 #: Seconds between redraws of the bar while nothing finishes.

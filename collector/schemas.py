@@ -24,7 +24,7 @@ SCHEMAS_PACKAGE = "collector.schemas_data"
 
 def registry() -> dict[str, type[BaseModel]]:
     """Schema file name -> model. Each file format we write has one entry."""
-    from collector.build_models import BuildStamp, DatasetIndex
+    from collector.build.models import BuildStamp, DatasetIndex
     from collector.convert import ConvertIndex
     from collector.models import Manifest
     from collector.sync.models import SyncDiagnostics

@@ -154,3 +154,14 @@ def test_a_writer_from_an_entry_point_is_registered_and_writes(
     rows = len(compiled.segments[0].t_ns)
     assert (folder / "toy.txt").read_text() == f"{rows} pose_sensor 200\n"
     assert not (folder / "data.hdf5").exists()
+
+
+@pytest.mark.unit
+def test_the_build_package_is_documented_module_by_module() -> None:
+    """docs/architecture.md's tree of ``build/`` names exactly the package's modules (its file
+    models included: they are ``build/models.py``, not a module beside the package)."""
+    doc = (PACKAGE.parent / "docs" / "architecture.md").read_text()
+    tree = doc.split("  build/\n", 1)[1].split("  ```", 1)[0]
+    documented = {line.split()[0] for line in tree.splitlines() if line.strip()}
+    assert documented == {p.name for p in (PACKAGE / "build").glob("*.py")}
+    assert not list(PACKAGE.glob("build_*.py")), "build modules belong in collector/build/"

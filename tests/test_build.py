@@ -31,7 +31,7 @@ from collector.build import (
     list_names,
     parse_split,
 )
-from collector.build_models import (
+from collector.build.models import (
     DATASET_JSON,
     STAMP_NAME,
     BuildStamp,

@@ -18,7 +18,7 @@ from typer.testing import CliRunner
 
 from collector import quat
 from collector.build import device_biases
-from collector.build_models import RecordingEntry
+from collector.build.models import RecordingEntry
 from collector.cli import app
 from collector.errors import SyncError
 from collector.ingest import read_dump

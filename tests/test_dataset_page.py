@@ -11,7 +11,7 @@ import h5py
 import pytest
 
 from collector.build import build_dataset
-from collector.build_models import SPLITS, DatasetIndex
+from collector.build.models import SPLITS, DatasetIndex
 from collector.simulate import simulate
 from collector.validate import validate_path
 from collector.validate.models import INDEX_HTML

@@ -22,7 +22,7 @@ import pytest
 from typer.testing import CliRunner
 
 from collector.build import LIST_FILES, list_names
-from collector.build_models import DATASET_JSON, DatasetIndex
+from collector.build.models import DATASET_JSON, DatasetIndex
 from collector.cli import app
 from collector.fsutil import TMP_PREFIX
 from collector.simulate import simulate

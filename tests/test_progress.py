@@ -6,7 +6,7 @@ from __future__ import annotations
 import io
 import re
 
-from collector.build_models import RecordingEntry, SegmentEntry
+from collector.build.models import RecordingEntry, SegmentEntry
 from collector.progress import BarProgress, LineProgress, make_progress
 
 

@@ -4,7 +4,7 @@
 ``collector run`` pipeline (and ``collector validate``) on each in worker processes, and writes
 
 * ``DATASET_DIR/<name>/`` or ``<name>_s<k>/`` per recording, each with a ``build.json`` stamp;
-* ``dataset.json`` (:class:`~collector.build_models.DatasetIndex`): one entry per recording with
+* ``dataset.json`` (:class:`~collector.build.models.DatasetIndex`): one entry per recording with
   its status (ok / failed / skipped), reason, hours, segments, split, settings and tool version;
 * ``list_train.txt``, ``list_val.txt``, ``list_test.txt``: compiled folder names, one per line
   (RoNIN's list format), split by source recording;

@@ -12,18 +12,18 @@ from pathlib import Path
 from collector import __version__
 from collector.build.index import LIST_FILES, now, summarise, summary_text, write_index
 from collector.build.lock import DatasetLock
-from collector.build.plan import Plan, make_plan
-from collector.build.resume import is_complete, remove_leftovers
-from collector.build.scheduler import run_tasks, start_worker_server, usable_cores
-from collector.build.sources import gather_sources
-from collector.build.splits import DEFAULT_SPLIT, SPLIT_METHOD, assign_splits, check_split
-from collector.build_models import (
+from collector.build.models import (
     SPLITS,
     DatasetIndex,
     RecordingEntry,
     SplitSettings,
     Status,
 )
+from collector.build.plan import Plan, make_plan
+from collector.build.resume import is_complete, remove_leftovers
+from collector.build.scheduler import run_tasks, start_worker_server, usable_cores
+from collector.build.sources import gather_sources
+from collector.build.splits import DEFAULT_SPLIT, SPLIT_METHOD, assign_splits, check_split
 from collector.errors import BuildError, UsageError
 from collector.fsutil import output_error, require_utf8, shown
 from collector.inputs.base import looks_like_dump

@@ -7,7 +7,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from collector.build_models import PipelineSettings
+from collector.build.models import PipelineSettings
 from collector.errors import IngestError
 from collector.inputs.base import InputBackend, detect
 

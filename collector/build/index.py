@@ -10,7 +10,7 @@ from collections.abc import Iterable, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
-from collector.build_models import (
+from collector.build.models import (
     DATASET_JSON,
     SPLITS,
     DatasetIndex,

@@ -9,10 +9,10 @@ from pathlib import Path
 
 from collector import __version__
 from collector.build.fingerprint import InputDigest, fingerprint, input_digest
+from collector.build.models import PipelineSettings, RecordingEntry
 from collector.build.resume import is_foreign, remove_stale, up_to_date
 from collector.build.sources import Source, name_problems
 from collector.build.worker import Task, failed
-from collector.build_models import PipelineSettings, RecordingEntry
 from collector.errors import CollectorError
 from collector.fsutil import shown
 from collector.inputs.base import detect, get_backend

@@ -9,7 +9,7 @@ import shutil
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-from collector.build_models import DATASET_JSON, STAMP_NAME, BuildStamp
+from collector.build.models import DATASET_JSON, STAMP_NAME, BuildStamp
 from collector.fsutil import TMP_PREFIX
 from collector.inputs.base import looks_like_dump
 

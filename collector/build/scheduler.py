@@ -22,9 +22,9 @@ from multiprocessing.context import BaseContext
 from pathlib import Path
 
 from collector.build.lock import DatasetLock
+from collector.build.models import RecordingEntry
 from collector.build.resume import remove_leftovers
 from collector.build.worker import Outcome, Task, build_recording, failed, init_worker
-from collector.build_models import RecordingEntry
 from collector.options import JobOptions
 from collector.progress import REDRAW_S, Progress
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from collector.build.index import LIST_FILES, SUMMARY_TXT, TLIO_LIST_FILES
-from collector.build_models import DATASET_JSON
+from collector.build.models import DATASET_JSON
 from collector.errors import BuildError
 from collector.fsutil import shown
 from collector.inputs.base import looks_like_dump, recording_name, registered

@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Iterable, Sequence
 
-from collector.build_models import SPLITS, RecordingEntry, SplitName
+from collector.build.models import SPLITS, RecordingEntry, SplitName
 from collector.errors import UsageError
 
 DEFAULT_SPLIT = (0.8, 0.1, 0.1)

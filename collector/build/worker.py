@@ -16,9 +16,9 @@ from typing import Any
 
 from collector.build.index import now
 from collector.build.lock import alive
+from collector.build.models import BuildStamp, RecordingEntry, SegmentEntry
 from collector.build.resume import listing, owner, remove_stale
 from collector.build.sources import Source
-from collector.build_models import BuildStamp, RecordingEntry, SegmentEntry
 from collector.errors import BuildError, CollectorError, SyncError
 from collector.fsutil import TMP_PREFIX, replace_dir, shown, temporary_folder
 from collector.inputs.base import looks_like_dump

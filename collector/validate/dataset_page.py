@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from collector.build_models import (
+from collector.build.models import (
     DATASET_JSON,
     SPLITS,
     DatasetIndex,

@@ -243,3 +243,25 @@ def test_integration_of_a_constant_rate() -> None:
     w = np.tile([0.0, 0.0, math.pi / 2], (401, 1))
     end = rotations.integrate_body_rates(t, w, quat.IDENTITY)
     assert quat.angle_deg(end, quat.from_axis_angle([0, 0, 1], math.pi)) < 1e-6
+
+
+def test_gyro_integral_part_gives_the_whole_integrals_means_bit_for_bit():
+    """A part of the gyro integral (the chunks' fast path) returns exactly the whole one's means
+    inside its range, and hands times outside it (or at the whole's ends) to the whole."""
+    rng = np.random.default_rng(3)
+    t_ns = 10**15 + np.cumsum(rng.integers(1_900_000, 2_100_000, 20_000))
+    t_ns[5_000:] += 300_000_000  # a gap the part must still see in covered()
+    gyro = clock.GyroIntegral(t_ns, rng.normal(0, 1, (len(t_ns), 3)), 0.1)
+    part = gyro.part(5.0, 15.0)
+    assert len(part.t) < len(gyro.t) / 3
+    a = np.sort(rng.uniform(5.0, 14.6, 500))
+    b = a + 0.4
+    for x in (0.0, 0.0137, -0.21):
+        assert np.array_equal(part.mean(a - x + 0.3, b - x), gyro.mean(a - x + 0.3, b - x))
+    outside = np.array([0.5, 14.0, 39.9])
+    assert np.array_equal(part.mean(outside, outside + 0.05), gyro.mean(outside, outside + 0.05))
+    ends = np.array([0.0, gyro.end - 0.05])
+    assert np.array_equal(part.mean(ends, ends + 0.05), gyro.mean(ends, ends + 0.05))
+    wide = np.array([9.9, 10.0, 10.5])
+    assert np.array_equal(part.covered(wide, wide + 0.5), gyro.covered(wide, wide + 0.5))
+    assert not gyro.covered(np.array([-0.1]), np.array([0.3]))[0]

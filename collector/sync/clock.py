@@ -46,6 +46,7 @@ Sign convention against Kalibr: Kalibr's ``timeshift_cam_imu`` satisfies
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -221,13 +222,33 @@ class GyroIntegral:
         big = np.flatnonzero(dt > max_gap_s)
         self.gap_a = self.t[big]
         self.gap_b = self.t[big + 1]
+        self.start, self.end = float(self.t[0]), float(self.t[-1])
+        #: steps of ``t`` and ``g``, kept by a :meth:`part` only (small there)
+        self.dt: np.ndarray | None = None
+        self.dg: np.ndarray | None = None
+        self.whole = self
+
+    def part(self, lo: float, hi: float) -> GyroIntegral:
+        """The same integral restricted to the samples around ``[lo, hi]`` (relative seconds).
+
+        Its :meth:`at` and :meth:`mean` give bit-identical results for times in ``[lo, hi]``
+        (and hand other times to the whole integral) at a fraction of the cost: the search runs
+        over a few thousand samples and the steps are computed once; :meth:`covered` still
+        judges against the whole gyro.
+        """
+        i0 = max(0, int(np.searchsorted(self.t, lo, side="right")) - 2)
+        i1 = min(len(self.t), int(np.searchsorted(self.t, hi, side="right")) + 2)
+        part = copy.copy(self)
+        part.t, part.g = self.t[i0:i1], self.g[i0:i1]
+        part.dt, part.dg = np.diff(part.t), np.diff(part.g, axis=0)
+        return part
 
     def rel_s(self, t_ns: np.ndarray) -> np.ndarray:
         return (np.asarray(t_ns) - self.ref_ns).astype(np.float64) / NS_PER_S
 
     def covered(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Windows (relative seconds) inside the gyro span and clear of its gaps."""
-        ok = (a >= self.t[0]) & (b <= self.t[-1])
+        ok = (a >= self.start) & (b <= self.end)
         if len(self.gap_a):
             # a window touches gap j when a < gap_b[j] and b > gap_a[j]
             j = np.searchsorted(self.gap_a, b, side="left")  # gaps starting before b
@@ -237,12 +258,24 @@ class GyroIntegral:
         return ok
 
     def at(self, t: np.ndarray) -> np.ndarray:
-        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2)
-        u = (t - self.t[i]) / (self.t[i + 1] - self.t[i])
-        return self.g[i] + (self.g[i + 1] - self.g[i]) * u[:, None]
+        if self.dg is None or self.dt is None:
+            i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2)
+            u = (t - self.t[i]) / (self.t[i + 1] - self.t[i])
+            return self.g[i] + (self.g[i + 1] - self.g[i]) * u[:, None]
+        if len(t) and (t.min() < self.t[1] or t.max() >= self.t[-2]):
+            return self.whole.at(t)  # outside the part, where the whole's ends decide
+        i = np.searchsorted(self.t, t, side="right") - 1
+        np.clip(i, 0, len(self.t) - 2, out=i)
+        u = (t - self.t.take(i)) / self.dt.take(i)
+        g = self.g.take(i, axis=0)
+        g += self.dg.take(i, axis=0) * u[:, None]
+        return g
 
     def mean(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return (self.at(b) - self.at(a)) / (b - a)[:, None]
+        if self.dg is None:
+            return (self.at(b) - self.at(a)) / (b - a)[:, None]
+        g = self.at(np.concatenate([b, a]))  # one search for both ends
+        return (g[: len(b)] - g[len(b) :]) / (b - a)[:, None]
 
 
 def check_stamps(t_ns: np.ndarray, what: str) -> None:
@@ -430,6 +463,7 @@ def _chunk_estimates(
     rmid = 0.5 * (rate.a_ns + rate.b_ns)
     rbounds = np.searchsorted(rmid, mid[0] + np.arange(count + 1) * length)
     rbounds[-1] = len(rmid)
+    reach = search_s + max(REFINE_REACH_S, 1.5 * step) + 1.0
     chunks = []
     for k in range(count):
         i, j = int(bounds[k]), int(bounds[k + 1])
@@ -443,7 +477,11 @@ def _chunk_estimates(
         if chunk.rotation_std < MIN_ROTATION_STD:
             chunk.status = "too_still"
             continue
-        lags, curve = _coarse_curve(gyro, a[i:j], b[i:j], speed[i:j], search_s)
+        # the gyro the chunk's curve and refinement read: its windows' midpoints, their lags
+        # and a second for the windows' half-lengths
+        start = float(mid[0] + k * length)
+        part = gyro.part(start - reach, start + length + reach)
+        lags, curve = _coarse_curve(part, a[i:j], b[i:j], speed[i:j], search_s)
         if not np.isfinite(curve).any():
             continue
         ipk = int(np.nanargmax(curve))
@@ -455,7 +493,7 @@ def _chunk_estimates(
         if rj - ri < 3:
             continue
         d_s, _fit = _refine(
-            gyro, rate.a_ns[ri:rj], rate.b_ns[ri:rj], rate.w[ri:rj], float(lags[ipk]), step, held
+            part, rate.a_ns[ri:rj], rate.b_ns[ri:rj], rate.w[ri:rj], float(lags[ipk]), step, held
         )
         chunk.offset_s = d_s
         chunk.status = "disagrees"  # until the clock model says otherwise

@@ -235,7 +235,7 @@ def _read_stream(
     t_ns = cleaned.t_ns
     dropped["duplicate"] += cleaned.duplicate
     dropped["duplicate_timestamp"] += cleaned.duplicate_timestamp
-    stats = timing_stats(t_ns)
+    stats = timing_stats(t_ns, cleaned.median_step_ns)
     stream = Stream(name, t_ns, values, kind.columns)
     info = StreamManifest(
         file=str(path.relative_to(dump)),

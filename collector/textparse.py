@@ -205,7 +205,7 @@ def _keep_width(
     starts = np.concatenate([[0], ends[:-1] + 1])
     is_delim = raw == ord(delimiter)
     delims = np.flatnonzero(is_delim)
-    n_delims = np.bincount(np.searchsorted(ends, delims), minlength=len(ends))
+    n_delims = np.diff(np.searchsorted(delims, ends), prepend=0)  # per line: ends are no delimiter
     lengths = ends - starts
     first = raw[np.minimum(starts, len(raw) - 1)]
     blank = lengths == 0

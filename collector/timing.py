@@ -41,6 +41,19 @@ def gap_indices(t: np.ndarray, max_gap: float) -> np.ndarray:
     return np.flatnonzero(np.diff(t) > max_gap)
 
 
+def exact_median(x: np.ndarray) -> float:
+    """``np.median`` of a non-empty 1-D array without NaNs, bit for bit, from one partition.
+
+    ``np.median`` of floats also partitions at the last element to find NaNs, which costs it
+    five times as long on the millions of intervals of an hour at 500 Hz.
+    """
+    k = len(x) // 2
+    part = np.partition(x, k)
+    if len(x) % 2:
+        return float(part[k])
+    return float((np.float64(part[:k].max()) + np.float64(part[k])) / 2)
+
+
 def median_interval(t: np.ndarray) -> float:
     """Median step between distinct stamps, robust to runs of repeated stamps.
 
@@ -55,12 +68,12 @@ def median_interval(t: np.ndarray) -> float:
         t = np.sort(t)
         steps = np.diff(t)
     if np.all(steps > 0):
-        return float(np.median(steps))
+        return exact_median(steps)
     first, counts = _runs(t)
     if len(first) < 2:
         return float("nan")
     per_sample = np.diff(t[first]).astype(np.float64) / counts[:-1]
-    return float(np.median(np.repeat(per_sample, counts[:-1])))
+    return exact_median(np.repeat(per_sample, counts[:-1]))
 
 
 def _runs(t_sorted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -114,6 +127,7 @@ class CleanedTimes:
     clock_resolution_ns: int
     coarse_clock: bool
     reconstructed: int  # samples whose stamp was reconstructed below the clock resolution
+    median_step_ns: float | None  # median of np.diff(t_ns) when found on the way, else None
 
 
 def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> CleanedTimes:
@@ -128,16 +142,15 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
     steps = np.diff(t_ns)
     reordered = int(np.count_nonzero(steps < 0))
     order = np.argsort(t_ns, kind="stable") if reordered else np.arange(n)
-    t = t_ns[order]
+    t = t_ns[order] if reordered else t_ns
 
     same = np.concatenate([[False], t[1:] == t[:-1]])
     exact = np.zeros(n, dtype=bool)
     if same.any():
         exact = _exact_repeats(t, values[order], same)
-    keep = ~exact
-    order, t, same = order[keep], t[keep], same[keep]
-    if len(t) > 1:
-        same = np.concatenate([[False], t[1:] == t[:-1]])
+        keep = ~exact
+        order, t = order[keep], t[keep]
+        same = np.concatenate([[False], t[1:] == t[:-1]]) if len(t) > 1 else same[keep]
 
     interval = median_interval(t)
     resolution = clock_resolution(t, interval, unit_ns)
@@ -167,6 +180,7 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
         clock_resolution_ns=resolution,
         coarse_clock=coarse,
         reconstructed=reconstructed,
+        median_step_ns=interval if not n_same else None,  # t_out is t, every step positive
     )
 
 
@@ -227,14 +241,17 @@ class TimingStats:
     longest_gap_s: float
 
 
-def timing_stats(t_ns: np.ndarray) -> TimingStats:
-    """Span, measured rate (median interval) and jitter (std of the interval about its median)."""
+def timing_stats(t_ns: np.ndarray, median_step: float | None = None) -> TimingStats:
+    """Span, measured rate (median interval) and jitter (std of the interval about its median).
+
+    ``median_step``: the median of ``np.diff(t_ns)`` when the caller has it already.
+    """
     if len(t_ns) < 2:
         start = int(t_ns[0]) if len(t_ns) else 0
         return TimingStats(start, start, 0.0, 0.0, 0.0, 0.0)
     dt = np.diff(t_ns).astype(np.float64)
-    med = float(np.median(dt))
-    mad = float(np.median(np.abs(dt - med)))
+    med = exact_median(dt) if median_step is None else median_step
+    mad = exact_median(np.abs(dt - med))
     return TimingStats(
         start_ns=int(t_ns[0]),
         end_ns=int(t_ns[-1]),

@@ -265,3 +265,25 @@ def test_gyro_integral_part_gives_the_whole_integrals_means_bit_for_bit():
     wide = np.array([9.9, 10.0, 10.5])
     assert np.array_equal(part.covered(wide, wide + 0.5), gyro.covered(wide, wide + 0.5))
     assert not gyro.covered(np.array([-0.1]), np.array([0.3]))[0]
+
+
+def test_clock_model_line_fits_are_scipys_to_the_bit():
+    """The clock model's Theil-Sen and least-squares lines (numpy, to spare importing
+    scipy.stats on every run) give scipy.stats' figures exactly, on chunk-like data."""
+    from scipy import stats
+
+    rng = np.random.default_rng(5)
+    for trial in range(200):
+        n = int(rng.integers(3, 40))
+        t = np.sort(rng.uniform(0, 600, n))
+        t[1] = t[0] if trial % 5 == 0 else t[1]  # repeated chunk times
+        d = 0.02 + rng.normal(0, 1e-3, n) + (trial % 3) * 5e-5 * t
+        d = np.full(n, 0.0231) if trial % 11 == 0 else d  # a constant offset
+        with np.errstate(invalid="ignore"):  # scipy's confidence interval of a constant
+            ref_theil = stats.theilslopes(d, t)[:2]
+        assert clock._theil_sen(t, d) == tuple(map(float, ref_theil))
+        mine, ref = clock._least_squares(t, d), stats.linregress(t, d)
+        np.testing.assert_array_equal(
+            [mine.slope, mine.intercept, mine.stderr, mine.intercept_stderr],
+            [ref.slope, ref.intercept, ref.stderr, ref.intercept_stderr],
+        )

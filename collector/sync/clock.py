@@ -53,7 +53,6 @@ from typing import Any, Literal
 
 import numpy as np
 from scipy import fft as sfft
-from scipy import stats
 from scipy.optimize import minimize_scalar
 
 from collector import quat
@@ -429,6 +428,43 @@ def _robust_sigma(r: np.ndarray) -> float:
     return 1.4826 * float(np.median(np.abs(r - np.median(r))))
 
 
+def _theil_sen(t: np.ndarray, d: np.ndarray) -> tuple[float, float]:
+    """Theil-Sen line ``(slope, intercept)``: the median of the pairwise slopes, the intercept
+    ``median(d) - slope * median(t)``; scipy.stats.theilslopes' figures to the bit (importing
+    scipy.stats would add 0.4 s to every run for two small fits)."""
+    dt = t[:, None] - t
+    dd = d[:, None] - d
+    slope = float(np.median(dd[dt > 0] / dt[dt > 0]))
+    return slope, float(np.median(d) - slope * np.median(t))
+
+
+@dataclass
+class _Line:
+    slope: float
+    intercept: float
+    stderr: float  # of the slope
+    intercept_stderr: float
+
+
+def _least_squares(t: np.ndarray, d: np.ndarray) -> _Line:
+    """Least-squares line with the standard errors of its slope and intercept, computed as
+    scipy.stats.linregress does (to the bit), for at least three points of distinct ``t``."""
+    t_mean, d_mean = np.mean(t, None), np.mean(d, None)
+    ssxm, ssxym, _, ssym = np.cov(t, d, bias=True).flat
+    if ssym == 0.0:
+        r = math.nan if ssxym == 0 else 0.0
+    else:
+        r = float(np.clip(ssxym / np.sqrt(ssxm * ssym), -1.0, 1.0))
+    slope = ssxym / ssxm
+    stderr = np.sqrt((1 - r**2) * ssym / ssxm / (len(t) - 2))
+    return _Line(
+        float(slope),
+        float(d_mean - slope * t_mean),
+        float(stderr),
+        float(stderr * np.sqrt(ssxm + t_mean**2)),
+    )
+
+
 def _jackknife_slope_se(t: np.ndarray, d: np.ndarray) -> float:
     n = len(t)
     if n < 4:
@@ -521,11 +557,11 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float,
     d = np.array([c.offset_s for c in est], float)
     ok = np.abs(d - np.median(d)) <= AGREE_S
     if used >= 3 and np.ptp(t) > 0:
-        slope, intercept = stats.theilslopes(d, t)[:2]
+        slope, intercept = _theil_sen(t, d)
         ok = np.abs(d - (intercept + slope * t)) <= AGREE_S
     drift, drift_se, applied = 0.0, math.nan, False
     if np.count_nonzero(ok) >= 3 and np.ptp(t[ok]) > 0:
-        line = stats.linregress(t[ok], d[ok])
+        line = _least_squares(t[ok], d[ok])
         drift = float(line.slope)
         # chunk errors are not Gaussian (slow stretches give worse estimates): the larger of
         # the textbook and the jackknife standard error decides

@@ -63,10 +63,15 @@ def window_stats(
     idx = np.searchsorted(t_s, edges)
     c_ok = np.concatenate([[0], np.cumsum(ok)])
     counts = c_ok[idx[1:]] - c_ok[idx[:-1]]
-    ref = v[ok].mean(axis=0) if ok.any() else np.zeros(v.shape[1])
-    d = np.where(ok[:, None], v - ref, 0.0)
-    cs = np.vstack([np.zeros((1, v.shape[1])), np.cumsum(d, axis=0)])
-    cs2 = np.vstack([np.zeros((1, v.shape[1])), np.cumsum(d * d, axis=0)])
+    every = bool(ok.all())
+    if every and v.flags.c_contiguous:
+        ref = v.mean(axis=0)  # what v[ok] (a C-ordered copy) would give, without the copy
+    else:
+        ref = v[ok].mean(axis=0) if ok.any() else np.zeros(v.shape[1])
+    d = v - ref if every else np.where(ok[:, None], v - ref, 0.0)
+    cs, cs2 = np.zeros((len(v) + 1, v.shape[1])), np.zeros((len(v) + 1, v.shape[1]))
+    np.cumsum(d, axis=0, out=cs[1:])
+    np.cumsum(d * d, axis=0, out=cs2[1:])
     n = np.maximum(counts, 1)[:, None]
     s1 = cs[idx[1:]] - cs[idx[:-1]]
     s2 = cs2[idx[1:]] - cs2[idx[:-1]]

@@ -521,3 +521,24 @@ def test_timestamps_beyond_int64_nanoseconds_are_dropped(tmp_path: Path) -> None
     info = stream_info(make_dump(tmp_path / "d", gyro=rows), "gyro")
     assert info.rows == 199
     assert info.dropped == {"bad_timestamp": 1}
+
+
+def test_exact_median_is_numpys_median_to_the_bit():
+    """The one-partition median the stamps' statistics use equals np.median exactly: floats,
+    ties, huge integers, odd and even lengths."""
+    from collector.timing import exact_median
+
+    rng = np.random.default_rng(11)
+    for trial in range(400):
+        n = int(rng.integers(1, 3000))
+        kind = trial % 4
+        x = (
+            rng.normal(size=n)
+            if kind == 0
+            else rng.integers(0, 5, n).astype(float)
+            if kind == 1
+            else rng.integers(-(10**17), 10**17, n)
+            if kind == 2
+            else np.diff(np.cumsum(rng.integers(1_900_000, 2_100_000, n + 1)))
+        )
+        assert exact_median(x) == float(np.median(x)), (trial, n)

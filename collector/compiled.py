@@ -23,7 +23,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from collector.models import Manifest
-from collector.sync.models import SyncDiagnostics
+from collector.sync.models import ClockMethod, SyncDiagnostics
 from collector.timing import NS_PER_S
 
 Vec3 = list[float]
@@ -47,7 +47,7 @@ class ClockModel(_Model):
     chunks_agreeing: int
     estimate_s: float | None = Field(description="The data's own estimate, also when overridden")
     confidence: float = Field(description="0 (none or overridden) .. 1")
-    method: Literal["xcorr", "override", "fallback_zero", "none"]
+    method: ClockMethod
     reliable: bool
 
 

@@ -1,6 +1,7 @@
 """One error tree for every stage.
 
-Known errors are *bad input or usage*: the CLI prints them as one line and exits with code 2.
+Known errors are *bad input or usage*: the CLI prints them as one line and exits with code 2
+(:class:`ClockOffsetError`, data that fail a check before anything can be written, with 1).
 Anything else is a bug and keeps its traceback.
 """
 
@@ -70,6 +71,19 @@ class RecordingError(CollectorError):
 
 class SyncError(CollectorError):
     """Ground truth and IMU that cannot be synchronised or resampled."""
+
+
+class ClockOffsetError(SyncError):
+    """The data give no clock offset and no ``--time-offset`` was given: there is no alignment,
+    so no dataset is written. The data failed the ``clock_offset`` check (exit code 1, not 2);
+    ``sync`` holds what the sync stage found (its :class:`~collector.sync.models.
+    SyncDiagnostics`) for the report."""
+
+    exit_code = 1
+
+    def __init__(self, message: str, *, path: Path | str | None = None, sync: object = None):
+        super().__init__(message, path=path)
+        self.sync = sync
 
 
 class ValidationError(CollectorError):

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 import pyarrow as pa
 
 from collector.compiled import CompiledRecording
-from collector.errors import UsageError
+from collector.errors import ClockOffsetError, UsageError
 from collector.fsutil import atomic_dir, check_not_input
 from collector.models import Manifest
 from collector.options import MAX_UPSAMPLE, JobOptions
@@ -44,6 +44,9 @@ from collector.writers.ronin.info import INFO_NAME, write_info
 
 #: ``(staged folder, final folder, effective recipe)``: see :func:`write_compiled`.
 WhileWriting = Callable[[Path, Path, Recipe], None]
+#: ``(recording, effective recipe, error)``: called, before the error is raised, for a recording
+#: whose clocks cannot be aligned (nothing is written for it).
+WhenUnaligned = Callable[[Recording, Recipe, ClockOffsetError], None]
 #: The format whose files the checks read.
 RONIN = "ronin"
 
@@ -119,11 +122,14 @@ def run_pipeline(
     *,
     inspect: Callable[[Recording], None] | None = None,
     while_writing: WhileWriting | None = None,
+    when_unaligned: WhenUnaligned | None = None,
 ) -> PipelineResult:
     """Ingest ``dump`` in memory, synchronise and resample it, write every format.
 
     ``inspect`` sees the parsed recording before it is dropped (the report's raw-stamp figures);
-    ``while_writing`` see :func:`write_compiled`.
+    ``while_writing`` see :func:`write_compiled`. When the data give no clock offset (and no
+    ``--time-offset`` does) nothing is written: :class:`~collector.errors.ClockOffsetError`,
+    after ``when_unaligned``.
     """
     from collector.ingest import check_dump, read_dump
     from collector.inputs.base import recording_name
@@ -136,8 +142,9 @@ def run_pipeline(
     _check_not_input(dataset_dir, [dataset_dir / name], dump)
     _check_outputs(dataset_dir, name, force=options.force)
     return _compile_and_write(
-        lambda: read_dump(dump, options.layout), dump, dataset_dir, options, inspect, while_writing
-    )
+        lambda: read_dump(dump, options.layout), dump, dataset_dir, options, inspect,
+        while_writing, when_unaligned,
+    )  # fmt: skip
 
 
 def resample_recording(
@@ -147,8 +154,10 @@ def resample_recording(
     *,
     inspect: Callable[[Recording], None] | None = None,
     while_writing: WhileWriting | None = None,
+    when_unaligned: WhenUnaligned | None = None,
 ) -> PipelineResult:
-    """Synchronise and resample an ingested recording folder, write every format."""
+    """Synchronise and resample an ingested recording folder, write every format (the hooks:
+    see :func:`run_pipeline`)."""
     from collector.recording import load_recording
 
     options = options or JobOptions()
@@ -164,6 +173,7 @@ def resample_recording(
         options,
         inspect,
         while_writing,
+        when_unaligned,
     )
 
 
@@ -206,6 +216,11 @@ def run_job(
 
     ``place`` moves the written folders to their final place before validation (the dataset
     builder compiles into a staging folder) and returns where they are.
+
+    A recording whose clocks cannot be aligned raises :class:`~collector.errors.
+    ClockOffsetError` (exit code 1) with nothing written; when validating without ``place``, the
+    report of the recording itself (``clock_offset`` failed, with the reason and the fix) is
+    written first into ``DATASET_DIR/<name>/``, alone, and the error names it.
     """
     options = options or JobOptions()
     compile_ = resample_recording if ingested else run_pipeline
@@ -243,9 +258,25 @@ def run_job(
         except Exception as exc:  # re-raised below, once the outputs are in place
             failed.append(exc)
 
-    result = compile_(
-        source, dataset_dir, options, inspect=keep_histograms, while_writing=validate_staged
-    )
+    reported: list[Path] = []
+
+    def report_unaligned(rec: Recording, recipe: Recipe, exc: ClockOffsetError) -> None:
+        reported.append(
+            _write_unaligned_report(rec, recipe, exc, dataset_dir, ingested=ingested,
+                                    force=options.force)
+        )  # fmt: skip
+
+    try:
+        result = compile_(
+            source, dataset_dir, options, inspect=keep_histograms, while_writing=validate_staged,
+            when_unaligned=report_unaligned,
+        )  # fmt: skip
+    except ClockOffsetError as exc:
+        if not reported:
+            raise
+        raise ClockOffsetError(
+            f"{exc.message}; report: {reported[0]}", path=exc.path, sync=exc.sync
+        ) from None
     if failed:
         raise failed[0]
     outputs = tuple(map(Path, result.outputs))
@@ -311,6 +342,7 @@ def _compile_and_write(
     options: JobOptions,
     inspect: Callable[[Recording], None] | None = None,
     while_writing: WhileWriting | None = None,
+    when_unaligned: WhenUnaligned | None = None,
 ) -> PipelineResult:
     writers = _writers(options.formats)
     _map_large_allocations()
@@ -321,7 +353,12 @@ def _compile_and_write(
     manifest = rec.manifest
     recipe = options.effective_recipe(manifest.layout)
     _check_grid(manifest, recipe, overridden="hz" in options.overrides())
-    compiled = compile_recording(rec, recipe)
+    try:
+        compiled = compile_recording(rec, recipe)
+    except ClockOffsetError as exc:
+        if when_unaligned is not None:
+            when_unaligned(rec, recipe, exc)
+        raise
     del rec  # the raw streams are no longer needed: lower the writers' peak memory
     _release_freed_memory()
     formats = tuple(w.name for w in writers)
@@ -357,6 +394,33 @@ def _compile_and_write(
         warnings=tuple(manifest.warnings) + tuple(compiled.notices),
         recipe=recipe,
     )
+
+
+def _write_unaligned_report(
+    rec: Recording,
+    recipe: Recipe,
+    exc: ClockOffsetError,
+    dataset_dir: Path,
+    *,
+    ingested: bool,
+    force: bool,
+) -> Path:
+    """The report of a recording that could not be aligned, alone in ``DATASET_DIR/<name>/``
+    (it replaces, with ``force``, the recording's earlier outputs); returns the report page."""
+    from collector.sync.models import SyncDiagnostics
+    from collector.validate.api import validate_unaligned
+    from collector.validate.models import REPORT_HTML
+
+    assert isinstance(exc.sync, SyncDiagnostics)
+    name = rec.manifest.name
+    out = Path(dataset_dir) / name
+    stale = _existing_outputs(Path(dataset_dir), name)
+    with atomic_dir(out, force=force, ours=lambda p: _compiled_by_us(p, name)) as tmp:
+        validate_unaligned(rec, recipe, exc.sync, "recording" if ingested else "raw_dump", tmp)
+    for old in stale:
+        if old != out:
+            shutil.rmtree(old, ignore_errors=True)
+    return out / REPORT_HTML
 
 
 def _glibc() -> ctypes.CDLL | None:
@@ -440,13 +504,20 @@ def _existing_outputs(dataset_dir: Path, name: str) -> list[Path]:
 
 
 def _compiled_by_us(folder: Path, name: str) -> bool:
-    """Whether ``folder`` is a compiled output of recording ``name`` (and not a raw dump)."""
+    """Whether ``folder`` is an output of recording ``name`` (and not a raw dump): compiled, or
+    the report alone of a recording that could not be aligned."""
     from collector.inputs.base import looks_like_dump
+    from collector.validate.models import REPORT_HTML, REPORT_JSON
 
     try:
         owner = json.loads((folder / INFO_NAME).read_text()).get("recording")
     except (OSError, ValueError, AttributeError):
-        return False
+        try:
+            alone = {p.name for p in folder.iterdir()} == {REPORT_JSON, REPORT_HTML}
+            report = json.loads((folder / REPORT_JSON).read_text()) if alone else {}
+            owner = report.get("recording")
+        except (OSError, ValueError, AttributeError):
+            return False
     return owner == name and not looks_like_dump(folder)
 
 

@@ -7,6 +7,7 @@ never moves; the shared real recordings with their pose files shifted by known a
 from __future__ import annotations
 
 import json
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,10 +24,10 @@ from collector.cli import app
 from collector.errors import SyncError
 from collector.ingest import read_dump
 from collector.options import JobOptions
-from collector.pipeline import PipelineResult, run_pipeline
+from collector.pipeline import PipelineResult, run_job, run_pipeline
 from collector.recipe import default_recipe
 from collector.recording import Stream
-from collector.simulate import SimulationTruth, simulate
+from collector.simulate import SimulationTruth, load_truth_table, simulate
 from collector.sync import clock
 from collector.sync.compile import compile_recording
 from collector.sync.models import SyncDiagnostics
@@ -147,18 +148,98 @@ def test_segments_of_one_recording_share_the_clock_model(walks: dict[str, Walk])
         assert seg.chunk_residual_s is not None and abs(seg.chunk_residual_s) < 1e-3
 
 
-def test_a_phone_that_never_moves_is_refused_loudly(tmp_path: Path) -> None:
+#: Files of a dataset: none may be written for a recording whose clocks cannot be aligned.
+DATASET_FILES = ("data.hdf5", "info.json", "data.parquet", "sync.json", "processed", "tlio",
+                 "tum")  # fmt: skip
+#: An unconfirmed model (the data's own estimate) is still this close to the truth on a slow
+#: drifting walk: what the files are aligned at is what the data say, not a default.
+UNRELIABLE_TOLERANCE_S = 2e-3
+#: The simulator's pose position noise times this bounds the ground truth's position error once
+#: aligned (as in the accuracy tests); 60 ms of misalignment on this walk is about 14 times it.
+POSITION_RMSE_NOISE_FACTOR = 1.5
+
+
+def test_a_phone_that_never_moves_writes_no_dataset_and_says_why(tmp_path: Path) -> None:
+    """Too still to estimate an offset: no alignment to write, only the report; exit 1."""
     dump = tmp_path / "raw" / "still"
     simulate(dump, minutes=1, seed=33, motion="still", time_offset_ms=25.0)
     res = runner.invoke(app, ["run", str(dump), "-o", str(tmp_path / "ds")])
     assert res.exit_code == 1, res.output
-    assert "NOT RELIABLE" in res.stdout  # the summary says so, not only the report
-    report = json.loads((tmp_path / "ds" / "still" / "report.json").read_text())
+    (line,) = res.stderr.strip().splitlines()  # the reason, in one line
+    assert "too still" in line and "--time-offset" in line and "no dataset written" in line
+    folder = tmp_path / "ds" / "still"
+    assert sorted(p.name for p in folder.iterdir()) == ["report.html", "report.json"]
+    assert str(folder / "report.html") in line
+    report = json.loads((folder / "report.json").read_text())
+    assert report["status"] == "fail" and report["input_kind"] == "raw_dump"
     check = next(c for c in report["checks"] if c["id"] == "clock_offset")
-    assert check["status"] == "fail"
+    assert check["status"] == "fail" and check["details"]["offset_s"] is None
     assert "too still" in check["message"] and "--time-offset" in check["message"]
-    info = json.loads((tmp_path / "ds" / "still" / "info.json").read_text())
+    assert "record again turning the phone" in check["message"]  # the fix for a still walk
+    # the recording's own checks still ran on the raw streams
+    assert any(c["id"] == "rate" and c["status"] == "pass" for c in report["checks"])
+    # the report alone is not replaced without --force; --time-offset then gives the alignment
+    again = runner.invoke(app, ["run", str(dump), "-o", str(tmp_path / "ds"), "--time-offset",
+                                "0.025"])  # fmt: skip
+    assert again.exit_code == 2 and "--force" in again.stderr
+    forced = runner.invoke(app, ["run", str(dump), "-o", str(tmp_path / "ds"), "--time-offset",
+                                 "0.025", "--force"])  # fmt: skip
+    assert forced.exit_code == 0, forced.output
+    info = json.loads((folder / "info.json").read_text())
+    assert info["imu_time_offset_method"] == "override" and info["imu_time_offset"] == 0.025
+    assert info["imu_time_offset_confidence"] == 0.0 and info["imu_time_offset_estimate"] is None
+    sync = SyncDiagnostics.load(folder)
+    assert "the data gave no estimate" in sync.time_offset_note
+
+
+def test_a_still_phone_without_validation_prints_the_reason_and_writes_nothing(
+    tmp_path: Path,
+) -> None:
+    dump = tmp_path / "raw" / "still"
+    simulate(dump, minutes=0.5, seed=38, motion="still")
+    res = runner.invoke(app, ["run", str(dump), "-o", str(tmp_path / "ds"), "--no-validate"])
+    assert res.exit_code == 1, res.output
+    (line,) = res.stderr.strip().splitlines()
+    assert "too still" in line and "--time-offset" in line and "report" not in line
+    assert not (tmp_path / "ds").exists()
+
+
+def test_an_unconfirmed_offset_is_written_at_the_datas_own_estimate(tmp_path: Path) -> None:
+    """A slow 4-minute walk drifting 3 ms/min: its chunks cannot pin the model to 1 ms, so the
+    run fails, but the files are aligned at the data's estimate, close to the truth."""
+    dump = tmp_path / "raw" / "slow_drift"
+    truth = simulate(dump, minutes=4, seed=4242, motion="slow", time_offset_ms=-60.0,
+                     clock_drift_ms_per_min=3.0, imu_hz=500.0)  # fmt: skip
+    res = runner.invoke(app, ["run", str(dump), "-o", str(tmp_path / "ds")])
+    assert res.exit_code == 1, res.output
+    assert "NOT RELIABLE" in res.stdout and "xcorr_unreliable" in res.stdout
+    folder = tmp_path / "ds" / "slow_drift"
+    assert all((folder / f).exists() for f in DATASET_FILES[:5])
+    info = json.loads((folder / "info.json").read_text())
+    assert info["imu_time_offset_method"] == "xcorr_unreliable"
     assert info["imu_time_offset_reliable"] is False
+    assert info["imu_time_offset_stderr"] is not None and info["imu_time_offset_stderr"] < 1e-3
+    sync = SyncDiagnostics.load(folder)
+    assert "not pinned along the whole walk" in sync.time_offset_note
+    t = np.linspace(sync.segments[0].start_ns, sync.segments[0].end_ns, 20).astype(np.int64)
+    err = np.abs(model_offset_s(folder, t) - truth_offset_s(truth, t))
+    assert err.max() < UNRELIABLE_TOLERANCE_S, f"{err.max() * 1e3:.2f} ms off the truth"
+    # the data themselves are aligned so: ground-truth positions against the simulator's
+    data = ronin_glob_speed(folder)
+    t_ns = data.info["imu_reference_time"] + np.round(data.ts * 1e9).astype(np.int64)
+    table = load_truth_table(dump)
+    pos = np.column_stack([np.interp(t_ns, table["t_ns"].to_numpy(), table[f"pos_{a}"].to_numpy())
+                           for a in "xyz"])  # fmt: skip
+    q_x90 = quat.from_axis_angle([1.0, 0.0, 0.0], math.pi / 2)  # Y-up pose world -> Z-up
+    expect = quat.rotate(quat.multiply(q_x90, truth.q_aw_wxyz), pos) + quat.rotate(
+        q_x90, np.array(truth.o_a)
+    )
+    rmse = float(np.sqrt(np.mean((data.gt_pos - expect) ** 2)))
+    assert rmse <= POSITION_RMSE_NOISE_FACTOR * truth.pose_pos_noise, f"{rmse * 1e3:.1f} mm"
+    report = json.loads((folder / "report.json").read_text())
+    check = next(c for c in report["checks"] if c["id"] == "clock_offset")
+    assert check["status"] == "fail" and "--time-offset" in check["message"]
+    assert "data's own estimate" in check["message"]
 
 
 def test_override_is_recorded_with_the_datas_estimate(walks: dict[str, Walk], tmp_path) -> None:
@@ -233,9 +314,9 @@ def test_build_fails_the_still_recording_and_builds_the_others(tmp_path: Path) -
     index = json.loads((tmp_path / "ds" / "dataset.json").read_text())
     status = {e["name"]: e for e in index["recordings"]}
     assert status["moving"]["status"] == "ok"
-    assert (
-        status["still"]["status"] == "failed" and "too little rotation" in status["still"]["reason"]
-    )
+    still = status["still"]
+    assert still["status"] == "failed" and "too little rotation" in still["reason"]
+    assert "no dataset written" in still["reason"] and "--time-offset" in still["reason"]
     assert not (tmp_path / "ds" / "still").exists()
     listed = "".join((tmp_path / "ds" / f).read_text() for f in ("list_train.txt", "list_val.txt",
                                                                   "list_test.txt"))  # fmt: skip
@@ -245,6 +326,53 @@ def test_build_fails_the_still_recording_and_builds_the_others(tmp_path: Path) -
     assert index["summary"]["acce_bias"][device]["recordings"] == 1
     assert index["summary"]["acce_bias"][device]["median"] == pytest.approx(info["imu_acce_bias"])
     assert status["moving"]["acce_bias"] == info["imu_acce_bias"]
+
+
+def cut_copy(dump: Path, out: Path, seconds: float, shift_ms: int, stamp_ns: int) -> Path:
+    """The first ``seconds`` of every file of ``dump`` (from the gyro's first stamp), the pose
+    files' stamps moved by ``shift_ms``: a short real walk whose true offset moved by a known
+    amount (written into ``out``; the original is only read)."""
+    out.mkdir(parents=True)
+    lines_of = {f.name: f.read_text().splitlines() for f in dump.iterdir() if f.is_file()}
+    t0 = int(next(x for x in lines_of["gyro.txt"] if x[:1].isdigit()).split()[0])
+    cut = t0 + round(seconds * 1e9) // stamp_ns
+    delta = shift_ms * 1_000_000 // stamp_ns
+    for name, lines in lines_of.items():
+        move = delta if name in POSE_FILES else 0
+        kept = [
+            f"{int(head) + move}{sep}{rest}" if head.isdigit() else line
+            for line in lines
+            for head, sep, rest in [line.partition(" ")]
+            if not head.isdigit() or int(head) < cut
+        ]
+        (out / name).write_text("\n".join(kept) + "\n")
+    return out
+
+
+#: Seconds of the real walk kept: a single chunk of the clock model gives an estimate, too few
+#: to confirm it (a 12 s cut still gives 3 agreeing chunks of 3.3 s, a reliable model).
+SHORT_REAL_S = 8.0
+SHORT_REAL_SHIFT_MS = 40
+
+
+def test_a_short_real_walk_is_written_at_its_own_estimate_not_at_0(tmp_path: Path) -> None:
+    dump = real_recording(REAL_NS)
+    whole = run_pipeline(dump, tmp_path / "whole", JobOptions(formats=("ronin",)))
+    assert whole.time_offset_reliable  # the reference: the whole walk's confirmed offset
+    short = cut_copy(dump, tmp_path / "raw" / REAL_NS, SHORT_REAL_S, SHORT_REAL_SHIFT_MS,
+                     STAMP_NS[REAL_NS])  # fmt: skip
+    shipped = default_recipe("arcore-android")  # its 10 s segments would drop the cut
+    recipe = shipped.model_copy(
+        update={"resample": shipped.resample.model_copy(update={"min_segment_s": 5.0})}
+    )
+    job = run_job(short, tmp_path / "ds", JobOptions(recipe=recipe))
+    assert job.verdict == "fail" and not job.pipeline.time_offset_reliable  # exit 1
+    info = json.loads((tmp_path / "ds" / REAL_NS / "info.json").read_text())
+    assert info["imu_time_offset_method"] == "xcorr_unreliable"
+    assert info["imu_time_offset_reliable"] is False
+    assert info["imu_time_offset_chunks_used"] == 1
+    expected = whole.time_offset_s + SHORT_REAL_SHIFT_MS / 1e3
+    assert abs(info["imu_time_offset"] - expected) < SHIFT_TOLERANCE_S, info["imu_time_offset"]
 
 
 def entry(name: str, bias: list[float] | None, device: str = "Pixel 7") -> RecordingEntry:

@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 
 from collector import quat
 from collector.cli import app
-from collector.errors import SyncError, UsageError
+from collector.errors import ClockOffsetError, SyncError, UsageError
 from collector.ingest import ingest
 from collector.models import Manifest
 from collector.options import JobOptions
@@ -255,15 +255,41 @@ def test_too_short_overlap_is_a_sync_error(tmp_path: Path) -> None:
     assert_one_line_error(cli(["run", dump, "-o", tmp_path / "ds"]), "no segment of at least")
 
 
-def test_unreliable_offset_falls_back_to_zero_and_says_so(tmp_path: Path) -> None:
+def test_a_still_phone_is_not_compiled_with_a_made_up_offset(tmp_path: Path) -> None:
     dump = crafted(tmp_path / "still", rotating=False)
-    result = run_pipeline(dump, tmp_path / "ds")
-    assert result.time_offset_method == "fallback_zero" and result.time_offset_s == 0.0
-    assert not result.time_offset_reliable
-    assert any("clock offset not estimated reliably" in w for w in result.warnings)
+    with pytest.raises(ClockOffsetError, match="too little rotation") as err:
+        run_pipeline(dump, tmp_path / "ds")
+    assert err.value.exit_code == 1  # the data failed a check: not bad input (2)
+    assert "no dataset written" in err.value.one_line() and "--time-offset" in err.value.one_line()
+    assert not (tmp_path / "ds").exists()
+    # the override still compiles it, recorded as such
+    result = run_pipeline(dump, tmp_path / "ds", JobOptions(time_offset_s=0.0))
+    assert result.time_offset_method == "override" and result.time_offset_reliable
     info = json.loads((Path(result.outputs[0]) / "info.json").read_text())
-    assert info["imu_time_offset_method"] == "fallback_zero"
-    assert info["imu_time_offset_reliable"] is False
+    assert info["imu_time_offset_method"] == "override"
+    assert info["imu_time_offset_confidence"] == 0.0
+
+
+def test_files_of_older_versions_that_say_fallback_zero_read_as_not_aligned(
+    tmp_path: Path,
+) -> None:
+    """Older versions wrote a 0 they substituted as ``fallback_zero``: read as ``none`` (no
+    offset estimated or applied), and the ground truth of such a folder fails clock_offset."""
+    from collector.inputs.ronin_dataset import RoninDataset
+    from collector.validate.api import validate_path
+
+    result = run_pipeline(crafted(tmp_path / "yaw"), tmp_path / "ds")
+    folder = Path(result.outputs[0])
+    for name, key in (("info.json", "imu_time_offset_method"), ("sync.json", "time_offset_method")):
+        doc = json.loads((folder / name).read_text())
+        doc[key] = "fallback_zero"
+        doc["imu_time_offset_reliable" if name == "info.json" else "time_offset_reliable"] = False
+        (folder / name).write_text(json.dumps(doc))
+    assert SyncDiagnostics.load(folder).time_offset_method == "none"
+    assert RoninDataset().read(folder).segment.meta.clock.method == "none"
+    report = validate_path(folder)
+    check = next(c for c in report.checks if c.id == "clock_offset")
+    assert check.status == "fail" and "not estimated" in check.message
 
 
 def test_crafted_dump_lands_in_a_z_up_world(tmp_path: Path) -> None:

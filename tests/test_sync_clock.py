@@ -108,16 +108,17 @@ def test_aligner_reports_the_correlation_curve(motion: Motion) -> None:
     assert abs(lags[int(np.argmax(est.values))] - 0.020) <= 0.005  # coarse peak on its grid
 
 
-def test_no_rotation_falls_back_to_zero() -> None:
+def test_no_rotation_gives_no_estimate() -> None:
     rng = np.random.default_rng(3)
     t = 10**15 + np.arange(0, 30 * NS, 2_500_000, dtype=np.int64)
     gw = rng.normal(0, GYRO_NOISE, (len(t), 3))
     pt = 10**15 + np.arange(NS, 29 * NS, 33_333_333, dtype=np.int64)
     pq = quat.from_rotvec(rng.normal(0, 1e-4, (len(pt), 3)))
     est = estimate(t, gw, pt + 40_000_000, pq)
-    assert est.method == "fallback_zero" and not est.reliable
-    assert est.offset_ns == 0 and est.confidence == 0.0
-    assert "too little rotation" in est.note
+    assert est.method == "none" and not est.reliable and est.estimate_ns is None
+    assert est.confidence == 0.0
+    assert "too little rotation" in est.note and "too still" in est.note
+    assert "--time-offset" in est.note  # the fix
 
 
 def test_unrelated_ground_truth_is_not_trusted(motion: Motion) -> None:
@@ -126,7 +127,7 @@ def test_unrelated_ground_truth_is_not_trusted(motion: Motion) -> None:
     other = Motion(seed=99)
     pt, pq = other.poses(rng, 30.0, 0.0)
     est = estimate(gt, gw, pt, pq)
-    assert est.method == "fallback_zero" and not est.reliable and est.offset_ns == 0
+    assert est.method == "none" and not est.reliable and est.estimate_ns is None
 
 
 def test_offset_beyond_the_search_range_is_not_trusted(motion: Motion) -> None:
@@ -134,16 +135,17 @@ def test_offset_beyond_the_search_range_is_not_trusted(motion: Motion) -> None:
     gt, gw = motion.gyro(rng)
     pt, pq = motion.poses(rng, 30.0, 0.35)
     est = estimate(gt, gw, pt, pq, search_s=0.2)
-    assert est.method == "fallback_zero" and not est.reliable
+    assert est.method == "none" and not est.reliable and est.estimate_ns is None
+    assert "beyond the" in est.note and "--time-offset" in est.note
 
 
-def test_too_little_overlap_falls_back(motion: Motion) -> None:
+def test_too_little_overlap_gives_no_estimate(motion: Motion) -> None:
     rng = np.random.default_rng(6)
     gt, gw = motion.gyro(rng)
     pt, pq = motion.poses(rng, 30.0, 0.0)
     keep = pt > gt[-1] - 2 * NS
     est = estimate(gt, gw, pt[keep], pq[keep])
-    assert est.method == "fallback_zero" and "overlap" in est.note
+    assert est.method == "none" and est.estimate_ns is None and "overlap" in est.note
 
 
 # --- frames ------------------------------------------------------------------------------------

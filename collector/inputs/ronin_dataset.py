@@ -34,7 +34,7 @@ from collector.compiled import (
 )
 from collector.errors import RecordingError
 from collector.models import MANIFEST_NAME, Manifest
-from collector.sync.models import SYNC_NAME, SyncDiagnostics
+from collector.sync.models import CLOCK_METHODS, SYNC_NAME, SyncDiagnostics
 from collector.timing import NS_PER_S
 from collector.writers.ronin import SYNCED_NAME
 from collector.writers.ronin.hdf5 import CANONICAL, DATA_NAME, read_arrays
@@ -221,7 +221,7 @@ def _clock(info: dict[str, Any], given: Any) -> ClockModel:
         chunks_agreeing=int(info.get("imu_time_offset_chunks_agreeing", 0)),
         estimate_s=info.get("imu_time_offset_estimate"),
         confidence=float(info.get("imu_time_offset_confidence", 0.0)),
-        method=method if method in ("xcorr", "override", "fallback_zero", "none") else "none",
+        method=method if method in CLOCK_METHODS else "none",  # older fallback_zero: none
         reliable=bool(info.get("imu_time_offset_reliable", False)),
     )
 

@@ -36,9 +36,15 @@ camera of one phone share an oscillator, and two devices or a slewed delivery cl
 few ms/min at most (3 ms/min, the simulator's drifting walks, is three sigma), which a walk of a
 few minutes measures from its own data. A short walk is thus not refused for a drift it is too
 short to suffer from, and a constant applied to a slow walk whose chunks cannot rule out a drift
-is refused. Too little rotation or data, or a peak at the edge of (or beyond) the search range
-also make it unreliable. An unreliable estimate is never used: the offset is 0, ``reliable`` is
-False, and the ``clock_offset`` check fails.
+is refused.
+
+Nothing is made up when the model is not reliable. When the correlation and the refinement ran,
+the data's own estimate is the model (method ``xcorr_unreliable``, ``reliable`` False, its
+standard error and drift under the same rules as a reliable model): the files are aligned at
+what the data say and the ``clock_offset`` check fails. Too little rotation or data, constant
+signals, or a peak at the edge of (or beyond) the search range give no estimate at all (method
+``none``, ``estimate_ns`` None): the sync stage then writes no dataset
+(:class:`~collector.errors.ClockOffsetError`) unless ``--time-offset`` gives the offset.
 
 Sign convention against Kalibr: Kalibr's ``timeshift_cam_imu`` satisfies
 ``t_imu = t_cam + shift``; here ``t_imu = t_pose - d``, so Kalibr's shift is ``-d``.
@@ -58,7 +64,8 @@ from scipy.optimize import minimize_scalar
 from collector import quat
 from collector.errors import SyncError
 from collector.sync import rotations
-from collector.timing import NS_PER_MS, NS_PER_S
+from collector.sync.models import ClockMethodName
+from collector.timing import NS_PER_S
 
 #: Ground-truth angular velocity is taken over windows of about this length (noise averaging)
 #: for the coarse correlation ...
@@ -121,7 +128,6 @@ REFINE_REACH_S = 0.03
 #: Refinement tolerance, seconds.
 REFINE_TOLERANCE_S = 2e-6
 
-Method = Literal["xcorr", "override", "fallback_zero", "none"]
 ChunkStatus = Literal["agrees", "disagrees", "too_still", "too_short", "edge"]
 
 
@@ -151,8 +157,8 @@ class ChunkEstimate:
 class OffsetEstimate:
     """The clock model: ``t_pose - t_imu = offset + drift * (t_pose - reference_ns)``."""
 
-    offset_ns: int  # at reference_ns; 0 unless reliable
-    method: Method
+    offset_ns: int  # at reference_ns: the data's estimate (meaningless when method is none)
+    method: ClockMethodName  # xcorr, xcorr_unreliable, or none (no estimate)
     confidence: float
     reliable: bool
     note: str = ""
@@ -178,7 +184,7 @@ class OffsetEstimate:
 
     @property
     def applied_drift(self) -> float:
-        return self.drift if self.drift_applied and self.reliable else 0.0
+        return self.drift if self.drift_applied else 0.0
 
 
 @dataclass
@@ -316,24 +322,23 @@ def estimate_offset(
     data_s = float(np.sum(b[usable] - a[usable])) / overlap
     rotation_std = float(np.std(speed_gt[usable])) if usable.any() else 0.0
 
-    def fallback(note: str, **extra: object) -> OffsetEstimate:
-        est = OffsetEstimate(0, "fallback_zero", 0.0, False, note, rotation_std=rotation_std)
+    def no_estimate(note: str, **extra: object) -> OffsetEstimate:
+        """The data give no offset at all (``note`` says why and what to do)."""
+        est = OffsetEstimate(0, "none", 0.0, False, note, rotation_std=rotation_std)
         for key, value in extra.items():
             setattr(est, key, value)
-        if est.estimate_ns is not None:
-            est.note += f"; the data suggest {est.estimate_ns / NS_PER_MS:+.1f} ms"
-        est.note += "; offset set to 0"
         return est
 
     if data_s < MIN_DATA_S:
-        return fallback(
+        return no_estimate(
             f"only {data_s:.1f} s of ground truth overlap the gyro within the +-{outer_s:g} s "
-            f"lags evaluated (need {MIN_DATA_S:g} s)"
+            f"lags evaluated (need {MIN_DATA_S:g} s): record longer, check that the files "
+            "belong to one recording, or pass --time-offset S when the clocks are known"
         )
     if rotation_std < MIN_ROTATION_STD:
-        return fallback(
+        return no_estimate(
             f"too little rotation to align clocks (angular speed std {rotation_std:.3f} rad/s < "
-            f"{MIN_ROTATION_STD} rad/s): the phone hardly moves; record a walk that turns the "
+            f"{MIN_ROTATION_STD} rad/s): the walk is too still; record a walk that turns the "
             "phone, or pass --time-offset S when the clocks are known"
         )
     a, b, speed = a[usable], b[usable], speed_gt[usable]
@@ -345,7 +350,10 @@ def estimate_offset(
     inner = np.abs(lags_all) <= search_s + 1e-9
     lags_s, curve = lags_all[inner], curve_all[inner]
     if not np.isfinite(curve).any():
-        return fallback("cross-correlation undefined (constant signals)")
+        return no_estimate(
+            "cross-correlation undefined (constant signals): check the gyro and pose files, or "
+            "pass --time-offset S when the clocks are known"
+        )
     ipk = int(np.nanargmax(curve))
     peak = float(curve[ipk])
     outside = np.where(inner, -np.inf, np.nan_to_num(curve_all, nan=-np.inf))
@@ -358,21 +366,24 @@ def estimate_offset(
         "second_peak": second,
     }
     if outside[beyond] > peak + MIN_PEAK_MARGIN:
-        return fallback(
+        return no_estimate(
             f"correlation is higher ({outside[beyond]:.2f}) at {lags_all[beyond] * 1e3:+.0f} ms, "
             f"beyond the +-{search_s:g} s search (peak inside {peak:.2f}); raise "
             "resample.time_offset_search_s in the recipe or pass --time-offset S",
             **shown,
         )
     if ipk in (0, len(curve) - 1):
-        return fallback(
+        return no_estimate(
             f"correlation peaks at the edge of the +-{search_s:g} s search; the offset may be "
-            "larger (raise resample.time_offset_search_s in the recipe)",
+            "larger: raise resample.time_offset_search_s in the recipe or pass --time-offset S",
             **shown,
         )
     step = float(lags_s[1] - lags_s[0])
     if len(rate) < 3:
-        return fallback(f"too few pose windows of {REFINE_WINDOW_S:g} s for the refinement")
+        return no_estimate(
+            f"too few pose windows of {REFINE_WINDOW_S:g} s for the refinement: record longer, "
+            "or pass --time-offset S when the clocks are known"
+        )
     d_s, fit = _refine(gyro, a, b, windows.w[usable], float(lags_s[ipk]), step)
     shown.update(fit=fit, estimate_ns=round(d_s * NS_PER_S))
     chunks = _chunk_estimates(gyro, a, b, speed, rate, overlap, search_s, step, fit)
@@ -390,14 +401,16 @@ def estimate_offset(
         estimate_ns=round(model.d0_s * NS_PER_S),
         reference_ns=gyro.ref_ns,
     )
-    if not model.reliable:
-        return fallback(f"clock offset not reliable: {model.why}", **shown)
-    fraction = model.agreeing / model.used
+    fraction = model.agreeing / model.used if model.used else 0.0
     confidence = float(np.clip(peak, 0.0, 1.0) * fraction)
-    est = OffsetEstimate(round(model.d0_s * NS_PER_S), "xcorr", confidence, True)
+    method: ClockMethodName = "xcorr" if model.reliable else "xcorr_unreliable"
+    est = OffsetEstimate(round(model.d0_s * NS_PER_S), method, confidence, model.reliable)
     for key, value in shown.items():
         setattr(est, key, value)
     est.rotation_std = rotation_std
+    if not model.reliable:
+        est.note = f"clock offset not reliable: {model.why}"
+        return est
     drift = f", drifting {model.drift * 6e4:+.2f} ms/min" if model.drift_applied else ""
     est.note = (
         f"pose clock {'ahead of' if model.d0_s >= 0 else 'behind'} the IMU clock by "

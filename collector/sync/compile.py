@@ -29,7 +29,7 @@ from collector.compiled import (
     Quality,
     SegmentMetadata,
 )
-from collector.errors import SyncError
+from collector.errors import ClockOffsetError, SyncError
 from collector.recipe import Recipe
 from collector.recording import Recording, Stream
 from collector.streams import (
@@ -262,9 +262,7 @@ def _synchronise(
         diag.time_offset_confidence = round(est.confidence, 4)
         diag.time_offset_reliable = est.reliable
         diag.time_offset_note = est.note
-        diag.time_offset_stderr_s = _finite_or_none(est.stderr_s) if est.reliable else None
-        if not est.reliable:
-            notices.append(f"clock offset not estimated reliably: {est.note}")
+        diag.time_offset_stderr_s = _finite_or_none(est.stderr_s)
     diag.time_drift = drift
     diag.time_offset_s = offset_ns / NS_PER_S
     diag.xcorr_lags_s = est.lags_s
@@ -272,18 +270,22 @@ def _synchronise(
     diag.time_offset_peak = _finite_or_none(est.peak)
     diag.time_offset_second_peak = _finite_or_none(est.second_peak)
     diag.rotation_std_rad_s = _finite_or_none(est.rotation_std)
+    if diag.time_offset_method == "none":  # no estimate, no override: nothing to align with
+        reach = round(clock.OUTER_FACTOR * rs.time_offset_search_s * NS_PER_S)
+        _refuse_disjoint(pose.t_ns, gyro, source, rec, reach, "no offset estimated")
+        raise ClockOffsetError(
+            f"clock offset not estimated, no dataset written: {est.note}", path=rec.path,
+            sync=diag,
+        )  # fmt: skip
+    if not diag.time_offset_reliable:
+        notices.append(
+            f"{est.note}; the ground truth is aligned at the data's own estimate "
+            f"({offset_ns / NS_PER_MS:+.2f}{_pm_ms(est.stderr_s)} ms), which the chunks do not "
+            "confirm"
+        )
 
     t_imu = _pose_to_imu(pose.t_ns, offset_ns, drift, diag.time_offset_reference_ns)
-    lo, hi = max(int(t_imu[0]), int(gyro.t_ns[0])), min(int(t_imu[-1]), int(gyro.t_ns[-1]))
-    if hi <= lo:
-        raise SyncError(
-            f"ground truth {source} never overlaps the IMU: poses span "
-            f"[{int(t_imu[0])}, {int(t_imu[-1])}] ns, gyro [{int(gyro.t_ns[0])}, "
-            f"{int(gyro.t_ns[-1])}] ns on the IMU clock (offset {offset_ns / NS_PER_MS:+.1f} ms)",
-            path=rec.path,
-            expected="poses recorded while the IMU was running",
-            hint="check that the files belong to one recording, or pass --time-offset",
-        )
+    _refuse_disjoint(t_imu, gyro, source, rec, 0, f"offset {offset_ns / NS_PER_MS:+.1f} ms")
 
     fit: clock.RateFit | None
     reuse = offset_ns == est.estimate_ns and not drift
@@ -330,6 +332,22 @@ def _synchronise(
     return _GroundTruth(source, t_imu, pose.values[:, :3], q_ws, fit)
 
 
+def _refuse_disjoint(
+    t_imu: np.ndarray, gyro: Stream, source: str, rec: Recording, reach_ns: int, offset: str
+) -> None:
+    """Bad input: poses (on the IMU clock) that no shift within ``reach_ns`` brings onto the IMU."""
+    lo, hi = max(int(t_imu[0]), int(gyro.t_ns[0])), min(int(t_imu[-1]), int(gyro.t_ns[-1]))
+    if hi + reach_ns <= lo:
+        raise SyncError(
+            f"ground truth {source} never overlaps the IMU: poses span "
+            f"[{int(t_imu[0])}, {int(t_imu[-1])}] ns, gyro [{int(gyro.t_ns[0])}, "
+            f"{int(gyro.t_ns[-1])}] ns on the IMU clock ({offset})",
+            path=rec.path,
+            expected="poses recorded while the IMU was running",
+            hint="check that the files belong to one recording, or pass --time-offset",
+        )
+
+
 def _check_segment_clocks(diag: SyncDiagnostics, notices: list[str]) -> None:
     """Each segment against the recording's one clock model: its offset and the chunks inside."""
     for seg in diag.segments:
@@ -339,7 +357,7 @@ def _check_segment_clocks(diag: SyncDiagnostics, notices: list[str]) -> None:
             for c in diag.time_offset_chunks
             if c.offset_s is not None and seg.start_ns <= c.t_ns <= seg.end_ns
         ]
-        if not inside or diag.time_offset_method != "xcorr":
+        if not inside or diag.time_offset_method not in ("xcorr", "xcorr_unreliable"):
             continue
         seg.chunk_residual_s = float(np.median(inside))
         if abs(seg.chunk_residual_s) > clock.AGREE_S:

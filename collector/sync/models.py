@@ -5,13 +5,28 @@ The validation report reads it (offset curve, frame estimates, segments); RoNIN'
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 from collector.models import JsonFile
 
 SYNC_NAME = "sync.json"
+
+
+def _older_method(value: object) -> object:
+    """Files of older versions say ``fallback_zero``: 0 substituted, no estimate applied."""
+    return "none" if value == "fallback_zero" else value
+
+
+#: How the pose clock was put onto the IMU clock: ``xcorr`` the data's reliable model,
+#: ``xcorr_unreliable`` the data's own estimate that the chunks do not confirm (the clock_offset
+#: check fails), ``override`` given by --time-offset, ``none`` no offset estimated or applied
+#: (no ground truth; in files of older versions, a 0 substituted).
+ClockMethodName = Literal["xcorr", "xcorr_unreliable", "override", "none"]
+CLOCK_METHODS: tuple[str, ...] = get_args(ClockMethodName)
+#: The same, read from files of any version.
+ClockMethod = Annotated[ClockMethodName, BeforeValidator(_older_method)]
 
 
 class Strict(BaseModel):
@@ -61,7 +76,7 @@ class SyncDiagnostics(Strict, JsonFile):
     segment: str | None = Field(None, description="The folder this file sits in (one segment)")
     grid_hz: float
     time_offset_s: float = Field(description="t_pose_clock - t_imu_clock for the same instant")
-    time_offset_method: Literal["xcorr", "override", "fallback_zero", "none"]
+    time_offset_method: ClockMethod
     time_offset_confidence: float = Field(description="0 (none) .. 1 (sharp, unique peak)")
     time_offset_reliable: bool
     time_offset_note: str = ""

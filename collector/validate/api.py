@@ -29,6 +29,7 @@ from collector.inputs.base import names as layout_names
 from collector.inputs.ronin_dataset import is_compiled_folder as is_compiled
 from collector.recipe import Recipe, default_recipe, load_recipe
 from collector.recording import Recording, is_recording, load_recording
+from collector.sync.models import SyncDiagnostics
 from collector.timing import NS_PER_S
 from collector.validate import checks as ck
 from collector.validate.loading import Compiled, load_compiled
@@ -305,9 +306,24 @@ def evaluate(path: Path, kind: PathKind, recipe: Recipe | Path | str | None = No
 # --- running the checks ----------------------------------------------------------------------
 
 
-def evaluate_recording(rec: Recording, recipe: Recipe, kind: InputKind) -> Evaluation:
-    """Every check on a raw dump or ingested recording in memory."""
-    subject = ck.RecordingSubject(rec, recipe)
+def validate_unaligned(
+    rec: Recording, recipe: Recipe, sync: SyncDiagnostics, kind: InputKind, folder: Path
+) -> Report:
+    """The report of a recording whose clocks the sync stage could not align (``sync``: what it
+    found), so that no dataset was written: the checks of the recording in memory, with
+    ``clock_offset`` failed and saying why. Written into ``folder``."""
+    ev = evaluate_recording(rec, recipe, kind, sync)
+    report = build_report(ev, _provenance(recipe, ev.layout))
+    write_report(report, ev.series, folder)
+    return report
+
+
+def evaluate_recording(
+    rec: Recording, recipe: Recipe, kind: InputKind, sync: SyncDiagnostics | None = None
+) -> Evaluation:
+    """Every check on a raw dump or ingested recording in memory (``sync``: see
+    :func:`validate_unaligned`)."""
+    subject = ck.RecordingSubject(rec, recipe, sync)
     checks, figures = ck.evaluate(kind, subject, subject.stream_subjects)
     notes = list(rec.manifest.warnings)
     if rec.manifest.absent_streams:
@@ -462,4 +478,5 @@ __all__ = [
     "validate_output",
     "validate_outputs",
     "validate_path",
+    "validate_unaligned",
 ]

@@ -300,6 +300,9 @@ def xcorr(series: Series, report: Report) -> Figure_ | None:
     cap = (
         f"Cross-correlation of IMU and ground-truth angular speed per candidate offset; the "
         f"chosen peak (confidence {x['confidence']:.2f}) in red."
+        if x.get("used", True)
+        else "Cross-correlation of IMU and ground-truth angular speed per candidate offset; "
+        "its highest value in red, not used: no offset was estimated (see the clock_offset check)."
     )
     return Figure_("xcorr", "Clock offset", cap, b64, w, h)
 
@@ -345,7 +348,7 @@ def clock_model(series: Series, report: Report) -> Figure_ | None:
         f"{drift}); shaded: the compiled segments."
     )
     if not x["reliable"]:
-        cap += " Not reliable: the ground truth was not aligned."
+        cap += " Not reliable: the ground truth is aligned at this unconfirmed estimate."
     return Figure_("clock_model", "Clock model", cap, b64, w, h)
 
 

@@ -22,7 +22,7 @@ from collector.models import StreamManifest
 from collector.recipe import CheckSettings, Recipe
 from collector.recording import Recording, Stream
 from collector.streams import POSE_STREAMS
-from collector.sync.models import SplitPoint
+from collector.sync.models import SplitPoint, SyncDiagnostics
 from collector.timing import NS_PER_S, TimingStats, timing_stats
 from collector.validate.checks.figures import StreamSpan, interval_histogram
 from collector.validate.checks.ground_truth import Track
@@ -126,8 +126,10 @@ class RecordingSubject:
     no_imu = "no acce or gyro"
     no_track = "no ground truth"
 
-    def __init__(self, rec: Recording, recipe: Recipe) -> None:
+    def __init__(self, rec: Recording, recipe: Recipe, sync: SyncDiagnostics | None = None) -> None:
         self.rec, self.recipe, self.cs = rec, recipe, recipe.checks
+        #: what the sync stage found when it could not align the clocks (nothing was compiled)
+        self.sync = sync
         self.layout: str | None = rec.manifest.layout
         streams = rec.streams
         self.t0 = min(int(streams[n].t_ns[0]) for n in ("acce", "gyro") if n in streams)

@@ -2,10 +2,12 @@
 the world frame, as a consumer's loader computes its features (one result each per input;
 ``resample_residual`` one per resampled stream).
 
-    ``clock_offset``       not estimated reliably (chunk estimates too few or disagreeing, too
-                           still, peak at the edge of the search) and no ``--time-offset``
-                           fails; confidence < ``offset_confidence_warn`` or a segment whose
-                           chunks sit off the clock model warns
+    ``clock_offset``       not estimated reliably (chunk estimates too few or disagreeing:
+                           aligned at the data's own estimate) or not estimated at all (too
+                           still, peak at the edge of the search: no dataset written, the
+                           check runs on the raw recording) and no ``--time-offset`` fails;
+                           confidence < ``offset_confidence_warn`` or a segment whose chunks
+                           sit off the clock model warns
     ``camera_to_imu``      rotation residual > ``camera_to_imu_warn_deg`` warns
     ``grv_drift``          game rotation vector against the ground truth, slope of the error,
                            > ``grv_drift_warn_deg_per_min`` warns
@@ -58,7 +60,7 @@ def clock_model_series(sync: SyncDiagnostics) -> dict[str, Any]:
     t0 = min(c.t_ns for c in chunks)
     ref = sync.time_offset_reference_ns or t0
     d0, drift = sync.time_offset_s, sync.time_drift
-    if sync.time_offset_method != "xcorr" and sync.time_offset_estimate_s is not None:
+    if sync.time_offset_method == "override" and sync.time_offset_estimate_s is not None:
         d0, drift = sync.time_offset_estimate_s, 0.0  # the data's own estimate, not applied
 
     def model_ms(t_ns: np.ndarray) -> np.ndarray:
@@ -99,7 +101,13 @@ def _clock_offset_problems(sync: SyncDiagnostics, cs: CheckSettings) -> tuple[li
             if still
             else "pass --time-offset S when the clocks are known"
         )
-        return [f"not estimated reliably, ground truth not aligned; {fix}"], "fail"
+        if sync.time_offset_method == "xcorr_unreliable":
+            what = (
+                "not reliable: aligned at the data's own estimate, which the chunks do not confirm"
+            )
+        else:
+            what = "not estimated from the data, ground truth not aligned"
+        return [f"{what}; {fix}"], "fail"
     problems = []
     low = sync.time_offset_confidence < cs.offset_confidence_warn
     if sync.time_offset_method == "xcorr" and low:
@@ -290,11 +298,22 @@ def world_gyro_check(
 def clock_offset(s: CompiledSubject) -> Outcome:
     """The pose clock against the IMU clock, from sync.json; its figures are the chunk estimates
     with the clock model through them and the cross-correlation."""
-    sync, cs = s.sync, s.cs
-    if sync is None:
+    if s.sync is None:
         return outcome(skip("clock_offset", NOT_COMPILED))
-    if sync.time_offset_method == "none":
+    if s.sync.ground_truth_source is None:
         return outcome(skip("clock_offset", "no ground truth to align"))
+    return _clock_offset_outcome(s.sync, s.cs)
+
+
+def clock_offset_unaligned(s: RecordingSubject) -> Outcome:
+    """A raw recording checks its clock offset only when the sync stage could not estimate it
+    (no dataset written, ``s.sync`` what that stage found): then it fails, with the reason."""
+    if s.sync is None:
+        return outcome(skip("clock_offset", NOT_COMPILED))
+    return _clock_offset_outcome(s.sync, s.cs)
+
+
+def _clock_offset_outcome(sync: SyncDiagnostics, cs: CheckSettings) -> Outcome:
     off_ms = sync.time_offset_s * 1e3
     conf = sync.time_offset_confidence
     problems, status = _clock_offset_problems(sync, cs)
@@ -306,6 +325,8 @@ def clock_offset(s: CompiledSubject) -> Outcome:
             else ""
         )
         + f"), confidence {conf:.2f}"
+        if sync.time_offset_method != "none"
+        else "clock offset"
     )
     if problems:
         msg += ": " + "; ".join(problems)
@@ -318,17 +339,20 @@ def clock_offset(s: CompiledSubject) -> Outcome:
         value=conf,
         threshold=cs.offset_confidence_warn,
         unit="confidence",
-        offset_s=sync.time_offset_s,
+        offset_s=sync.time_offset_s if sync.time_offset_method != "none" else None,
         offset_stderr_s=sync.time_offset_stderr_s,
         method=sync.time_offset_method,
     )
     lags = np.asarray(sync.xcorr_lags_s, float)
     xcorr = None
     if len(lags):
+        values = np.asarray(sync.xcorr_values, float)
+        used = sync.time_offset_method != "none"
         xcorr = {
             "lags_s": lags,
-            "values": np.asarray(sync.xcorr_values, float),
-            "chosen_s": sync.time_offset_s,
+            "values": values,
+            "chosen_s": sync.time_offset_s if used else float(lags[np.argmax(values)]),
+            "used": used,
             "confidence": conf,
         }
     clock_model = clock_model_series(sync) if sync.time_offset_chunks else None
@@ -485,7 +509,7 @@ def world_gyro_of_compiled(s: CompiledSubject) -> Outcome:
     return world_gyro_check(fr.t_s, quat.rotate(fr.q_gt, fr.gyro_cal), fr.q_gt, s.cs)
 
 
-declare("clock_offset", "sync", "Clock offset", compiled=clock_offset, elsewhere=NOT_COMPILED)
+declare("clock_offset", "sync", "Clock offset", raw=clock_offset_unaligned, compiled=clock_offset)
 declare(
     "camera_to_imu",
     "sync",

@@ -13,6 +13,7 @@ from pydantic import ConfigDict, Field
 
 from collector.compiled import CompiledSegment
 from collector.models import JsonFile
+from collector.sync.models import ClockMethod
 from collector.writers.ronin import SYNCED_NAME
 
 INFO_NAME = "info.json"
@@ -91,7 +92,7 @@ class RoninInfo(JsonFile):
     imu_time_offset_confidence: float = Field(
         description="0 (none or overridden) .. 1 (every chunk agrees, sharp peak)"
     )
-    imu_time_offset_method: Literal["xcorr", "override", "fallback_zero", "none"]
+    imu_time_offset_method: ClockMethod
     imu_time_offset_reliable: bool
     length: float = Field(description="s; last grid time - first grid time")
     date: str | None = Field(None, description="Recording start (UTC, ISO 8601) when known")

@@ -1,7 +1,8 @@
 """The ``collector`` command line: parse options, call the library, map errors to exit codes.
 
 Exit codes: 0 success, 1 the data failed a check, 2 bad input or usage. Known errors
-(:class:`~collector.errors.CollectorError`) print one line on stderr; anything else is a bug and
+(:class:`~collector.errors.CollectorError`) print one line on stderr and exit with their code
+(2; 1 for :class:`~collector.errors.ClockOffsetError`); anything else is a bug and
 keeps its traceback. Heavy imports happen inside the commands so ``collector --help`` is instant.
 """
 
@@ -115,7 +116,7 @@ def _main(
 
 
 def _guard(fn: Callable[[], T]) -> T:
-    """Run ``fn``; a known error becomes one line on stderr and exit code 2.
+    """Run ``fn``; a known error becomes one line on stderr and its exit code (2, bad input).
 
     So does an operating-system error that escaped the library's own handling (a file or folder
     that cannot be read or written is the environment's fault, not a bug).
@@ -419,7 +420,8 @@ def run(
     """Ingest, synchronise, resample, write and validate a raw dump in one go (the main job).
 
     Exit code 1 when a check failed (the checks use the effective recipe: --hz 100 is judged
-    against 100 Hz).
+    against 100 Hz), also when the data give no clock offset: then no dataset is written, only
+    the report (pass --time-offset S when the clocks are known).
 
     Example: collector run phone_dump/20240829041605 -o dataset
     """

@@ -540,6 +540,32 @@ def test_the_workers_hold_the_lock_of_their_build(tmp_path: Path) -> None:
     later.release()
 
 
+@pytest.mark.parametrize("with_server_module", [True, False])
+def test_the_worker_server_exits_without_the_teardown(tmp_path: Path, with_server_module) -> None:
+    """The worker server skips the interpreter's teardown when its build ends (it would hold
+    the build's stdout and stderr open meanwhile): exit work registered before the server's own
+    module (here: a file written at exit) never runs. Without that module it does."""
+    marker = tmp_path / "torn_down"
+    (tmp_path / "exit_marker.py").write_text(
+        f"import atexit, pathlib\natexit.register(pathlib.Path({str(marker)!r}).write_text, 'x')\n"
+    )
+    preload = ["exit_marker"] + (["collector.build.server"] if with_server_module else [])
+    script = (
+        "import multiprocessing\n"
+        "from multiprocessing import forkserver\n"
+        f"multiprocessing.get_context('forkserver').set_forkserver_preload({preload!r})\n"
+        "forkserver.ensure_running()\n"
+    )
+    # capture_output: returns once the server, which shares the pipes, has exited too
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}  # the server's sys.path
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=DEADLINE_S, env=env
+    )
+    assert done.returncode == 0, done.stderr
+    assert marker.exists() != with_server_module
+    import collector.build.server  # noqa: F401  (imported here, outside a server: no effect)
+
+
 # --- list files --------------------------------------------------------------------------------
 
 

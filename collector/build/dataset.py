@@ -114,15 +114,15 @@ def build_dataset(
             hint="choose another -o; inputs are never written to",
         )
     require_utf8(dataset_dir.resolve(), "dataset folder")
+    if not is_complete(dataset_dir):  # likely work: the server imports while we hash the inputs
+        start_worker_server(options)
     for folder in [dataset_dir.resolve(), *dataset_dir.resolve().parents]:
-        if looks_like_dump(folder):
+        if looks_like_dump(folder):  # (imports the input backends)
             raise BuildError(
                 f"the dataset folder is inside the raw dump {shown(folder)}",
                 path=dataset_dir,
                 hint="choose an -o outside every dump; inputs are never written to",
             )
-    if not is_complete(dataset_dir):  # likely work: the server imports while we hash the inputs
-        start_worker_server(options)
     recipes = {name: options.effective_recipe(name) for name in layout_names()}
     sources, notes = gather_sources(
         raw_root, dataset_dir, None if list_file is None else Path(list_file)
@@ -158,11 +158,12 @@ def build_dataset(
             write_index(dataset_dir, index)
             return index
 
-        # The dataset page's modules (~1.5 s of imports) load on a free core while the last
-        # recordings build, not after them.
+        # The dataset page's modules (~1 s of imports) load now, on the core the worker server
+        # leaves free while it preloads, not after the last recording.
         page_imports = threading.Thread(
             target=importlib.import_module, args=(PAGE_MODULE,), daemon=True
         )
+        page_imports.start()
         progress.begin(len(plan.entries), len(plan.tasks))
         for entry in plan.entries.values():
             if entry.status != "pending":
@@ -171,15 +172,14 @@ def build_dataset(
         try:
             run_tasks(
                 plan.tasks, plan.entries, dataset_dir, n_workers, lock, progress,
-                lambda: save(False), page_imports.start,
+                lambda: save(False),
             )  # fmt: skip
         except KeyboardInterrupt:
             save(False)
             progress.end()
             raise
         index = save(True)
-        if page_imports.is_alive():
-            page_imports.join()
+        page_imports.join()
         _write_page(dataset_dir, index, progress)
         progress.end()
     finally:

@@ -32,6 +32,7 @@ from collector.progress import REDRAW_S, Progress
 #: them lazily, on first use); a name that fails to import is skipped. Then the writers of the
 #: build's formats, and with validation the checks, the figures and the dataset page.
 WORKER_PRELOAD = [
+    "collector.build.server",  # first: the server's own exit
     "collector.build.worker",
     "collector.pipeline",
     "collector.ingest",
@@ -65,16 +66,12 @@ def run_tasks(
     lock: DatasetLock,
     progress: Progress,
     checkpoint: Callable[[], object],
-    drained: Callable[[], object] = lambda: None,
 ) -> None:
     """Run the tasks in a process pool, at most ``n_workers`` in flight, biggest first.
 
     Each outcome goes into ``entries`` (by source path), then ``checkpoint`` runs.
-    ``drained`` runs once the last task is handed to a worker and a core is free (fewer
-    recordings running than cores): work for the end of the build can start then.
     """
     if not tasks:
-        drained()
         return
     n_workers = min(n_workers, len(tasks))
     threads = max(1, usable_cores() // n_workers)
@@ -82,8 +79,7 @@ def run_tasks(
     suspects: deque[Task] = deque()  # in flight when a worker died: retried one at a time
     running: dict[Future[Outcome], tuple[Task, float, bool]] = {}
     pool: ProcessPoolExecutor | None = None
-    broken = was_drained = False
-    cores = usable_cores()
+    broken = False
 
     def finish(entry: RecordingEntry) -> None:
         entries[entry.path] = entry
@@ -122,9 +118,6 @@ def run_tasks(
                         broken = True
                         break
                     queue.popleft()
-            if not (queue or suspects or was_drained) and len(running) < cores:
-                was_drained = True
-                drained()
             done, _ = wait(running, timeout=REDRAW_S, return_when=FIRST_COMPLETED)
             for fut in done:
                 task, _start, alone = running.pop(fut)

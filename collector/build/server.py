@@ -1,0 +1,32 @@
+"""The worker server's own set-up: the first module its preload imports (:data:`~collector.
+build.scheduler.WORKER_PRELOAD`); imported anywhere else it does nothing.
+
+When the build ends, the server sees its pipe from the build close and exits. An ordinary exit
+tears down every module it preloaded (about 0.3 s of a core, seconds on a busy machine), and
+until that is done the server holds the build's stdout and stderr open, so whoever reads them
+(``subprocess.run(capture_output=True)``, a pipe into ``tee``) waits for it. The server has
+nothing to flush or release (its workers are processes of their own and end with the build),
+so it leaves without the teardown.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import sys
+from multiprocessing import forkserver
+from types import FrameType
+
+
+def _imported_by_worker_server() -> bool:
+    """Whether this import runs inside the forkserver's preload."""
+    frame: FrameType | None = sys._getframe()
+    while frame is not None:
+        if frame.f_code is forkserver.main.__code__:
+            return True
+        frame = frame.f_back
+    return False
+
+
+if _imported_by_worker_server():
+    atexit.register(os._exit, 0)

@@ -7,6 +7,11 @@ Reported: the best of ``--repeat`` rounds for each, their ratio, the ratio of ea
 (a busy spell hurts both of a pair alike), and the noise, the spread of each one's rounds
 ((slowest - fastest) / fastest). Also timed: the rerun that finds everything up to date.
 
+The timeline of each build, from the dataset folder polled every 10 ms: the head (start to the
+first recording's staging folder: start-up, imports, hashing, the worker server), the recordings
+(to the last build.json) and the tail (to the end: the dataset page, the exit). Head and tail
+are serial, so they are the evidence on a busy machine, where the ratio is not.
+
 Goal (issue 13): 2 workers at least 1.6x faster than 1 on a 2-core machine.
 
 Run: python bench/bench_build.py [--walks 8] [--minutes 5] [--repeat 5] [--no-validate]
@@ -19,11 +24,16 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import WORK
+
+from collector.build_models import STAMP_NAME
+from collector.fsutil import TMP_PREFIX
 
 GOAL = 1.6
 
@@ -48,15 +58,62 @@ def build_args(raw: Path, out: Path, workers: int, extra: list[str]) -> list[str
             "--workers", str(workers), "--quiet", *extra]  # fmt: skip
 
 
-def timed_build(raw: Path, out: Path, workers: int, extra: list[str], *, fresh: bool) -> float:
+POLL_S = 0.01
+
+
+@dataclass
+class Timeline:
+    """Seconds from the start: the first staging folder seen, the last build.json, the end."""
+
+    first_started: float
+    last_stamped: float
+    total: float
+
+    @property
+    def head(self) -> float:
+        return self.first_started
+
+    @property
+    def recordings(self) -> float:
+        return self.last_stamped - self.first_started
+
+    @property
+    def tail(self) -> float:
+        return self.total - self.last_stamped
+
+
+def watch(out: Path, t0: float, stop: threading.Event, seen: dict[str, float]) -> None:
+    """Note when the first staging folder and each folder's build.json appear."""
+    while not stop.wait(POLL_S):
+        try:
+            names = os.listdir(out)
+        except OSError:
+            continue
+        t = time.perf_counter() - t0
+        for name in names:
+            if name.startswith(TMP_PREFIX + "build-"):
+                seen.setdefault("", t)
+            elif name not in seen and os.path.exists(out / name / STAMP_NAME):
+                seen[name] = t
+
+
+def timed_build(raw: Path, out: Path, workers: int, extra: list[str], *, fresh: bool) -> Timeline:
     if fresh and out.exists():
         shutil.rmtree(out)
+    seen: dict[str, float] = {}
+    stop = threading.Event()
     t0 = time.perf_counter()
+    watcher = threading.Thread(target=watch, args=(out, t0, stop, seen), daemon=True)
+    watcher.start()
     done = subprocess.run(build_args(raw, out, workers, extra), capture_output=True, text=True)
     elapsed = time.perf_counter() - t0
+    stop.set()
+    watcher.join()
     if done.returncode != 0:
         sys.exit(f"build failed (exit {done.returncode}):\n{done.stdout}\n{done.stderr}")
-    return elapsed
+    stamps = [t for name, t in seen.items() if name]
+    first = seen.get("", elapsed)
+    return Timeline(first, max(stamps, default=first), elapsed)
 
 
 def spread(runs: list[float]) -> float:
@@ -74,12 +131,15 @@ def main() -> None:
     raw = ensure_walks(args.walks, args.minutes)
     megabytes = sum(p.stat().st_size for p in raw.rglob("*.txt")) / 1e6
     out = WORK / "build_out"
-    times: dict[int, list[float]] = {1: [], 2: []}
+    timelines: dict[int, list[Timeline]] = {1: [], 2: []}
     for k in range(args.repeat):
         for workers in (1, 2) if k % 2 == 0 else (2, 1):
-            times[workers].append(timed_build(raw, out / f"w{workers}", workers, extra, fresh=True))
-    rerun = [timed_build(raw, out / "w2", 2, extra, fresh=False) for _ in range(args.repeat)]
+            timelines[workers].append(
+                timed_build(raw, out / f"w{workers}", workers, extra, fresh=True)
+            )
+    rerun = [timed_build(raw, out / "w2", 2, extra, fresh=False).total for _ in range(args.repeat)]
     shutil.rmtree(out, ignore_errors=True)
+    times = {w: [t.total for t in ts] for w, ts in timelines.items()}
     best = {w: min(ts) for w, ts in times.items()}
     pairs = [one / two for one, two in zip(times[1], times[2], strict=True)]
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
@@ -89,6 +149,10 @@ def main() -> None:
     for w in (1, 2):
         runs = ", ".join(f"{t:.2f}" for t in times[w])
         print(f"  --workers {w}: {best[w]:6.2f} s  noise {spread(times[w]):4.0%}  (runs: {runs})")
+        for name in ("head", "recordings", "tail"):
+            parts = sorted(getattr(t, name) for t in timelines[w])
+            middle = parts[len(parts) // 2]
+            print(f"      {name:<10} best {parts[0]:5.2f} s, median {middle:5.2f} s")
     ratio = best[1] / best[2]
     median = sorted(pairs)[len(pairs) // 2]
     print(f"  2 vs 1 workers, best against best: {ratio:.2f}x; per round: "

@@ -657,12 +657,22 @@ def main() -> None:
     numpy's RuntimeWarnings (overflow, invalid value) are not shown: the library handles
     non-finite values explicitly, and stderr carries one line per problem. The variable also
     reaches the worker processes of ``collector build``.
+
+    On the way out the objects still alive are frozen (``gc.freeze``): the interpreter's exit
+    would otherwise run its garbage collections over all of them (about 0.2 s of a core once a
+    build's modules are loaded) just before they are all dropped. Every output is written and
+    closed by then.
     """
     os.environ["PYTHONWARNINGS"] = "ignore::RuntimeWarning"
     import warnings
 
     warnings.simplefilter("ignore", RuntimeWarning)
-    app()
+    try:
+        app()
+    finally:
+        import gc
+
+        gc.freeze()
 
 
 if __name__ == "__main__":

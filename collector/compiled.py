@@ -123,15 +123,23 @@ class CompiledSegment:
 
     @property
     def gyro_calibrated(self) -> np.ndarray:
-        return self.imu["gyro_uncalib"] - np.asarray(self.meta.calibration.gyro_bias)
+        return self.gyro_calibrated_rows(slice(None))
 
     @property
     def acce_calibrated(self) -> np.ndarray:
         """``acce_scale * (acce - acce_bias)`` (identity when not fitted)."""
+        return self.acce_calibrated_rows(slice(None))
+
+    def gyro_calibrated_rows(self, rows: slice) -> np.ndarray:
+        """:attr:`gyro_calibrated` of ``rows`` only (writers working in row blocks)."""
+        return self.imu["gyro_uncalib"][rows] - np.asarray(self.meta.calibration.gyro_bias)
+
+    def acce_calibrated_rows(self, rows: slice) -> np.ndarray:
+        """:attr:`acce_calibrated` of ``rows`` only (writers working in row blocks)."""
         cal = self.meta.calibration
         scale = np.asarray(cal.acce_scale or [1.0, 1.0, 1.0])
         bias = np.asarray(cal.acce_bias or [0.0, 0.0, 0.0])
-        return scale * (self.imu["acce"] - bias)
+        return scale * (self.imu["acce"][rows] - bias)
 
 
 @dataclass

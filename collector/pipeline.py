@@ -354,12 +354,14 @@ def _compile_and_write(
     recipe = options.effective_recipe(manifest.layout)
     _check_grid(manifest, recipe, overridden="hz" in options.overrides())
     try:
-        compiled = compile_recording(rec, recipe)
+        # the raw streams are released as they are resampled (a clock-offset refusal comes
+        # before, with the recording whole)
+        compiled = compile_recording(rec, recipe, release_streams=True)
     except ClockOffsetError as exc:
         if when_unaligned is not None:
             when_unaligned(rec, recipe, exc)
         raise
-    del rec  # the raw streams are no longer needed: lower the writers' peak memory
+    del rec
     _release_freed_memory()
     formats = tuple(w.name for w in writers)
     hook = None

@@ -17,11 +17,13 @@ from typer.testing import CliRunner
 from collector import quat
 from collector.cli import app
 from collector.errors import ClockOffsetError, SyncError, UsageError
-from collector.ingest import ingest
+from collector.ingest import ingest, read_dump
 from collector.models import Manifest
 from collector.options import JobOptions
 from collector.pipeline import PipelineResult, resample_recording, run_job, run_pipeline
+from collector.recipe import default_recipe
 from collector.simulate import simulate
+from collector.sync.compile import compile_recording
 from collector.sync.models import SyncDiagnostics
 from collector.validate.api import validate_path
 from tests.conftest import REAL_NS, assert_one_line_error, real_recording, tree_digest, write_rows
@@ -53,6 +55,29 @@ def cli(args: list[str]):
 
 def files_in(folder: Path) -> set[str]:
     return {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
+
+
+def test_released_streams_compile_to_the_same_segments(tmp_path: Path) -> None:
+    """``collector run`` lets each raw stream go once it is resampled (stream by stream over
+    every span): the segments of a recording split by a tracking gap are those of a compile
+    that keeps the streams."""
+    dump = tmp_path / "gap"
+    simulate(dump, minutes=0.75, seed=43, gap_s=2.0)
+    recipe = default_recipe("arcore-android")
+    kept = compile_recording(read_dump(dump), recipe)
+    handed_over = read_dump(dump)
+    released = compile_recording(handed_over, recipe, release_streams=True)
+    assert handed_over.streams == {}
+    assert len(kept.segments) == 2
+    assert released.sync == kept.sync
+    for a, b in zip(released.segments, kept.segments, strict=True):
+        np.testing.assert_array_equal(a.t_ns, b.t_ns)
+        assert a.imu.keys() == b.imu.keys()
+        for key in a.imu:
+            np.testing.assert_array_equal(a.imu[key], b.imu[key])
+        np.testing.assert_array_equal(a.position, b.position)
+        np.testing.assert_array_equal(a.orientation, b.orientation)
+        assert a.meta == b.meta and a.sync == b.sync
 
 
 # --- crafted dumps -----------------------------------------------------------------------------

@@ -24,6 +24,7 @@ from collector.writers import imunet_csv
 from collector.writers.base import ReadableWriter, get_writer, registered
 from collector.writers.imunet_csv import CSV_NAME, DECIMALS
 from collector.writers.parquet import CompiledParquetRow, read_info
+from collector.writers.ronin import loader_view
 from collector.writers.ronin.info import RoninInfo, write_info
 from tests.loaders import ronin_glob_speed
 
@@ -303,6 +304,22 @@ def test_csv_blocks_do_not_change_a_byte(
         assert blocks == whole
     df = pd.read_csv(tmp_path / "b1000" / CSV_NAME, index_col=0)
     np.testing.assert_array_equal(df.index.to_numpy(), np.arange(len(segment.t_ns)))
+
+
+def test_world_columns_in_blocks_do_not_change_a_byte(
+    segment: CompiledSegment, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Parquet's world-frame columns are computed in row blocks: any block size, a last block
+    of one row included, gives the bytes of the one-block computation."""
+    parquet = get_writer("parquet")
+    (tmp_path / "whole").mkdir()
+    whole = parquet.write(segment, tmp_path / "whole")[0].read_bytes()
+    n = len(segment.t_ns)
+    assert n < loader_view.BLOCK_ROWS  # one block: the plain computation
+    for rows in (1000, n - 1):
+        monkeypatch.setattr(loader_view, "BLOCK_ROWS", rows)
+        (tmp_path / f"b{rows}").mkdir()
+        assert parquet.write(segment, tmp_path / f"b{rows}")[0].read_bytes() == whole
 
 
 def test_unknown_format_lists_the_registered_ones() -> None:

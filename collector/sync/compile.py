@@ -10,7 +10,7 @@ derive their files from it.
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -102,8 +102,15 @@ def ground_truth_source(rec: Recording) -> str | None:
     return None
 
 
-def compile_recording(rec: Recording, recipe: Recipe) -> CompiledRecording:
-    """Synchronise, split and resample ``rec`` into compiled segments (in memory)."""
+def compile_recording(
+    rec: Recording, recipe: Recipe, *, release_streams: bool = False
+) -> CompiledRecording:
+    """Synchronise, split and resample ``rec`` into compiled segments (in memory).
+
+    ``release_streams``: the caller hands ``rec`` over, and each raw stream is dropped from
+    ``rec.streams`` as soon as it is resampled, so the raw and the resampled arrays of the whole
+    recording are never all held at once (the peak memory of ``collector run``).
+    """
     rs = recipe.resample
     step = period_ns(rs.hz)
     for name in IMU_REQUIRED:
@@ -130,8 +137,10 @@ def compile_recording(rec: Recording, recipe: Recipe) -> CompiledRecording:
     else:
         gt = _synchronise(rec, source, gyro, recipe, diag, notices)
 
+    del gyro  # a reference to a raw stream, which may be released below
     plan, used = _plan(rec, gt, recipe, step, notices, diag)
-    pieces = [_resample_span(rec, used, gt, span.start_ns, span.end_ns, step) for span in plan.kept]
+    static = _static_stretch(rec, used, recipe)  # needs the raw gyro and accelerometer
+    pieces = _resample_spans(rec, used, gt, plan, step, release=release_streams)
 
     if gt is not None:
         total = np.zeros(3)
@@ -165,7 +174,7 @@ def compile_recording(rec: Recording, recipe: Recipe) -> CompiledRecording:
         cal = calibration.fit_acce_calibration(spans, cs.max_speed_mps, cs.jump_window_s)
         _record_acce(diag, cal)
         del spans  # they hold the pieces' arrays, which _finish hands over column-major
-    bias, bias_source = _gyro_bias(rec, used, gt, recipe, diag, notices)
+    bias, bias_source = _gyro_bias(static, used, gt, diag, notices)
     _derive_gravity(pieces, used, notices)
 
     names = [rec.name] if len(pieces) == 1 else [f"{rec.name}_s{k}" for k in range(len(pieces))]
@@ -473,44 +482,67 @@ def _plan(
     return plan, used
 
 
-def _resample_span(
+def _resample_spans(
     rec: Recording,
     used: list[str],
     gt: _GroundTruth | None,
-    start_ns: int,
-    end_ns: int,
+    plan: Plan,
     step: int,
-) -> _Piece:
-    t = grid(start_ns, end_ns, step)
-    sources = [(name, rec.streams[name].t_ns, rec.streams[name].values) for name in used]
-    if gt is not None:
-        sources += [("pose_pos_m", gt.t_ns, gt.pos), ("pose_ori_deg", gt.t_ns, gt.q_ws)]
+    *,
+    release: bool,
+) -> list[_Piece]:
+    """Every kept span of ``plan`` on its grid. Stream by stream (each one over all the spans),
+    so that with ``release`` each raw stream is dropped from ``rec`` once it is resampled."""
+    grids = [grid(span.start_ns, span.end_ns, step) for span in plan.kept]
+    names = [*used, *(("pose_pos_m", "pose_ori_deg") if gt is not None else ())]
 
-    def resample(name: str, ts: np.ndarray, vs: np.ndarray) -> tuple[np.ndarray, float]:
-        what = gt.source if gt is not None and name.startswith("pose_") else name
-        sub_t, sub_v = _subsample(ts, vs, t)
-        if name in QUATERNION_STREAMS or name == "pose_ori_deg":
-            out = interp_slerp(ts, vs, t, what=what)
-            return out, residual_slerp_deg(sub_t, sub_v, t, out)
-        out = interp_linear(ts, vs, t, what=what)
-        return out, residual_linear(sub_t, sub_v, t, out)
+    def resample(name: str) -> list[tuple[np.ndarray, float]]:
+        if name.startswith("pose_"):
+            assert gt is not None
+            what, ts = gt.source, gt.t_ns
+            vs = gt.pos if name == "pose_pos_m" else gt.q_ws
+        else:
+            what, ts, vs = name, rec.streams[name].t_ns, rec.streams[name].values
+        slerp = name in QUATERNION_STREAMS or name == "pose_ori_deg"
+        done = []
+        for t in grids:
+            sub_t, sub_v = _subsample(ts, vs, t)
+            if slerp:
+                out = interp_slerp(ts, vs, t, what=what)
+                done.append((out, residual_slerp_deg(sub_t, sub_v, t, out)))
+            else:
+                out = interp_linear(ts, vs, t, what=what)
+                done.append((out, residual_linear(sub_t, sub_v, t, out)))
+        return done
 
     # The streams are independent and numpy releases the GIL in their searches and arithmetic,
     # so two threads resample them side by side.
     with ThreadPoolExecutor(max_workers=2) as pool:
-        done = list(pool.map(lambda src: resample(*src), sources))
-    piece = _Piece(t, {}, {})
-    res: dict[str, float] = {}
-    for (name, _, _), (out, residual) in zip(sources, done, strict=True):
-        if name == "pose_pos_m":
-            piece.pos = out
-        elif name == "pose_ori_deg":
-            piece.q_ws = out
-        else:
-            piece.values[name] = out
-        res[f"{name}_deg" if name in QUATERNION_STREAMS else name] = residual
-    piece.residual = {k: round(v, 8) for k, v in res.items() if np.isfinite(v)}
-    return piece
+        jobs = {pool.submit(resample, name): name for name in names}
+        results: dict[str, list[tuple[np.ndarray, float]]] = {}
+        for job in as_completed(jobs):
+            name = jobs[job]
+            results[name] = job.result()
+            if release:
+                rec.streams.pop(name, None)
+    if release:
+        rec.streams.clear()  # the poses and the streams left out: nothing reads them from here
+    pieces = []
+    for k, t in enumerate(grids):
+        piece = _Piece(t, {}, {})
+        res: dict[str, float] = {}
+        for name in names:
+            out, residual = results[name][k]
+            if name == "pose_pos_m":
+                piece.pos = out
+            elif name == "pose_ori_deg":
+                piece.q_ws = out
+            else:
+                piece.values[name] = out
+            res[f"{name}_deg" if name in QUATERNION_STREAMS else name] = residual
+        piece.residual = {k: round(v, 8) for k, v in res.items() if np.isfinite(v)}
+        pieces.append(piece)
+    return pieces
 
 
 def _subsample(t: np.ndarray, v: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -522,11 +554,22 @@ def _subsample(t: np.ndarray, v: np.ndarray, grid: np.ndarray) -> tuple[np.ndarr
 # --- calibration -------------------------------------------------------------------------------
 
 
+def _static_stretch(
+    rec: Recording, used: list[str], recipe: Recipe
+) -> calibration.StaticStretch | None:
+    """The still stretch the gyro bias is taken from (none needed with gyro_uncalib)."""
+    if "gyro_uncalib" in used:
+        return None
+    gyro, acce = rec.streams["gyro"], rec.streams["acce"]
+    return calibration.find_static_stretch(
+        gyro.t_ns, gyro.values, acce.t_ns, acce.values, recipe.checks.static_min_s
+    )
+
+
 def _gyro_bias(
-    rec: Recording,
+    static: calibration.StaticStretch | None,
     used: list[str],
     gt: _GroundTruth | None,
-    recipe: Recipe,
     diag: SyncDiagnostics,
     notices: list[str],
 ) -> tuple[np.ndarray | None, BiasSource]:
@@ -534,10 +577,6 @@ def _gyro_bias(
     if "gyro_uncalib" in used:
         diag.gyro_bias_source = "gyro_uncalib"
         return None, "gyro_uncalib"
-    gyro, acce = rec.streams["gyro"], rec.streams["acce"]
-    static = calibration.find_static_stretch(
-        gyro.t_ns, gyro.values, acce.t_ns, acce.values, recipe.checks.static_min_s
-    )
     gt_bias = gt.fit.bias if gt is not None and gt.fit is not None else None
     source: BiasSource
     if static is not None:

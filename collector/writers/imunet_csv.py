@@ -13,6 +13,7 @@ times faster than pandas) in blocks, two at a time on two threads; floats are ro
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import ClassVar
@@ -31,6 +32,8 @@ DECIMALS = 9
 #: Rows encoded per block: two blocks are encoded at a time, so the text in memory stays small.
 CSV_BLOCK_ROWS = 65_536
 
+#: A stream's rows for a slice of the grid, ``(rows, columns)``.
+Column = Callable[[slice], np.ndarray]
 #: CSV column group -> catalogue stream of ``CompiledSegment.imu`` (or the ground truth), in
 #: IMUNet order: each stream's short name, but ``rv``, which holds the *game* rotation vector.
 GROUPS: dict[str, str] = {
@@ -48,28 +51,28 @@ class ImunetCsvWriter:
     files: ClassVar[tuple[str, ...]] = (CSV_NAME,)
 
     def write(self, segment: CompiledSegment, folder: Path) -> list[Path]:
-        sources = dict(segment.imu)
-        sources["acce"] = segment.acce_calibrated
+        sources: dict[str, Column] = {k: _rows_of(v) for k, v in segment.imu.items()}
+        sources["acce"] = segment.acce_calibrated_rows  # calibrated block by block
         if segment.position is not None and segment.orientation is not None:
-            sources["position"] = segment.position
-            sources["orientation"] = segment.orientation
-        columns: list[tuple[str, np.ndarray]] = [("time", segment.t_ns)]
+            sources["position"] = _rows_of(segment.position)
+            sources["orientation"] = _rows_of(segment.orientation)
+        columns: list[tuple[str, Column, int]] = []
         for group, key in GROUPS.items():
             if key in sources:
-                names = vector_columns(group, sources[key].shape[1])
-                columns += [(col, sources[key][:, i]) for i, col in enumerate(names)]
+                names = vector_columns(group, len(CATALOGUE[key].columns))
+                columns += [(col, sources[key], i) for i, col in enumerate(names)]
         path = folder / CSV_NAME
         path.parent.mkdir(parents=True, exist_ok=True)
         n = len(segment.t_ns)
         blocks = [(i, min(i + CSV_BLOCK_ROWS, n)) for i in range(0, n, CSV_BLOCK_ROWS)]
         with path.open("wb") as fh, ThreadPoolExecutor(max_workers=2) as pool:
             # pandas' own header: the index column unnamed
-            fh.write((",".join(["", *(name for name, _ in columns)]) + "\n").encode())
+            fh.write((",".join(["", "time", *(name for name, _, _ in columns)]) + "\n").encode())
             # Two blocks are encoded at a time (pyarrow's encoder is single-threaded and
             # releases the GIL) and written in order; the rows do not depend on the blocks.
             pending: deque[Future[pa.Buffer]] = deque()
             for start, stop in blocks:
-                pending.append(pool.submit(_encode, columns, start, stop))
+                pending.append(pool.submit(_encode, segment.t_ns, columns, start, stop))
                 if len(pending) == 2:
                     fh.write(pending.popleft().result())
             while pending:
@@ -89,13 +92,23 @@ class ImunetCsvWriter:
         return out
 
 
-def _encode(columns: list[tuple[str, np.ndarray]], start: int, stop: int) -> pa.Buffer:
+def _rows_of(values: np.ndarray) -> Column:
+    return lambda rows: values[rows]
+
+
+def _encode(
+    t_ns: np.ndarray, columns: list[tuple[str, Column, int]], start: int, stop: int
+) -> pa.Buffer:
     """Rows ``start:stop`` as CSV text: the row index, the integer time, the rounded floats."""
-    arrays = [pa.array(np.arange(start, stop, dtype=np.int64)), pa.array(columns[0][1][start:stop])]
-    arrays += [pa.array(np.round(v[start:stop], DECIMALS), pa.float64()) for _, v in columns[1:]]
+    rows = slice(start, stop)
+    blocks: dict[int, np.ndarray] = {}  # id of a source -> its rows (one call per source)
+    arrays = [pa.array(np.arange(start, stop, dtype=np.int64)), pa.array(t_ns[rows])]
+    for _, source, i in columns:
+        block = blocks.setdefault(id(source), source(rows))
+        arrays.append(pa.array(np.round(block[:, i], DECIMALS), pa.float64()))
     sink = pa.BufferOutputStream()
     pacsv.write_csv(
-        pa.table(arrays, names=["index"] + [name for name, _ in columns]),
+        pa.table(arrays, names=["index", "time"] + [name for name, _, _ in columns]),
         sink,
         pacsv.WriteOptions(include_header=False, quoting_style="none"),
     )

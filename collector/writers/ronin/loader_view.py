@@ -14,6 +14,10 @@ import numpy as np
 from collector import quat
 from collector.compiled import CompiledSegment
 
+#: Rows computed at a time: a long recording's world-frame columns are built without
+#: temporaries of its full length.
+BLOCK_ROWS = 65_536
+
 
 @dataclass
 class LoaderView:
@@ -24,21 +28,36 @@ class LoaderView:
 
 def ronin_loader_view(segment: CompiledSegment) -> LoaderView | None:
     """``ori = tango_ori[0] * start_calibration * conj(game_rv[0]) * game_rv`` and the IMU rotated
-    by it; ``None`` without ground truth or game rotation vector."""
+    by it; ``None`` without ground truth or game rotation vector.
+
+    Computed in blocks of :data:`BLOCK_ROWS` rows (every row depends only on itself and the first
+    row) into column-major arrays, whose columns Parquet takes without copies.
+    """
     if segment.orientation is None or "game_rv" not in segment.imu:
         return None
     start_calibration = np.asarray(segment.meta.frames.start_calibration_wxyz)
-    ori = ronin_orientation(segment.orientation, start_calibration, segment.imu["game_rv"])
-    gyro, acce = segment.gyro_calibrated, segment.acce_calibrated
-    return LoaderView(ori, quat.rotate(ori, gyro), quat.rotate(ori, acce))
+    game_rv = segment.imu["game_rv"]
+    rotor = init_rotor(segment.orientation, start_calibration, game_rv)
+    n = len(game_rv)
+    view = LoaderView(*(np.empty((n, width), order="F") for width in (4, 3, 3)))
+    for start in range(0, n, BLOCK_ROWS):
+        rows = slice(start, min(start + BLOCK_ROWS, n))
+        ori = quat.multiply(rotor, game_rv[rows])
+        view.ori[rows] = ori
+        view.gyro[rows] = quat.rotate(ori, segment.gyro_calibrated_rows(rows))
+        view.acce[rows] = quat.rotate(ori, segment.acce_calibrated_rows(rows))
+    return view
 
 
 def ronin_orientation(
     tango_ori: np.ndarray, start_calibration: np.ndarray, game_rv: np.ndarray
 ) -> np.ndarray:
-    """RoNIN's device orientation: ``init_rotor * game_rv`` with
-    ``init_rotor = tango_ori[0] * start_calibration * conj(game_rv[0])``."""
-    rotor = quat.multiply(
-        quat.multiply(tango_ori[0], start_calibration), quat.conjugate(game_rv[0])
-    )
-    return quat.multiply(rotor, game_rv)
+    """RoNIN's device orientation: ``init_rotor * game_rv`` (see :func:`init_rotor`)."""
+    return quat.multiply(init_rotor(tango_ori, start_calibration, game_rv), game_rv)
+
+
+def init_rotor(
+    tango_ori: np.ndarray, start_calibration: np.ndarray, game_rv: np.ndarray
+) -> np.ndarray:
+    """RoNIN's ``init_rotor = tango_ori[0] * start_calibration * conj(game_rv[0])``."""
+    return quat.multiply(quat.multiply(tango_ori[0], start_calibration), quat.conjugate(game_rv[0]))

@@ -22,8 +22,9 @@ import ctypes.util
 import json
 import re
 import shutil
+import threading
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +32,7 @@ from typing import TYPE_CHECKING
 
 import pyarrow as pa
 
-from collector.compiled import CompiledRecording
+from collector.compiled import CompiledRecording, CompiledSegment
 from collector.errors import ClockOffsetError, UsageError
 from collector.fsutil import atomic_dir, check_not_input
 from collector.models import Manifest
@@ -291,13 +292,16 @@ def write_compiled(
     force: bool = False,
     protect: Path | None = None,
     while_writing: Callable[[Path, Path], None] | None = None,
+    release: bool = False,
 ) -> list[Path]:
     """Write every segment of ``compiled`` into ``dataset_dir``; all folders appear together.
 
     ``protect`` (the input folder) is never written into or replaced. ``while_writing(staged,
     final)`` is called for each segment's folder, still under its temporary name, once its RoNIN
     files and JSON files are written (after all its files without format ronin), while the other
-    writers run.
+    writers run. ``release``: the caller hands ``compiled`` over, and each segment's arrays but
+    its grid are dropped as soon as its last writer is done, while ``while_writing`` may still
+    run (the checks then hold only what they read back).
     """
     writers = _writers(formats)
     dataset_dir = Path(dataset_dir)
@@ -319,6 +323,8 @@ def write_compiled(
             # GIL, so the formats are written side by side; .result() re-raises any error.
             with ThreadPoolExecutor(max_workers=max(1, len(writers))) as pool:
                 jobs = {writer.name: pool.submit(writer.write, seg, tmp) for writer in writers}
+                if release:
+                    _drop_arrays_when_done(seg, list(jobs.values()))
                 if while_writing is not None and RONIN in jobs:
                     jobs[RONIN].result()
                     while_writing(tmp, out)
@@ -333,6 +339,23 @@ def write_compiled(
 
 
 # --- internals ---------------------------------------------------------------------------------
+
+
+def _drop_arrays_when_done(segment: CompiledSegment, jobs: list[Future[list[Path]]]) -> None:
+    """Drop the segment's streams and ground truth (not its grid) once every job is done."""
+    pending = set(jobs)
+    lock = threading.Lock()
+
+    def done(job: Future[list[Path]]) -> None:
+        with lock:
+            pending.discard(job)
+            if pending:
+                return
+        segment.imu = {}
+        segment.position = segment.orientation = None
+
+    for job in jobs:
+        job.add_done_callback(done)
 
 
 def _compile_and_write(
@@ -372,7 +395,13 @@ def _compile_and_write(
             checks(staged, final, recipe)
 
     outputs = write_compiled(
-        compiled, dataset_dir, formats, force=options.force, protect=source, while_writing=hook
+        compiled,
+        dataset_dir,
+        formats,
+        force=options.force,
+        protect=source,
+        while_writing=hook,
+        release=True,
     )
     sync = compiled.sync
     return PipelineResult(

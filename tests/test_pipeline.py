@@ -20,7 +20,13 @@ from collector.errors import ClockOffsetError, SyncError, UsageError
 from collector.ingest import ingest, read_dump
 from collector.models import Manifest
 from collector.options import JobOptions
-from collector.pipeline import PipelineResult, resample_recording, run_job, run_pipeline
+from collector.pipeline import (
+    PipelineResult,
+    resample_recording,
+    run_job,
+    run_pipeline,
+    write_compiled,
+)
 from collector.recipe import default_recipe
 from collector.simulate import simulate
 from collector.sync.compile import compile_recording
@@ -78,6 +84,28 @@ def test_released_streams_compile_to_the_same_segments(tmp_path: Path) -> None:
         np.testing.assert_array_equal(a.position, b.position)
         np.testing.assert_array_equal(a.orientation, b.orientation)
         assert a.meta == b.meta and a.sync == b.sync
+
+
+def test_a_released_segment_is_written_the_same_and_lets_go_of_its_arrays(
+    dump: Path, tmp_path: Path
+) -> None:
+    recipe = default_recipe("arcore-android")
+    kept = compile_recording(read_dump(dump), recipe)
+    handed_over = compile_recording(read_dump(dump), recipe)
+    seen: list[set[str]] = []
+    [a] = write_compiled(kept, tmp_path / "kept")
+    [b] = write_compiled(
+        handed_over,
+        tmp_path / "released",
+        while_writing=lambda staged, final: seen.append(files_in(staged)),
+        release=True,
+    )
+    seg = handed_over.segments[0]
+    assert seg.imu == {} and seg.position is None and seg.orientation is None
+    assert len(seg.t_ns) == len(kept.segments[0].t_ns)  # the grid stays for the summary
+    assert {"data.hdf5", "info.json"} <= seen[0]
+    for name in OUTPUT_FILES - {"manifest.json"}:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
 
 
 # --- crafted dumps -----------------------------------------------------------------------------

@@ -218,18 +218,19 @@ def world_gravity_check(
     if not usable.all():
         msg += f"; {np.count_nonzero(~usable)} implausible samples left out"
     # what is judged, as it builds up: the angle of the mean from the start to each time
-    total = np.cumsum(np.where(usable[:, None], acce_world, 0.0), axis=0)
     count = np.cumsum(usable)
     pick = decimate_index(len(t_s), 2000)
     pick = pick[t_s[pick] >= t_s[0] + min(1.0, 0.1 * (t_s[-1] - t_s[0]))]  # past the first second
-    running = total[pick] / np.maximum(count[pick], 1)[:, None]
+    total = np.cumsum(np.where(usable[:, None], acce_world, 0.0), axis=0)[pick]
+    running = total / np.maximum(count[pick], 1)[:, None]
     # window means for the figure: 1 s, longer for long recordings (turns average out)
     span = float(t_s[-1] - t_s[0])
     win = float(np.clip(span / 300.0, 1.0, 10.0))
     edges = t_s[0] + win * np.arange(int(span // win) + 1)
     world = None
     if len(edges) >= 2:
-        counts, wmean, _ = window_stats(t_s, np.where(usable[:, None], acce_world, np.nan), edges)
+        judged = acce_world if usable.all() else np.where(usable[:, None], acce_world, np.nan)
+        counts, wmean, _ = window_stats(t_s, judged, edges)
         keep = counts >= 0.5 * np.median(counts)
         world = {
             "t_s": edges[:-1][keep] + win / 2,

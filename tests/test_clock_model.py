@@ -172,6 +172,7 @@ def test_a_phone_that_never_moves_writes_no_dataset_and_says_why(tmp_path: Path)
     assert str(folder / "report.html") in line
     report = json.loads((folder / "report.json").read_text())
     assert report["status"] == "fail" and report["input_kind"] == "raw_dump"
+    assert report["notes"][0].startswith("no dataset written")
     check = next(c for c in report["checks"] if c["id"] == "clock_offset")
     assert check["status"] == "fail" and check["details"]["offset_s"] is None
     assert "too still" in check["message"] and "--time-offset" in check["message"]

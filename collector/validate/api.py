@@ -313,6 +313,11 @@ def validate_unaligned(
     found), so that no dataset was written: the checks of the recording in memory, with
     ``clock_offset`` failed and saying why. Written into ``folder``."""
     ev = evaluate_recording(rec, recipe, kind, sync)
+    ev.notes.insert(
+        0,
+        "no dataset written: the data give no clock offset (see clock_offset); the checks that "
+        "need a compiled recording did not run",
+    )
     report = build_report(ev, _provenance(recipe, ev.layout))
     write_report(report, ev.series, folder)
     return report

@@ -223,7 +223,8 @@ class GyroIntegral:
         self.t = (t_ns - self.ref_ns).astype(np.float64) / NS_PER_S
         dt = np.diff(self.t)
         inc = 0.5 * (w[1:] + w[:-1]) * dt[:, None]
-        self.g = np.vstack([np.zeros((1, 3)), np.cumsum(inc, axis=0)])
+        self.g = np.zeros((len(self.t), 3))
+        np.cumsum(inc, axis=0, out=self.g[1:])  # in place: no stacked copy of an hour's sums
         big = np.flatnonzero(dt > max_gap_s)
         self.gap_a = self.t[big]
         self.gap_b = self.t[big + 1]

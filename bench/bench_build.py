@@ -32,7 +32,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import WORK
 
-from collector.build_models import STAMP_NAME
+from collector.build.models import STAMP_NAME
 from collector.fsutil import TMP_PREFIX
 
 GOAL = 1.6

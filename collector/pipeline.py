@@ -39,6 +39,7 @@ from collector.models import Manifest
 from collector.options import MAX_UPSAMPLE, JobOptions
 from collector.recipe import Recipe
 from collector.recording import Recording
+from collector.streams import IMU_REQUIRED
 from collector.sync.compile import compile_recording
 from collector.writers import DEFAULT_FORMATS
 from collector.writers.ronin.info import INFO_NAME, write_info
@@ -489,7 +490,7 @@ def _release_freed_memory() -> None:
 
 def _check_grid(manifest: Manifest, recipe: Recipe, *, overridden: bool) -> None:
     """Refuse a grid much denser than the IMU: its arrays would dwarf the input (--hz 1e5)."""
-    rates = [manifest.streams[n].rate_hz for n in ("acce", "gyro") if n in manifest.streams]
+    rates = [manifest.streams[n].rate_hz for n in IMU_REQUIRED if n in manifest.streams]
     if not rates:
         return  # ingest or compile says what is missing
     limit = MAX_UPSAMPLE * max(rates)

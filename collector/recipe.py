@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import hashlib
 import tomllib
+from collections.abc import Collection
 from importlib import resources
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from collector.errors import UsageError
+from collector.streams import IMU_REQUIRED, STREAMS
 
 #: The package holding the shipped recipes (the repository's ``pipelines/`` folder).
 RECIPES_PACKAGE = "collector.pipelines"
@@ -38,7 +40,11 @@ class StreamRates(Strict):
     Only the recipe states them; a stream the layout does not record has none.
     """
 
-    # one field per input stream of collector.streams.STREAMS (tests/test_stream_catalogue.py)
+    # The values stay in the recipe files, per recorder (an IMU at 200 or 500 Hz, a pose at 30
+    # or 200 Hz: no catalogue default fits every recorder), so each shipped recipe says in full
+    # what its recorder gives. The fields are one per input stream of the catalogue, spelled out
+    # because their order is the recipe's identity (sha256: info.json, build fingerprints);
+    # rate_fields_problem() checks them against the catalogue when this module is imported.
 
     acce: float = Field(gt=0)
     gyro: float = Field(gt=0)
@@ -51,6 +57,35 @@ class StreamRates(Strict):
     pose: float | None = Field(None, gt=0)
     pose_sensor: float | None = Field(None, gt=0)
     pose_display: float | None = Field(None, gt=0)
+
+    def of(self, stream: str) -> float | None:
+        """The nominal rate of ``stream`` (None: the recipe states none, or not a rated stream)."""
+        return getattr(self, stream) if stream in type(self).model_fields else None
+
+
+def rate_fields_problem(
+    streams: Collection[str] = tuple(STREAMS), required: Collection[str] = IMU_REQUIRED
+) -> str | None:
+    """Why :class:`StreamRates` is not one field per input stream of the catalogue, required
+    exactly for the streams every recording needs; None when it is."""
+    fields = StreamRates.model_fields
+    missing = [n for n in streams if n not in fields]
+    unknown = [n for n in fields if n not in streams]
+    wrong = [n for n, f in fields.items() if n in streams and f.is_required() != (n in required)]
+    parts = [
+        f"{what}: {', '.join(names)}"
+        for what, names in (
+            ("catalogue streams without a [rates] field", missing),
+            ("[rates] fields the catalogue does not define", unknown),
+            ("[rates] fields required when the stream is optional or the reverse", wrong),
+        )
+        if names
+    ]
+    return "; ".join(parts) or None
+
+
+if (_problem := rate_fields_problem()) is not None:
+    raise TypeError(f"collector.recipe.StreamRates disagrees with collector.streams: {_problem}")
 
 
 class ResampleSettings(Strict):

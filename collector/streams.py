@@ -1,16 +1,18 @@
 """The stream catalogue: every canonical stream once, with its kind, value columns, unit, the
-short name the output formats give it, and how its raw rows look.
+short name the output formats give it, and how its raw rows look, in the one stream order.
 
 The parsers (:mod:`collector.ingest`, :mod:`collector.inputs`), the recipes' ``[rates]``
-(:class:`collector.recipe.StreamRates`, one field per input stream), the sync stage, the writers
-and the checks take names, columns and units from here; ``tests/test_stream_catalogue.py``
-fails when one of them names a stream or column the catalogue does not define. The nominal
-rate of a stream on a given recorder is the recipe's; :attr:`StreamKind.typical_hz` is only an
-order of magnitude, to tell a file's timestamp unit.
+(:class:`collector.recipe.StreamRates`, one field per input stream, checked against
+:data:`STREAMS` on import), the sync stage, the writers and the checks take names, columns,
+units and the order of the streams from here; ``tests/test_stream_catalogue.py`` fails when one
+of them names a stream or column the catalogue does not define. The nominal rate of a stream
+on a given recorder is the recipe's; :attr:`StreamKind.typical_hz` is only an order of
+magnitude, to tell a file's timestamp unit.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -50,20 +52,23 @@ VECTOR_COLUMNS = ("x", "y", "z")
 QUATERNION_COLUMNS = ("w", "x", "y", "z")
 POSE_COLUMNS = ("px", "py", "pz", "qw", "qx", "qy", "qz")
 
-#: The input streams (saturation floors: 2 g, 4 rad/s, 200 uT).
+#: The input streams (saturation floors: 2 g, 4 rad/s, 200 uT), in the one stream order: the
+#: sync stage resamples them, a compiled segment holds them and the report lists them in this
+#: order (the poses in their order of preference as ground truth). The files' column orders are
+#: their formats' (RoNIN's ``synced/`` order, IMUNet's CSV), part of their bytes.
 STREAMS: dict[str, StreamKind] = {
     "acce": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "m/s^2", 400.0, saturation_floor=19.0),
     "gyro": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "rad/s", 400.0, saturation_floor=4.0),
     "gyro_uncalib": StreamKind(
         Kind.VECTOR, VECTOR_COLUMNS, (3, 6), "rad/s", 400.0, saturation_floor=4.0
     ),
+    "game_rv": StreamKind(Kind.QUATERNION, QUATERNION_COLUMNS, (4, 5), "1", 200.0),
+    "rv": StreamKind(Kind.QUATERNION, QUATERNION_COLUMNS, (4, 5), "1", 200.0),
     "linacce": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "m/s^2", 200.0, saturation_floor=19.0),
     "gravity": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3,), "m/s^2", 200.0, short="grav"),
     "magnet": StreamKind(Kind.VECTOR, VECTOR_COLUMNS, (3, 6), "uT", 100.0, saturation_floor=200.0),
-    "game_rv": StreamKind(Kind.QUATERNION, QUATERNION_COLUMNS, (4, 5), "1", 200.0),
-    "rv": StreamKind(Kind.QUATERNION, QUATERNION_COLUMNS, (4, 5), "1", 200.0),
-    "pose": StreamKind(Kind.POSE, POSE_COLUMNS, (7,), "m, 1", 30.0),
     "pose_sensor": StreamKind(Kind.POSE, POSE_COLUMNS, (7,), "m, 1", 30.0),
+    "pose": StreamKind(Kind.POSE, POSE_COLUMNS, (7,), "m, 1", 30.0),
     "pose_display": StreamKind(Kind.POSE, POSE_COLUMNS, (7,), "m, 1", 30.0),
 }
 #: The ground truth of a compiled segment (Z-up world), as the output formats carry it.
@@ -85,10 +90,22 @@ def by_short_name(short: str) -> str:
     return next((n for n in CATALOGUE if short_name(n) == short), short)
 
 
+#: The streams every recording needs (the first of the catalogue's order).
 IMU_REQUIRED = ("acce", "gyro")
-POSE_STREAMS = ("pose_sensor", "pose", "pose_display")
+#: The ground-truth streams, in their order of preference.
+POSE_STREAMS = tuple(n for n, s in STREAMS.items() if s.kind is Kind.POSE)
 #: The input streams resampled onto the grid (every one but the poses).
 IMU_STREAMS = tuple(n for n, s in STREAMS.items() if s.kind is not Kind.POSE)
+#: The IMU streams a recording may lack, in the catalogue's order.
+OPTIONAL_IMU = tuple(n for n in IMU_STREAMS if n not in IMU_REQUIRED)
+
+
+def in_stream_order(names: Iterable[str]) -> list[str]:
+    """``names`` in the catalogue's order; names it does not define last, as given."""
+    names = list(names)
+    return [n for n in CATALOGUE if n in names] + [n for n in names if n not in CATALOGUE]
+
+
 QUATERNION_STREAMS = tuple(n for n, s in STREAMS.items() if s.kind is Kind.QUATERNION)
 
 #: Standard gravity (m/s^2): what an accelerometer at rest reads, and what the ground truth

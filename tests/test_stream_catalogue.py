@@ -4,31 +4,41 @@ only the streams and columns it defines, with its units."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
 import pyarrow.parquet as pq
 import pytest
 
+from collector.compiled import CompiledSegment
+from collector.ingest import read_dump
+from collector.inputs import android
 from collector.inputs.base import registered
 from collector.pipeline import run_job
-from collector.recipe import StreamRates
+from collector.recipe import default_recipe, rate_fields_problem
+from collector.simulate import simulate
 from collector.streams import (
     CATALOGUE,
     GROUND_TRUTH,
     IMU_REQUIRED,
     IMU_STREAMS,
+    OPTIONAL_IMU,
     POSE_STREAMS,
+    QUATERNION_STREAMS,
     STREAMS,
     Kind,
     by_short_name,
+    in_stream_order,
     short_name,
 )
-from collector.sync import compile as sync_compile
+from collector.sync.compile import compile_recording
 from collector.validate.checks import subjects
 from collector.writers import imunet_csv, parquet
-from collector.writers.ronin import SYNCED_NAME
+from collector.writers.base import get_writer
+from collector.writers.ronin import SYNCED_NAME, in_file_order
 from collector.writers.ronin.hdf5 import UNITS
+from collector.writers.ronin.info import write_info
 
 SAMPLE = Path(__file__).resolve().parent.parent / "sample_data" / "walk_arcore"
 #: Columns that are not a stream's: the grid's time and the CSV's unnamed row index.
@@ -57,13 +67,10 @@ def _assert_columns_in_catalogue(columns: list[str], where: str) -> None:
 
 @pytest.mark.unit
 def test_every_table_names_catalogue_streams_only() -> None:
-    assert set(StreamRates.model_fields) == set(STREAMS)  # a recipe rate per input stream
-    assert {n for n, f in StreamRates.model_fields.items() if f.is_required()} == set(IMU_REQUIRED)
     for backend in registered().values():
         layout = getattr(backend, "layout", None)
         if layout is not None:
             assert set(layout.files) <= set(STREAMS), backend.name
-    assert {*IMU_REQUIRED, *sync_compile.OPTIONAL_IMU} == set(IMU_STREAMS)
     assert set(SYNCED_NAME) == set(IMU_STREAMS)
     assert all(SYNCED_NAME[n] == short_name(n) for n in SYNCED_NAME)
     assert {*SYNCED_NAME.values(), "time", "tango_pos", "tango_ori", "ekf_ori"} == set(UNITS)
@@ -73,7 +80,6 @@ def test_every_table_names_catalogue_streams_only() -> None:
         assert (width, unit) == (len(stream.columns), stream.unit), group
     assert set(imunet_csv.GROUPS.values()) <= set(CATALOGUE)
     assert set(subjects.STREAM_DATASETS) <= set(STREAMS)
-    assert set(subjects.STREAM_ORDER) == set(STREAMS)
     for name, spec in STREAMS.items():
         assert spec.saturation_floor is None or spec.kind is Kind.VECTOR, name
 
@@ -108,3 +114,78 @@ def test_written_files_and_reports_name_catalogue_streams_with_its_units(compile
             continue
         head, _, part = stream.rpartition("_")
         assert head in POSE_STREAMS and part in parts, f"{check['id']} names stream {stream}"
+
+
+@pytest.fixture(scope="module")
+def segment(tmp_path_factory: pytest.TempPathFactory) -> CompiledSegment:
+    dump = tmp_path_factory.mktemp("order") / "walk"
+    simulate(dump, minutes=0.25, seed=5, pose_hz=30)
+    return compile_recording(read_dump(dump), default_recipe("arcore-android")).segments[0]
+
+
+@pytest.mark.unit
+def test_one_stream_order_the_catalogues() -> None:
+    order = list(STREAMS)
+    assert in_stream_order(reversed(order)) == order
+    assert in_stream_order(["magnet", "baro", "acce"]) == ["acce", "magnet", "baro"]
+    for derived in (IMU_STREAMS, OPTIONAL_IMU, POSE_STREAMS, QUATERNION_STREAMS):
+        assert list(derived) == in_stream_order(derived)
+    assert list(OPTIONAL_IMU) == [n for n in IMU_STREAMS if n not in IMU_REQUIRED]
+    assert android.ArcoreAndroid.layout.ground_truth == POSE_STREAMS
+
+
+def test_a_compiled_segment_holds_its_streams_in_catalogue_order(segment: CompiledSegment) -> None:
+    assert len(segment.imu) >= 6
+    assert list(segment.imu) == in_stream_order(segment.imu)
+
+
+def test_the_files_order_is_the_formats_whatever_the_segments(
+    segment: CompiledSegment, tmp_path: Path
+) -> None:
+    """data.hdf5, info.json and data.parquet list the streams in RoNIN's synced/ order: the same
+    bytes when the segment holds its streams in another order."""
+    shuffled = replace(segment, imu=dict(reversed(segment.imu.items())))
+    folders = []
+    for name, seg in (("catalogue", segment), ("reversed", shuffled)):
+        folder = tmp_path / name
+        folder.mkdir()
+        write_info(seg, folder)
+        for fmt in ("ronin", "parquet"):
+            get_writer(fmt).write(seg, folder)
+        folders.append(folder)
+    for file in ("data.hdf5", "info.json", "data.parquet"):
+        assert (folders[0] / file).read_bytes() == (folders[1] / file).read_bytes(), file
+    info = json.loads((folders[0] / "info.json").read_text())
+    assert info["synced_streams"][1:] == [SYNCED_NAME[n] for n in in_file_order(segment.imu)]
+    assert in_file_order(reversed(SYNCED_NAME)) == list(SYNCED_NAME)
+
+
+def test_the_report_lists_streams_in_catalogue_order(compiled: Path) -> None:
+    report = json.loads((compiled / "report.json").read_text())
+    per_check: dict[str, list[str]] = {}
+    for check in report["checks"]:
+        if check["stream"] is not None:
+            stream = check["stream"]
+            base = stream if stream in STREAMS else stream.rpartition("_")[0]  # pose_sensor_pos
+            per_check.setdefault(check["id"], [])
+            if base not in per_check[check["id"]]:
+                per_check[check["id"]].append(base)
+    listed = per_check["rate"]
+    assert len(listed) >= 6, listed
+    for check_id, streams in per_check.items():
+        assert streams == in_stream_order(streams), check_id
+
+
+@pytest.mark.unit
+def test_recipe_rates_are_checked_against_the_catalogue() -> None:
+    assert rate_fields_problem() is None
+    assert "without a [rates] field: baro" in str(rate_fields_problem((*STREAMS, "baro")))
+    assert "does not define: magnet" in str(
+        rate_fields_problem([n for n in STREAMS if n != "magnet"])
+    )
+    assert "required when the stream is optional or the reverse: gyro" in str(
+        rate_fields_problem(required=("acce",))
+    )
+    rates = default_recipe("tango").rates
+    assert rates.of("acce") == 200.0 and rates.of("pose_sensor") is None  # tango has no such pose
+    assert rates.of("position") is None  # not an input stream

@@ -22,6 +22,7 @@ from collector.errors import IngestError
 from collector.ingest import read_text_dump
 from collector.recipe import Recipe, packaged_recipe
 from collector.recording import Recording
+from collector.streams import POSE_STREAMS
 
 
 @dataclass(frozen=True)
@@ -151,7 +152,7 @@ class ArcoreAndroid(AndroidTextBackend):
             "gyro_down.txt",
             "ori_down.txt",
         ),
-        ground_truth=("pose_sensor", "pose", "pose_display"),
+        ground_truth=POSE_STREAMS,
         byproducts=("step.txt", "estimated.txt", "acce_down.txt", "gyro_down.txt", "ori_down.txt"),
     )
 

@@ -34,6 +34,8 @@ from collector.recipe import Recipe
 from collector.recording import Recording, Stream
 from collector.streams import (
     IMU_REQUIRED,
+    IMU_STREAMS,
+    OPTIONAL_IMU,
     POSE_STREAMS,
     QUATERNION_STREAMS,
     STANDARD_GRAVITY,
@@ -57,8 +59,6 @@ from collector.sync.resample import (
 from collector.sync.segments import Plan, plan_segments
 from collector.timing import NS_PER_MS, NS_PER_S
 
-#: The catalogue's IMU streams beyond the required ones, in the order they are resampled.
-OPTIONAL_IMU = ("gyro_uncalib", "game_rv", "rv", "linacce", "gravity", "magnet")
 #: An optional stream covering less than this fraction of the span of the required streams is
 #: left out (with a notice) rather than allowed to cut the recording short.
 OPTIONAL_MIN_COVERAGE = 0.9
@@ -640,18 +640,14 @@ def _finish(
     date: str | None,
 ) -> CompiledSegment:
     t, v = p.t, p.values
-    imu: dict[str, np.ndarray] = {}
     if bias is None:  # gyro_uncalib present: RoNIN's own definition, at the segment start
         seg_bias = calibration.uncalib_bias(t, v["gyro_uncalib"], v["gyro"])
-        imu["gyro_uncalib"] = v["gyro_uncalib"]
-        imu["gyro"] = v["gyro"]
+        gyro = {"gyro_uncalib": v["gyro_uncalib"], "gyro": v["gyro"]}
     else:
         seg_bias = bias
-        imu["gyro_uncalib"] = v["gyro"]
-        imu["gyro"] = v["gyro"] - bias
-    for canon in ("acce", "game_rv", "rv", "linacce", "magnet", "gravity"):
-        if canon in v:
-            imu[canon] = v[canon]
+        gyro = {"gyro_uncalib": v["gyro"], "gyro": v["gyro"] - bias}
+    sources = v | gyro
+    imu = {name: sources[name] for name in IMU_STREAMS if name in sources}
     derived = ["gravity"] if p.gravity_derived else []
     if bias is not None:
         derived.append("gyro")

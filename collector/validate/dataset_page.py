@@ -25,6 +25,7 @@ from collector.build.models import (
     SegmentEntry,
     Totals,
 )
+from collector.errors import RecordingError
 from collector.fsutil import write_text_atomic
 from collector.streams import plausible
 from collector.validate.models import (
@@ -38,7 +39,7 @@ from collector.validate.models import (
 )
 from collector.validate.plots import BLUE, COLORS, GREY, Figure_, _new, _png
 from collector.validate.report import check_title, page
-from collector.writers.ronin.hdf5 import DATA_NAME
+from collector.writers.ronin.hdf5 import read_datasets
 
 #: Top views drawn as small multiples; a larger dataset shows the first ones by verdict, then name.
 MAX_TOP_VIEWS = 48
@@ -177,17 +178,13 @@ def _verdict_rank(v: str) -> int:
 
 def _positions(folder: Path) -> np.ndarray | None:
     """Decimated ``pose/tango_pos`` top view (x, y) of a compiled folder, or None."""
-    import h5py
-
     try:
-        with h5py.File(folder / DATA_NAME, "r") as f:
-            if "pose/tango_pos" not in f:
-                return None
-            ds = f["pose/tango_pos"]
-            step = max(1, len(ds) // TOP_VIEW_POINTS)
-            xy = np.asarray(ds[::step, :2], dtype=np.float64)
-    except (OSError, KeyError, ValueError):
+        found = read_datasets(folder, ["pose/tango_pos"], thin_to=TOP_VIEW_POINTS)
+    except RecordingError:
         return None
+    if "pose/tango_pos" not in found.values:
+        return None
+    xy = found.values["pose/tango_pos"][:, :2]
     xy = xy[plausible(xy, "position")]
     return xy if len(xy) >= 2 else None
 

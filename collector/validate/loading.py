@@ -13,27 +13,19 @@ import numpy as np
 from collector.errors import ValidationError
 from collector.models import MANIFEST_NAME, Manifest
 from collector.sync.models import SYNC_NAME, SegmentSpan, SyncDiagnostics
-from collector.writers.ronin.hdf5 import DATA_NAME
+from collector.writers.ronin.hdf5 import DATA_NAME, read_datasets
 from collector.writers.ronin.info import INFO_NAME
 
-#: Datasets RoNIN's loader reads, with their column counts.
-REQUIRED_DATASETS = {
-    "synced/time": 0,
-    "synced/gyro_uncalib": 3,
-    "synced/gyro": 3,
-    "synced/acce": 3,
-    "synced/game_rv": 4,
-    "pose/tango_pos": 3,
-    "pose/tango_ori": 4,
-}
-OPTIONAL_DATASETS = {
-    "synced/grav": 3,
-    "synced/gravity": 3,
-    "synced/linacce": 3,
-    "synced/magnet": 3,
-    "synced/rv": 4,
-    "pose/ekf_ori": 4,
-}
+#: Datasets RoNIN's loader reads (their columns: :data:`collector.writers.ronin.hdf5.DATASETS`).
+REQUIRED_DATASETS = (
+    "synced/time",
+    "synced/gyro_uncalib",
+    "synced/gyro",
+    "synced/acce",
+    "synced/game_rv",
+    "pose/tango_pos",
+    "pose/tango_ori",
+)
 REQUIRED_INFO = (
     "imu_init_gyro_bias",
     "imu_acce_bias",
@@ -66,39 +58,16 @@ class Compiled:
 
 def load_compiled(folder: Path) -> Compiled:
     """Read a compiled recording fully into memory and note every contract problem."""
-    import h5py
-
     folder = Path(folder)
-    problems: list[str] = []
+    found = read_datasets(folder, error=ValidationError)  # every dataset, optional ones too
+    time_s = found.values.pop("synced/time")
+    arrays = found.values
+    problems = [f"{name} missing" for name in found.absent if name in REQUIRED_DATASETS]
+    problems += found.problems
+    if "synced/grav" in found.absent and "synced/gravity" in found.absent:
+        problems.append("synced/grav missing (write synced/grav and synced/gravity)")
     notes: list[str] = []
-    arrays: dict[str, np.ndarray] = {}
-    try:
-        with h5py.File(folder / DATA_NAME, "r") as f:
-            if "synced/time" not in f:
-                raise ValidationError(
-                    "data.hdf5 has no synced/time",
-                    path=folder / DATA_NAME,
-                    expected="a RoNIN compiled recording (see docs/outputs.md)",
-                )
-            time_s = np.asarray(f["synced/time"][()], dtype=np.float64).ravel()
-            n = len(time_s)
-            for name, cols in {**REQUIRED_DATASETS, **OPTIONAL_DATASETS}.items():
-                if name == "synced/time":
-                    continue
-                if name not in f:
-                    if name in REQUIRED_DATASETS:
-                        problems.append(f"{name} missing")
-                    continue
-                a = np.asarray(f[name][()], dtype=np.float64)
-                if a.shape != (n, cols):
-                    problems.append(f"{name} has shape {a.shape}, expected ({n}, {cols})")
-                    continue
-                arrays[name] = a
-            if "synced/grav" not in f and "synced/gravity" not in f:
-                problems.append("synced/grav missing (write synced/grav and synced/gravity)")
-    except OSError as exc:
-        raise ValidationError(f"unreadable {DATA_NAME}: {exc}", path=folder / DATA_NAME) from None
-    if n < 2:
+    if len(time_s) < 2:
         raise ValidationError("synced/time has fewer than 2 rows", path=folder / DATA_NAME)
     try:
         info = json.loads((folder / INFO_NAME).read_text())

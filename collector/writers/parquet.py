@@ -21,8 +21,9 @@ import pyarrow.parquet as pq
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
 from collector.compiled import CompiledSegment
-from collector.streams import CATALOGUE, by_short_name, short_name
+from collector.streams import CATALOGUE, QUATERNION_COLUMNS, by_short_name, short_name
 from collector.writers.base import Arrays, vector_columns
+from collector.writers.ronin import in_file_order
 from collector.writers.ronin.info import ronin_info
 from collector.writers.ronin.loader_view import ronin_loader_view
 
@@ -30,18 +31,19 @@ PARQUET_NAME = "data.parquet"
 INFO_KEY = b"collector.info"
 FORMAT_KEY = b"collector.format"
 
+_WXYZ = " ".join(QUATERNION_COLUMNS)
 #: Catalogue stream -> (description, required); its column group is the stream's short name.
 STREAM_GROUPS: dict[str, tuple[str, bool]] = {
     "gyro_uncalib": ("raw gyroscope, device frame", True),
     "gyro": ("calibrated gyroscope (gyro_uncalib - imu_init_gyro_bias)", True),
     "acce": ("accelerometer including gravity, device frame", True),
-    "game_rv": ("game rotation vector, w x y z", False),
-    "rv": ("rotation vector, w x y z", False),
+    "game_rv": (f"game rotation vector, {_WXYZ}", False),
+    "rv": (f"rotation vector, {_WXYZ}", False),
     "linacce": ("linear acceleration, device frame", False),
     "magnet": ("magnetic field, device frame", False),
     "gravity": ("gravity, device frame", False),
     "position": ("ground-truth position, Z-up world (RoNIN pose/tango_pos)", False),
-    "orientation": ("ground-truth IMU orientation, Z-up world, w x y z (pose/tango_ori)", False),
+    "orientation": (f"ground-truth IMU orientation, Z-up world, {_WXYZ} (pose/tango_ori)", False),
 }
 #: RoNIN's features: column group -> (the catalogue stream it is a world-frame copy of, text).
 WORLD_GROUPS: dict[str, tuple[str, str]] = {
@@ -99,8 +101,8 @@ class ParquetWriter:
                 names.append(col)
                 arrays.append(pa.array(np.ascontiguousarray(values[:, i]), pa.float64()))
 
-        for key, values in segment.imu.items():
-            add(short_name(key), values)
+        for key in in_file_order(segment.imu):
+            add(short_name(key), segment.imu[key])
         if segment.position is not None and segment.orientation is not None:
             add(short_name("position"), segment.position)
             add(short_name("orientation"), segment.orientation)

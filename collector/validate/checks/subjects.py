@@ -21,7 +21,7 @@ from collector import quat
 from collector.models import StreamManifest
 from collector.recipe import CheckSettings, Recipe
 from collector.recording import Recording, Stream
-from collector.streams import POSE_STREAMS
+from collector.streams import IMU_REQUIRED, POSE_STREAMS, in_stream_order
 from collector.sync.models import SplitPoint, SyncDiagnostics
 from collector.timing import NS_PER_S, TimingStats, timing_stats
 from collector.validate.checks.figures import StreamSpan, interval_histogram
@@ -40,25 +40,6 @@ STREAM_DATASETS = {
     name: (f"synced/{synced}",) + ((f"synced/{name}",) if synced != name else ())
     for name, synced in SYNCED_NAME.items()
 } | {"gyro": ("synced/gyro_uncalib", "synced/gyro")}
-#: The order of the streams in a report.
-STREAM_ORDER = (
-    "acce",
-    "gyro",
-    "gyro_uncalib",
-    "game_rv",
-    "rv",
-    "linacce",
-    "gravity",
-    "magnet",
-    *POSE_STREAMS,
-)
-
-
-def ordered(names: Any) -> list[str]:
-    names = list(names)
-    return [n for n in STREAM_ORDER if n in names] + [n for n in names if n not in STREAM_ORDER]
-
-
 # --- streams ---------------------------------------------------------------------------------
 
 
@@ -132,8 +113,8 @@ class RecordingSubject:
         self.sync = sync
         self.layout: str | None = rec.manifest.layout
         streams = rec.streams
-        self.t0 = min(int(streams[n].t_ns[0]) for n in ("acce", "gyro") if n in streams)
-        self.t_end = max(int(streams[n].t_ns[-1]) for n in ("acce", "gyro") if n in streams)
+        self.t0 = min(int(streams[n].t_ns[0]) for n in IMU_REQUIRED if n in streams)
+        self.t_end = max(int(streams[n].t_ns[-1]) for n in IMU_REQUIRED if n in streams)
         clocks = shared_pose_clocks(rec.manifest.streams)
         self.stream_subjects = [
             RawStream(
@@ -141,11 +122,11 @@ class RecordingSubject:
                 self.rel(streams[name].t_ns),
                 streams[name].values,
                 rec.manifest.streams.get(name),
-                getattr(recipe.rates, name, None),
+                recipe.rates.of(name),
                 self.cs,
                 clocks or {name: []},
             )
-            for name in ordered(streams)
+            for name in in_stream_order(streams)
         ]
         #: the streams with implausible samples masked
         self.streams: dict[str, Stream] = {
@@ -236,7 +217,7 @@ class CompiledSubject:
         ]
         clocks = shared_pose_clocks(self.mstreams)
         self.stream_subjects = []
-        for name in ordered(names):
+        for name in in_stream_order(names):
             ds = next((d for d in STREAM_DATASETS.get(name, ()) if d in comp.arrays), None)
             values = comp.arrays[ds] if ds else None
             if name in POSE_STREAMS and name == gt_stream and "pose/tango_ori" in comp.arrays:
@@ -254,7 +235,7 @@ class CompiledSubject:
                     self.mstreams.get(name),
                     values,
                     ds,
-                    getattr(recipe.rates, name, None),
+                    recipe.rates.of(name),
                     self.cs,
                     inside,
                     [p for p in mine if p not in inside],
@@ -341,10 +322,10 @@ class CompiledSubject:
             spans = [StreamSpan("grid", 0.0, end, np.zeros((0, 2)), 0.0)]
             return {"spans": spans, "segment": (0.0, end), "static_s": static_s}
         offset_ns = round(self.sync.time_offset_s * NS_PER_S) if self.sync is not None else 0
-        imu = [mstreams[n].start_ns for n in ("acce", "gyro") if n in mstreams]
+        imu = [mstreams[n].start_ns for n in IMU_REQUIRED if n in mstreams]
         ref = min(imu) if imu else min(s.start_ns for s in mstreams.values())
         spans = []
-        for name in ordered(mstreams):
+        for name in in_stream_order(mstreams):
             s = mstreams[name]
             shift = offset_ns if name in POSE_STREAMS else 0
             gaps = np.array(

@@ -285,7 +285,7 @@ def world_gyro_check(
         msg,
         value=rms,
         threshold=thr,
-        unit="rad/s",
+        unit=STREAMS["gyro"].unit,
         warn_rad_s=cs.world_gyro_warn_rad_s,
         fail_rad_s=cs.world_gyro_fail_rad_s,
     )

@@ -10,17 +10,19 @@ above any angle so the loader never selects it.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from collector.compiled import CompiledSegment
-from collector.errors import RecordingError
+from collector.errors import CollectorError, RecordingError
 from collector.streams import GROUND_TRUTH, STREAMS
 from collector.timing import NS_PER_S
 from collector.writers.base import Arrays
-from collector.writers.ronin import SYNCED_NAME
+from collector.writers.ronin import SYNCED_NAME, in_file_order
 from collector.writers.ronin.info import INFO_NAME
 
 if TYPE_CHECKING:
@@ -69,8 +71,8 @@ class RoninHdf5Writer:
             f.attrs["imu_reference_time_ns"] = reference
             synced = f.create_group("synced")
             _put(synced, "time", (segment.t_ns - reference).astype(np.float64) / NS_PER_S)
-            for key, values in segment.imu.items():
-                _put(synced, SYNCED_NAME[key], values)
+            for key in in_file_order(segment.imu):
+                _put(synced, SYNCED_NAME[key], segment.imu[key])
             if "grav" in synced:
                 synced["gravity"] = synced["grav"]  # hard link: the same dataset, both names
             if segment.position is not None and segment.orientation is not None:
@@ -93,44 +95,96 @@ class RoninHdf5Writer:
 
 #: ``synced/<name>`` -> the stream it holds (``synced/gravity`` is the hard link of ``grav``).
 CANONICAL = {synced: name for name, synced in SYNCED_NAME.items()} | {"gravity": "gravity"}
+#: Every dataset of a RoNIN ``data.hdf5`` that is read -> its columns, from the stream catalogue
+#: (0: ``synced/time``, one value a row).
+DATASETS: dict[str, int] = {
+    "synced/time": 0,
+    **{f"synced/{key}": len(STREAMS[name].columns) for key, name in CANONICAL.items()},
+    "pose/tango_pos": len(GROUND_TRUTH["position"].columns),
+    "pose/tango_ori": len(GROUND_TRUTH["orientation"].columns),
+    "pose/ekf_ori": len(GROUND_TRUTH["orientation"].columns),
+}
+
+#: A dataset that our files write as a hard link to another (read once when both are asked for).
+HARD_LINKS = {"synced/gravity": "synced/grav"}
+
+
+@dataclass(frozen=True)
+class Datasets:
+    """What :func:`read_datasets` found: ``values`` (dataset path -> float64 array, one row per
+    stamp of ``synced/time``), the requested datasets the file lacks, and one line per dataset
+    left out because its shape is wrong."""
+
+    values: dict[str, np.ndarray]
+    absent: list[str]
+    problems: list[str]
+
+
+def read_datasets(
+    folder: Path,
+    names: Iterable[str] = DATASETS,
+    *,
+    thin_to: int | None = None,
+    error: type[CollectorError] = RecordingError,
+) -> Datasets:
+    """The one reader of a RoNIN ``data.hdf5`` (ours or RoNIN's own): the datasets ``names``
+    (keys of :data:`DATASETS`) that are present, each checked against ``synced/time``'s length
+    and its column count before it is read; a :data:`HARD_LINKS` pair is read once.
+    ``thin_to``: every k-th row only, k = rows // thin_to (at least 1), read from the file as a
+    strided selection, never whole. A file that is no RoNIN recording raises ``error``."""
+    import h5py
+
+    path = Path(folder) / DATA_NAME
+    values: dict[str, np.ndarray] = {}
+    absent: list[str] = []
+    problems: list[str] = []
+    try:
+        with h5py.File(path, "r") as f:
+            time = f.get("synced/time")
+            if not isinstance(time, h5py.Dataset) or time.ndim not in (1, 2):
+                raise error(
+                    "data.hdf5 has no synced/time",
+                    path=path,
+                    expected="a RoNIN compiled recording (synced/time, synced/acce, ...; see "
+                    "docs/outputs.md)",
+                )
+            n = time.shape[0]
+            rows = slice(None, None, max(1, n // thin_to) if thin_to else 1)
+            names = list(names)
+            if "synced/time" in names:
+                values["synced/time"] = np.asarray(time[rows], dtype=np.float64).ravel()
+            for name in (n for n in names if n != "synced/time"):
+                ds = f.get(name)
+                link = HARD_LINKS.get(name)
+                if ds is None:
+                    absent.append(name)
+                elif not isinstance(ds, h5py.Dataset) or ds.shape != (n, DATASETS[name]):
+                    shape = ds.shape if isinstance(ds, h5py.Dataset) else "(a group)"
+                    problems.append(f"{name} has shape {shape}, expected ({n}, {DATASETS[name]})")
+                elif link in values and ds.id == f[link].id:
+                    values[name] = values[link]  # the same dataset: read once
+                else:
+                    values[name] = np.asarray(ds[rows], dtype=np.float64)
+    except OSError as exc:
+        raise error(f"unreadable {DATA_NAME}: {exc}", path=path) from None
+    return Datasets(values, absent, problems)
 
 
 def read_arrays(folder: Path) -> Arrays:
     """``time`` (s), the streams under their catalogue names, and ``position`` / ``orientation``
-    from a RoNIN ``data.hdf5`` (ours or RoNIN's own), each checked to have one row per stamp."""
-    import h5py
-
-    path = folder / DATA_NAME
-    out: Arrays = {}
-    try:
-        with h5py.File(path, "r") as f:
-            if "synced/time" not in f:
-                raise RecordingError(
-                    "data.hdf5 has no synced/time",
-                    path=path,
-                    expected="a RoNIN compiled recording (synced/time, synced/acce, ...)",
-                )
-            out["time"] = np.asarray(f["synced/time"][()], dtype=np.float64).ravel()
-            n = len(out["time"])
-            for key, stream in CANONICAL.items():
-                if f"synced/{key}" in f and stream not in out:
-                    out[stream] = _column_block(f[f"synced/{key}"], n, path, key)
-            if "pose/tango_pos" in f and "pose/tango_ori" in f:
-                out["position"] = _column_block(f["pose/tango_pos"], n, path, "tango_pos")
-                out["orientation"] = _column_block(f["pose/tango_ori"], n, path, "tango_ori")
-    except OSError as exc:
-        raise RecordingError(f"unreadable {DATA_NAME}: {exc}", path=path) from None
+    from a RoNIN ``data.hdf5``; a dataset of the wrong shape is an error."""
+    found = read_datasets(folder, [n for n in DATASETS if n != "pose/ekf_ori"])
+    if found.problems:
+        raise RecordingError(found.problems[0], path=Path(folder) / DATA_NAME)
+    values = found.values
+    out: Arrays = {"time": values["synced/time"]}
+    for key, stream in CANONICAL.items():
+        if f"synced/{key}" in values and stream not in out:
+            out[stream] = values[f"synced/{key}"]
+    if "pose/tango_pos" in values and "pose/tango_ori" in values:
+        out["position"] = values["pose/tango_pos"]
+        out["orientation"] = values["pose/tango_ori"]
     return out
-
-
-def _column_block(dataset: Any, n: int, path: Path, key: str) -> np.ndarray:
-    values = np.asarray(dataset[()], dtype=np.float64)
-    if values.ndim != 2 or values.shape[0] != n:
-        raise RecordingError(
-            f"{key} has shape {values.shape}, expected ({n}, columns) like synced/time",
-            path=path,
-        )
-    return values
 
 
 def _put(group: h5py.Group, key: str, values: np.ndarray) -> None:

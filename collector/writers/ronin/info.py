@@ -14,7 +14,7 @@ from pydantic import ConfigDict, Field
 from collector.compiled import CompiledSegment
 from collector.models import JsonFile
 from collector.sync.models import ClockMethod
-from collector.writers.ronin import SYNCED_NAME
+from collector.writers.ronin import SYNCED_NAME, in_file_order
 
 INFO_NAME = "info.json"
 #: Written as ``ekf_ori_error`` when no EKF orientation exists: far above any real angle, so
@@ -183,7 +183,7 @@ def ronin_info(segment: CompiledSegment) -> RoninInfo:
         pose_world_to_output=m.frames.pose_world_to_output_wxyz,
         up_axis_tilt_deg=m.frames.up_axis_tilt_deg,
         gyro_bias_source=cal.gyro_bias_source,
-        synced_streams=["time", *(SYNCED_NAME[name] for name in segment.imu)],
+        synced_streams=["time", *(SYNCED_NAME[name] for name in in_file_order(segment.imu))],
         derived_streams={name: DERIVED_TEXT[name] for name in derived},
         notices=list(m.notices),
         recipe=prov.recipe,

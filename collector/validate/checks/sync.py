@@ -28,7 +28,7 @@ import numpy as np
 
 from collector import quat
 from collector.recipe import CheckSettings
-from collector.streams import STREAMS, plausible
+from collector.streams import STREAMS, in_stream_order, plausible
 from collector.sync.clock import AGREE_S, MIN_ROTATION_STD
 from collector.sync.models import SyncDiagnostics
 from collector.timing import NS_PER_S
@@ -401,8 +401,12 @@ def resample_residual(s: CompiledSubject) -> Outcome:
     if not sync.resample_residual:
         return outcome(skip("resample_residual", "sync.json lists no resampling residuals"))
     checks = []
-    for key, res in sorted(sync.resample_residual.items()):
-        stream, unit, thr = _residual_unit(key, cs)
+    by_stream = {
+        _residual_unit(key, cs)[0]: (key, res) for key, res in sync.resample_residual.items()
+    }
+    for stream in in_stream_order(by_stream):
+        key, res = by_stream[stream]
+        _, unit, thr = _residual_unit(key, cs)
         status: Status = "warn" if not res <= thr else "pass"
         checks.append(
             make_check(

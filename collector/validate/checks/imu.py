@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from collector.recipe import CheckSettings
-from collector.streams import STANDARD_GRAVITY, STREAMS
+from collector.streams import STANDARD_GRAVITY
 from collector.validate.checks.measure import runs, window_stats
 from collector.validate.checks.registry import Outcome, declare, graded, make_check, outcome, skip
 from collector.validate.models import Status
@@ -104,7 +104,7 @@ def gravity_at_rest(s: RecordingSubject | CompiledSubject) -> Outcome:
             f"|acce| at rest {g:.3f} m/s^2, expected {STANDARD_GRAVITY:.2f} +- {tol:g} ({how})",
             value=g,
             threshold=tol,
-            unit=STREAMS["acce"].unit,
+            unit="m/s^2",
             still_s=n_still * still.window_s,
         )
     )
@@ -170,7 +170,7 @@ def gyro_bias(s: RecordingSubject | CompiledSubject) -> Outcome:
             msg,
             value=mag,
             threshold=cs.gyro_bias_warn,
-            unit=STREAMS["gyro"].unit,
+            unit="rad/s",
             bias=bias,
         )
     )

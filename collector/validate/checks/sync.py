@@ -28,7 +28,7 @@ import numpy as np
 
 from collector import quat
 from collector.recipe import CheckSettings
-from collector.streams import STREAMS, in_stream_order, plausible
+from collector.streams import STREAMS, plausible
 from collector.sync.clock import AGREE_S, MIN_ROTATION_STD
 from collector.sync.models import SyncDiagnostics
 from collector.timing import NS_PER_S
@@ -400,6 +400,8 @@ def resample_residual(s: CompiledSubject) -> Outcome:
         return outcome(skip("resample_residual", NOT_COMPILED))
     if not sync.resample_residual:
         return outcome(skip("resample_residual", "sync.json lists no resampling residuals"))
+    from collector.streams import in_stream_order
+
     checks = []
     by_stream = {
         _residual_unit(key, cs)[0]: (key, res) for key, res in sync.resample_residual.items()

@@ -139,6 +139,20 @@ def test_offset_beyond_the_search_range_is_not_trusted(motion: Motion) -> None:
     assert "beyond the" in est.note and "--time-offset" in est.note
 
 
+def test_offset_beyond_the_evaluated_lags_gives_no_estimate() -> None:
+    # 1.5 s is beyond even the outer lags (2 x 0.5 s): the whole walk correlates best at some lag
+    # inside the search, which no two chunks share (once a NaN model and a traceback); that
+    # number must not be written
+    motion = Motion(seed=1)
+    rng = np.random.default_rng(8)
+    gt, gw = motion.gyro(rng)
+    pt, pq = motion.poses(rng, 30.0, 1.5)
+    est = estimate(gt, gw, pt, pq, search_s=0.5)
+    assert est.method == "none" and not est.reliable and est.estimate_ns is None
+    assert "no consistent clock offset" in est.note and "--time-offset" in est.note
+    assert est.chunks  # the chunk estimates stay for the report
+
+
 def test_too_little_overlap_gives_no_estimate(motion: Motion) -> None:
     rng = np.random.default_rng(6)
     gt, gw = motion.gyro(rng)

@@ -42,7 +42,9 @@ Nothing is made up when the model is not reliable. When the correlation and the 
 the data's own estimate is the model (method ``xcorr_unreliable``, ``reliable`` False, its
 standard error and drift under the same rules as a reliable model): the files are aligned at
 what the data say and the ``clock_offset`` check fails. Too little rotation or data, constant
-signals, or a peak at the edge of (or beyond) the search range give no estimate at all (method
+signals, a peak at the edge of (or beyond) the search range, or chunks that do not back the
+whole walk's number (none, or fewer than :data:`MIN_AGREE_FRACTION` of those estimated, agree:
+an offset beyond the search correlates at some lag inside it) give no estimate at all (method
 ``none``, ``estimate_ns`` None): the sync stage then writes no dataset
 (:class:`~collector.errors.ClockOffsetError`) unless ``--time-offset`` gives the offset.
 
@@ -65,7 +67,7 @@ from collector import quat
 from collector.errors import SyncError
 from collector.sync import rotations
 from collector.sync.models import ClockMethodName
-from collector.timing import NS_PER_S
+from collector.timing import NS_PER_MS, NS_PER_S
 
 #: Ground-truth angular velocity is taken over windows of about this length (noise averaging)
 #: for the coarse correlation ...
@@ -85,8 +87,6 @@ WINDOW_GAP_FACTOR = 1.5
 MIN_DATA_S = 5.0
 #: Standard deviation of the ground-truth angular speed (rad/s) below which rotation is too weak.
 MIN_ROTATION_STD = 0.05
-#: Correlation peak below this is not trusted (a right alignment correlates above 0.9).
-MIN_PEAK_CORRELATION = 0.6
 #: The correlation is also evaluated this many times further out than the search range: a
 #: higher peak out there means the true offset lies beyond the search.
 OUTER_FACTOR = 2.0
@@ -402,7 +402,19 @@ def estimate_offset(
         estimate_ns=round(model.d0_s * NS_PER_S),
         reference_ns=gyro.ref_ns,
     )
-    fraction = model.agreeing / model.used if model.used else 0.0
+    if model.agreeing == 0 or model.agreeing < MIN_AGREE_FRACTION * model.used:
+        # the chunks do not back the whole walk's number: it is no estimate (e.g. an offset
+        # beyond the search correlates at some lag inside it, which no two chunks share)
+        suggested = shown.pop("estimate_ns") / NS_PER_MS
+        return no_estimate(
+            f"the data give no consistent clock offset: {model.why or 'no chunk estimate'} "
+            f"(the whole walk alone suggests {suggested:+.1f} ms); the offset may lie beyond the "
+            f"+-{search_s:g} s search (raise resample.time_offset_search_s in the recipe) or "
+            "the ground truth may not belong to this IMU; pass --time-offset S when the clocks "
+            "are known",
+            **shown,
+        )
+    fraction = model.agreeing / model.used
     confidence = float(np.clip(peak, 0.0, 1.0) * fraction)
     method: ClockMethodName = "xcorr" if model.reliable else "xcorr_unreliable"
     est = OffsetEstimate(round(model.d0_s * NS_PER_S), method, confidence, model.reliable)
@@ -573,6 +585,9 @@ def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float,
     if used >= 3 and np.ptp(t) > 0:
         slope, intercept = _theil_sen(t, d)
         ok = np.abs(d - (intercept + slope * t)) <= AGREE_S
+    if not ok.any():  # a line through no chunk: the chunks scatter over more than AGREE_S
+        why = f"no two of {used} chunk estimates agree within {AGREE_S * 1e3:g} ms"
+        return _Model(whole_s, 0.0, math.nan, False, math.nan, used, 0, False, why)
     drift, drift_se, applied = 0.0, math.nan, False
     if np.count_nonzero(ok) >= 3 and np.ptp(t[ok]) > 0:
         line = _least_squares(t[ok], d[ok])

@@ -31,14 +31,15 @@ UNIT_SAMPLE_ROWS = 20_000
 REPEATED_STAMP_FRACTION = 0.005
 
 
-def gap_indices(t: np.ndarray, max_gap: float) -> np.ndarray:
-    """Indices ``i`` of every step ``t[i] -> t[i + 1]`` longer than ``max_gap`` (unit of ``t``).
+def find_gaps(t: np.ndarray, max_gap: float) -> np.ndarray:
+    """``(k, 2)`` ``[start, length]`` of every step ``t[i] -> t[i + 1]`` longer than ``max_gap``,
+    in the unit and dtype of ``t`` (start: the last sample before the gap).
 
     The one definition of a gap, used where the recording is split and where a check reports it.
     """
-    if len(t) < 2:
-        return np.zeros(0, dtype=np.intp)
-    return np.flatnonzero(np.diff(t) > max_gap)
+    t = np.asarray(t)
+    i = np.flatnonzero(np.diff(t) > max_gap) if len(t) >= 2 else np.zeros(0, dtype=np.intp)
+    return np.column_stack([t[i], t[i + 1] - t[i]])
 
 
 def exact_median(x: np.ndarray) -> float:

@@ -9,8 +9,9 @@ from hypothesis import strategies as st
 
 from collector import quat
 from collector.errors import SyncError
-from collector.sync.resample import grid, interp_linear, interp_slerp, period_ns
-from collector.sync.segments import find_gaps, plan_segments
+from collector.sync.resample import grid, interp_linear, interp_slerp, period_ns, snap_inward
+from collector.sync.segments import plan_segments
+from collector.timing import find_gaps
 
 #: Interpolation at the source's own sample times reproduces it to rounding.
 REPRODUCE_TOLERANCE = 1e-9
@@ -190,11 +191,32 @@ def plan(streams: dict[str, np.ndarray], gaps: dict[str, float], **kw: float) ->
 
 
 def test_find_gaps_reports_last_before_and_first_after() -> None:
-    t = np.concatenate([regular(0, 1, 100), regular(1.5, 2, 100)])
-    gaps = find_gaps("imu", t, round(0.1 * NS))
-    assert len(gaps) == 1
-    assert gaps[0].start_ns == round(1.0 * NS) and gaps[0].end_ns == round(1.5 * NS)
-    assert gaps[0].gap_s == pytest.approx(0.5)
+    t = np.concatenate([regular(0, 1, 100), regular(1.5, 2, 100), regular(2.2, 3, 100)])
+    gaps = find_gaps(t, round(0.1 * NS))
+    assert gaps.dtype == np.int64  # exact nanoseconds on int64 stamps
+    assert gaps.tolist() == [[1 * NS, NS // 2], [2 * NS, round(0.2 * NS)]]
+    plan = plan_segments({"imu": t}, {"imu": round(0.1 * NS)}, step_ns=5_000_000, margin_ns=0,
+                         skip_front_ns=0, skip_end_ns=0, min_length_ns=0)  # fmt: skip
+    assert [(g.start_ns, g.end_ns) for g in plan.splits] == [
+        (NS, 3 * NS // 2),
+        (2 * NS, 11 * NS // 5),
+    ]
+    # the same definition on float seconds (the checks): a step equal to the threshold is no gap
+    t_s = np.array([0.0, 0.25, 0.5, 1.5, 1.75, 2.0])
+    assert find_gaps(t_s, 0.25).tolist() == [[0.5, 1.0]]
+    assert find_gaps(t_s[:1], 0.1).shape == (0, 2) and find_gaps(t_s, 2.0).shape == (0, 2)
+
+
+def test_snap_inward_gives_the_grid_ends_on_arrays_too() -> None:
+    step = 5_000_000
+    lo = np.array([0, 1, 4_999_999, 5_000_000, 12_345_678_901], dtype=np.int64)
+    hi = lo + np.array([0, 10_000_000, 1, 4_999_999, 3 * step], dtype=np.int64)
+    first, last = snap_inward(lo, hi, step)
+    assert first.tolist() == [0, 5_000_000, 5_000_000, 5_000_000, 12_350_000_000]
+    assert last.tolist() == [0, 10_000_000, 5_000_000, 5_000_000, 12_360_000_000]
+    for a, b, f, la in zip(lo, hi, first, last, strict=True):
+        t = grid(int(a), int(b), step)
+        assert (t[0], t[-1]) == (f, la) if len(t) else f > la
 
 
 def test_common_span_with_margin_and_grid_alignment() -> None:

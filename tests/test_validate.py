@@ -418,10 +418,7 @@ def test_terminal_summary_names_the_failures(bad_report: tuple[Report, Path]) ->
 # --- pure checks -------------------------------------------------------------------------------
 
 
-def test_find_gaps_and_graded_levels() -> None:
-    t = np.concatenate([np.arange(0, 1, 0.01), np.arange(1.5, 2, 0.01)])
-    gaps = ck.find_gaps(t, 0.1)
-    assert gaps.shape == (1, 2) and gaps[0, 1] == pytest.approx(0.51)
+def test_graded_levels() -> None:
     assert ck.graded(0.5, 1.0, 2.0) == ("pass", 1.0)
     assert ck.graded(1.5, 1.0, 2.0) == ("warn", 1.0)
     assert ck.graded(2.5, 1.0, 2.0) == ("fail", 2.0)

@@ -8,6 +8,8 @@ its brackets with one ``searchsorted`` and refuses target times outside the sour
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from collector import quat
@@ -25,10 +27,15 @@ def period_ns(hz: float) -> int:
     return int(period)
 
 
+def snap_inward(start_ns: Any, end_ns: Any, step_ns: int) -> tuple[Any, Any]:
+    """The first and the last multiple of ``step_ns`` in ``[start_ns, end_ns]`` (ints or int64
+    arrays; the first exceeds the last when there is none)."""
+    return -(-start_ns // step_ns) * step_ns, (end_ns // step_ns) * step_ns
+
+
 def grid(start_ns: int, end_ns: int, step_ns: int) -> np.ndarray:
     """Every multiple of ``step_ns`` in ``[start_ns, end_ns]``, as exact int64 nanoseconds."""
-    first = -(-int(start_ns) // step_ns) * step_ns  # ceil to a multiple of the period
-    last = (int(end_ns) // step_ns) * step_ns
+    first, last = snap_inward(int(start_ns), int(end_ns), step_ns)
     if last < first:
         return np.zeros(0, dtype=np.int64)
     n = (last - first) // step_ns + 1

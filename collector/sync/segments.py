@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from collector.timing import NS_PER_S, gap_indices
+from collector.sync.resample import snap_inward
+from collector.timing import NS_PER_S, find_gaps
 
 
 @dataclass(frozen=True)
@@ -44,11 +45,6 @@ class Plan:
     splits: list[Gap] = field(default_factory=list)
 
 
-def find_gaps(stream: str, t_ns: np.ndarray, max_gap_ns: int) -> list[Gap]:
-    """Every interval between consecutive samples longer than ``max_gap_ns``."""
-    return [Gap(stream, int(t_ns[i]), int(t_ns[i + 1])) for i in gap_indices(t_ns, max_gap_ns)]
-
-
 def plan_segments(
     streams: dict[str, np.ndarray],
     max_gap_ns: dict[str, int],
@@ -67,7 +63,11 @@ def plan_segments(
     if end <= start:
         return Plan(None)
     common = Span(start, end)
-    gaps = [g for name, t in streams.items() for g in find_gaps(name, t, max_gap_ns[name])]
+    gaps = [
+        Gap(name, int(a), int(a + length))
+        for name, t in streams.items()
+        for a, length in find_gaps(t, max_gap_ns[name])
+    ]
     gaps = [g for g in gaps if g.end_ns > start and g.start_ns < end]
     gaps.sort(key=lambda g: (g.start_ns, g.end_ns))
     plan = Plan(common, splits=gaps)
@@ -89,8 +89,7 @@ def plan_segments(
 
     lo = piece_a + margin_ns + skip_front_ns
     hi = piece_b - margin_ns - skip_end_ns
-    first = -(-lo // step_ns) * step_ns
-    last = (hi // step_ns) * step_ns
+    first, last = snap_inward(lo, hi, step_ns)
     for p0, p1, f, la in zip(piece_a, piece_b, first, last, strict=True):
         length = int(la - f)
         if length >= max(min_length_ns, 0) and la >= f:

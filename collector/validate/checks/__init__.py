@@ -32,7 +32,6 @@ from collector.validate.checks.figures import (
 )
 from collector.validate.checks.measure import (
     decimate_index,
-    find_gaps,
     gap_threshold,
     masked,
     plausible_rows,
@@ -77,7 +76,6 @@ __all__ = [
     "declare",
     "dropped_check",
     "evaluate",
-    "find_gaps",
     "gap_threshold",
     "graded",
     "interval_histogram",

@@ -19,7 +19,8 @@ import numpy as np
 
 from collector.recipe import CheckSettings
 from collector.sync.models import SplitPoint
-from collector.validate.checks.measure import find_gaps, pct, runs
+from collector.timing import find_gaps
+from collector.validate.checks.measure import pct, runs
 from collector.validate.checks.registry import Outcome, declare, make_check, outcome, skip
 from collector.validate.checks.streams import GAP_DETAIL_LIMIT
 from collector.validate.models import Check, Status

@@ -7,7 +7,6 @@ import numpy as np
 from collector.recipe import CheckSettings
 from collector.streams import POSE_STREAMS, by_short_name, limit_kind
 from collector.streams import plausible_rows as plausible_kind_rows
-from collector.timing import gap_indices
 
 
 def is_pose(name: str) -> bool:
@@ -43,12 +42,6 @@ def masked(values: np.ndarray, stream: str) -> np.ndarray:
     out = np.array(values, np.float64, copy=True)
     out[~ok] = np.nan
     return out
-
-
-def find_gaps(t_s: np.ndarray, threshold_s: float) -> np.ndarray:
-    """``(k, 2)`` array of ``[start_s, length_s]`` for every interval longer than threshold."""
-    idx = gap_indices(t_s, threshold_s)
-    return np.column_stack([t_s[idx], t_s[idx + 1] - t_s[idx]])
 
 
 def window_stats(

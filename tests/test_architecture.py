@@ -107,6 +107,24 @@ def test_each_unit_constant_is_defined_once_and_never_spelled_out(name: str) -> 
     assert spelled == [defined[0]], f"{value:g} spelled out instead of {name}: {spelled}"
 
 
+#: Functions with one definition in the package: the stillness detector and its window statistics,
+#: the gap finder, the grid and its ends, the up axis.
+ONE_DEFINITION = ("find_stillness", "window_stats", "runs", "find_gaps", "grid", "snap_inward",
+                  "find_up")  # fmt: skip
+
+
+@pytest.mark.unit
+def test_each_shared_function_is_defined_once() -> None:
+    defined: dict[str, list[str]] = {name: [] for name in ONE_DEFINITION}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.FunctionDef | ast.ClassDef) and node.name in defined:
+                defined[node.name].append(path.relative_to(PACKAGE).as_posix())
+    assert {name: len(where) for name, where in defined.items()} == dict.fromkeys(
+        ONE_DEFINITION, 1
+    ), defined
+
+
 @pytest.mark.unit
 def test_the_literal_scan_sees_code_and_not_text() -> None:
     source = 'x = t / 1e9  # 1e9\ny = round(s * 1_000_000_000)\n"""1e9 in a docstring"""\n'

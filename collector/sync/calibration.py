@@ -13,14 +13,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from collector import quat
+from collector.stillness import find_stillness, runs
 from collector.streams import STANDARD_GRAVITY
 from collector.sync import rotations
 from collector.sync.frames import Z_UP
 from collector.timing import NS_PER_S
 
-#: Per-axis standard deviation (rad/s) of the gyro below which a window counts as static.
-STATIC_GYRO_STD = 0.02
-#: Per-axis standard deviation (m/s^2) of the accelerometer below which a window is static.
+#: The gyro bias is the mean of a still start, so it asks for steadier windows than the
+#: validation's "phone at rest" (the recipe's static_gyro_std / static_acce_std): a hand-held
+#: pause that passes those still turns enough to move a mean by more than a bias tolerance.
+#: Norm of the gyro's per-axis standard deviations (rad/s) in a still window (0.02 per axis).
+STATIC_GYRO_STD = 0.035
+#: Standard deviation (m/s^2) of |acce| in a still window.
 STATIC_ACCE_STD = 0.15
 #: The static stretch is looked for in this first part of the recording (the bias at the start).
 STATIC_SEARCH_S = 120.0
@@ -39,28 +43,6 @@ class StaticStretch:
         return (self.end_ns - self.start_ns) / NS_PER_S
 
 
-def _rolling_std(x: np.ndarray, n: int) -> np.ndarray:
-    """Per-column standard deviation of every window of ``n`` consecutive rows (len - n + 1)."""
-    x = x - x.mean(axis=0)
-    c1 = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(x, axis=0)])
-    c2 = np.vstack([np.zeros((1, x.shape[1])), np.cumsum(x * x, axis=0)])
-    s1 = c1[n:] - c1[:-n]
-    s2 = c2[n:] - c2[:-n]
-    var = np.maximum(s2 / n - (s1 / n) ** 2, 0.0)
-    return np.sqrt(var)
-
-
-def _window_samples(t_ns: np.ndarray, min_s: float) -> int | None:
-    """Samples in ``min_s`` seconds at the stream's mean rate; None when the stream is shorter."""
-    if len(t_ns) < 10 or min_s <= 0:
-        return None
-    duration = (t_ns[-1] - t_ns[0]) / NS_PER_S
-    if duration < min_s:
-        return None
-    n = max(5, round(min_s * (len(t_ns) - 1) / duration))
-    return n if n < len(t_ns) else None
-
-
 def find_static_stretch(
     t_ns: np.ndarray,
     gyro: np.ndarray,
@@ -68,40 +50,32 @@ def find_static_stretch(
     acce: np.ndarray,
     min_s: float,
 ) -> StaticStretch | None:
-    """The first stretch of at least ``min_s`` seconds, within the first :data:`STATIC_SEARCH_S`
-    seconds, where the phone does not move.
+    """The first still stretch (:func:`collector.stillness.find_stillness`, windows of half
+    ``min_s``: a still start spans two at least) within the first :data:`STATIC_SEARCH_S` seconds.
 
-    A sample is static when some window of ``min_s`` around it has per-axis gyro and
-    accelerometer standard deviations below :data:`STATIC_GYRO_STD` / :data:`STATIC_ACCE_STD`.
+    The bias is averaged over the stretch less half a window at each edge: the edge windows may
+    hold the slow onset of motion, which a standard deviation threshold does not see but a mean
+    does.
     """
-    end = t_ns[0] + round(STATIC_SEARCH_S * NS_PER_S)
+    if len(t_ns) < 10 or len(acce_t_ns) < 10 or min_s <= 0:
+        return None
+    window_s = min_s / 2
+    t0 = int(t_ns[0])
+    end = t0 + round(STATIC_SEARCH_S * NS_PER_S)
     k, ka = np.searchsorted(t_ns, end), np.searchsorted(acce_t_ns, end)
-    t_ns, gyro, acce_t_ns, acce = t_ns[:k], gyro[:k], acce_t_ns[:ka], acce[:ka]
-    n = _window_samples(t_ns, min_s)
-    na = _window_samples(acce_t_ns, min_s)
-    if n is None or na is None:
+    t_s = (t_ns[:k] - t0) / NS_PER_S
+    still = find_stillness(
+        (acce_t_ns[:ka] - t0) / NS_PER_S, acce[:ka], t_s, gyro[:k],
+        window_s=window_s, gyro_std=STATIC_GYRO_STD, acce_std=STATIC_ACCE_STD, min_s=min_s,
+    )  # fmt: skip
+    starts, lengths = runs(still.still)
+    if not len(starts):
         return None
-    quiet = np.all(_rolling_std(gyro, n) < STATIC_GYRO_STD, axis=1)
-    # accelerometer: windows of the same length on its own samples; a gyro window is static
-    # only if the accelerometer window starting nearest to it is static too
-    a_quiet = np.all(_rolling_std(acce, na) < STATIC_ACCE_STD, axis=1)
-    j = np.clip(np.searchsorted(acce_t_ns[: len(a_quiet)], t_ns[: len(quiet)]), 0, len(a_quiet) - 1)
-    quiet &= a_quiet[j]
-    if not quiet.any():
+    first = still.starts[starts[0]]
+    i0, i1 = np.searchsorted(t_s, [first + window_s / 2, first + (lengths[0] - 0.5) * window_s])
+    if i1 - i0 < 2:
         return None
-    # runs of consecutive quiet windows; a run spans from its first window's start to its last
-    # window's end and must last min_s. The bias is averaged over the run's window *centres*
-    # only: the half windows at its edges may hold the slow onset of motion, which a standard
-    # deviation threshold does not see but a mean does.
-    edges = np.diff(np.concatenate([[0], quiet.astype(np.int8), [0]]))
-    run_a = np.flatnonzero(edges == 1)
-    run_b = np.flatnonzero(edges == -1) - 1  # last quiet window start of the run
-    long_enough = (t_ns[run_b + n - 1] - t_ns[run_a]) >= min_s * NS_PER_S
-    if not long_enough.any():
-        return None
-    k = int(np.flatnonzero(long_enough)[0])
-    i0, i1 = int(run_a[k]) + n // 2, int(run_b[k]) + n // 2
-    return StaticStretch(int(t_ns[i0]), int(t_ns[i1]), gyro[i0 : i1 + 1].mean(axis=0))
+    return StaticStretch(int(t_ns[i0]), int(t_ns[i1 - 1]), gyro[i0:i1].mean(axis=0))
 
 
 def uncalib_bias(t_ns: np.ndarray, gyro_uncalib: np.ndarray, gyro: np.ndarray) -> np.ndarray:

@@ -18,9 +18,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from collector.recipe import CheckSettings
+from collector.stillness import runs
 from collector.sync.models import SplitPoint
 from collector.timing import find_gaps
-from collector.validate.checks.measure import pct, runs
+from collector.validate.checks.measure import pct
 from collector.validate.checks.registry import Outcome, declare, make_check, outcome, skip
 from collector.validate.checks.streams import GAP_DETAIL_LIMIT
 from collector.validate.models import Check, Status
@@ -50,11 +51,17 @@ def speed_series(t_s: np.ndarray, pos: np.ndarray, gap_s: float, baseline_s: flo
     return speed
 
 
-def horizontal(pos: np.ndarray, up: str) -> np.ndarray:
-    """Top-view coordinates: Z-up (x, y); ARCore's Y-up world (x, -z), as the Z-up conversion."""
+def to_z_up(v: np.ndarray, up: str) -> np.ndarray:
+    """World vectors of a pose world whose up axis is ``up`` in the Z-up world: ARCore's Y-up
+    axes turn (x, -z, y), the rotation the sync stage applies for a +Y up."""
     if up == "y":
-        return np.column_stack([pos[:, 0], -pos[:, 2]])
-    return pos[:, :2]
+        return np.column_stack([v[:, 0], -v[:, 2], v[:, 1]])
+    return v
+
+
+def horizontal(pos: np.ndarray, up: str) -> np.ndarray:
+    """Top-view coordinates: the first two of the Z-up world."""
+    return to_z_up(pos, up)[:, :2]
 
 
 def gt_source_check(source: str | None, layout: str | None) -> Check:

@@ -16,57 +16,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from collector.recipe import CheckSettings
+from collector.stillness import Stillness
 from collector.streams import STANDARD_GRAVITY
-from collector.validate.checks.measure import runs, window_stats
 from collector.validate.checks.registry import Outcome, declare, graded, make_check, outcome, skip
 from collector.validate.models import Status
 
 if TYPE_CHECKING:
     from collector.validate.checks.subjects import CompiledSubject, RecordingSubject
-
-#: A window turning steadily faster than this (rad/s) is smooth motion, never a gyro bias.
-MAX_STILL_GYRO = 0.5
-
-
-@dataclass
-class Stillness:
-    window_s: float
-    starts: np.ndarray  # window start times
-    still: np.ndarray  # bool per window
-    acce_mean: np.ndarray  # (W, 3)
-    gyro_mean: np.ndarray  # (W, 3)
-    gyro_weight: np.ndarray  # samples per window
-    static_start_s: float
-
-
-def find_stillness(
-    acce_t: np.ndarray, acce: np.ndarray, gyro_t: np.ndarray, gyro: np.ndarray, cs: CheckSettings
-) -> Stillness:
-    """Windows where the phone is still: steady |acce| and steady gyro."""
-    t0 = min(acce_t[0], gyro_t[0])
-    t1 = max(acce_t[-1], gyro_t[-1])
-    w = cs.static_window_s
-    edges = t0 + w * np.arange(int((t1 - t0) // w) + 2)
-    na, a_mean, _ = window_stats(acce_t, acce, edges)
-    _, _, an_std = window_stats(acce_t, np.linalg.norm(acce, axis=1), edges)
-    ng, g_mean, g_std = window_stats(gyro_t, gyro, edges)
-    still = (
-        (na >= 5)
-        & (ng >= 5)
-        & (an_std[:, 0] < cs.static_acce_std)
-        & (np.linalg.norm(g_std, axis=1) < cs.static_gyro_std)
-        & (np.linalg.norm(g_mean, axis=1) < MAX_STILL_GYRO)
-    )
-    # a still moment lasts: shorter steady stretches are smooth motion, not rest
-    min_run = max(1, int(np.ceil(cs.static_min_s / w - 1e-9)))
-    starts, lengths = runs(still)
-    still = np.zeros_like(still)
-    for s0, n in zip(starts[lengths >= min_run], lengths[lengths >= min_run], strict=True):
-        still[s0 : s0 + n] = True
-    moving = np.flatnonzero(~still)
-    lead = int(moving[0]) if len(moving) else len(still)
-    return Stillness(w, edges[:-1], still, a_mean, g_mean, ng, lead * w)
 
 
 @dataclass(frozen=True)

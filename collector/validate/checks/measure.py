@@ -44,46 +44,6 @@ def masked(values: np.ndarray, stream: str) -> np.ndarray:
     return out
 
 
-def window_stats(
-    t_s: np.ndarray, v: np.ndarray, edges: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Count, mean and std of ``v`` (N, C) in each window ``[edges[i], edges[i+1])``.
-
-    Rows with a non-finite value are left out (a NaN must not poison every later window).
-    """
-    v = v.reshape(len(v), -1)
-    ok = np.all(np.isfinite(v), axis=1)
-    idx = np.searchsorted(t_s, edges)
-    c_ok = np.concatenate([[0], np.cumsum(ok)])
-    counts = c_ok[idx[1:]] - c_ok[idx[:-1]]
-    every = bool(ok.all())
-    if every and v.flags.c_contiguous:
-        ref = v.mean(axis=0)  # what v[ok] (a C-ordered copy) would give, without the copy
-    else:
-        ref = v[ok].mean(axis=0) if ok.any() else np.zeros(v.shape[1])
-    d = v - ref if every else np.where(ok[:, None], v - ref, 0.0)
-    cs, cs2 = np.zeros((len(v) + 1, v.shape[1])), np.zeros((len(v) + 1, v.shape[1]))
-    np.cumsum(d, axis=0, out=cs[1:])
-    np.cumsum(d * d, axis=0, out=cs2[1:])
-    n = np.maximum(counts, 1)[:, None]
-    s1 = cs[idx[1:]] - cs[idx[:-1]]
-    s2 = cs2[idx[1:]] - cs2[idx[:-1]]
-    mean = s1 / n
-    var = np.maximum(s2 / n - mean**2, 0.0)
-    empty = counts == 0
-    mean[empty] = np.nan
-    var[empty] = np.nan
-    return counts, mean + ref, np.sqrt(var)
-
-
-def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Start indices and lengths of runs of True."""
-    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    starts = np.flatnonzero(d == 1)
-    ends = np.flatnonzero(d == -1)
-    return starts, ends - starts
-
-
 def decimate_index(n: int, target: int) -> np.ndarray:
     return np.arange(0, n, max(1, n // max(target, 1)))
 

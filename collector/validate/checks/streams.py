@@ -30,6 +30,7 @@ import numpy as np
 
 from collector.models import StreamManifest
 from collector.recipe import CheckSettings
+from collector.stillness import runs
 from collector.streams import PLAUSIBLE_LIMIT, POSE_STREAMS, STREAMS, Kind
 from collector.timing import NS_PER_MS, NS_PER_S
 from collector.validate.checks.measure import (
@@ -38,7 +39,6 @@ from collector.validate.checks.measure import (
     limit_key,
     pct,
     plausible_rows,
-    runs,
 )
 from collector.validate.checks.registry import Outcome, declare, graded, make_check, outcome
 from collector.validate.models import Check, Status

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from collector import quat
+from collector import quat, stillness
 from collector.models import StreamManifest
 from collector.recipe import CheckSettings, Recipe
 from collector.recording import Recording, Stream
@@ -26,7 +26,7 @@ from collector.sync.models import SplitPoint, SyncDiagnostics
 from collector.timing import NS_PER_S, TimingStats, find_gaps, timing_stats
 from collector.validate.checks.figures import StreamSpan, interval_histogram
 from collector.validate.checks.ground_truth import Track
-from collector.validate.checks.imu import ImuData, find_stillness
+from collector.validate.checks.imu import ImuData
 from collector.validate.checks.measure import gap_threshold, masked
 from collector.validate.checks.streams import shared_pose_clocks
 from collector.validate.loading import Compiled, info_vec, segment_of
@@ -134,7 +134,7 @@ class RecordingSubject:
         }
         acce, gyro = self.streams["acce"], self.streams["gyro"]
         gyro_src = self.streams.get("gyro_uncalib") or gyro
-        still = find_stillness(
+        still = recipe_stillness(
             self.rel(acce.t_ns), acce.values, self.rel(gyro_src.t_ns), gyro_src.values, self.cs
         )
         self.imu: ImuData | None = ImuData(still, acce.values, gyro_src.values, gyro_src.name)
@@ -169,6 +169,16 @@ def pose_up_axis(layout: str | None, streams: Mapping[str, Stream]) -> str:
     if max(spread[0], spread[1], spread[2]) < 3.0:
         return "z"
     return "y" if spread[1] < spread[2] else "z"
+
+
+def recipe_stillness(
+    acce_t: np.ndarray, acce: np.ndarray, gyro_t: np.ndarray, gyro: np.ndarray, cs: CheckSettings
+) -> stillness.Stillness:
+    """The phone at rest as the checks judge it: the recipe's window and thresholds."""
+    return stillness.find_stillness(
+        acce_t, acce, gyro_t, gyro, window_s=cs.static_window_s, gyro_std=cs.static_gyro_std,
+        acce_std=cs.static_acce_std, min_s=cs.static_min_s,
+    )  # fmt: skip
 
 
 # --- a compiled recording --------------------------------------------------------------------
@@ -259,7 +269,7 @@ class CompiledSubject:
                     f"belongs to {comp.sync.segments[0].name}"
                 )
             self.imu = ImuData(
-                find_stillness(t, acce, t, gyro_raw, self.cs),
+                recipe_stillness(t, acce, t, gyro_raw, self.cs),
                 acce,
                 gyro_raw,
                 "gyro_uncalib",

@@ -28,11 +28,14 @@ import numpy as np
 
 from collector import quat
 from collector.recipe import CheckSettings
+from collector.stillness import window_stats
 from collector.streams import STREAMS, plausible
 from collector.sync.clock import AGREE_S, MIN_ROTATION_STD
+from collector.sync.frames import Z_UP
 from collector.sync.models import SyncDiagnostics
 from collector.timing import NS_PER_S
-from collector.validate.checks.measure import angle_between_deg, decimate_index, window_stats
+from collector.validate.checks.ground_truth import to_z_up
+from collector.validate.checks.measure import angle_between_deg, decimate_index
 from collector.validate.checks.registry import Outcome, declare, graded, make_check, outcome, skip
 from collector.validate.models import Check, Status
 
@@ -41,17 +44,6 @@ if TYPE_CHECKING:
 
 WORLD_GYRO_WINDOW_S = 0.2
 NOT_COMPILED = "needs a compiled recording (sync.json); run 'collector run' first"
-
-
-def to_z_up(v: np.ndarray, up: str) -> np.ndarray:
-    """World vectors with ARCore's Y-up axes turned Z-up (x, -z, y), as the pipeline does."""
-    if up == "y":
-        return np.column_stack([v[:, 0], -v[:, 2], v[:, 1]])
-    return v
-
-
-def up_vector(up: str) -> np.ndarray:
-    return np.array([0.0, 1.0, 0.0]) if up == "y" else np.array([0.0, 0.0, 1.0])
 
 
 def clock_model_series(sync: SyncDiagnostics) -> dict[str, Any]:
@@ -198,22 +190,19 @@ def orientation_error_deg(q_est: np.ndarray, q_gt: np.ndarray) -> np.ndarray:
 def world_gravity_check(
     t_s: np.ndarray,
     acce_world: np.ndarray,
-    up: str,
     cs: CheckSettings,
     *,
     note: str = "",
 ) -> Outcome:
-    """The angle of the mean world-frame acce from the up axis; its figure shows window means
+    """The angle of the mean world-frame acce (Z-up) from +Z; its figure shows window means
     and the judged angle as it builds up."""
-    upv = up_vector(up)
     usable = plausible(acce_world, "acce")
     mean = acce_world[usable].mean(axis=0) if usable.any() else np.full(3, np.nan)
-    tilt = float(angle_between_deg(mean, upv))
+    tilt = float(angle_between_deg(mean, Z_UP))
     status, thr = graded(tilt, cs.world_gravity_warn_deg, cs.world_gravity_fail_deg)
-    axis = "+Y" if up == "y" else "+Z"
     msg = (
         f"mean world-frame acce ({', '.join(f'{m:.2f}' for m in mean)}) m/s^2 is "
-        f"{tilt:.2f} deg off {axis}{note}"
+        f"{tilt:.2f} deg off +Z{note}"
     )
     if not usable.all():
         msg += f"; {np.count_nonzero(~usable)} implausible samples left out"
@@ -237,7 +226,7 @@ def world_gravity_check(
             "acce": wmean[keep],
             "window_s": np.array(win),
             "running_t_s": t_s[pick],
-            "running_tilt_deg": np.where(count[pick] > 0, angle_between_deg(running, upv), np.nan),
+            "running_tilt_deg": np.where(count[pick] > 0, angle_between_deg(running, Z_UP), np.nan),
             "judged_deg": np.array(tilt),
         }
     check = make_check(
@@ -251,7 +240,7 @@ def world_gravity_check(
         warn_deg=cs.world_gravity_warn_deg,
         fail_deg=cs.world_gravity_fail_deg,
     )
-    return outcome(check, world=world, world_up=up if world is not None else None)
+    return outcome(check, world=world, world_up="z" if world is not None else None)
 
 
 def world_gyro_check(
@@ -489,7 +478,7 @@ def world_gravity_of_raw(s: RecordingSubject) -> Outcome:
     note = " (raw input: rotated by the ground-truth orientation" + (
         ", ARCore's Y-up world turned Z-up)" if s.up == "y" else ")"
     )
-    return world_gravity_check(s.rel(gt.t_ns[inside]), world, "z", s.cs, note=note)
+    return world_gravity_check(s.rel(gt.t_ns[inside]), world, s.cs, note=note)
 
 
 def world_gravity_of_compiled(s: CompiledSubject) -> Outcome:
@@ -498,7 +487,7 @@ def world_gravity_of_compiled(s: CompiledSubject) -> Outcome:
     if fr is None:
         return outcome(skip("world_gravity", s.no_frames))
     world = quat.rotate(fr.q_est, fr.acce_cal)
-    return world_gravity_check(fr.t_s, world, "z", s.cs, note=" (RoNIN features)")
+    return world_gravity_check(fr.t_s, world, s.cs, note=" (RoNIN features)")
 
 
 def world_gyro_of_raw(s: RecordingSubject) -> Outcome:

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
@@ -265,8 +266,7 @@ def validate_dataset(
     if write:
         from collector.validate.dataset_page import load_index, write_dataset_page
 
-        try:
-            out.mkdir(parents=True, exist_ok=True)
+        with _report_folder(out):
             ds.save(out)
             write_dataset_page(
                 path,
@@ -277,12 +277,6 @@ def validate_dataset(
                 generated_at=ds.generated_at,
                 tool_version=__version__,
             )
-        except OSError as exc:
-            raise ValidationError(
-                f"cannot write the report: {exc.strerror or exc}",
-                path=out,
-                hint="pass -o REPORT_DIR somewhere writable",
-            ) from None
     return ds
 
 
@@ -429,17 +423,24 @@ def write_report(report: Report, series: ck.Series, out: Path) -> tuple[Path, Pa
     report.figures = [f.id for f in figures]
     html = render_html(report, figures, elapsed_s=time.perf_counter() - t)
     path_html = out / REPORT_HTML
-    try:
-        out.mkdir(parents=True, exist_ok=True)
+    with _report_folder(out):
         path_json = report.save(out)
         write_text_atomic(path_html, html)
+    return path_json, path_html
+
+
+@contextmanager
+def _report_folder(out: Path) -> Iterator[None]:
+    """``out`` created for a report; failing to write into it is bad output (one line, exit 2)."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        yield
     except OSError as exc:
         raise ValidationError(
             f"cannot write the report: {exc.strerror or exc}",
             path=out,
             hint="pass -o REPORT_DIR somewhere writable",
         ) from None
-    return path_json, path_html
 
 
 def _check_report_of(out: Path, path: Path, *, force: bool) -> None:

@@ -47,6 +47,7 @@ from scipy.interpolate import BSpline
 from collector import quat
 from collector.errors import UsageError
 from collector.streams import STANDARD_GRAVITY
+from collector.sync.resample import grid
 from collector.timing import NS_PER_MS, NS_PER_S
 
 Layout = Literal["arcore-android", "tango"]
@@ -756,7 +757,7 @@ class _Walk:
 
 def _write_truth_table(path: Path, walk: _Walk, t0: int, t_end: int) -> None:
     step = round(NS_PER_S / TRUTH_HZ)
-    t_ns = np.arange(t0, t_end + 1, step, dtype=np.int64)
+    t_ns = t0 + grid(0, t_end - t0, step)  # the truth's own grid, from its first sample
     schema = pa.schema(
         [("t_ns", pa.int64())]
         + [(f"{g}_{a}", pa.float64()) for g in ("pos", "vel", "acc") for a in "xyz"]

@@ -158,8 +158,12 @@ class RecordingSubject:
 
 
 def pose_up_axis(layout: str | None, streams: Mapping[str, Stream]) -> str:
-    """The pose world's up axis: ARCore's is +Y by definition; for other layouts the axis along
-    which a walk's positions vary least (Z or Y), when the walk is long enough to tell."""
+    """The pose world's declared up axis: ARCore's is +Y by definition; for other layouts the axis
+    along which a walk's positions vary least (Z or Y), when the walk is long enough to tell.
+
+    Declared, not measured like the sync stage's :func:`collector.sync.frames.find_up`: the raw
+    world-gravity check judges the pose world against it, and a measured up would pass it by
+    construction (a raw camera-frame pose cannot rotate the accelerometer either)."""
     if layout == "arcore-android":
         return "y"
     gt = next((streams[n] for n in POSE_STREAMS if n in streams), None)

@@ -63,6 +63,8 @@ def find_static_stretch(
     t0 = int(t_ns[0])
     end = t0 + round(STATIC_SEARCH_S * NS_PER_S)
     k, ka = np.searchsorted(t_ns, end), np.searchsorted(acce_t_ns, end)
+    if k < 10 or ka < 10:  # too little of either stream in the search span
+        return None
     t_s = (t_ns[:k] - t0) / NS_PER_S
     still = find_stillness(
         (acce_t_ns[:ka] - t0) / NS_PER_S, acce[:ka], t_s, gyro[:k],

@@ -43,7 +43,10 @@ if TYPE_CHECKING:
     from collector.validate.checks.subjects import CompiledSubject, RecordingSubject
 
 WORLD_GYRO_WINDOW_S = 0.2
-NOT_COMPILED = "needs a compiled recording (sync.json); run 'collector run' first"
+NOT_COMPILED = (
+    "needs a compiled recording (sync.json), which 'collector run' writes once the clocks "
+    "are aligned"
+)
 
 
 def clock_model_series(sync: SyncDiagnostics) -> dict[str, Any]:

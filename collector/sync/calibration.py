@@ -28,6 +28,8 @@ STATIC_GYRO_STD = 0.035
 STATIC_ACCE_STD = 0.15
 #: The static stretch is looked for in this first part of the recording (the bias at the start).
 STATIC_SEARCH_S = 120.0
+#: Fewer gyro or accelerometer samples than this in the search span give no still stretch.
+MIN_STATIC_SAMPLES = 10
 #: Duration (s) at the start of a segment over which gyro_uncalib - gyro is averaged.
 UNCALIB_BIAS_WINDOW_S = 1.0
 
@@ -57,13 +59,13 @@ def find_static_stretch(
     hold the slow onset of motion, which a standard deviation threshold does not see but a mean
     does.
     """
-    if len(t_ns) < 10 or len(acce_t_ns) < 10 or min_s <= 0:
+    if not len(t_ns) or min_s <= 0:
         return None
     window_s = min_s / 2
     t0 = int(t_ns[0])
     end = t0 + round(STATIC_SEARCH_S * NS_PER_S)
     k, ka = np.searchsorted(t_ns, end), np.searchsorted(acce_t_ns, end)
-    if k < 10 or ka < 10:  # too little of either stream in the search span
+    if min(k, ka) < MIN_STATIC_SAMPLES:  # too little of either stream in the search span
         return None
     t_s = (t_ns[:k] - t0) / NS_PER_S
     still = find_stillness(

@@ -658,10 +658,7 @@ def main() -> None:
     non-finite values explicitly, and stderr carries one line per problem. The variable also
     reaches the worker processes of ``collector build``.
 
-    On the way out the objects still alive are frozen (``gc.freeze``): the interpreter's exit
-    would otherwise run its garbage collections over all of them (about 0.2 s of a core once a
-    build's modules are loaded) just before they are all dropped. Every output is written and
-    closed by then.
+    The process leaves through :func:`_leave`, not the interpreter's teardown.
     """
     os.environ["PYTHONWARNINGS"] = "ignore::RuntimeWarning"
     import warnings
@@ -669,10 +666,48 @@ def main() -> None:
     warnings.simplefilter("ignore", RuntimeWarning)
     try:
         app()
-    finally:
-        import gc
+        code = EXIT_OK
+    except SystemExit as exc:
+        code = _exit_status(exc.code)
+    except KeyboardInterrupt:
+        code = EXIT_INTERRUPTED
+    except BaseException:  # a bug: its traceback, as Python would print it
+        import traceback
 
-        gc.freeze()
+        traceback.print_exc()
+        code = EXIT_CHECK_FAILED
+    _leave(code)
+
+
+def _exit_status(code: object) -> int:
+    """The exit status ``sys.exit(code)`` gives (None is 0; other objects are printed, 1)."""
+    if code is None:
+        return EXIT_OK
+    if isinstance(code, int):
+        return code
+    print(code, file=sys.stderr)
+    return EXIT_CHECK_FAILED
+
+
+def _leave(code: int) -> None:
+    """Exit with ``code`` once the exit handlers have run and stdout and stderr are flushed,
+    without the interpreter's teardown.
+
+    Every output is written and closed by then. The teardown would only cost time (garbage
+    collections over every object still alive, about 0.2 s once a build's modules are loaded),
+    and it can abort the process: Arrow's native thread pool, destroyed at exit while one of its
+    threads is still running, calls ``std::terminate`` ("terminate called without an active
+    exception", exit -6 instead of the command's own code).
+    """
+    import atexit
+
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a reader that left (``| head``), or a closed stream
+            pass
+    os._exit(code)
 
 
 if __name__ == "__main__":

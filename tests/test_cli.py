@@ -67,6 +67,46 @@ def test_no_arguments_print_the_help_and_exit_2() -> None:
     assert "error" not in out.stderr
 
 
+EXIT_PROBE = """
+import atexit, ctypes, pathlib, sys
+marks = pathlib.Path(sys.argv.pop(1))
+atexit.register(lambda: (marks / "exit_handler").write_text("ran"))
+# Native code torn down after the interpreter, as Arrow's thread pool is: here it aborts always.
+libc = ctypes.CDLL(None)
+libc.__cxa_atexit(ctypes.cast(libc.abort, ctypes.c_void_p), None, None)
+from collector.cli import main
+main()
+"""
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "stream"),
+    [(["--version"], 0, "stdout"), (["validate", "/no/such"], 2, "stderr")],
+)
+def test_the_cli_leaves_without_the_native_teardown(tmp_path, args, code, stream) -> None:
+    """The exit handlers run and both streams are flushed into a pipe, but the teardown of
+    native libraries (where Arrow's threads can call std::terminate, exit -6) does not: the
+    command's own exit code is the process's."""
+    done = subprocess.run(
+        [sys.executable, "-c", EXIT_PROBE, str(tmp_path), *args], capture_output=True, text=True
+    )
+    assert done.returncode == code, done.stderr
+    assert getattr(done, stream).strip()  # written through the pipe before the process left
+    assert (tmp_path / "exit_handler").exists()
+
+
+def test_an_unexpected_error_keeps_its_traceback(tmp_path) -> None:
+    probe = EXIT_PROBE.replace(
+        "from collector.cli import main",
+        "import collector.cli as cli\ncli.app = lambda: 1 / 0\nmain = cli.main",
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", probe, str(tmp_path)], capture_output=True, text=True
+    )
+    assert done.returncode == 1
+    assert "ZeroDivisionError" in done.stderr and "Traceback" in done.stderr
+
+
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "walk_arcore"
 #: Heavy modules (0.1-0.4 s each to import) that a command must leave alone when it does not use
 #: them: plotting only for a report, the optimiser and the quaternion library only for sync.
@@ -90,13 +130,11 @@ def test_a_command_imports_only_what_it_uses(
 ) -> None:
     argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
     code = (
-        "import runpy, sys\n"
+        "import atexit, runpy, sys\n"
         f"sys.argv = ['collector', *{argv!r}]\n"
-        "try:\n"
-        "    runpy.run_module('collector', run_name='__main__')\n"
-        "except SystemExit as exc:\n"
-        "    assert exc.code in (0, None), exc.code\n"
-        f"print('IMPORTED', *[m for m in {forbidden!r} if m in sys.modules])\n"
+        f"used = lambda: [m for m in {forbidden!r} if m in sys.modules]\n"
+        "atexit.register(lambda: print('IMPORTED', *used()))\n"
+        "runpy.run_module('collector', run_name='__main__')\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     imported = out.stdout.splitlines()[-1].split()[1:]

@@ -127,6 +127,10 @@ MAX_REFINE_WINDOWS = 20_000
 REFINE_REACH_S = 0.03
 #: Refinement tolerance, seconds.
 REFINE_TOLERANCE_S = 2e-6
+#: The coarse grid reads the whole gyro this many grid points at a time, each block through a
+#: :meth:`GyroIntegral.part` (a short search and steps computed once, instead of a search of the
+#: whole hour's stamps per point; the same figures).
+GRID_BLOCK = 32_768
 
 ChunkStatus = Literal["agrees", "disagrees", "too_still", "too_short", "edge"]
 
@@ -222,7 +226,9 @@ class GyroIntegral:
         self.ref_ns = int(t_ns[0])
         self.t = (t_ns - self.ref_ns).astype(np.float64) / NS_PER_S
         dt = np.diff(self.t)
-        inc = 0.5 * (w[1:] + w[:-1]) * dt[:, None]
+        inc = np.add(w[1:], w[:-1])  # 0.5 * (w[1:] + w[:-1]) * dt, in one buffer
+        inc *= 0.5
+        inc *= dt[:, None]
         self.g = np.zeros((len(self.t), 3))
         np.cumsum(inc, axis=0, out=self.g[1:])  # in place: no stacked copy of an hour's sums
         big = np.flatnonzero(dt > max_gap_s)
@@ -282,6 +288,18 @@ class GyroIntegral:
             return (self.at(b) - self.at(a)) / (b - a)[:, None]
         g = self.at(np.concatenate([b, a]))  # one search for both ends
         return (g[: len(b)] - g[len(b) :]) / (b - a)[:, None]
+
+    def mean_sorted(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """:meth:`mean` of many windows sorted by time, :data:`GRID_BLOCK` at a time through
+        parts (bit-identical: a part reads the same samples the same way)."""
+        if self.dg is not None or len(a) <= GRID_BLOCK:
+            return self.mean(a, b)
+        out = np.empty((len(a), 3))
+        for s in range(0, len(a), GRID_BLOCK):
+            block = slice(s, s + GRID_BLOCK)
+            ab, bb = a[block], b[block]
+            out[block] = self.part(float(ab[0]), float(bb[-1])).mean(ab, bb)
+        return out
 
 
 def check_stamps(t_ns: np.ndarray, what: str) -> None:
@@ -717,7 +735,7 @@ def _coarse_curve(
     m_gy = gyro.covered(ga, gb)
     gy = np.zeros_like(u)
     if m_gy.any():
-        gy[m_gy] = np.linalg.norm(gyro.mean(ga[m_gy], gb[m_gy]), axis=1)
+        gy[m_gy] = np.linalg.norm(gyro.mean_sorted(ga[m_gy], gb[m_gy]), axis=1)
 
     hp = max(1, round(HIGHPASS_S / h))
     x, y = _highpass(gt, m_gt, hp), _highpass(gy, m_gy, hp)

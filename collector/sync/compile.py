@@ -511,7 +511,11 @@ def _resample_spans(
                 out = interp_slerp(ts, vs, t, what=what)
                 done.append((out, residual_slerp_deg(sub_t, sub_v, t, out)))
             else:
-                out = interp_linear(ts, vs, t, what=what)
+                # the IMU's vectors column-major, as the writers take them (the position is
+                # rotated into the output world first)
+                out = interp_linear(
+                    ts, vs, t, what=what, order="C" if name == "pose_pos_m" else "F"
+                )
                 done.append((out, residual_linear(sub_t, sub_v, t, out)))
         return done
 

@@ -8,7 +8,7 @@ its brackets with one ``searchsorted`` and refuses target times outside the sour
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -70,20 +70,40 @@ def brackets(t_src: np.ndarray, t_dst: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 def interp_linear(
-    t_src: np.ndarray, values: np.ndarray, t_dst: np.ndarray, *, what: str = "stream"
+    t_src: np.ndarray,
+    values: np.ndarray,
+    t_dst: np.ndarray,
+    *,
+    what: str = "stream",
+    order: Literal["C", "F"] = "C",
 ) -> np.ndarray:
-    """Linear interpolation of ``values`` (N, C) at sorted int64 ``t_src`` onto ``t_dst``."""
+    """Linear interpolation of ``values`` (N, C) at sorted int64 ``t_src`` onto ``t_dst``.
+
+    ``order="F"`` returns the same figures column-major, each column computed on its own (the
+    column writers' layout, without a transposing copy afterwards).
+    """
     t_src = np.asarray(t_src, dtype=np.int64)
     t_dst = np.asarray(t_dst, dtype=np.int64)
     _check_span(t_src, t_dst, what)
     values = np.asarray(values, dtype=np.float64)
     if len(t_src) == 1:
-        return np.repeat(values[:1], len(t_dst), axis=0)
+        return np.asarray(np.repeat(values[:1], len(t_dst), axis=0), order=order)
     i, u = brackets(t_src, t_dst)
-    a = values[i]
-    out = values[i + 1] - a
-    out *= u[:, None]
-    out += a
+    j = i + 1
+    if order == "C":
+        a = values.take(i, axis=0)
+        out = values.take(j, axis=0)
+        out -= a
+        out *= u[:, None]
+        out += a
+        return out
+    out = np.empty((len(t_dst), values.shape[1]), order="F")
+    for c in range(values.shape[1]):  # columns, a handful
+        column, o = values[:, c], out[:, c]
+        a = column.take(i)
+        np.subtract(column.take(j), a, out=o)
+        o *= u
+        o += a
     return out
 
 

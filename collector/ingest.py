@@ -29,10 +29,11 @@ from collector.streams import (
     limit_kind,
     plausible_rows,
 )
-from collector.textparse import ParsedText, parse_stream_text
+from collector.textparse import RowFilter, parse_stream_text
 from collector.timing import (
     NS_PER_MS,
     UNIT_NS,
+    UNIT_SAMPLE_ROWS,
     clean_times,
     detect_unit,
     representable,
@@ -192,37 +193,27 @@ def _read_stream(
     name: str, kind: StreamKind, path: Path, dump: Path
 ) -> tuple[Stream, StreamManifest] | None:
     n_keep = len(kind.columns)
-    parsed = parse_stream_text(path, kind.value_counts, n_keep)
+    parsed = parse_stream_text(path, kind.value_counts, n_keep, _usable_rows(name, kind))
     dropped = Counter(parsed.dropped)
     input_rows = parsed.rows + sum(v for k, v in dropped.items() if k != "truncated_line")
     t_int, t_frac, values = parsed.t_int, parsed.t_frac_e9, parsed.values
-
-    keep = np.all(np.isfinite(values), axis=1)
-    dropped["non_finite"] += int(np.count_nonzero(~keep))
-    wild = keep & ~plausible_rows(values, limit_kind(name))
-    dropped["implausible"] += int(np.count_nonzero(wild))
-    keep &= ~wild
-    if kind.kind is not Kind.VECTOR:
-        values, norm_ok = _reorder_quaternion(kind.kind, values)
-        bad = keep & ~norm_ok
-        dropped["bad_norm"] += int(np.count_nonzero(bad))
-        keep &= norm_ok
-    if not keep.all():
-        t_int, t_frac, values = t_int[keep], t_frac[keep], values[keep]
     if len(t_int) == 0:
         return None
 
-    unit = detect_unit(ParsedText(t_int, t_frac, values).t_float(), kind.typical_hz)
-    fits = representable(t_int, unit)
-    if not fits.all():
+    unit = detect_unit(parsed.t_float(UNIT_SAMPLE_ROWS), kind.typical_hz)
+    if not _all_representable(t_int, unit):
+        fits = representable(t_int, unit)
         dropped["bad_timestamp"] += int(np.count_nonzero(~fits))
-        t_int, t_frac, values = t_int[fits], t_frac[fits], values[fits]
+        t_int, values = t_int[fits], values[fits]
+        t_frac = None if t_frac is None else t_frac[fits]
         if len(t_int) == 0:
             return None
-    t_ns = to_ns(t_int, t_frac, unit)
-    if np.all(t_ns == t_ns[0]):
+    first_stamp = t_int[0]
+    t_ns = to_ns(t_int, t_frac, unit, overwrite=True)  # t_int is ours, and no longer needed
+    del t_int, parsed
+    if t_ns.min() == t_ns.max():
         raise IngestError(
-            f"all {len(t_ns)} usable rows have the same timestamp {t_int[0]}"
+            f"all {len(t_ns)} usable rows have the same timestamp {first_stamp}"
             if len(t_ns) > 1
             else "only one usable row",
             path=path,
@@ -230,12 +221,13 @@ def _read_stream(
             hint="the recorder wrote no usable clock here; remove the file or re-record",
         )
     cleaned = clean_times(t_ns, values, UNIT_NS[unit])
-    if len(cleaned.order) != len(values) or cleaned.reordered:
+    if cleaned.order is not None and (len(cleaned.order) != len(values) or cleaned.reordered):
         values = values[cleaned.order]
     t_ns = cleaned.t_ns
     dropped["duplicate"] += cleaned.duplicate
     dropped["duplicate_timestamp"] += cleaned.duplicate_timestamp
-    stats = timing_stats(t_ns, cleaned.median_step_ns)
+    stats = timing_stats(t_ns, cleaned.median_step_ns, steps=cleaned.steps_ns)
+    cleaned.steps_ns = None
     stream = Stream(name, t_ns, values, kind.columns)
     info = StreamManifest(
         file=str(path.relative_to(dump)),
@@ -259,6 +251,43 @@ def _read_stream(
         longest_gap_s=stats.longest_gap_s,
     )
     return stream, info
+
+
+def _usable_rows(name: str, kind: StreamKind) -> RowFilter:
+    """The row checks of stream ``name``, applied to each block of parsed rows: finite values
+    within the stream's :data:`PLAUSIBLE_LIMIT`, and quaternions near unit norm (reordered to
+    w x y z and normalised)."""
+
+    def usable(
+        t_int: np.ndarray, t_frac: np.ndarray | None, values: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, Counter[str]]:
+        dropped: Counter[str] = Counter()
+        # Plausible rows are finite: only the few others are told apart, non-finite or wild.
+        keep = plausible_rows(values, limit_kind(name))
+        failed = np.flatnonzero(~keep)
+        non_finite = int(np.count_nonzero(~np.all(np.isfinite(values[failed]), axis=1)))
+        dropped["non_finite"] += non_finite
+        dropped["implausible"] += len(failed) - non_finite
+        if kind.kind is not Kind.VECTOR:
+            values, norm_ok = _reorder_quaternion(kind.kind, values)
+            bad = keep & ~norm_ok
+            dropped["bad_norm"] += int(np.count_nonzero(bad))
+            keep &= norm_ok
+        if not keep.all():
+            t_int, values = t_int[keep], values[keep]
+            t_frac = None if t_frac is None else t_frac[keep]
+        return t_int, t_frac, values, dropped
+
+    return usable
+
+
+def _all_representable(t_int: np.ndarray, unit: str) -> bool:
+    """Whether every stamp is :func:`representable`, from the extremes (no full-length mask;
+    ``np.abs`` of the int64 minimum is the minimum itself, so that stamp is judged alone)."""
+    lo, hi = t_int.min(), t_int.max()
+    if lo == np.iinfo(np.int64).min:
+        return bool(representable(t_int, unit).all())
+    return bool(representable(np.array([lo, hi]), unit).all())
 
 
 def _reorder_quaternion(kind: Kind, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

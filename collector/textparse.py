@@ -1,10 +1,11 @@
-"""Whole-file parsing of ``<timestamp> v1 v2 ...`` text streams with pyarrow.
+"""Parsing of ``<timestamp> v1 v2 ...`` text streams with pyarrow.
 
 Two paths produce the same result:
 
-* the fast path hands the whole file to pyarrow's multi-threaded CSV reader with a fixed column
-  count; rows with another number of values reach a small callback that counts and skips them
-  (real pose files interleave thousands of such junk rows);
+* the fast path hands the text to pyarrow's multi-threaded CSV reader with a fixed column
+  count, a file longer than :data:`PARSE_BLOCK_BYTES` one block of lines at a time; rows of
+  another width are dropped by a byte-level filter first, or reach a small callback that counts
+  and skips them (real pose files interleave thousands of such junk rows);
 * the robust path, taken only when the fast one cannot express the file (a value that is not a
   number, mixed accepted widths, fractional timestamps, odd whitespace, comments between rows),
   splits every line into tokens with Arrow compute kernels and validates them with regular
@@ -15,8 +16,11 @@ from __future__ import annotations
 
 import os
 from collections import Counter
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 import pyarrow as pa
@@ -29,6 +33,9 @@ from collector.timing import NS_PER_S
 #: Bound on the peak memory of a parse, as a multiple of the file's size (the text, its lines
 #: and tokens, the columns); a file needing more than the machine has is refused up front.
 PARSE_MEMORY_FACTOR = 4
+#: Text parsed at a time in a file longer than this (cut at a line end): the parse's memory
+#: beyond its result is a few times this, whatever the file's length.
+PARSE_BLOCK_BYTES = 16 << 20
 _SNIFF_LINES = 200
 _NUMBER_RE = r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$|^[+-]?(?:nan|inf|infinity)$"
 _INTEGER_RE = r"^[+-]?\d+$"
@@ -43,11 +50,11 @@ class ParsedText:
     """What a stream file holds, before any timing logic.
 
     ``t_int`` and ``t_frac_e9`` together are the raw timestamps exactly: the integer part and the
-    fractional part scaled by 1e9 (zero for the integer stamps every known recorder writes).
+    fractional part scaled by 1e9 (``None`` for the integer stamps every known recorder writes).
     """
 
     t_int: np.ndarray
-    t_frac_e9: np.ndarray
+    t_frac_e9: np.ndarray | None
     values: np.ndarray
     dropped: Counter[str] = field(default_factory=Counter)
     comment_lines: int = 0
@@ -56,22 +63,66 @@ class ParsedText:
     def rows(self) -> int:
         return len(self.t_int)
 
-    def t_float(self) -> np.ndarray:
-        return self.t_int.astype(np.float64) + self.t_frac_e9 / NS_PER_S
+    def t_float(self, rows: int | None = None) -> np.ndarray:
+        """The stamps as floats (of the first ``rows`` only, when given)."""
+        t = self.t_int[:rows].astype(np.float64)
+        return t if self.t_frac_e9 is None else t + self.t_frac_e9[:rows] / NS_PER_S
 
 
 class _Fallback(Exception):
     """The fast path met something only the robust path handles."""
 
 
-def parse_stream_text(path: Path, value_counts: tuple[int, ...], n_keep: int) -> ParsedText:
+def parse_stream_text(
+    path: Path,
+    value_counts: tuple[int, ...],
+    n_keep: int,
+    rows: RowFilter | None = None,
+    *,
+    block_bytes: int = PARSE_BLOCK_BYTES,
+) -> ParsedText:
     """Parse ``path``, keeping rows with ``value_counts`` values after the timestamp.
 
     Only the first ``n_keep`` values of each kept row are returned. Comment (``#``) and blank lines
     are skipped; rows of another width are counted as ``wrong_column_count``; a last line cut off
     mid-write as ``truncated_line``; rows whose tokens are not numbers as ``unparseable``.
+    ``rows``, a row-local filter, is applied to each block's rows before they join the result.
+
+    A file longer than ``block_bytes`` is parsed in blocks of lines of about that size, so that
+    only one block's text, table and temporaries exist besides the growing result; a file the
+    fast path cannot express (see the module's docstring) is parsed whole, as a short one is.
     """
-    data = read_input(path)
+    with _open_input(path) as fh:
+        size = os.fstat(fh.fileno()).st_size
+        if size > block_bytes:
+            try:
+                blocked = _parse_blocks(fh, size, value_counts, n_keep, rows, block_bytes)
+            except OSError as exc:
+                raise _unreadable(path, exc) from None
+            if blocked is not None:
+                return blocked
+        data = _read_all(path, fh)
+    parsed = _parse_whole(data, value_counts, n_keep)
+    if rows is not None:
+        parsed = _filtered(parsed, rows)
+    return parsed
+
+
+#: A row-local filter: (integer stamps, fractions or None, values) -> the rows kept, in order,
+#: and the number of rows dropped for each reason.
+RowFilter = Callable[
+    [np.ndarray, "np.ndarray | None", np.ndarray],
+    tuple[np.ndarray, "np.ndarray | None", np.ndarray, Counter[str]],
+]
+
+
+def _filtered(parsed: ParsedText, rows: RowFilter) -> ParsedText:
+    t_int, t_frac, values, dropped = rows(parsed.t_int, parsed.t_frac_e9, parsed.values)
+    parsed.dropped.update(dropped)
+    return ParsedText(t_int, t_frac, values, parsed.dropped, parsed.comment_lines)
+
+
+def _parse_whole(data: bytes, value_counts: tuple[int, ...], n_keep: int) -> ParsedText:
     dropped: Counter[str] = Counter()
     end = _complete_end(data)
     if end < len(data):
@@ -79,14 +130,11 @@ def parse_stream_text(path: Path, value_counts: tuple[int, ...], n_keep: int) ->
     start, comments, sample = _first_data_line(data, end)
     if start >= end:
         return _empty(n_keep, dropped, comments)
-    delimiter = "," if "," in sample[0] else ("\t" if "\t" in sample[0] else " ")
-    counts = Counter(len(line.replace(",", " ").split()) - 1 for line in sample)
-    accepted = [c for c in value_counts if counts.get(c)]
-    width = max(accepted, key=lambda c: counts[c]) if accepted else max(value_counts)
+    delimiter, width, filter_width = _sniff(sample, value_counts)
     buf = pa.py_buffer(memoryview(data)[start:end])
     try:
         kept, junk, junk_comments = buf, Counter[str](), 0
-        if any(c != width for c in counts):
+        if filter_width:
             kept, junk, junk_comments = _keep_width(buf, delimiter, width, value_counts)
         if not data.isascii():
             raise _Fallback  # corrupted bytes: only the robust path sanitises them
@@ -104,27 +152,161 @@ def parse_stream_text(path: Path, value_counts: tuple[int, ...], n_keep: int) ->
     return parsed
 
 
-def read_input(path: Path) -> bytes:
-    """The whole file, or one line naming it when it cannot be read or held in memory."""
+def _sniff(sample: list[str], value_counts: tuple[int, ...]) -> tuple[str, int, bool]:
+    """Delimiter and width of the data rows, from a sample of them, and whether rows of other
+    widths were seen (then the byte-level junk filter runs first)."""
+    delimiter = "," if "," in sample[0] else ("\t" if "\t" in sample[0] else " ")
+    counts = Counter(len(line.replace(",", " ").split()) - 1 for line in sample)
+    accepted = [c for c in value_counts if counts.get(c)]
+    width = max(accepted, key=lambda c: counts[c]) if accepted else max(value_counts)
+    return delimiter, width, any(c != width for c in counts)
+
+
+#: Bytes of the file's end read to judge its last line (and the line before it).
+_TAIL_BYTES = 1 << 16
+
+
+def _parse_blocks(
+    fh: BinaryIO,
+    size: int,
+    value_counts: tuple[int, ...],
+    n_keep: int,
+    rows: RowFilter | None,
+    block_bytes: int,
+) -> ParsedText | None:
+    """The fast path over blocks of whole lines; the same result as :func:`_parse_whole`, or
+    ``None`` when the file needs the whole-file parse (the robust path, a first data line or
+    a last line that does not sit where a block can judge it, a line longer than a block)."""
+    fd = fh.fileno()
+    tail = os.pread(fd, min(size, _TAIL_BYTES), size - min(size, _TAIL_BYTES))
+    end = size
+    if not tail.endswith(b"\n"):
+        cut = tail.rfind(b"\n") + 1
+        if tail.rfind(b"\n", 0, max(cut - 1, 0)) < 0:
+            return None  # the line before the last is not wholly in the tail
+        end = size - len(tail) + _complete_end(tail)
+        if not tail[end - (size - len(tail)) :].isascii():
+            return None
+    dropped: Counter[str] = Counter({"truncated_line": int(end < size)})
+    out = _Rows(n_keep)
+    comments = 0
+    fmt: tuple[str, int, bool] | None = None
+    pos = 0
+    buffer = bytearray(min(block_bytes, end))  # one for every block: no fresh pages each time
+    while pos < end:
+        n = min(len(buffer), end - pos)
+        if os.preadv(fd, [memoryview(buffer)[:n]], pos) != n:
+            return None  # the file shrank while it was read
+        cut = n if pos + n == end else buffer.rfind(b"\n", 0, n) + 1
+        if cut == 0:
+            return None  # a line longer than a block
+        block = memoryview(buffer)[:cut]
+        if np.frombuffer(block, np.uint8).max() >= 128:
+            return None  # not ASCII: only the robust path sanitises such bytes
+        start = 0
+        if fmt is None:
+            start, comments, sample = _first_data_line(buffer, cut)
+            if start + 64 * _SNIFF_LINES > cut:
+                return None  # the sample would reach past the first block
+            fmt = _sniff(sample, value_counts)
+        delimiter, width, filter_width = fmt
+        kept = pa.py_buffer(block)[start:]
+        try:
+            if filter_width:
+                kept, junk, junk_comments = _keep_width(kept, delimiter, width, value_counts)
+                dropped.update(junk)
+                comments += junk_comments
+            if kept.size:
+                table, bad, table_comments = _fast_table(kept, delimiter, width, value_counts)
+                dropped.update(bad)
+                comments += table_comments
+                out.append(table, n_keep, rows, dropped, size / (pos + cut))
+        except (_Fallback, pa.ArrowInvalid):
+            return None
+        del kept, block
+        pos += cut
+    t_int, values = out.result()
+    return ParsedText(t_int, None, values, +dropped, comments)
+
+
+class _Rows:
+    """The growing result of a blocked parse: arrays sized from the first blocks' rows per byte
+    (with a margin; grown by half when that is short), trimmed to the rows at the end."""
+
+    def __init__(self, n_keep: int) -> None:
+        self.n = 0
+        self.t = np.empty(0, np.int64)
+        self.values = np.empty((0, n_keep))
+
+    def append(
+        self,
+        table: pa.Table,
+        n_keep: int,
+        rows: RowFilter | None,
+        dropped: Counter[str],
+        growth: float,
+    ) -> None:
+        t = table.column("t").to_numpy()
+        values = np.empty((len(t), n_keep))
+        for i in range(n_keep):
+            values[:, i] = table.column(i + 1).to_numpy()
+        if rows is not None:
+            t, _, values, bad = rows(t, None, values)
+            dropped.update(bad)
+        m = len(t)
+        if self.n + m > len(self.t):
+            need = self.n + m
+            capacity = max(int(need * growth * 1.05), int(len(self.t) * 1.5), need)
+            grown_t, grown_values = np.empty(capacity, np.int64), np.empty((capacity, n_keep))
+            grown_t[: self.n], grown_values[: self.n] = self.t[: self.n], self.values[: self.n]
+            self.t, self.values = grown_t, grown_values
+        self.t[self.n : self.n + m] = t
+        self.values[self.n : self.n + m] = values
+        self.n += m
+
+    def result(self) -> tuple[np.ndarray, np.ndarray]:
+        # shrinking in place: realloc keeps the rows and returns the margin's pages
+        self.t.resize(self.n, refcheck=False)
+        self.values.resize((self.n, self.values.shape[1]), refcheck=False)
+        return self.t, self.values
+
+
+@contextmanager
+def _open_input(path: Path) -> Iterator[BinaryIO]:
+    """``path`` opened for reading, or one line naming it when it cannot be opened or is too
+    big for the memory a whole-file parse may need."""
     try:
-        with path.open("rb") as fh:
-            size = os.fstat(fh.fileno()).st_size
-            available = available_memory()
-            if available is not None and size * PARSE_MEMORY_FACTOR > available:
-                raise IngestError(
-                    f"file of {size / 2**30:.1f} GiB is too big to parse on this machine "
-                    f"({available / 2**30:.1f} GiB of memory available, about "
-                    f"{PARSE_MEMORY_FACTOR}x the file is needed)",
-                    path=path,
-                    hint="split the recording, or run on a machine with more memory",
-                )
-            return fh.read()
+        fh = path.open("rb")
     except OSError as exc:
-        raise IngestError(
-            f"cannot be read ({exc.strerror or exc})",
-            path=path,
-            hint="check the file's permissions and the disk",
-        ) from None
+        raise _unreadable(path, exc) from None
+    with fh:
+        size = os.fstat(fh.fileno()).st_size
+        available = available_memory()
+        if available is not None and size * PARSE_MEMORY_FACTOR > available:
+            raise IngestError(
+                f"file of {size / 2**30:.1f} GiB is too big to parse on this machine "
+                f"({available / 2**30:.1f} GiB of memory available, about "
+                f"{PARSE_MEMORY_FACTOR}x the file is needed)",
+                path=path,
+                hint="split the recording, or run on a machine with more memory",
+            )
+        yield fh
+
+
+def _read_all(path: Path, fh: BinaryIO) -> bytes:
+    try:
+        fh.seek(0)
+        return fh.read()
+    except OSError as exc:
+        raise _unreadable(path, exc) from None
+
+
+def _unreadable(path: Path, exc: OSError) -> IngestError:
+    return IngestError(
+        f"cannot be read ({exc.strerror or exc})",
+        path=path,
+        hint="check the file's permissions and the disk",
+    )
 
 
 def available_memory() -> int | None:
@@ -140,9 +322,7 @@ def available_memory() -> int | None:
 
 
 def _empty(n_keep: int, dropped: Counter[str], comments: int) -> ParsedText:
-    return ParsedText(
-        np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, n_keep)), dropped, comments
-    )
+    return ParsedText(np.empty(0, np.int64), None, np.empty((0, n_keep)), dropped, comments)
 
 
 def _complete_end(data: bytes) -> int:
@@ -168,7 +348,7 @@ def _complete_end(data: bytes) -> int:
     return len(data)
 
 
-def _first_data_line(data: bytes, end: int) -> tuple[int, int, list[str]]:
+def _first_data_line(data: bytes | bytearray, end: int) -> tuple[int, int, list[str]]:
     """Offset of the first data line, the number of comment lines before it, and a sample."""
     pos = 0
     comments = 0
@@ -228,6 +408,19 @@ def _keep_width(
 def _fast(
     buf: pa.Buffer, delimiter: str, width: int, value_counts: tuple[int, ...], n_keep: int
 ) -> ParsedText:
+    table, dropped, comments = _fast_table(buf, delimiter, width, value_counts)
+    t = table.column("t").to_numpy()
+    values = np.empty((len(t), n_keep))
+    for i in range(n_keep):
+        values[:, i] = table.column(i + 1).to_numpy()
+    return ParsedText(t, None, values, dropped, comments)
+
+
+def _fast_table(
+    buf: pa.Buffer, delimiter: str, width: int, value_counts: tuple[int, ...]
+) -> tuple[pa.Table, Counter[str], int]:
+    """pyarrow's CSV reader over rows of ``width`` values: the table, the rows of other widths
+    it skipped and the comment lines among them."""
     names = ["t", *(f"v{i}" for i in range(width))]
     dropped: Counter[str] = Counter()
     comments = 0
@@ -258,11 +451,7 @@ def _fast(
     )
     if needs_robust:
         raise _Fallback
-    t = table.column("t").to_numpy()
-    values = np.empty((len(t), n_keep))
-    for i, name in enumerate(names[1 : 1 + n_keep]):
-        values[:, i] = table.column(name).to_numpy()
-    return ParsedText(t, np.zeros(len(t), np.int64), values, dropped, comments)
+    return table, dropped, comments
 
 
 def _robust(buf: pa.Buffer, value_counts: tuple[int, ...], n_keep: int) -> ParsedText:
@@ -315,12 +504,13 @@ def _text_lines(buf: pa.Buffer) -> pa.Array:
     return pa.Array.from_buffers(pa.large_string(), len(ends), [None, pa.py_buffer(offsets), data])
 
 
-def _exact_decimal(tokens: pa.ChunkedArray | pa.Array) -> tuple[np.ndarray, np.ndarray]:
-    """Split decimal strings into an int64 integer part and the fraction in units of 1e-9."""
+def _exact_decimal(tokens: pa.ChunkedArray | pa.Array) -> tuple[np.ndarray, np.ndarray | None]:
+    """Split decimal strings into an int64 integer part and the fraction in units of 1e-9
+    (``None`` when every string is an integer)."""
     if len(tokens) == 0:
-        return np.empty(0, np.int64), np.empty(0, np.int64)
+        return np.empty(0, np.int64), None
     if pc.all(pc.match_substring_regex(tokens, _INTEGER_RE)).as_py():
-        return np.asarray(pc.cast(tokens, pa.int64())), np.zeros(len(tokens), np.int64)
+        return np.asarray(pc.cast(tokens, pa.int64())), None
     parts = pc.extract_regex(tokens, r"^(?P<whole>[+-]?\d+)(?:\.(?P<frac>\d*))?$")
     whole = pc.struct_field(parts, "whole")
     frac = pc.utf8_slice_codeunits(pc.utf8_rpad(pc.struct_field(parts, "frac"), 9, "0"), 0, 9)

@@ -42,14 +42,19 @@ def find_gaps(t: np.ndarray, max_gap: float) -> np.ndarray:
     return np.column_stack([t[i], t[i + 1] - t[i]])
 
 
-def exact_median(x: np.ndarray) -> float:
+def exact_median(x: np.ndarray, *, overwrite: bool = False) -> float:
     """``np.median`` of a non-empty 1-D array without NaNs, bit for bit, from one partition.
 
     ``np.median`` of floats also partitions at the last element to find NaNs, which costs it
-    five times as long on the millions of intervals of an hour at 500 Hz.
+    five times as long on the millions of intervals of an hour at 500 Hz. ``overwrite``:
+    partition ``x`` itself (a temporary of the caller's) instead of a copy.
     """
     k = len(x) // 2
-    part = np.partition(x, k)
+    if overwrite:
+        x.partition(k)
+        part = x
+    else:
+        part = np.partition(x, k)
     if len(x) % 2:
         return float(part[k])
     return float((np.float64(part[:k].max()) + np.float64(part[k])) / 2)
@@ -106,21 +111,29 @@ def representable(t_int: np.ndarray, unit: str) -> np.ndarray:
     return np.abs(np.asarray(t_int, dtype=np.int64)) < limit
 
 
-def to_ns(t_int: np.ndarray, t_frac_e9: np.ndarray, unit: str) -> np.ndarray:
-    """Exact conversion of raw (integer part, fraction * 1e9) stamps to int64 nanoseconds.
+def to_ns(
+    t_int: np.ndarray, t_frac_e9: np.ndarray | None, unit: str, *, overwrite: bool = False
+) -> np.ndarray:
+    """Exact conversion of raw (integer part, fraction * 1e9 or ``None``) stamps to int64
+    nanoseconds; ``overwrite``: the result may take ``t_int``'s memory (a writeable int64 array).
 
     The stamps must be :func:`representable` in ``unit``.
     """
     scale = UNIT_NS[unit]
-    t_ns = np.asarray(t_int, dtype=np.int64) * scale
-    if np.any(t_frac_e9):
+    if overwrite and t_int.dtype == np.int64 and t_int.flags.writeable:
+        t_ns = t_int
+        if scale != 1:
+            t_ns *= scale
+    else:
+        t_ns = np.asarray(t_int, dtype=np.int64) * scale
+    if t_frac_e9 is not None and np.any(t_frac_e9):
         t_ns = t_ns + (np.asarray(t_frac_e9, dtype=np.int64) * scale) // NS_PER_S
     return t_ns
 
 
 @dataclass
 class CleanedTimes:
-    order: np.ndarray  # indices into the input rows, in output order
+    order: np.ndarray | None  # indices into the input rows, in output order (None: all, as given)
     t_ns: np.ndarray  # int64, strictly increasing
     reordered: int  # backward steps found in the input
     duplicate: int  # exact repeats of a row (stamp and values)
@@ -129,6 +142,7 @@ class CleanedTimes:
     coarse_clock: bool
     reconstructed: int  # samples whose stamp was reconstructed below the clock resolution
     median_step_ns: float | None  # median of np.diff(t_ns) when found on the way, else None
+    steps_ns: np.ndarray | None = None  # np.diff(t_ns) when found on the way, else None
 
 
 def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> CleanedTimes:
@@ -141,6 +155,23 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
     """
     n = len(t_ns)
     steps = np.diff(t_ns)
+    if n >= 2 and steps.min() > 0:  # in order, every stamp distinct: what recorders write
+        interval = exact_median(steps)
+        resolution = clock_resolution(t_ns, interval, unit_ns, steps=steps)
+        return CleanedTimes(
+            order=None,
+            t_ns=t_ns,
+            reordered=0,
+            duplicate=0,
+            duplicate_timestamp=0,
+            clock_resolution_ns=resolution,
+            coarse_clock=bool(
+                np.isfinite(interval) and resolution >= COARSE_CLOCK_FRACTION * interval
+            ),
+            reconstructed=0,
+            median_step_ns=interval,
+            steps_ns=steps,
+        )
     reordered = int(np.count_nonzero(steps < 0))
     order = np.argsort(t_ns, kind="stable") if reordered else np.arange(n)
     t = t_ns[order] if reordered else t_ns
@@ -185,19 +216,36 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
     )
 
 
-def clock_resolution(t: np.ndarray, interval: float, unit_ns: int) -> int:
+def clock_resolution(
+    t: np.ndarray, interval: float, unit_ns: int, *, steps: np.ndarray | None = None
+) -> int:
     """The smallest step the clock can express, in ns.
 
     The common divisor of all steps reveals a clock tick (1 ms for epoch milliseconds, 1 us for a
     microsecond clock written in ns) unless sampling is so regular that every step is the sampling
-    interval itself; then only the unit's tick is known.
+    interval itself; then only the unit's tick is known. ``steps``: ``np.diff(t)``, all
+    positive, when the caller has it.
     """
-    steps = np.diff(t)
-    steps = steps[steps > 0]
+    if steps is None:
+        steps = np.diff(t)
+        steps = steps[steps > 0]
     if len(steps) == 0:
         return unit_ns
-    gcd = int(np.gcd.reduce(steps))
+    gcd = _common_divisor(steps)
     return unit_ns if gcd >= 0.5 * interval else gcd
+
+
+def _common_divisor(steps: np.ndarray) -> int:
+    """``np.gcd.reduce`` of positive integers, from a head and the rest's remainders by its
+    divisor: gcd(g, s) = gcd(g, s mod g), and a fine clock's head already gives 1."""
+    head = 4096
+    gcd = int(np.gcd.reduce(steps[:head]))
+    if gcd > 1 and len(steps) > head:
+        rest = steps[head:] % gcd
+        rest = rest[rest != 0]
+        if len(rest):
+            gcd = int(np.gcd(gcd, np.gcd.reduce(rest)))
+    return gcd
 
 
 def _exact_repeats(t: np.ndarray, values: np.ndarray, same: np.ndarray) -> np.ndarray:
@@ -242,22 +290,27 @@ class TimingStats:
     longest_gap_s: float
 
 
-def timing_stats(t_ns: np.ndarray, median_step: float | None = None) -> TimingStats:
+def timing_stats(
+    t_ns: np.ndarray, median_step: float | None = None, *, steps: np.ndarray | None = None
+) -> TimingStats:
     """Span, measured rate (median interval) and jitter (std of the interval about its median).
 
-    ``median_step``: the median of ``np.diff(t_ns)`` when the caller has it already.
+    ``median_step``: the median of ``np.diff(t_ns)`` when the caller has it already; ``steps``:
+    ``np.diff(t_ns)`` itself.
     """
     if len(t_ns) < 2:
         start = int(t_ns[0]) if len(t_ns) else 0
         return TimingStats(start, start, 0.0, 0.0, 0.0, 0.0)
-    dt = np.diff(t_ns).astype(np.float64)
+    dt = (np.diff(t_ns) if steps is None else steps).astype(np.float64)
     med = exact_median(dt) if median_step is None else median_step
-    mad = exact_median(np.abs(dt - med))
+    longest = float(dt.max())
+    np.subtract(dt, med, out=dt)  # dt's own memory: the absolute deviations
+    mad = exact_median(np.abs(dt, out=dt), overwrite=True)
     return TimingStats(
         start_ns=int(t_ns[0]),
         end_ns=int(t_ns[-1]),
         duration_s=float(t_ns[-1] - t_ns[0]) / NS_PER_S,
         rate_hz=NS_PER_S / med if med > 0 else 0.0,
         jitter_ms=1.4826 * mad / NS_PER_MS,
-        longest_gap_s=float(dt.max()) / NS_PER_S,
+        longest_gap_s=longest / NS_PER_S,
     )

@@ -542,3 +542,49 @@ def test_exact_median_is_numpys_median_to_the_bit():
             else np.diff(np.cumsum(rng.integers(1_900_000, 2_100_000, n + 1)))
         )
         assert exact_median(x) == float(np.median(x)), (trial, n)
+
+
+def test_exact_median_in_place_is_the_same_median():
+    from collector.timing import exact_median
+
+    rng = np.random.default_rng(12)
+    for n in (1, 2, 3, 1000, 1001):
+        x = rng.normal(size=n)
+        assert exact_median(x.copy(), overwrite=True) == exact_median(x) == float(np.median(x))
+
+
+def test_the_clock_tick_from_a_head_and_remainders_is_the_whole_gcd():
+    """The common divisor of the steps equals np.gcd.reduce for a fine clock, a microsecond
+    clock in ns, epoch milliseconds, and a tick that only the tail's steps break."""
+    from collector.timing import _common_divisor
+
+    rng = np.random.default_rng(13)
+    base = rng.integers(1_900_000, 2_100_000, 20_000)
+    cases = [base, base // 1000 * 1000, base // 1_000_000 * 1_000_000 + 1_000_000]
+    late = base // 1000 * 1000
+    late[-1] += 500  # the head says 1 us, the last step says 500 ns
+    cases += [late, np.array([7]), np.array([6, 9]), (base // 1000 * 1000)[:100]]
+    for steps in cases:
+        assert _common_divisor(steps) == int(np.gcd.reduce(steps))
+    assert _common_divisor(late) == 500
+
+
+def test_cleaning_in_order_stamps_takes_the_short_way_to_the_same_result():
+    """Stamps in order with no repeats: no reordering index, and every figure as the full
+    cleaning gives it for the same stamps with one repeat added (and dropped)."""
+    from collector.timing import clean_times, timing_stats
+
+    rng = np.random.default_rng(14)
+    for unit in (1, 1000, 1_000_000):
+        t = np.cumsum(rng.integers(1_900_000, 2_100_000, 50_000)) // unit * unit
+        values = rng.normal(size=(len(t), 3))
+        fast = clean_times(t, values, unit)
+        assert fast.order is None and fast.steps_ns is not None
+        np.testing.assert_array_equal(fast.steps_ns, np.diff(t))
+        repeat = np.insert(t, 10, t[10])  # an exact repeat: the full way, then the same rows
+        full = clean_times(repeat, np.insert(values, 10, values[10], axis=0), unit)
+        assert full.order is not None and full.duplicate == 1
+        np.testing.assert_array_equal(full.t_ns, fast.t_ns)
+        for field in ("clock_resolution_ns", "coarse_clock", "median_step_ns", "reordered"):
+            assert getattr(fast, field) == getattr(full, field), (unit, field)
+        assert timing_stats(t, fast.median_step_ns, steps=fast.steps_ns) == timing_stats(t)

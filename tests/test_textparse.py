@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import tracemalloc
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from collector.textparse import _fast, _keep_width, _robust, parse_stream_text
+from collector.textparse import _fast, _keep_width, _parse_blocks, _robust, parse_stream_text
 
 values = st.floats(min_value=-1e4, max_value=1e4, allow_nan=False, allow_infinity=False)
 row = st.tuples(st.integers(0, 2**62), st.lists(values, min_size=1, max_size=8))
@@ -87,3 +90,146 @@ def test_robust_path_keeps_epoch_nanosecond_stamps() -> None:
     parsed = _robust(buf, (3,), 3)
     np.testing.assert_array_equal(parsed.t_int, [1724943314123456789])
     assert parsed.dropped["bad_timestamp"] == 1
+
+
+# --- blocks of lines: the same result as the whole-file parse -------------------------------
+
+#: Small enough that the test files span many blocks, large enough for the sniffed sample.
+BLOCK = 1 << 15
+
+
+HAZARDS = ("junk", "comments", "blank", "crlf", "truncated", "unterminated", "comma", "frac",
+           "non_ascii", "accepted_width", "nan", "long_header")  # fmt: skip
+
+
+def _stream_file(
+    seed: int, width: int = 3, n: int = 4000, **forced: bool
+) -> tuple[bytes, dict[str, bool]]:
+    """``n`` rows of ``t v1 .. v<width>`` (about 45 bytes each) with the hazards of a seed's
+    choosing (or ``forced``)."""
+    rng = np.random.default_rng(seed)
+    hazards = {name: bool(rng.random() < 0.25) for name in HAZARDS} | forced
+    t = np.cumsum(rng.integers(1_900_000, 2_100_000, n)) + 10**15
+    lines = []
+    for i in range(n):
+        stamp = f"{t[i] / 1e9:.9f}" if hazards["frac"] and i > n // 2 else str(t[i])
+        vals = [f"{v:.6f}" for v in rng.normal(0, 3, width)]
+        if hazards["nan"] and i % 997 == 5:
+            vals[0] = "nan"
+        lines.append(" ".join([stamp, *vals]))
+        if hazards["junk"] and i % 3 == 0:
+            lines.append(" ".join([str(t[i]), *vals[: width - 1]]))  # a row of another width
+        if hazards["accepted_width"] and i == 3000:
+            lines.append(" ".join([str(t[i]), *vals, "1.0"]))
+        if hazards["comments"] and i % 500 == 7:
+            lines.append("# a comment")
+        if hazards["blank"] and i % 700 == 3:
+            lines.append("")
+        if hazards["non_ascii"] and i == 2500:
+            lines[-1] += " \u00e9"
+    if hazards["comma"]:
+        lines = [ln.replace(" ", ",") for ln in lines]
+    header = ["# Created at 1701877710415"] * (400 if hazards["long_header"] else 1)
+    end = "\r\n" if hazards["crlf"] else "\n"
+    text = end.join(header + lines) + end
+    if hazards["truncated"]:
+        text += lines[-1][: len(lines[-1]) // 2]  # cut off mid-write
+    elif hazards["unterminated"]:
+        text = text[: -len(end)]  # a complete last line without its newline
+    return text.encode(), hazards
+
+
+def _same(a, b) -> None:
+    np.testing.assert_array_equal(a.t_int, b.t_int)
+    assert (a.t_frac_e9 is None) == (b.t_frac_e9 is None)
+    if a.t_frac_e9 is not None:
+        np.testing.assert_array_equal(a.t_frac_e9, b.t_frac_e9)
+    assert a.values.tobytes() == b.values.tobytes()
+    assert a.values.shape == b.values.shape
+    assert a.dropped == b.dropped
+    assert a.comment_lines == b.comment_lines
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_blocks_of_lines_parse_as_the_whole_file(tmp_path: Path, seed: int) -> None:
+    """Whatever the hazards, blocks give the whole-file result; only those that need the robust
+    path (fractional stamps, corrupted bytes, a second accepted width, CRLF rows among junk
+    rows) send the file to the whole-file parse."""
+    text, hazards = _stream_file(seed)
+    path = tmp_path / "acce.txt"
+    path.write_bytes(text)
+    whole = parse_stream_text(path, (3, 4), 3, block_bytes=len(text))
+    for block in (BLOCK, BLOCK + 7, 3 * BLOCK):
+        _same(parse_stream_text(path, (3, 4), 3, block_bytes=block), whole)
+    robust = (
+        hazards["frac"]
+        or hazards["non_ascii"]
+        or hazards["accepted_width"]
+        or (hazards["crlf"] and hazards["junk"])
+    )
+    with path.open("rb") as fh:
+        blocked = _parse_blocks(fh, len(text), (3, 4), 3, None, BLOCK)
+    if not (hazards["comma"] and hazards["truncated"]):
+        # (with commas the last-line check splits on whitespace, keeps the cut-off line, and
+        # where that ends the path depends: a trailing delimiter needs the robust one)
+        assert (blocked is None) == robust
+
+
+def test_blocks_are_used_for_the_files_real_recorders_write(tmp_path: Path) -> None:
+    """Junk rows, comments and a truncated last line stay on the blocked path (not a silent
+    fall-back to the whole file), with every block's rows and counts."""
+    text, _ = _stream_file(0, **dict.fromkeys(HAZARDS, False))
+    lines = text.decode().splitlines(keepends=True)
+    junk = "".join(ln + f"{i} 1 2\n# c\n" for i, ln in enumerate(lines)) + "123 4"
+    path = tmp_path / "pose.txt"
+    path.write_text(junk)
+    with path.open("rb") as fh:
+        size = path.stat().st_size
+        blocked = _parse_blocks(fh, size, (3,), 3, None, BLOCK)
+    assert blocked is not None
+    _same(blocked, parse_stream_text(path, (3,), 3, block_bytes=size))
+    assert blocked.dropped == {"wrong_column_count": len(lines), "truncated_line": 1}
+
+
+def test_a_row_filter_sees_each_block_and_counts_add_up(tmp_path: Path) -> None:
+    text, _ = _stream_file(3, **dict.fromkeys(HAZARDS, False) | {"junk": True, "nan": True})
+    path = tmp_path / "acce.txt"
+    path.write_bytes(text)
+    calls = []
+
+    def positive_first(t, frac, values):
+        calls.append(len(t))
+        keep = values[:, 0] > 0
+        return (
+            t[keep],
+            None if frac is None else frac[keep],
+            values[keep],
+            Counter(neg=int((~keep).sum())),
+        )
+
+    blocked = parse_stream_text(path, (3, 4), 3, positive_first, block_bytes=BLOCK)
+    n_blocks = len(calls)
+    whole = parse_stream_text(path, (3, 4), 3, positive_first, block_bytes=len(text))
+    _same(blocked, whole)
+    assert n_blocks > 3 and len(calls) == n_blocks + 1
+    assert sum(calls[:n_blocks]) == calls[-1] == blocked.rows + blocked.dropped["neg"]
+
+
+def test_a_blocked_parse_holds_one_block_besides_its_result(tmp_path: Path) -> None:
+    """Python-side memory (the text, numpy's arrays) at its peak: the result plus a few blocks,
+    not the whole text (the file is 40 blocks long)."""
+    rows = 32_000
+    text, _ = _stream_file(1, n=rows, **dict.fromkeys(HAZARDS, False))
+    path = tmp_path / "acce.txt"
+    path.write_bytes(text)
+    block = len(text) // 40
+    result_bytes = rows * (8 + 3 * 8)  # int64 stamps and three float64 values a row
+    peaks = {}
+    for name, size in (("blocks", block), ("whole", len(text))):
+        tracemalloc.start()
+        parsed = parse_stream_text(path, (3, 4), 3, block_bytes=size)
+        peaks[name] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        del parsed
+    assert peaks["blocks"] < 1.15 * result_bytes + 6 * block
+    assert peaks["whole"] > len(text)  # the measure sees the whole text

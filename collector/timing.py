@@ -155,14 +155,32 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
     """
     n = len(t_ns)
     steps = np.diff(t_ns)
-    if n >= 2 and steps.min() > 0:  # in order, every stamp distinct: what recorders write
+    order: np.ndarray | None = None  # None: the input's rows, all of them, as given
+    t = t_ns
+    reordered = duplicate = 0
+    if n >= 2 and steps.min() <= 0:  # something to sort or drop
+        reordered = int(np.count_nonzero(steps < 0))
+        if reordered:
+            order = np.argsort(t_ns, kind="stable")
+            t = t_ns[order]
+            steps = np.diff(t)
+        same = np.concatenate([[False], steps == 0])
+        if same.any():
+            exact = _exact_repeats(t, values, order, same)
+            duplicate = int(np.count_nonzero(exact))
+            if duplicate:
+                keep = ~exact
+                order = np.flatnonzero(keep) if order is None else order[keep]
+                t = t[keep]
+                steps = np.diff(t)
+    if len(t) >= 2 and steps.min() > 0:  # in order, every stamp distinct: what recorders write
         interval = exact_median(steps)
-        resolution = clock_resolution(t_ns, interval, unit_ns, steps=steps)
+        resolution = clock_resolution(t, interval, unit_ns, steps=steps)
         return CleanedTimes(
-            order=None,
-            t_ns=t_ns,
-            reordered=0,
-            duplicate=0,
+            order=order,
+            t_ns=t,
+            reordered=reordered,
+            duplicate=duplicate,
             duplicate_timestamp=0,
             clock_resolution_ns=resolution,
             coarse_clock=bool(
@@ -172,18 +190,9 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
             median_step_ns=interval,
             steps_ns=steps,
         )
-    reordered = int(np.count_nonzero(steps < 0))
-    order = np.argsort(t_ns, kind="stable") if reordered else np.arange(n)
-    t = t_ns[order] if reordered else t_ns
 
-    same = np.concatenate([[False], t[1:] == t[:-1]])
-    exact = np.zeros(n, dtype=bool)
-    if same.any():
-        exact = _exact_repeats(t, values[order], same)
-        keep = ~exact
-        order, t = order[keep], t[keep]
-        same = np.concatenate([[False], t[1:] == t[:-1]]) if len(t) > 1 else same[keep]
-
+    # Repeated stamps with other values (or fewer than two stamps).
+    same = np.concatenate([[False], t[1:] == t[:-1]]) if len(t) > 1 else np.zeros(len(t), bool)
     interval = median_interval(t)
     resolution = clock_resolution(t, interval, unit_ns)
     n_same = int(np.count_nonzero(same))
@@ -200,14 +209,15 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
         dup_ts = 0
         reconstructed = n_same
     else:
-        order, t_out = order[~same], t[~same]
+        order = np.flatnonzero(~same) if order is None else order[~same]
+        t_out = t[~same]
         dup_ts = n_same
         reconstructed = 0
     return CleanedTimes(
         order=order,
         t_ns=t_out,
         reordered=reordered,
-        duplicate=int(np.count_nonzero(exact)),
+        duplicate=duplicate,
         duplicate_timestamp=dup_ts,
         clock_resolution_ns=resolution,
         coarse_clock=coarse,
@@ -248,18 +258,20 @@ def _common_divisor(steps: np.ndarray) -> int:
     return gcd
 
 
-def _exact_repeats(t: np.ndarray, values: np.ndarray, same: np.ndarray) -> np.ndarray:
-    """Rows (of time-sorted ``t``) equal in stamp and values to an earlier row."""
+def _exact_repeats(
+    t: np.ndarray, values: np.ndarray, order: np.ndarray | None, same: np.ndarray
+) -> np.ndarray:
+    """Rows (of time-sorted ``t``) equal in stamp and values to an earlier row; ``values`` are the
+    input's rows, ``order`` the sort (None: in order). Only the rows sharing a stamp are read."""
     n = len(t)
     in_group = same.copy()
     in_group[:-1] |= same[1:]
     idx = np.flatnonzero(in_group)
-    keys = [values[idx, k] for k in range(values.shape[1] - 1, -1, -1)]
+    v = values[idx if order is None else order[idx]]
+    keys = [v[:, k] for k in range(v.shape[1] - 1, -1, -1)]
     sub = np.lexsort([idx, *keys, t[idx]])  # equal rows end up adjacent, earliest first
-    srt = idx[sub]
-    equal_prev = np.concatenate(
-        [[False], (t[srt[1:]] == t[srt[:-1]]) & np.all(values[srt[1:]] == values[srt[:-1]], axis=1)]
-    )
+    srt, v, ts = idx[sub], v[sub], t[idx[sub]]
+    equal_prev = np.concatenate([[False], (ts[1:] == ts[:-1]) & np.all(v[1:] == v[:-1], axis=1)])
     exact = np.zeros(n, dtype=bool)
     exact[srt[equal_prev]] = True
     return exact

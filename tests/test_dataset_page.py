@@ -5,7 +5,11 @@ figure decodes, every link leads to an existing report, the hours per split are 
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
+from concurrent.futures import Executor, Future
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
+from typing import Any
 
 import h5py
 import pytest
@@ -14,6 +18,7 @@ from collector.build import build_dataset
 from collector.build.models import SPLITS, DatasetIndex
 from collector.simulate import simulate
 from collector.validate import validate_path
+from collector.validate.dataset_page import draw_figures, gather_rows
 from collector.validate.models import INDEX_HTML
 from tests.test_validate_browser import CHROMIUM, browser_probe
 
@@ -121,3 +126,31 @@ def test_validate_dataset_writes_the_same_page(dataset: Path, tmp_path: Path) ->
     assert rows(again) == rows(built)
     for href in re.findall(r'href="([^"]+)"', again):
         assert (out / href).is_file()
+
+
+class _DeadHelpers(Executor):
+    """A pool whose workers have died: every figure handed to it fails."""
+
+    def __init__(self) -> None:
+        self.asked: list[str] = []
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        self.asked.append(args[0])
+        fut: Future[Any] = Future()
+        fut.set_exception(BrokenProcessPool("a worker died"))
+        return fut
+
+
+def test_figures_drawn_by_the_build_workers_are_those_drawn_in_one_process(dataset: Path) -> None:
+    """The build (2 workers, validation) hands the costliest figures to its idle workers; the
+    page holds the PNGs one process draws from the same rows, in the same order, and a figure
+    whose worker died is drawn here."""
+    built = re.findall(r'src="data:image/png;base64,([^"]+)"', (dataset / INDEX_HTML).read_text())
+    rows = gather_rows(dataset, DatasetIndex.load(dataset))
+    here = draw_figures(rows, 1, dataset)  # one recording did not build
+    assert [f.id for f in here] == ["overview", "offsets", "top_views"]
+    assert [f.png_b64 for f in here] == built
+    dead = _DeadHelpers()
+    again = draw_figures(rows, 1, dataset, dead, 2)
+    assert dead.asked == ["top_views", "overview"]  # one figure always drawn here
+    assert [f.png_b64 for f in again] == built

@@ -6,6 +6,7 @@ import importlib
 import threading
 from collections import Counter
 from collections.abc import Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -169,31 +170,51 @@ def build_dataset(
             if entry.status != "pending":
                 progress.finished(entry)
         save(False)
+        finished: list[DatasetIndex] = []
+
+        def finish(pool: Executor | None, idle_workers: int) -> None:
+            """The complete index, then the page, its figures partly drawn by the pool's idle
+            workers, which have matplotlib loaded when the build validates."""
+            finished.append(save(True))
+            page_imports.join()
+            helpers = pool if options.validation else None
+            _write_page(dataset_dir, finished[0], progress, helpers, idle_workers)
+
         try:
             run_tasks(
                 plan.tasks, plan.entries, dataset_dir, n_workers, lock, progress,
-                lambda: save(False),
+                lambda: save(False), finish,
             )  # fmt: skip
         except KeyboardInterrupt:
-            save(False)
+            if not finished:  # (after the recordings, the index stays complete)
+                save(False)
             progress.end()
             raise
-        index = save(True)
-        page_imports.join()
-        _write_page(dataset_dir, index, progress)
+        index = finished[0]
         progress.end()
     finally:
         lock.release()
     return BuildResult(dataset_dir, index)
 
 
-def _write_page(dataset_dir: Path, index: DatasetIndex, progress: Progress) -> None:
+def _write_page(
+    dataset_dir: Path,
+    index: DatasetIndex,
+    progress: Progress,
+    helpers: Executor | None = None,
+    n_helpers: int = 0,
+) -> None:
     """``index.html`` from dataset.json and the folders' reports (no check is re-run)."""
     write_dataset_page = importlib.import_module(PAGE_MODULE).write_dataset_page
 
     try:
         write_dataset_page(
-            dataset_dir, index, generated_at=index.generated_at, tool_version=index.tool_version
+            dataset_dir,
+            index,
+            generated_at=index.generated_at,
+            tool_version=index.tool_version,
+            helpers=helpers,
+            n_helpers=n_helpers,
         )
     except OSError as exc:  # the dataset itself is complete: say so, keep going
         progress.message(f"index.html not written: {exc.strerror or exc}")

@@ -15,7 +15,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from multiprocessing.context import BaseContext
@@ -66,12 +66,16 @@ def run_tasks(
     lock: DatasetLock,
     progress: Progress,
     checkpoint: Callable[[], object],
+    then: Callable[[Executor | None, int], object],
 ) -> None:
     """Run the tasks in a process pool, at most ``n_workers`` in flight, biggest first.
 
-    Each outcome goes into ``entries`` (by source path), then ``checkpoint`` runs.
+    Each outcome goes into ``entries`` (by source path), then ``checkpoint`` runs. Once every
+    task has its outcome, ``then`` runs with the pool and its number of (now idle) workers, for
+    the build's last work, or with ``(None, 0)`` when there is no healthy pool.
     """
     if not tasks:
+        then(None, 0)
         return
     n_workers = min(n_workers, len(tasks))
     threads = max(1, usable_cores() // n_workers)
@@ -140,6 +144,10 @@ def run_tasks(
                     progress.message(outcome.traceback)
                 finish(outcome.entry)
             progress.tick({t.source.name: start for t, start, _ in running.values()})
+        if broken:
+            then(None, 0)
+        else:
+            then(pool, n_workers)
     except KeyboardInterrupt:
         if pool is not None:
             _interrupt(pool, running)

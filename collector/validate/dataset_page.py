@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass
 from html import escape
 from pathlib import Path
@@ -309,6 +310,51 @@ def top_views_figure(rows: Sequence[FolderRow], dataset_dir: Path) -> Figure_ | 
     return Figure_("top_views", "Walks from above", cap, b64, w, h)
 
 
+#: The page's figures in page order, and the order to hand them out in (costliest first: the
+#: top views and the overview take about 0.23 s each, the clock offsets half that).
+FIGURES = ("overview", "offsets", "top_views")
+BY_COST = ("top_views", "overview", "offsets")
+
+
+def draw_figure(
+    name: str, rows: Sequence[FolderRow], failed_builds: int, dataset_dir: Path
+) -> Figure_ | None:
+    """One of :data:`FIGURES` (a module-level function, so a process pool can run it)."""
+    if name == "overview":
+        return overview_figure(rows, failed_builds)
+    if name == "offsets":
+        return offset_figure(rows)
+    return top_views_figure(rows, dataset_dir)
+
+
+def draw_figures(
+    rows: Sequence[FolderRow],
+    failed_builds: int,
+    dataset_dir: Path,
+    helpers: Executor | None = None,
+    n_helpers: int = 0,
+) -> list[Figure_]:
+    """The page's figures in page order. With ``helpers``, a process pool with ``n_helpers``
+    idle workers that have matplotlib loaded, the costliest figures are drawn there while this
+    process draws the others (the same figures: each is drawn from the same rows); one a
+    helper cannot draw (its worker died) is drawn here."""
+    sent: dict[str, Future[Figure_ | None]] = {}
+    if helpers is not None:
+        for name in BY_COST[: min(n_helpers, len(BY_COST) - 1)]:
+            sent[name] = helpers.submit(draw_figure, name, rows, failed_builds, dataset_dir)
+    drawn = {
+        name: draw_figure(name, rows, failed_builds, dataset_dir)
+        for name in BY_COST
+        if name not in sent
+    }
+    for name, fut in sent.items():
+        try:
+            drawn[name] = fut.result()
+        except Exception:  # the worker died or the pool broke: draw it here
+            drawn[name] = draw_figure(name, rows, failed_builds, dataset_dir)
+    return [f for name in FIGURES if (f := drawn[name]) is not None]
+
+
 def _short(name: str, n: int = 22) -> str:
     return name if len(name) <= n else name[: n - 1] + "…"
 
@@ -384,6 +430,8 @@ def render_page(
     *,
     generated_at: str,
     tool_version: str,
+    helpers: Executor | None = None,
+    n_helpers: int = 0,
 ) -> str:
     failed_builds = [e for e in index.recordings if e.status == "failed"] if index else []
     statuses = [r.verdict for r in rows if r.verdict != NOT_VALIDATED]
@@ -428,10 +476,7 @@ def render_page(
         b.append(_totals_table("layout", _summary_from_rows(rows, "layout")))
     b.append("</div>")
 
-    figures = [overview_figure(rows, len(failed_builds))]
-    for make in (offset_figure(rows), top_views_figure(rows, dataset_dir)):
-        if make is not None:
-            figures.append(make)
+    figures = draw_figures(rows, len(failed_builds), dataset_dir, helpers, n_helpers)
     b.append("<h2>Figures</h2>")
     for f in figures:
         b.append(
@@ -474,13 +519,22 @@ def write_dataset_page(
     out_dir: Path | None = None,
     generated_at: str,
     tool_version: str,
+    helpers: Executor | None = None,
+    n_helpers: int = 0,
 ) -> Path:
-    """Write ``index.html`` into ``out_dir`` (default: the dataset folder), atomically."""
+    """Write ``index.html`` into ``out_dir`` (default: the dataset folder), atomically; the
+    figures partly in ``helpers`` (see :func:`draw_figures`)."""
     dataset_dir = Path(dataset_dir)
     out_dir = Path(out_dir or dataset_dir)
     rows = gather_rows(dataset_dir, index, reports, report_dirs, out_dir)
     html = render_page(
-        dataset_dir, rows, index, generated_at=generated_at, tool_version=tool_version
+        dataset_dir,
+        rows,
+        index,
+        generated_at=generated_at,
+        tool_version=tool_version,
+        helpers=helpers,
+        n_helpers=n_helpers,
     )
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / INDEX_HTML

@@ -566,6 +566,29 @@ def test_the_worker_server_exits_without_the_teardown(tmp_path: Path, with_serve
     import collector.build.server  # noqa: F401  (imported here, outside a server: no effect)
 
 
+def test_workers_fork_from_a_server_whose_preloaded_objects_are_frozen() -> None:
+    """The worker server freezes what it preloaded (its own module is the preload's last), so a
+    worker's garbage collector never walks those objects. In a fresh interpreter: the server's
+    preload is fixed by whoever starts it first."""
+    script = (
+        "import gc\n"
+        "from concurrent.futures import ProcessPoolExecutor\n"
+        "from collector.build.scheduler import SERVER_SETUP, _context, preload\n"
+        "from collector.options import JobOptions\n"
+        "if __name__ == '__main__':\n"
+        "    options = JobOptions(validation=False)\n"
+        "    assert preload(options)[-1] == SERVER_SETUP\n"
+        "    with ProcessPoolExecutor(1, mp_context=_context(options)) as pool:\n"
+        "        print(pool.submit(gc.get_freeze_count).result(), gc.get_freeze_count())\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=DEADLINE_S
+    )
+    assert done.returncode == 0, done.stderr
+    in_worker, here = map(int, done.stdout.split())
+    assert in_worker > 10_000 and here == 0
+
+
 # --- list files --------------------------------------------------------------------------------
 
 

@@ -30,9 +30,8 @@ from collector.progress import REDRAW_S, Progress
 
 #: Modules the forkserver imports once, so that no worker pays for them (the library imports
 #: them lazily, on first use); a name that fails to import is skipped. Then the writers of the
-#: build's formats, and with validation the checks, the figures and the dataset page.
+#: build's formats, with validation the checks and the figures, and last :data:`SERVER_SETUP`.
 WORKER_PRELOAD = [
-    "collector.build.server",  # first: the server's own exit
     "collector.build.worker",
     "collector.pipeline",
     "collector.ingest",
@@ -45,6 +44,8 @@ VALIDATE_PRELOAD = [
     "collector.validate.report",
     "collector.validate.plots",
 ]
+#: The server's own exit and the freeze of what it preloaded: last.
+SERVER_SETUP = "collector.build.server"
 #: What a format's writer imports only when it writes.
 FORMAT_PRELOAD = {"ronin": ["h5py"], "tlio": ["scipy.signal"]}
 #: Seconds given to running workers to finish after Ctrl-C before they are interrupted too.
@@ -169,7 +170,8 @@ def preload(options: JobOptions) -> list[str]:
 
     writers = [BUILTIN[f].partition(":")[0] for f in options.formats if f in BUILTIN]
     by_format = [m for f in options.formats for m in FORMAT_PRELOAD.get(f, [])]
-    return WORKER_PRELOAD + writers + by_format + (VALIDATE_PRELOAD if options.validation else [])
+    validate = VALIDATE_PRELOAD if options.validation else []
+    return [*WORKER_PRELOAD, *writers, *by_format, *validate, SERVER_SETUP]
 
 
 def _context(options: JobOptions) -> BaseContext:

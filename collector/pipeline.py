@@ -26,7 +26,7 @@ import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import ExitStack
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -44,8 +44,9 @@ from collector.sync.compile import compile_recording
 from collector.writers import DEFAULT_FORMATS
 from collector.writers.ronin.info import INFO_NAME, write_info
 
-#: ``(staged folder, final folder, effective recipe)``: see :func:`write_compiled`.
-WhileWriting = Callable[[Path, Path, Recipe], None]
+#: ``(staged folder, final folder, effective recipe, segment written)``: see
+#: :func:`write_compiled`.
+WhileWriting = Callable[[Path, Path, Recipe, CompiledSegment], None]
 #: ``(recording, effective recipe, error)``: called, before the error is raised, for a recording
 #: whose clocks cannot be aligned (nothing is written for it).
 WhenUnaligned = Callable[[Recording, Recipe, ClockOffsetError], None]
@@ -252,11 +253,13 @@ def run_job(
     staged: dict[Path, Report] = {}
     failed: list[Exception] = []
 
-    def validate_staged(folder: Path, final: Path, recipe: Recipe) -> None:
+    def validate_staged(folder: Path, final: Path, recipe: Recipe, seg: CompiledSegment) -> None:
         if failed:
             return
         try:
-            staged[final.resolve()] = validate_output(folder, recipe, histograms, final=final)
+            staged[final.resolve()] = validate_output(
+                folder, recipe, histograms, final=final, written=seg
+            )
         except Exception as exc:  # re-raised below, once the outputs are in place
             failed.append(exc)
 
@@ -292,17 +295,18 @@ def write_compiled(
     *,
     force: bool = False,
     protect: Path | None = None,
-    while_writing: Callable[[Path, Path], None] | None = None,
+    while_writing: Callable[[Path, Path, CompiledSegment], None] | None = None,
     release: bool = False,
 ) -> list[Path]:
     """Write every segment of ``compiled`` into ``dataset_dir``; all folders appear together.
 
     ``protect`` (the input folder) is never written into or replaced. ``while_writing(staged,
-    final)`` is called for each segment's folder, still under its temporary name, once its RoNIN
-    files and JSON files are written (after all its files without format ronin), while the other
-    writers run. ``release``: the caller hands ``compiled`` over, and each segment's arrays but
-    its grid are dropped as soon as its last writer is done, while ``while_writing`` may still
-    run (the checks then hold only what they read back).
+    final, segment)`` is called for each segment's folder, still under its temporary name, once
+    its RoNIN files and JSON files are written (after all its files without format ronin), while
+    the other writers run; ``segment`` holds the arrays written (the checks take them instead of
+    reading the file back). ``release``: the caller hands ``compiled`` over, and each segment's
+    arrays but its grid are dropped as soon as its last writer is done, while ``while_writing``
+    may still run (then only ``while_writing``'s ``segment`` holds them).
     """
     writers = _writers(formats)
     dataset_dir = Path(dataset_dir)
@@ -320,6 +324,8 @@ def write_compiled(
             write_info(seg, tmp)
             seg.sync.save(tmp)
             seg.manifest.save(tmp)
+            # the arrays for ``while_writing``, kept whole when ``release`` drops the segment's
+            written = replace(seg, imu=dict(seg.imu)) if while_writing is not None else seg
             # The writers' heavy lifting (HDF5, Parquet, CSV encoding) runs in C without the
             # GIL, so the formats are written side by side; .result() re-raises any error.
             with ThreadPoolExecutor(max_workers=max(1, len(writers))) as pool:
@@ -328,11 +334,12 @@ def write_compiled(
                     _drop_arrays_when_done(seg, list(jobs.values()))
                 if while_writing is not None and RONIN in jobs:
                     jobs[RONIN].result()
-                    while_writing(tmp, out)
+                    while_writing(tmp, out, written)
             for job in jobs.values():
                 job.result()
             if while_writing is not None and RONIN not in jobs:
-                while_writing(tmp, out)
+                while_writing(tmp, out, written)
+            del written
     for old in stale:
         if old not in outputs:
             shutil.rmtree(old, ignore_errors=True)
@@ -392,8 +399,8 @@ def _compile_and_write(
     if while_writing is not None:
         checks = while_writing
 
-        def hook(staged: Path, final: Path) -> None:
-            checks(staged, final, recipe)
+        def hook(staged: Path, final: Path, segment: CompiledSegment) -> None:
+            checks(staged, final, recipe, segment)
 
     outputs = write_compiled(
         compiled,

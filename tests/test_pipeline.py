@@ -97,7 +97,7 @@ def test_a_released_segment_is_written_the_same_and_lets_go_of_its_arrays(
     [b] = write_compiled(
         handed_over,
         tmp_path / "released",
-        while_writing=lambda staged, final: seen.append(files_in(staged)),
+        while_writing=lambda staged, final, _: seen.append(files_in(staged)),
         release=True,
     )
     seg = handed_over.segments[0]

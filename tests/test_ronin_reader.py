@@ -11,6 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
+from collector.compiled import CompiledSegment
 from collector.errors import RecordingError, ValidationError
 from collector.ingest import read_dump
 from collector.pipeline import write_compiled
@@ -19,7 +20,13 @@ from collector.simulate import simulate
 from collector.sync.compile import compile_recording
 from collector.validate import dataset_page
 from collector.validate.loading import load_compiled
-from collector.writers.ronin.hdf5 import DATASETS, read_arrays, read_datasets
+from collector.writers.ronin.hdf5 import (
+    DATASETS,
+    matches_file,
+    read_arrays,
+    read_datasets,
+    segment_datasets,
+)
 
 pytestmark = pytest.mark.unit
 
@@ -29,12 +36,18 @@ THIN_READ_MAX_BYTES = 1_000_000
 
 
 @pytest.fixture(scope="module")
-def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def written(tmp_path_factory: pytest.TempPathFactory) -> tuple[CompiledSegment, Path]:
+    """A compiled segment and the folder it was written into."""
     root = tmp_path_factory.mktemp("reader")
     simulate(root / "walk", minutes=0.25, seed=5, pose_hz=30)
     compiled = compile_recording(read_dump(root / "walk"), default_recipe("arcore-android"))
     [out] = write_compiled(compiled, root / "out", ("ronin",))
-    return out
+    return compiled.segments[0], out
+
+
+@pytest.fixture(scope="module")
+def folder(written: tuple[CompiledSegment, Path]) -> Path:
+    return written[1]
 
 
 def _copy_with(folder: Path, dest: Path, edit) -> Path:
@@ -127,3 +140,50 @@ def test_the_dataset_page_reads_a_thinned_top_view(folder: Path) -> None:
         pos = f["pose/tango_pos"][()]
     k = max(1, len(pos) // dataset_page.TOP_VIEW_POINTS)
     np.testing.assert_array_equal(dataset_page._positions(folder), pos[::k, :2])
+
+
+def test_the_written_segments_arrays_are_what_the_file_holds(
+    written: tuple[CompiledSegment, Path],
+) -> None:
+    seg, folder = written
+    handed = segment_datasets(seg)
+    found = read_datasets(folder)
+    assert list(handed) == list(found.values)  # the file's datasets, in its order
+    for name, values in found.values.items():
+        np.testing.assert_array_equal(handed[name], values, err_msg=name)
+    assert matches_file(folder, handed) is None
+    assert handed["synced/acce"] is seg.imu["acce"]  # the segment's own arrays, no copies
+    from_memory, from_file = load_compiled(folder, seg), load_compiled(folder)
+    assert from_memory.arrays.keys() == from_file.arrays.keys()
+    for name, values in from_file.arrays.items():
+        np.testing.assert_array_equal(from_memory.arrays[name], values, err_msg=name)
+    np.testing.assert_array_equal(from_memory.time_s, from_file.time_s)
+    assert from_memory.problems == from_file.problems == []
+
+
+@pytest.mark.parametrize(
+    ("edit", "differs"),
+    [
+        (lambda f: f["synced/acce"].__setitem__((-1, 0), 0.5), "synced/acce holds other values"),
+        (lambda f: f.__delitem__("synced/magnet"), "datasets"),
+        (lambda f: _reshape(f), "synced/gyro is"),
+    ],
+)
+def test_a_file_that_does_not_hold_the_written_arrays_is_read_back(
+    written: tuple[CompiledSegment, Path], tmp_path: Path, edit, differs: str
+) -> None:
+    seg, folder = written
+    other = _copy_with(folder, tmp_path / "other", edit)
+    assert differs in (matches_file(other, segment_datasets(seg)) or "")
+    comp = load_compiled(other, seg)  # judged on what the file holds
+    found = read_datasets(other)
+    for name, values in found.values.items():
+        if name != "synced/time":
+            np.testing.assert_array_equal(comp.arrays[name], values, err_msg=name)
+    assert comp.problems == load_compiled(other).problems
+
+
+def _reshape(f: h5py.File) -> None:
+    values = f["synced/gyro"][()]
+    del f["synced/gyro"]
+    f["synced/gyro"] = values[:, :2]

@@ -20,7 +20,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from collector import __version__
 from collector.errors import CollectorError, ValidationError
@@ -45,6 +45,9 @@ from collector.validate.models import (
     status_counts,
     verdict,
 )
+
+if TYPE_CHECKING:
+    from collector.compiled import CompiledSegment
 
 PathKind = Literal["raw_dump", "recording", "compiled", "dataset"]
 
@@ -181,12 +184,14 @@ def validate_output(
     histograms: Mapping[str, ck.IntervalHistogram] | None = None,
     *,
     final: Path | None = None,
+    written: CompiledSegment | None = None,
 ) -> Report:
     """Validate one compiled folder and write its report into it (see :func:`validate_outputs`).
 
     ``final``: where the folder is renamed to afterwards, when it is validated while still
     staged (``collector run`` checks the RoNIN files while its last writers run); the report
-    names that place.
+    names that place. ``written``: the segment just written there, whose arrays the checks take
+    instead of reading data.hdf5 back (:func:`~collector.validate.loading.load_compiled`).
     """
     if not is_compiled(folder):
         raise ValidationError(
@@ -194,7 +199,7 @@ def validate_output(
             path=final or folder,
             expected="data.hdf5 + info.json written by the pipeline",
         )
-    comp = load_compiled(folder)
+    comp = load_compiled(folder, written)
     if final is not None:
         comp = replace(comp, path=Path(final))
     layout = comp.manifest.layout if comp.manifest is not None else None

@@ -1,20 +1,35 @@
 """Reading a compiled recording for the checks: data.hdf5, info.json, sync.json and
-manifest.json fully in memory, with every problem of RoNIN's contract noted, not raised."""
+manifest.json fully in memory, with every problem of RoNIN's contract noted, not raised.
+
+``collector run`` hands its checks the arrays it has just written instead of reading the file
+back (a second copy of the recording while the other writers still hold theirs); the file is
+checked to hold them (:func:`collector.writers.ronin.hdf5.matches_file`: names, shapes, dtypes,
+sampled rows), and read whole as before when it does not."""
 
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from collector.errors import ValidationError
 from collector.models import MANIFEST_NAME, Manifest
 from collector.sync.models import SYNC_NAME, SegmentSpan, SyncDiagnostics
-from collector.writers.ronin.hdf5 import DATA_NAME, read_datasets
+from collector.writers.ronin.hdf5 import (
+    DATA_NAME,
+    DATASETS,
+    Datasets,
+    matches_file,
+    read_datasets,
+    segment_datasets,
+)
 from collector.writers.ronin.info import INFO_NAME
+
+if TYPE_CHECKING:
+    from collector.compiled import CompiledSegment
 
 #: Datasets RoNIN's loader reads (their columns: :data:`collector.writers.ronin.hdf5.DATASETS`).
 REQUIRED_DATASETS = (
@@ -56,10 +71,20 @@ class Compiled:
         return None
 
 
-def load_compiled(folder: Path) -> Compiled:
-    """Read a compiled recording fully into memory and note every contract problem."""
+def load_compiled(folder: Path, written: CompiledSegment | None = None) -> Compiled:
+    """Read a compiled recording fully into memory and note every contract problem.
+
+    ``written``: the segment just written into ``folder``, whose arrays stand for data.hdf5's
+    when the file holds them (see the module's docstring)."""
     folder = Path(folder)
-    found = read_datasets(folder, error=ValidationError)  # every dataset, optional ones too
+    found = None
+    if written is not None:
+        handed = segment_datasets(written)
+        if matches_file(folder, handed) is None:
+            absent = [name for name in DATASETS if name not in handed]
+            found = Datasets(dict(handed), absent, [])
+    if found is None:
+        found = read_datasets(folder, error=ValidationError)  # every dataset, optional ones too
     time_s = found.values.pop("synced/time")
     arrays = found.values
     problems = [f"{name} missing" for name in found.absent if name in REQUIRED_DATASETS]

@@ -67,21 +67,15 @@ class RoninHdf5Writer:
         with h5py.File(path, "w") as f:
             f.attrs["format"] = "collector-compiled RoNIN"
             f.attrs["recording"] = segment.meta.provenance.recording
-            reference = int(segment.t_ns[0])  # info.json's imu_reference_time
-            f.attrs["imu_reference_time_ns"] = reference
-            synced = f.create_group("synced")
-            _put(synced, "time", (segment.t_ns - reference).astype(np.float64) / NS_PER_S)
-            for key in in_file_order(segment.imu):
-                _put(synced, SYNCED_NAME[key], segment.imu[key])
-            if "grav" in synced:
-                synced["gravity"] = synced["grav"]  # hard link: the same dataset, both names
-            if segment.position is not None and segment.orientation is not None:
-                pose = f.create_group("pose")
-                _put(pose, "tango_pos", segment.position)
-                _put(pose, "tango_ori", segment.orientation)
-                if "game_rv" in segment.imu:
-                    _put(pose, "ekf_ori", segment.imu["game_rv"])
-                    pose["ekf_ori"].attrs["placeholder"] = True
+            f.attrs["imu_reference_time_ns"] = int(segment.t_ns[0])  # info.json's
+            for name, values in segment_datasets(segment).items():
+                group, key = name.split("/")
+                if name in HARD_LINKS:  # the same dataset, both names
+                    f[group][key] = f[HARD_LINKS[name]]
+                    continue
+                _put(f.require_group(group), key, values)
+                if name == "pose/ekf_ori":
+                    f[name].attrs["placeholder"] = True
         return [path]
 
     def read(self, folder: Path) -> Arrays:
@@ -118,6 +112,64 @@ class Datasets:
     values: dict[str, np.ndarray]
     absent: list[str]
     problems: list[str]
+
+
+def segment_datasets(segment: CompiledSegment) -> dict[str, np.ndarray]:
+    """Every dataset :class:`RoninHdf5Writer` writes for ``segment``, in the file's order: dataset
+    path -> the segment's own array (no copies; ``synced/gravity`` is ``synced/grav``, the
+    placeholder ``pose/ekf_ori`` is ``synced/game_rv``). The checks of ``collector run`` take
+    these instead of reading the file back (:func:`matches_file` checks it holds them)."""
+    reference = int(segment.t_ns[0])  # info.json's imu_reference_time
+    out = {"synced/time": (segment.t_ns - reference).astype(np.float64) / NS_PER_S}
+    for key in in_file_order(segment.imu):
+        out[f"synced/{SYNCED_NAME[key]}"] = np.asarray(segment.imu[key], dtype=np.float64)
+    if "synced/grav" in out:
+        out["synced/gravity"] = out["synced/grav"]
+    if segment.position is not None and segment.orientation is not None:
+        out["pose/tango_pos"] = np.asarray(segment.position, dtype=np.float64)
+        out["pose/tango_ori"] = np.asarray(segment.orientation, dtype=np.float64)
+        if "synced/game_rv" in out:
+            out["pose/ekf_ori"] = out["synced/game_rv"]
+    return out
+
+
+#: About this many rows of each dataset :func:`matches_file` compares with the file (every k-th
+#: row from the first, and the last).
+SAMPLED_ROWS = 64
+
+
+def matches_file(folder: Path, datasets: dict[str, np.ndarray]) -> str | None:
+    """Whether ``folder``'s ``data.hdf5`` holds exactly ``datasets`` (:func:`segment_datasets`),
+    checked cheaply: the same dataset names, each of the same shape and dtype (float64), the
+    hard link in place, and about :data:`SAMPLED_ROWS` rows of each equal to the array's (the
+    file is not read whole). ``None`` when it does, else what differs first."""
+    import h5py
+
+    path = Path(folder) / DATA_NAME
+    try:
+        with h5py.File(path, "r") as f:
+            found = {}  # every name, hard links included
+            for top, obj in f.items():
+                members = obj.items() if isinstance(obj, h5py.Group) else [("", obj)]
+                found.update({f"{top}/{key}".rstrip("/"): ds for key, ds in members})
+            if set(found) != set(datasets):
+                return f"datasets {sorted(found)}, expected {sorted(datasets)}"
+            for name, values in datasets.items():
+                ds = found[name]
+                if not isinstance(ds, h5py.Dataset):
+                    return f"{name} is a group, expected a dataset"
+                if ds.shape != values.shape or ds.dtype != np.float64:
+                    return f"{name} is {ds.dtype} {ds.shape}, expected float64 {values.shape}"
+                every = slice(None, None, max(1, len(values) // SAMPLED_ROWS))  # a hyperslab
+                last = slice(len(values) - 1, None)
+                if not all(np.array_equal(ds[k], values[k]) for k in (every, last)):
+                    return f"{name} holds other values than written"
+            for link, target in HARD_LINKS.items():
+                if link in datasets and f[link].id != f[target].id:
+                    return f"{link} is not a link to {target}"
+    except OSError as exc:
+        return f"unreadable {DATA_NAME}: {exc}"
+    return None
 
 
 def read_datasets(

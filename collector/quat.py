@@ -54,9 +54,22 @@ def wxyz_to_xyzw(q_wxyz: np.ndarray) -> np.ndarray:
     return np.concatenate([q_wxyz[..., 1:4], q_wxyz[..., 0:1]], axis=-1)
 
 
+def row_norm(v: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(v, axis=-1)``, to the bit, 3-5x faster on (N, C) rows: the squares are
+    summed column by column, in the order numpy's reduction sums a row's few values (a reduce
+    over 3 or 4 values a row pays numpy's per-row overhead)."""
+    v = np.asarray(v, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] == 0:
+        return np.linalg.norm(v, axis=-1)
+    total = v[:, 0] * v[:, 0]
+    for k in range(1, v.shape[1]):
+        total += v[:, k] * v[:, k]
+    return np.sqrt(total, out=total)
+
+
 def normalize(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=np.float64)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return q / row_norm(q)[..., None]
 
 
 def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -13,10 +13,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from collector.quat import row_norm
+
 #: A window turning steadily faster than this (rad/s) is smooth motion, never a gyro bias.
 MAX_STILL_GYRO = 0.5
 #: A window with fewer samples of either stream than this is not judged (not still).
 MIN_WINDOW_SAMPLES = 5
+#: Rows summed at a time in :func:`window_stats`: no temporaries of a long recording's length
+#: (the sums run on from block to block, so the result is the same to the bit).
+BLOCK_ROWS = 65_536
 
 
 @dataclass
@@ -38,7 +43,9 @@ def window_stats(
     Rows with a non-finite value are left out (a NaN must not poison every later window).
     """
     v = v.reshape(len(v), -1)
-    ok = np.all(np.isfinite(v), axis=1)
+    ok = np.isfinite(v[:, 0])
+    for k in range(1, v.shape[1]):  # column by column: a reduce over 3 values a row is slower
+        ok &= np.isfinite(v[:, k])
     idx = np.searchsorted(t, edges)
     c_ok = np.concatenate([[0], np.cumsum(ok)])
     counts = c_ok[idx[1:]] - c_ok[idx[:-1]]
@@ -47,13 +54,26 @@ def window_stats(
         ref = v.mean(axis=0)  # what v[ok] (a C-ordered copy) would give, without the copy
     else:
         ref = v[ok].mean(axis=0) if ok.any() else np.zeros(v.shape[1])
-    d = v - ref if every else np.where(ok[:, None], v - ref, 0.0)
-    cs, cs2 = np.zeros((len(v) + 1, v.shape[1])), np.zeros((len(v) + 1, v.shape[1]))
-    np.cumsum(d, axis=0, out=cs[1:])
-    np.cumsum(d * d, axis=0, out=cs2[1:])
+    # the running sums of (v - ref) and its square at the edges, a block of rows at a time
+    cs, cs2 = np.zeros((len(idx), v.shape[1])), np.zeros((len(idx), v.shape[1]))
+    carry: tuple[np.ndarray, np.ndarray] | None = None
+    for start in range(0, len(v), BLOCK_ROWS):
+        stop = min(start + BLOCK_ROWS, len(v))
+        d = v[start:stop] - ref
+        if not every:
+            d[~ok[start:stop]] = 0.0
+        sums = []
+        for x, last in zip((d, d * d), carry or (None, None), strict=True):
+            if last is not None:  # continued from the previous block's last sum, exactly
+                x = np.vstack([last, x])
+            c = np.cumsum(x, axis=0)
+            sums.append(c[1:] if last is not None else c)
+        at = slice(*np.searchsorted(idx, [start, stop], side="right"))  # edges in (start, stop]
+        cs[at], cs2[at] = (c[idx[at] - start - 1] for c in sums)
+        carry = (sums[0][-1:], sums[1][-1:])
     n = np.maximum(counts, 1)[:, None]
-    s1 = cs[idx[1:]] - cs[idx[:-1]]
-    s2 = cs2[idx[1:]] - cs2[idx[:-1]]
+    s1 = cs[1:] - cs[:-1]
+    s2 = cs2[1:] - cs2[:-1]
     mean = s1 / n
     var = np.maximum(s2 / n - mean**2, 0.0)
     empty = counts == 0
@@ -92,7 +112,7 @@ def find_stillness(
     w = window_s
     edges = t0 + w * np.arange(int((t1 - t0) // w) + 2)
     na, a_mean, _ = window_stats(acce_t, acce, edges)
-    _, _, an_std = window_stats(acce_t, np.linalg.norm(acce, axis=1), edges)
+    _, _, an_std = window_stats(acce_t, row_norm(acce), edges)
     ng, g_mean, g_std = window_stats(gyro_t, gyro, edges)
     still = (
         (na >= MIN_WINDOW_SAMPLES)

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from collector.quat import row_norm
 from collector.recipe import CheckSettings
 from collector.stillness import runs
 from collector.sync.models import SplitPoint
@@ -37,16 +38,19 @@ def speed_series(t_s: np.ndarray, pos: np.ndarray, gap_s: float, baseline_s: flo
     n = len(t_s)
     if n < 2:
         return np.full(n, np.nan)
-    seg = np.concatenate([[0], np.cumsum(np.diff(t_s) > gap_s)])
-    first = np.searchsorted(seg, seg, side="left")
-    last = np.searchsorted(seg, seg, side="right") - 1
+    breaks = np.flatnonzero(np.diff(t_s) > gap_s) + 1  # the first sample after each gap
+    seg = np.zeros(n, np.int64)
+    seg[breaks] = 1
+    np.cumsum(seg, out=seg)
+    first = np.concatenate([[0], breaks])[seg]  # each sample's stretch: its first and last
+    last = np.concatenate([breaks - 1, [n - 1]])[seg]
     lo = np.maximum(t_s - baseline_s / 2, t_s[first])
     hi = np.minimum(t_s + baseline_s / 2, t_s[last])
     p_lo = np.column_stack([np.interp(lo, t_s, pos[:, k]) for k in range(pos.shape[1])])
     p_hi = np.column_stack([np.interp(hi, t_s, pos[:, k]) for k in range(pos.shape[1])])
     span = hi - lo
     with np.errstate(invalid="ignore", divide="ignore"):
-        speed = np.linalg.norm(p_hi - p_lo, axis=1) / span
+        speed = row_norm(p_hi - p_lo) / span
     speed[span < 0.5 * baseline_s] = np.nan
     return speed
 

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from collector.models import StreamManifest
+from collector.quat import row_norm
 from collector.recipe import CheckSettings
 from collector.stillness import runs
 from collector.streams import PLAUSIBLE_LIMIT, POSE_STREAMS, STREAMS, Kind
@@ -284,7 +285,8 @@ def non_finite_check(
     """NaN/inf, and finite values no sensor produces (:data:`PLAUSIBLE_LIMIT`), fail."""
     bad = 0
     wild = np.zeros(0, bool)
-    if values is not None and len(values):
+    if values is not None and len(values) and not plausible_rows(values, name).all():
+        # only then is any value non-finite or beyond the limit (a plausible row is finite)
         finite = np.isfinite(values.reshape(len(values), -1))
         bad = int(finite.size - np.count_nonzero(finite))
         wild = np.all(finite, axis=1) & ~plausible_rows(values, name)
@@ -389,7 +391,7 @@ def quaternion_norm_check(
     name: str, q: np.ndarray | None, info: StreamManifest | None, cs: CheckSettings
 ) -> Check:
     if q is not None and len(q):
-        dev = float(np.nanmax(np.abs(np.linalg.norm(q, axis=1) - 1.0)))
+        dev = float(np.nanmax(np.abs(row_norm(q) - 1.0)))
         status: Status = "fail" if not dev <= cs.quaternion_norm_tolerance else "pass"
         return make_check(
             "quaternion_norm",

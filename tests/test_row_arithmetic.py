@@ -1,0 +1,120 @@
+"""The row-wise arithmetic the checks and the sync stage share, computed column by column for
+speed: each must give numpy's own result to the bit (numpy is the truth here), whatever the
+memory layout of its input, and the ground-truth speed must never span a tracking gap."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from collector.quat import normalize, row_norm
+from collector.stillness import window_stats
+from collector.validate.checks.ground_truth import speed_series
+
+pytestmark = pytest.mark.unit
+
+
+def _layouts(v: np.ndarray) -> list[np.ndarray]:
+    """``v`` row-major, column-major, every third row, and as columns of a wider array."""
+    return [v, np.asfortranarray(v), v[::3], np.hstack([v, v])[:, v.shape[1] :]]
+
+
+@pytest.mark.parametrize("cols", [1, 2, 3, 4, 7])
+@pytest.mark.parametrize("scale", [1.0, 1e-3, 1e150])
+def test_row_norm_is_numpys_norm_to_the_bit(cols: int, scale: float) -> None:
+    rng = np.random.default_rng(cols)
+    v = rng.normal(size=(20_011, cols)) * scale * rng.uniform(0.1, 10.0, cols)
+    v[5] = np.nan
+    v[7, 0] = np.inf
+    for arr in _layouts(v):
+        np.testing.assert_array_equal(row_norm(arr), np.linalg.norm(arr, axis=-1))
+    for q in (v[0], v[:0]):  # one row, no rows
+        np.testing.assert_array_equal(row_norm(q), np.linalg.norm(q, axis=-1))
+
+
+def test_normalize_is_the_division_by_numpys_norm() -> None:
+    q = np.random.default_rng(1).normal(size=(10_007, 4))
+    for arr in _layouts(q):
+        np.testing.assert_array_equal(
+            normalize(arr), arr / np.linalg.norm(arr, axis=-1, keepdims=True)
+        )
+    np.testing.assert_array_equal(normalize(q[3]), q[3] / np.linalg.norm(q[3]))
+
+
+def test_window_stats_leave_out_every_row_with_a_non_finite_value() -> None:
+    rng = np.random.default_rng(2)
+    t = np.arange(2000) / 100.0
+    v = rng.normal(size=(2000, 3))
+    v[[10, 500, 1999], [0, 1, 2]] = [np.nan, np.inf, -np.inf]
+    edges = np.arange(0.0, 20.5, 1.0)
+    counts, mean, std = window_stats(t, v, edges)
+    ok = np.all(np.isfinite(v), axis=1)
+    for i in range(len(edges) - 1):
+        inside = (t >= edges[i]) & (t < edges[i + 1]) & ok
+        assert counts[i] == inside.sum()
+        np.testing.assert_allclose(mean[i], v[inside].mean(axis=0), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(std[i], v[inside].std(axis=0), rtol=0, atol=1e-12)
+
+
+#: The speed of a straight walk at constant speed is that speed to rounding.
+SPEED_TOLERANCE_MPS = 1e-9
+
+
+def test_speed_never_spans_a_gap_and_reads_a_constant_walk() -> None:
+    """Three stretches at 1, 2 and 3 m/s, 100 Hz, split by gaps of 2 and 5 s: each sample's
+    speed is its own stretch's (measured inside it only), NaN where less than half the baseline
+    fits in the stretch."""
+    t_parts, x_parts, speeds = [], [], (1.0, 2.0, 3.0)
+    start, x0 = 0.0, 0.0
+    for v, gap in zip(speeds, (2.0, 5.0, 0.0), strict=True):
+        t = start + np.arange(1000) / 100.0
+        t_parts.append(t)
+        x_parts.append(x0 + v * (t - start))
+        start, x0 = t[-1] + gap, x_parts[-1][-1] + 50.0  # a jump across the gap
+    t = np.concatenate(t_parts)
+    pos = np.column_stack([np.concatenate(x_parts), np.zeros(len(t))])
+    speed = speed_series(t, pos, gap_s=0.5, baseline_s=1.0)
+    for k, v in enumerate(speeds):
+        part = speed[1000 * k : 1000 * (k + 1)]
+        np.testing.assert_allclose(part, v, rtol=0, atol=SPEED_TOLERANCE_MPS)
+    short = speed_series(t[:30], pos[:30], gap_s=0.5, baseline_s=1.0)  # 0.29 s: too short
+    assert np.isnan(short).all()
+
+
+def _window_stats_whole(t: np.ndarray, v: np.ndarray, edges: np.ndarray):
+    """The window statistics from running sums over the whole array at once (the formula)."""
+    v = v.reshape(len(v), -1)
+    ok = np.all(np.isfinite(v), axis=1)
+    idx = np.searchsorted(t, edges)
+    c_ok = np.concatenate([[0], np.cumsum(ok)])
+    counts = c_ok[idx[1:]] - c_ok[idx[:-1]]
+    ref = v[ok].mean(axis=0)
+    d = np.where(ok[:, None], v - ref, 0.0)
+    cs, cs2 = np.zeros((len(v) + 1, v.shape[1])), np.zeros((len(v) + 1, v.shape[1]))
+    np.cumsum(d, axis=0, out=cs[1:])
+    np.cumsum(d * d, axis=0, out=cs2[1:])
+    n = np.maximum(counts, 1)[:, None]
+    mean = (cs[idx[1:]] - cs[idx[:-1]]) / n
+    var = np.maximum((cs2[idx[1:]] - cs2[idx[:-1]]) / n - mean**2, 0.0)
+    mean[counts == 0] = np.nan
+    var[counts == 0] = np.nan
+    return counts, mean + ref, np.sqrt(var)
+
+
+@pytest.mark.parametrize("block_rows", [7, 64, 65_536])
+def test_window_stats_in_blocks_are_the_whole_arrays_sums_to_the_bit(
+    block_rows: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from collector import stillness
+
+    monkeypatch.setattr(stillness, "BLOCK_ROWS", block_rows)
+    rng = np.random.default_rng(block_rows)
+    t = np.sort(rng.uniform(0.0, 60.0, 5003))
+    v = rng.normal(size=(5003, 3)) * [1e3, 1.0, 1e-3] + [9.8, 0.0, -3.0]
+    v[[3, 400, 4999]] = np.nan
+    edges = np.concatenate([[-1.0], np.arange(0.0, 61.0, 0.7)])  # a first window before t[0]
+    clean = rng.normal(size=v.shape)  # every row finite
+    for arr in (v, np.asfortranarray(v), v[:, :1], clean, np.asfortranarray(clean)):
+        got, want = window_stats(t, arr, edges), _window_stats_whole(t, arr, edges)
+        for mine, whole in zip(got, want, strict=True):
+            np.testing.assert_array_equal(mine, whole)

@@ -14,7 +14,12 @@ are serial, so they are the evidence on a busy machine, where the ratio is not.
 
 Goal (issue 13): 2 workers at least 1.6x faster than 1 on a 2-core machine.
 
+With ``--against TREE`` (a source tree of another version, e.g. ``git worktree add /tmp/old
+HEAD~3``, run through PYTHONPATH) every build of a round is also run with that tree, right after
+this one, and both are reported: paired figures for a change's before and after.
+
 Run: python bench/bench_build.py [--walks 8] [--minutes 5] [--repeat 5] [--no-validate]
+     [--against TREE]
 """
 
 from __future__ import annotations
@@ -97,7 +102,13 @@ def watch(out: Path, t0: float, stop: threading.Event, seen: dict[str, float]) -
                 seen[name] = t
 
 
-def timed_build(raw: Path, out: Path, workers: int, extra: list[str], *, fresh: bool) -> Timeline:
+def timed_build(
+    raw: Path, out: Path, workers: int, extra: list[str], *, fresh: bool, tree: Path | None = None
+) -> Timeline:
+    """One build, a fresh process; ``tree``: the source tree to run instead of this one."""
+    env = dict(os.environ)
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(tree), env.get("PYTHONPATH", "")])
     if fresh and out.exists():
         shutil.rmtree(out)
     seen: dict[str, float] = {}
@@ -105,7 +116,9 @@ def timed_build(raw: Path, out: Path, workers: int, extra: list[str], *, fresh: 
     t0 = time.perf_counter()
     watcher = threading.Thread(target=watch, args=(out, t0, stop, seen), daemon=True)
     watcher.start()
-    done = subprocess.run(build_args(raw, out, workers, extra), capture_output=True, text=True)
+    done = subprocess.run(
+        build_args(raw, out, workers, extra), capture_output=True, text=True, env=env
+    )
     elapsed = time.perf_counter() - t0
     stop.set()
     watcher.join()
@@ -126,39 +139,48 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=5.0)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--no-validate", action="store_true", help="time without validation")
+    parser.add_argument("--against", type=Path, help="another source tree, paired per build")
     args = parser.parse_args()
     extra = ["--no-validate"] if args.no_validate else []
     raw = ensure_walks(args.walks, args.minutes)
     megabytes = sum(p.stat().st_size for p in raw.rglob("*.txt")) / 1e6
     out = WORK / "build_out"
-    timelines: dict[int, list[Timeline]] = {1: [], 2: []}
+    trees: list[Path | None] = [None] if args.against is None else [None, args.against]
+    timelines: dict[tuple[Path | None, int], list[Timeline]] = {}
     for k in range(args.repeat):
         for workers in (1, 2) if k % 2 == 0 else (2, 1):
-            timelines[workers].append(
-                timed_build(raw, out / f"w{workers}", workers, extra, fresh=True)
-            )
+            for tree in trees if k % 4 < 2 else trees[::-1]:
+                timelines.setdefault((tree, workers), []).append(
+                    timed_build(raw, out / f"w{workers}", workers, extra, fresh=True, tree=tree)
+                )
     rerun = [timed_build(raw, out / "w2", 2, extra, fresh=False).total for _ in range(args.repeat)]
     shutil.rmtree(out, ignore_errors=True)
-    times = {w: [t.total for t in ts] for w, ts in timelines.items()}
-    best = {w: min(ts) for w, ts in times.items()}
-    pairs = [one / two for one, two in zip(times[1], times[2], strict=True)]
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     print(f"raw root: {raw} ({args.walks} walks x {args.minutes:g} min, {megabytes:.0f} MB text)")
     print(f"machine: {cores} usable core(s), load average {os.getloadavg()[0]:.1f} at the end; "
           f"validation {'off' if extra else 'on'}; best of {args.repeat} rounds")  # fmt: skip
-    for w in (1, 2):
-        runs = ", ".join(f"{t:.2f}" for t in times[w])
-        print(f"  --workers {w}: {best[w]:6.2f} s  noise {spread(times[w]):4.0%}  (runs: {runs})")
-        for name in ("head", "recordings", "tail"):
-            parts = sorted(getattr(t, name) for t in timelines[w])
-            middle = parts[len(parts) // 2]
-            print(f"      {name:<10} best {parts[0]:5.2f} s, median {middle:5.2f} s")
-    ratio = best[1] / best[2]
-    median = sorted(pairs)[len(pairs) // 2]
-    print(f"  2 vs 1 workers, best against best: {ratio:.2f}x; per round: "
-          f"{min(pairs):.2f}-{max(pairs):.2f}x (median {median:.2f}x)")  # fmt: skip
-    print(f"  rerun, everything up to date: {min(rerun):.2f} s (noise {spread(rerun):.0%})")
-    print(f"goal: >= {GOAL:g}x: {'met' if ratio >= GOAL else 'NOT met'}")
+    for tree in trees:
+        if len(trees) > 1:
+            print(f"source tree: {tree or 'this one'}")
+        times = {w: [t.total for t in timelines[tree, w]] for w in (1, 2)}
+        best = {w: min(ts) for w, ts in times.items()}
+        pairs = [one / two for one, two in zip(times[1], times[2], strict=True)]
+        for w in (1, 2):
+            runs = ", ".join(f"{t:.2f}" for t in times[w])
+            print(
+                f"  --workers {w}: {best[w]:6.2f} s  noise {spread(times[w]):4.0%}  (runs: {runs})"
+            )
+            for name in ("head", "recordings", "tail"):
+                parts = sorted(getattr(t, name) for t in timelines[tree, w])
+                middle = parts[len(parts) // 2]
+                print(f"      {name:<10} best {parts[0]:5.2f} s, median {middle:5.2f} s")
+        ratio = best[1] / best[2]
+        median = sorted(pairs)[len(pairs) // 2]
+        print(f"  2 vs 1 workers, best against best: {ratio:.2f}x; per round: "
+              f"{min(pairs):.2f}-{max(pairs):.2f}x (median {median:.2f}x)")  # fmt: skip
+        if tree is None:
+            print(f"goal: >= {GOAL:g}x: {'met' if ratio >= GOAL else 'NOT met'}")
+    print(f"rerun, everything up to date: {min(rerun):.2f} s (noise {spread(rerun):.0%})")
 
 
 if __name__ == "__main__":

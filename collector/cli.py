@@ -622,6 +622,9 @@ def build(
     Examples: collector build raw/ -o dataset --workers 4 ;
     collector build raw/ -o dataset --list lists/all.txt --split 0.7,0.15,0.15 --seed 1
     """
+    from collector.build.server import start_for_new_folder
+
+    start_for_new_folder(raw_root, out, formats, validation=not no_validate)  # before the imports
     from collector.build import build_dataset, parse_split
     from collector.progress import make_progress
 

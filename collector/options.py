@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, mo
 from collector.errors import UsageError
 from collector.inputs.base import names as layout_names
 from collector.recipe import Recipe, ResampleSettings, default_recipe, load_recipe
-from collector.writers import DEFAULT_FORMATS
+from collector.writers import DEFAULT_FORMATS, format_names
 
 #: Resample settings a job may override -> the command-line flag that sets them.
 SYNC_FLAGS = {
@@ -74,8 +74,10 @@ class JobOptions(BaseModel):
     @field_validator("formats", mode="before")
     @classmethod
     def _known_formats(cls, value: Any) -> tuple[str, ...]:
-        names = value.split(",") if isinstance(value, str) else list(value)
-        names = [n.strip() for n in names if n.strip()]
+        if isinstance(value, str):
+            names = format_names(value)
+        else:
+            names = [n.strip() for n in value if n.strip()]
         known: Any = DEFAULT_FORMATS  # the built-in writers; importing them costs ~0.7 s
         if not set(names) <= set(known):
             from collector.writers.base import registered

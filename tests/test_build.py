@@ -573,12 +573,11 @@ def test_workers_fork_from_a_server_whose_preloaded_objects_are_frozen() -> None
     script = (
         "import gc\n"
         "from concurrent.futures import ProcessPoolExecutor\n"
-        "from collector.build.scheduler import SERVER_SETUP, _context, preload\n"
-        "from collector.options import JobOptions\n"
+        "from collector.build.server import SERVER_SETUP, preload, worker_context\n"
         "if __name__ == '__main__':\n"
-        "    options = JobOptions(validation=False)\n"
-        "    assert preload(options)[-1] == SERVER_SETUP\n"
-        "    with ProcessPoolExecutor(1, mp_context=_context(options)) as pool:\n"
+        "    formats, validation = ['ronin'], False\n"
+        "    assert preload(formats, validation)[-1] == SERVER_SETUP\n"
+        "    with ProcessPoolExecutor(1, mp_context=worker_context(formats, validation)) as pool:\n"
         "        print(pool.submit(gc.get_freeze_count).result(), gc.get_freeze_count())\n"
     )
     done = subprocess.run(
@@ -587,6 +586,41 @@ def test_workers_fork_from_a_server_whose_preloaded_objects_are_frozen() -> None
     assert done.returncode == 0, done.stderr
     in_worker, here = map(int, done.stdout.split())
     assert in_worker > 10_000 and here == 0
+
+
+def test_a_build_into_a_new_folder_starts_its_worker_server_before_its_own_imports(
+    raw_root, tmp_path
+) -> None:
+    """For a new or empty dataset folder the worker server starts before the build imports
+    numpy and its models; for a folder with content, bad formats or a missing RAW_ROOT the
+    build starts it later (or not at all). In fresh interpreters: one server per process."""
+    (tmp_path / "used").mkdir()
+    (tmp_path / "used" / "dataset.json").write_text("{}")
+    (tmp_path / "empty").mkdir()
+    cases = {
+        (raw_root, tmp_path / "new", "ronin,parquet", True): True,
+        (raw_root, tmp_path / "empty", " parquet ,tum", False): True,
+        (raw_root, tmp_path / "used", "ronin", True): False,
+        (raw_root, tmp_path / "new", "parquet", True): False,  # validation without ronin
+        (raw_root, tmp_path / "new", "ronin,nope", True): False,
+        (tmp_path / "no_raw", tmp_path / "new", "ronin", True): False,
+    }
+    for (raw, out, formats, validation), started in cases.items():
+        script = (
+            "import sys\n"
+            "from multiprocessing import forkserver\n"
+            "from pathlib import Path\n"
+            "from collector.build.server import start_for_new_folder\n"
+            f"start_for_new_folder(Path({str(raw)!r}), Path({str(out)!r}), {formats!r}, "
+            f"{validation})\n"
+            "print(forkserver._forkserver._forkserver_pid is not None, 'numpy' in sys.modules)\n"
+        )
+        done = subprocess.run(
+            [sys.executable, "-c", script], capture_output=True, text=True, timeout=DEADLINE_S
+        )
+        assert done.returncode == 0, done.stderr
+        assert done.stdout.split() == [str(started), "False"], (out.name, formats)
+    assert not (tmp_path / "new").exists()
 
 
 # --- list files --------------------------------------------------------------------------------

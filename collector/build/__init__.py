@@ -34,30 +34,79 @@ recording), ``scheduler`` (the process pool and its supervision), ``lock``, ``in
 (``dataset.json``, lists, summary) and ``dataset`` (:func:`build_dataset`).
 """
 
-from collector.build.dataset import BuildResult, build_dataset
-from collector.build.fingerprint import InputDigest, fingerprint, input_digest
-from collector.build.index import (
-    LIST_FILES,
-    SUMMARY_TXT,
-    TLIO_LIST_FILES,
-    device_biases,
-    list_names,
-    summarise,
-    summary_text,
-    write_index,
-)
-from collector.build.lock import LOCK_NAME
-from collector.build.resume import owned_outputs, up_to_date
-from collector.build.scheduler import usable_cores
-from collector.build.sources import Source, find_recordings, read_list_file
-from collector.build.splits import (
-    DEFAULT_SPLIT,
-    assign_split,
-    assign_splits,
-    check_split,
-    parse_split,
-)
-from collector.build.worker import Outcome, Task, build_recording
+from __future__ import annotations
+
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from collector.build.dataset import BuildResult, build_dataset
+    from collector.build.fingerprint import InputDigest, input_digest
+    from collector.build.index import (
+        LIST_FILES,
+        SUMMARY_TXT,
+        TLIO_LIST_FILES,
+        device_biases,
+        list_names,
+        summarise,
+        summary_text,
+        write_index,
+    )
+    from collector.build.lock import LOCK_NAME
+    from collector.build.resume import owned_outputs, up_to_date
+    from collector.build.scheduler import usable_cores
+    from collector.build.sources import Source, find_recordings, read_list_file
+    from collector.build.splits import (
+        DEFAULT_SPLIT,
+        assign_split,
+        assign_splits,
+        check_split,
+        parse_split,
+    )
+    from collector.build.worker import Outcome, Task, build_recording
+
+#: Where each name lives: the package imports a module on first use of one of its names, so
+#: that importing a light one (``collector.build.server``) does not import them all. (The
+#: fingerprint function is ``collector.build.fingerprint.fingerprint``: the package's attribute
+#: of that name is its module.)
+_EXPORTS = {
+    "BuildResult": "collector.build.dataset",
+    "build_dataset": "collector.build.dataset",
+    "InputDigest": "collector.build.fingerprint",
+    "input_digest": "collector.build.fingerprint",
+    "LIST_FILES": "collector.build.index",
+    "SUMMARY_TXT": "collector.build.index",
+    "TLIO_LIST_FILES": "collector.build.index",
+    "device_biases": "collector.build.index",
+    "list_names": "collector.build.index",
+    "summarise": "collector.build.index",
+    "summary_text": "collector.build.index",
+    "write_index": "collector.build.index",
+    "LOCK_NAME": "collector.build.lock",
+    "owned_outputs": "collector.build.resume",
+    "up_to_date": "collector.build.resume",
+    "usable_cores": "collector.build.scheduler",
+    "Source": "collector.build.sources",
+    "find_recordings": "collector.build.sources",
+    "read_list_file": "collector.build.sources",
+    "DEFAULT_SPLIT": "collector.build.splits",
+    "assign_split": "collector.build.splits",
+    "assign_splits": "collector.build.splits",
+    "check_split": "collector.build.splits",
+    "parse_split": "collector.build.splits",
+    "Outcome": "collector.build.worker",
+    "Task": "collector.build.worker",
+    "build_recording": "collector.build.worker",
+}
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    return getattr(import_module(module), name)
+
 
 __all__ = [
     "DEFAULT_SPLIT",
@@ -77,7 +126,6 @@ __all__ = [
     "check_split",
     "device_biases",
     "find_recordings",
-    "fingerprint",
     "input_digest",
     "list_names",
     "owned_outputs",

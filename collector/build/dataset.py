@@ -22,7 +22,8 @@ from collector.build.models import (
 )
 from collector.build.plan import Plan, make_plan
 from collector.build.resume import is_complete, remove_leftovers
-from collector.build.scheduler import run_tasks, start_worker_server, usable_cores
+from collector.build.scheduler import run_tasks, usable_cores
+from collector.build.server import start_worker_server
 from collector.build.sources import gather_sources
 from collector.build.splits import DEFAULT_SPLIT, SPLIT_METHOD, assign_splits, check_split
 from collector.errors import BuildError, UsageError
@@ -116,7 +117,7 @@ def build_dataset(
         )
     require_utf8(dataset_dir.resolve(), "dataset folder")
     if not is_complete(dataset_dir):  # likely work: the server imports while we hash the inputs
-        start_worker_server(options)
+        start_worker_server(options.formats, options.validation)
     for folder in [dataset_dir.resolve(), *dataset_dir.resolve().parents]:
         if looks_like_dump(folder):  # (imports the input backends)
             raise BuildError(

@@ -3,7 +3,7 @@
 Supervision is :class:`concurrent.futures.ProcessPoolExecutor`'s: a worker that dies breaks
 the pool (:class:`BrokenProcessPool`); the scheduler then starts a new pool and retries the
 recordings that were in flight one at a time, so only the culprit is marked failed. Workers
-fork from a forkserver that imported the pipeline once (:data:`WORKER_PRELOAD`).
+fork from a forkserver that imported the pipeline once (:mod:`collector.build.server`).
 """
 
 from __future__ import annotations
@@ -18,36 +18,16 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
-from multiprocessing.context import BaseContext
 from pathlib import Path
 
 from collector.build.lock import DatasetLock
 from collector.build.models import RecordingEntry
 from collector.build.resume import remove_leftovers
+from collector.build.server import start_worker_server, worker_context
 from collector.build.worker import Outcome, Task, build_recording, failed, init_worker
 from collector.options import JobOptions
 from collector.progress import REDRAW_S, Progress
 
-#: Modules the forkserver imports once, so that no worker pays for them (the library imports
-#: them lazily, on first use); a name that fails to import is skipped. Then the writers of the
-#: build's formats, with validation the checks and the figures, and last :data:`SERVER_SETUP`.
-WORKER_PRELOAD = [
-    "collector.build.worker",
-    "collector.pipeline",
-    "collector.ingest",
-    "collector.inputs.android",
-    "quaternion",
-    "pandas",  # pyarrow's to_numpy imports it, in every parse
-]
-VALIDATE_PRELOAD = [
-    "collector.validate.api",
-    "collector.validate.report",
-    "collector.validate.plots",
-]
-#: The server's own exit and the freeze of what it preloaded: last.
-SERVER_SETUP = "collector.build.server"
-#: What a format's writer imports only when it writes.
-FORMAT_PRELOAD = {"ronin": ["h5py"], "tlio": ["scipy.signal"]}
 #: Seconds given to running workers to finish after Ctrl-C before they are interrupted too.
 INTERRUPT_GRACE_S = 2.0
 
@@ -164,54 +144,11 @@ def run_tasks(
             pool.shutdown(wait=True, cancel_futures=True)
 
 
-def preload(options: JobOptions) -> list[str]:
-    """The modules the worker server imports for a build with ``options``."""
-    from collector.writers.base import BUILTIN
-
-    writers = [BUILTIN[f].partition(":")[0] for f in options.formats if f in BUILTIN]
-    by_format = [m for f in options.formats for m in FORMAT_PRELOAD.get(f, [])]
-    validate = VALIDATE_PRELOAD if options.validation else []
-    return [*WORKER_PRELOAD, *writers, *by_format, *validate, SERVER_SETUP]
-
-
-def _context(options: JobOptions) -> BaseContext:
-    """forkserver: workers fork from a clean server that imported the pipeline once (no fork of
-    a parent with threads, no per-worker import); spawn where there is no forkserver.
-
-    The preload list only matters before the server starts (once per process)."""
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(preload(options))
-        return ctx
-    return multiprocessing.get_context("spawn")  # pragma: no cover - Windows
-
-
-def start_worker_server(options: JobOptions) -> None:
-    """Start the forkserver now, so that its imports (~1.5 s) overlap the parent's own work.
-
-    It starts with Ctrl-C ignored (inherited through exec): the server never handles it, and
-    its workers take their own handler in :func:`init_worker`, so a Ctrl-C while they start
-    prints no traceback.
-    """
-    if _context(options).get_start_method() != "forkserver":
-        return  # pragma: no cover - Windows
-    from multiprocessing import forkserver
-
-    if threading.current_thread() is not threading.main_thread():
-        forkserver.ensure_running()
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        forkserver.ensure_running()
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 def _new_pool(
     n_workers: int, lock: DatasetLock, threads: int, options: JobOptions
 ) -> ProcessPoolExecutor:
-    start_worker_server(options)  # when not started early; a no-op when it runs
-    ctx = _context(options)
+    start_worker_server(options.formats, options.validation)  # when not started early
+    ctx = worker_context(options.formats, options.validation)
     return ProcessPoolExecutor(
         max_workers=n_workers,
         mp_context=ctx,

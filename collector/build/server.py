@@ -1,26 +1,122 @@
-"""The worker server's own set-up: the last module its preload imports (:func:`~collector.
-build.scheduler.preload`); imported anywhere else it does nothing.
+"""The build's worker server: a forkserver that imports the pipeline once (:func:`preload`),
+so that no worker pays for it, started as soon as a build is known to need workers.
 
-When the build ends, the server sees its pipe from the build close and exits. An ordinary exit
-tears down every module it preloaded (about 0.3 s of a core, seconds on a busy machine), and
-until that is done the server holds the build's stdout and stderr open, so whoever reads them
-(``subprocess.run(capture_output=True)``, a pipe into ``tee``) waits for it. The server has
-nothing to flush or release (its workers are processes of their own and end with the build),
-so it leaves without the teardown.
+This module imports little (no numpy, no pydantic), so that ``collector build`` can start the
+server for a new dataset folder before its own imports (:func:`start_for_new_folder`, about
+0.3 s of a core sooner); otherwise the build starts it once it has seen that the folder holds
+no complete build (:func:`start_worker_server`).
 
-It also freezes the preloaded objects (``gc.freeze``): a worker forked from it then never has
-the garbage collector walk them, which would copy the pages they live on (about 0.09 s of a
-core per worker at its start, measured).
+Inside the server, this module is the preload's last import, and sets the server up:
+
+* When the build ends, the server sees its pipe from the build close and exits. An ordinary
+  exit tears down every module it preloaded (about 0.3 s of a core, seconds on a busy machine),
+  and until that is done the server holds the build's stdout and stderr open, so whoever reads
+  them (``subprocess.run(capture_output=True)``, a pipe into ``tee``) waits for it. The server
+  has nothing to flush or release (its workers are processes of their own and end with the
+  build), so it leaves without the teardown.
+* It freezes the preloaded objects (``gc.freeze``): a worker forked from it then never has the
+  garbage collector walk them, which would copy the pages they live on (about 0.09 s of a core
+  per worker at its start, measured).
+
+Imported anywhere else, the module sets nothing up.
 """
 
 from __future__ import annotations
 
 import atexit
 import gc
+import multiprocessing
 import os
+import signal
 import sys
+import threading
+from collections.abc import Sequence
 from multiprocessing import forkserver
+from multiprocessing.context import BaseContext
+from pathlib import Path
 from types import FrameType
+
+from collector.writers import BUILTIN, format_names
+
+#: Modules the server imports once, so that no worker pays for them (the library imports them
+#: lazily, on first use); a name that fails to import is skipped. Then the writers of the
+#: build's formats, with validation the checks and the figures, and last this module.
+WORKER_PRELOAD = [
+    "collector.build.worker",
+    "collector.pipeline",
+    "collector.ingest",
+    "collector.inputs.android",
+    "quaternion",
+    "pandas",  # pyarrow's to_numpy imports it, in every parse
+]
+VALIDATE_PRELOAD = [
+    "collector.validate.api",
+    "collector.validate.report",
+    "collector.validate.plots",
+]
+#: What a format's writer imports only when it writes.
+FORMAT_PRELOAD = {"ronin": ["h5py"], "tlio": ["scipy.signal"]}
+#: The server's own exit and the freeze of what it preloaded: last.
+SERVER_SETUP = __name__
+
+
+def preload(formats: Sequence[str], validation: bool) -> list[str]:
+    """The modules the worker server imports for a build of ``formats``, validated or not."""
+    writers = [BUILTIN[f].partition(":")[0] for f in formats if f in BUILTIN]
+    by_format = [m for f in formats for m in FORMAT_PRELOAD.get(f, [])]
+    validate = VALIDATE_PRELOAD if validation else []
+    return [*WORKER_PRELOAD, *writers, *by_format, *validate, SERVER_SETUP]
+
+
+def worker_context(formats: Sequence[str], validation: bool) -> BaseContext:
+    """forkserver: workers fork from a clean server that imported the pipeline once (no fork of
+    a parent with threads, no per-worker import); spawn where there is no forkserver.
+
+    The preload list only matters before the server starts (once per process)."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(preload(formats, validation))
+        return ctx
+    return multiprocessing.get_context("spawn")  # pragma: no cover - Windows
+
+
+def start_worker_server(formats: Sequence[str], validation: bool) -> None:
+    """Start the forkserver now, so that its imports (~1.5 s) overlap the build's own work; a
+    no-op when it runs.
+
+    It starts with Ctrl-C ignored (inherited through exec): the server never handles it, and
+    its workers take their own handler in :func:`~collector.build.worker.init_worker`, so a
+    Ctrl-C while they start prints no traceback.
+    """
+    if worker_context(formats, validation).get_start_method() != "forkserver":
+        return  # pragma: no cover - Windows
+    if threading.current_thread() is not threading.main_thread():
+        forkserver.ensure_running()
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def start_for_new_folder(
+    raw_root: Path, dataset_dir: Path, formats_text: str, validation: bool
+) -> None:
+    """Start the server before the build's imports when the build will need workers: a new or
+    empty dataset folder, an existing RAW_ROOT, built-in formats that validation can read.
+    Anything else is left to the build, which starts the server once it knows more."""
+    formats = format_names(formats_text)
+    if not formats or any(f not in BUILTIN for f in formats):
+        return
+    if validation and "ronin" not in formats:
+        return
+    try:
+        if not raw_root.is_dir() or (dataset_dir.exists() and any(dataset_dir.iterdir())):
+            return
+    except OSError:
+        return
+    start_worker_server(formats, validation)
 
 
 def _imported_by_worker_server() -> bool:

@@ -6,3 +6,16 @@ This package module imports nothing, so ``--formats`` is checked without importi
 """
 
 DEFAULT_FORMATS: tuple[str, ...] = ("ronin", "parquet", "imunet")
+#: The built-in writers, as ``module:class`` like an entry point's value.
+BUILTIN: dict[str, str] = {
+    "ronin": "collector.writers.ronin.hdf5:RoninHdf5Writer",
+    "parquet": "collector.writers.parquet:ParquetWriter",
+    "imunet": "collector.writers.imunet_csv:ImunetCsvWriter",
+    "tum": "collector.writers.tum:TumWriter",
+    "tlio": "collector.writers.tlio:TlioWriter",
+}
+
+
+def format_names(text: str) -> list[str]:
+    """The names of a ``--formats`` list (comma-separated, blanks ignored), unchecked."""
+    return [n.strip() for n in text.split(",") if n.strip()]

@@ -21,21 +21,13 @@ import numpy as np
 
 from collector.compiled import CompiledSegment
 from collector.errors import UsageError
-from collector.writers import DEFAULT_FORMATS
+from collector.writers import BUILTIN, DEFAULT_FORMATS
 
 #: What :meth:`ReadableWriter.read` returns: ``t_ns`` plus arrays named like
 #: ``CompiledSegment.imu``, and ``position`` / ``orientation`` when the format holds ground truth.
 Arrays = dict[str, np.ndarray]
 
 ENTRY_POINT_GROUP = "collector.writers"
-#: The built-in writers, as ``module:class`` like an entry point's value.
-BUILTIN: dict[str, str] = {
-    "ronin": "collector.writers.ronin.hdf5:RoninHdf5Writer",
-    "parquet": "collector.writers.parquet:ParquetWriter",
-    "imunet": "collector.writers.imunet_csv:ImunetCsvWriter",
-    "tum": "collector.writers.tum:TumWriter",
-    "tlio": "collector.writers.tlio:TlioWriter",
-}
 
 
 class Writer(Protocol):

@@ -154,27 +154,32 @@ def slerp(t_src: np.ndarray, q_src: np.ndarray, t_dst: np.ndarray) -> np.ndarray
     """
     t_src = np.asarray(t_src)
     t_dst = np.asarray(t_dst)
-    q_src = normalize(q_src)
+    q_src = np.asarray(q_src, dtype=np.float64)
     if len(t_src) == 0:
         raise CollectorError("slerp needs at least one source sample")
     if len(t_dst) and (t_dst[0] < t_src[0] or t_dst[-1] > t_src[-1]):
         raise CollectorError("slerp target times leave the source span; refusing to extrapolate")
     if len(t_src) == 1:
-        return np.repeat(q_src, len(t_dst), axis=0)
+        return np.repeat(normalize(q_src), len(t_dst), axis=0)
     ref = t_src[0]
     ts = (t_src - ref).astype(np.float64)
     td = (t_dst - ref).astype(np.float64)
     i = np.clip(np.searchsorted(ts, td, side="right") - 1, 0, len(ts) - 2)
-    span = ts[i + 1] - ts[i]
+    j = i + 1
+    span = ts[j] - ts[i]
     with np.errstate(invalid="ignore", divide="ignore"):
         u = np.where(span > 0, (td - ts[i]) / span, 0.0)
-    qa = q_src[i]
-    qb = q_src[i + 1]
-    qb = np.where(np.einsum("ij,ij->i", qa, qb)[:, None] < 0, -qb, qb)  # along the shorter arc
+    if 2 * len(t_dst) < len(t_src):  # normalised row by row: the same figures either way
+        qa, qb = normalize(q_src.take(i, axis=0)), normalize(q_src.take(j, axis=0))
+    else:
+        q_src = normalize(q_src)
+        qa, qb = q_src.take(i, axis=0), q_src.take(j, axis=0)
+    np.negative(qb, out=qb, where=np.einsum("ij,ij->i", qa, qb)[:, None] < 0)  # shorter arc
     _npq()  # registers np.slerp_vectorized
     with np.errstate(invalid="ignore"):  # a NaN orientation slerps to NaN, silently
-        out = np.slerp_vectorized(_as_q(qa), _as_q(qb), u)  # type: ignore[attr-defined]
-    return normalize(_as_f(out))
+        out = _as_f(np.slerp_vectorized(_as_q(qa), _as_q(qb), u))  # type: ignore[attr-defined]
+    out /= np.linalg.norm(out, axis=-1, keepdims=True)  # normalize, in place
+    return out
 
 
 def mean_angular_velocity(

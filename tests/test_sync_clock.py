@@ -303,3 +303,25 @@ def test_clock_model_line_fits_are_scipys_to_the_bit():
             [mine.slope, mine.intercept, mine.stderr, mine.intercept_stderr],
             [ref.slope, ref.intercept, ref.stderr, ref.intercept_stderr],
         )
+
+
+def test_world_acce_sum_in_blocks_is_the_stacked_sum() -> None:
+    """Blocks of rows with a running sum add the rows as one stacked array's sum does (bit for
+    bit), also when continued over a second array."""
+    rng = np.random.default_rng(5)
+    n = frames.WORLD_BLOCK_ROWS * 2 + 123
+    q = quat.normalize(rng.normal(size=(n, 4)))
+    acce = rng.normal(size=(n, 3)) + np.array([0.0, 9.8, 0.0])
+    world = quat.rotate(q, acce)
+    assert np.array_equal(frames.world_acce_sum(q, acce), world.sum(axis=0))
+    first = frames.world_acce_sum(q[:1000], acce[:1000])
+    assert np.array_equal(frames.world_acce_sum(q[1000:], acce[1000:], first), world.sum(axis=0))
+
+
+def test_gyro_means_on_a_long_grid_read_through_parts_are_the_whole_means() -> None:
+    rng = np.random.default_rng(6)
+    t_ns = np.cumsum(rng.integers(1_900_000, 2_100_000, size=200_000)).astype(np.int64)
+    gyro = clock.GyroIntegral(t_ns, rng.normal(size=(len(t_ns), 3)), max_gap_s=0.1)
+    u = np.arange(gyro.start + 0.1, gyro.end - 0.1, 1 / clock.GRID_HZ)
+    assert len(u) > clock.GRID_BLOCK
+    assert np.array_equal(gyro.mean_sorted(u - 0.05, u + 0.05), gyro.mean(u - 0.05, u + 0.05))

@@ -262,3 +262,33 @@ def test_overlapping_gaps_of_several_streams_merge() -> None:
 def test_no_common_span_gives_no_plan() -> None:
     p = plan({"a": regular(0, 10, 100), "b": regular(20, 30, 100)}, {"a": 0.1, "b": 0.1})
     assert p.common is None and not p.kept
+
+
+def test_column_major_interpolation_gives_the_same_bits() -> None:
+    """Column-major output (the writers' layout) has the row-major figures, bit for bit."""
+    rng = np.random.default_rng(3)
+    t_src = np.cumsum(rng.integers(1_800_000, 2_200_000, size=5000)).astype(np.int64)
+    values = rng.normal(size=(5000, 3)) * 9.8
+    t_dst = np.arange(t_src[0], t_src[-1], 5_000_000, dtype=np.int64)
+    c = interp_linear(t_src, values, t_dst)
+    f = interp_linear(t_src, values, t_dst, order="F")
+    assert f.flags.f_contiguous and c.flags.c_contiguous
+    assert np.array_equal(c, f)
+
+
+@pytest.mark.parametrize("targets", [50, 4000])  # fewer than half the sources, and more
+def test_slerp_normalises_the_same_whether_it_gathers_first(targets: int) -> None:
+    """Slerp normalises only the rows it reads when they are fewer: the figures of normalising
+    the whole source first (the straightforward order, written out here)."""
+    rng = np.random.default_rng(4)
+    t_src = np.cumsum(rng.integers(4_000_000, 6_000_000, size=1000)).astype(np.int64)
+    q_src = rng.normal(size=(1000, 4)) * 0.3 + [1.0, 0.0, 0.0, 0.0]  # not unit norm
+    t_dst = np.linspace(t_src[0], t_src[-1], targets).astype(np.int64)
+    q = quat.normalize(q_src)
+    i = np.clip(np.searchsorted(t_src, t_dst, side="right") - 1, 0, len(t_src) - 2)
+    u = (t_dst - t_src[i]).astype(np.float64) / (t_src[i + 1] - t_src[i]).astype(np.float64)
+    qa, qb = q[i], q[i + 1]
+    qb = np.where(np.einsum("ij,ij->i", qa, qb)[:, None] < 0, -qb, qb)
+    quat._npq()
+    ref = quat.normalize(quat._as_f(np.slerp_vectorized(quat._as_q(qa), quat._as_q(qb), u)))
+    assert np.array_equal(quat.slerp(t_src, q_src, t_dst), ref)

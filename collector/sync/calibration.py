@@ -16,7 +16,7 @@ from collector import quat
 from collector.stillness import find_stillness, runs
 from collector.streams import STANDARD_GRAVITY
 from collector.sync import rotations
-from collector.sync.frames import Z_UP
+from collector.sync.frames import WORLD_BLOCK_ROWS, Z_UP, world_acce_sum
 from collector.timing import NS_PER_S
 
 #: The gyro bias is the mean of a still start, so it asks for steadier windows than the
@@ -171,8 +171,23 @@ class AcceCalibration:
         return self.scale * (acce - self.bias)
 
 
-def _gravity_angle_deg(world: np.ndarray) -> float:
-    m = world.mean(axis=0)
+def _gravity_angle_deg(
+    spans: list[AcceSpan], bias: np.ndarray | None = None, scale: np.ndarray | None = None
+) -> float:
+    """Angle off +Z of the spans' mean world-frame accelerometer (``scale * (acce - bias)`` when
+    given); NaN without samples. One running sum over the spans (the mean of the stacked
+    world-frame samples, to the bit), a block of rows at a time."""
+    total, count = None, 0
+    for span in spans:
+        for r0 in range(0, len(span.acce), WORLD_BLOCK_ROWS):
+            rows = slice(r0, r0 + WORLD_BLOCK_ROWS)
+            raw = span.acce[rows]
+            acce = raw if bias is None or scale is None else scale * (raw - bias)
+            total = world_acce_sum(span.q_world_imu[rows], acce, total)
+            count += len(raw)
+    if total is None or not count:
+        return float("nan")
+    m = total / count
     return float(np.degrees(np.arccos(np.clip(m @ Z_UP / np.linalg.norm(m), -1.0, 1.0))))
 
 
@@ -256,8 +271,7 @@ def fit_acce_calibration(
     The bias alone (scale 1) is fitted first; the scale joins only when well conditioned. The
     standard errors account for the correlation that the low-pass puts between samples.
     """
-    whole = [(quat.rotate(s.q_world_imu, s.acce), len(s.acce)) for s in spans if len(s.acce)]
-    before = _gravity_angle_deg(np.vstack([w for w, _ in whole])) if whole else float("nan")
+    before = _gravity_angle_deg(spans)
     rows = [r for s in spans if (r := _span_rows(s, max_speed_mps, jump_window_s)) is not None]
     ones = np.ones(3)
 
@@ -338,11 +352,8 @@ def fit_acce_calibration(
             n,
             data_s,
         )
-    after_world = np.vstack(
-        [quat.rotate(s.q_world_imu, scale * (s.acce - bias)) for s in spans if len(s.acce)]
-    )
     return AcceCalibration(
         bias, scale, bias_se, scale_se, scale_se is not None, int(np.count_nonzero(use)), data_s,
         float(np.sqrt(np.mean(np.sum(resid**2, axis=1)))), before,
-        _gravity_angle_deg(after_world), note,
+        _gravity_angle_deg(spans, bias, scale), note,
     )  # fmt: skip

@@ -67,7 +67,7 @@ from collector import quat
 from collector.errors import SyncError
 from collector.sync import rotations
 from collector.sync.models import ClockMethodName
-from collector.timing import NS_PER_MS, NS_PER_S
+from collector.timing import NS_PER_MS, NS_PER_S, exact_median
 
 #: Ground-truth angular velocity is taken over windows of about this length (noise averaging)
 #: for the coarse correlation ...
@@ -208,7 +208,7 @@ def pose_rate_windows(t_ns: np.ndarray, q: np.ndarray, window_s: float = WINDOW_
     if len(t_ns) < 3:
         z = np.zeros(0, dtype=np.int64)
         return RateWindows(z, z, np.zeros((0, 3)))
-    dt_med = float(np.median(np.diff(t_ns)))
+    dt_med = exact_median(np.diff(t_ns))
     k = max(1, round(window_s * NS_PER_S / dt_med))
     k = min(k, len(t_ns) - 1)
     a, b = t_ns[:-k], t_ns[k:]
@@ -716,7 +716,7 @@ def _coarse_curve(
     Lag ``d`` pairs the ground truth at pose time ``u`` with the gyro at IMU time ``u - d``.
     """
     h = 1.0 / GRID_HZ
-    length = float(np.median(b - a))
+    length = exact_median(b - a)
     mid = 0.5 * (a + b)
     nlag = int(np.ceil(search_s / h))
     j0 = int(np.floor(mid[0] / h)) - nlag - 1
@@ -727,7 +727,7 @@ def _coarse_curve(
     gt = np.interp(u, mid, speed_gt)
     k = np.clip(np.searchsorted(mid, u, side="right") - 1, 0, len(mid) - 2)
     dmid = np.diff(mid)
-    max_step = WINDOW_GAP_FACTOR * float(np.median(dmid)) if len(dmid) else 0.0
+    max_step = WINDOW_GAP_FACTOR * exact_median(dmid) if len(dmid) else 0.0
     m_gt = (u >= mid[0]) & (u <= mid[-1]) & (dmid[k] <= max_step)
 
     # gyro on the grid (IMU clock): box mean over the same window length

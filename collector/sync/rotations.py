@@ -46,7 +46,8 @@ def product(q: np.ndarray) -> np.ndarray:
     while len(q) > 1:
         if len(q) % 2:
             q = np.vstack([q, quat.IDENTITY])
-        q = quat.normalize(quat.multiply(q[0::2], q[1::2]))
+        q = quat.multiply(q[0::2], q[1::2])
+        q /= np.linalg.norm(q, axis=-1, keepdims=True)  # normalised in place
     return q[0]
 
 
@@ -57,6 +58,8 @@ def integrate_body_rates(t_s: np.ndarray, w_body: np.ndarray, q0: np.ndarray) ->
     not depend on a first-order update as RoNIN's per-sample loop does.
     """
     dt = np.diff(np.asarray(t_s, dtype=np.float64))
-    w = 0.5 * (w_body[1:] + w_body[:-1])
-    steps = quat.from_rotvec(w * dt[:, None])
+    w = np.add(w_body[1:], w_body[:-1])  # 0.5 * (w[1:] + w[:-1]) * dt, in one buffer
+    w *= 0.5
+    w *= dt[:, None]
+    steps = quat.from_rotvec(w)
     return quat.normalize(quat.multiply(q0, product(steps)))

@@ -168,6 +168,31 @@ def test_slerp_refuses_to_extrapolate() -> None:
         interp_slerp(t, np.vstack([quat.IDENTITY, quat.IDENTITY]), np.array([11]))
 
 
+@pytest.mark.unit
+@pytest.mark.parametrize("block", [1, 2, 7, 64])
+def test_slerp_in_blocks_gives_the_whole_slerps_figures(
+    monkeypatch: pytest.MonkeyPatch, block: int
+) -> None:
+    """Blocks of the grid slerped from their own source samples: the same bits as one slerp of
+    the whole grid, with grid points on source stamps, between them and at both ends."""
+    import collector.sync.resample as resample
+
+    rng = np.random.default_rng(3)
+    t_src = 10**15 + np.cumsum(rng.integers(1, 40_000_000, 300)).astype(np.int64)
+    q = quat.unflip(quat.normalize(rng.normal(size=(300, 4))))
+    t_dst = np.unique(
+        np.concatenate([
+            rng.integers(t_src[0], t_src[-1], 400), t_src[::5], [t_src[0], t_src[-1]]
+        ])
+    ).astype(np.int64)  # fmt: skip
+    whole = quat.unflip(quat.slerp(t_src, q, t_dst))
+    monkeypatch.setattr(resample, "SLERP_BLOCK_ROWS", block)
+    blocked = interp_slerp(t_src, q, t_dst)
+    assert np.array_equal(blocked, whole)
+    tail = t_dst[t_dst >= t_src[-2]]  # a grid within the last source interval
+    assert np.array_equal(interp_slerp(t_src, q, tail), quat.unflip(quat.slerp(t_src, q, tail)))
+
+
 # --- gaps and segments -------------------------------------------------------------------------
 
 STEP = 5_000_000

@@ -729,6 +729,7 @@ def _coarse_curve(
     dmid = np.diff(mid)
     max_step = WINDOW_GAP_FACTOR * exact_median(dmid) if len(dmid) else 0.0
     m_gt = (u >= mid[0]) & (u <= mid[-1]) & (dmid[k] <= max_step)
+    del k
 
     # gyro on the grid (IMU clock): box mean over the same window length
     ga, gb = u - length / 2, u + length / 2
@@ -736,27 +737,40 @@ def _coarse_curve(
     gy = np.zeros_like(u)
     if m_gy.any():
         gy[m_gy] = np.linalg.norm(gyro.mean_sorted(ga[m_gy], gb[m_gy]), axis=1)
+    del ga, gb
 
     hp = max(1, round(HIGHPASS_S / h))
     x, y = _highpass(gt, m_gt, hp), _highpass(gy, m_gy, hp)
-    mx, my = m_gt.astype(np.float64), m_gy.astype(np.float64)
+    del gt, gy
     # a linear (not circular) correlation for lags up to nlag needs only n + nlag points
     nfft = sfft.next_fast_len(len(u) + nlag, real=True)
+    del u
 
     def spec(v: np.ndarray) -> np.ndarray:
         return sfft.rfft(v, nfft)
-
-    fx, fxx, fmx = spec(x), spec(x * x), spec(mx)
-    fy, fyy, fmy = spec(y), spec(y * y), spec(my)
 
     def corr(p: np.ndarray, q: np.ndarray) -> np.ndarray:
         # sum_j P[j] Q[j - lag], for lag = -nlag .. nlag
         c = sfft.irfft(p * np.conj(q), nfft)
         return np.concatenate([c[-nlag:], c[: nlag + 1]])
 
+    # Each grid-length signal and spectrum is dropped after its last use (an hour at 200 Hz is
+    # 720 000 points: the masks, signals and six spectra held together were the peak of compiling).
+    fmx, fmy = spec(m_gt.astype(np.float64)), spec(m_gy.astype(np.float64))
+    del m_gt, m_gy
+    f = spec(x * x)
+    sxx = corr(f, fmy)
+    del f
+    f = spec(y * y)
+    syy = corr(fmx, f)
+    del f
+    fx, fy = spec(x), spec(y)
+    del x, y
     s1 = corr(fmx, fmy)
     sx, sy = corr(fx, fmy), corr(fmx, fy)
-    sxx, syy, sxy = corr(fxx, fmy), corr(fmx, fyy), corr(fx, fy)
+    del fmx, fmy
+    sxy = corr(fx, fy)
+    del fx, fy
     with np.errstate(invalid="ignore", divide="ignore"):
         s1 = np.where(s1 > 0.5, s1, np.nan)
         cov = sxy - sx * sy / s1

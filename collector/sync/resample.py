@@ -16,6 +16,9 @@ from collector import quat
 from collector.errors import SyncError
 from collector.timing import NS_PER_S
 
+#: Rows of the output grid slerped at once (see :func:`interp_slerp`).
+SLERP_BLOCK_ROWS = 1 << 16
+
 
 def period_ns(hz: float) -> int:
     """The grid period in integer nanoseconds for a rate in Hz (200 Hz -> 5 000 000 ns)."""
@@ -61,11 +64,17 @@ def brackets(t_src: np.ndarray, t_dst: np.ndarray) -> tuple[np.ndarray, np.ndarr
     n = len(t_src)
     if n == 1:
         return np.zeros(len(t_dst), dtype=np.int64), np.zeros(len(t_dst))
-    i = np.searchsorted(t_src, t_dst, side="right") - 1
+    # in place where the figures allow it: a grid of hours holds two arrays per thread, not eight
+    i = np.searchsorted(t_src, t_dst, side="right")
+    i -= 1
     np.clip(i, 0, n - 2, out=i)
-    left = t_src[i]
-    span = (t_src[i + 1] - left).astype(np.float64)
-    u = (t_dst - left).astype(np.float64) / span
+    left = t_src.take(i)
+    span = t_src.take(i + 1)
+    span -= left
+    np.subtract(t_dst, left, out=left)
+    u = left.astype(np.float64)
+    del left
+    u /= span
     return i, u
 
 
@@ -110,11 +119,27 @@ def interp_linear(
 def interp_slerp(
     t_src: np.ndarray, q_src: np.ndarray, t_dst: np.ndarray, *, what: str = "stream"
 ) -> np.ndarray:
-    """Slerp of w x y z quaternions onto ``t_dst``; unit norm, sign-continuous along the output."""
+    """Slerp of w x y z quaternions onto ``t_dst``; unit norm, sign-continuous along the output.
+
+    A long grid is slerped :data:`SLERP_BLOCK_ROWS` rows at a time from the source samples that
+    bracket the block, so the slerp's temporaries (a dozen arrays of the grid's length) exist for
+    one block only. The figures are the same: each row depends only on its two neighbours, and
+    the stamps' differences from any reference are exact in float64 (below 2**53 ns, 104 days).
+    """
     t_src = np.asarray(t_src, dtype=np.int64)
     t_dst = np.asarray(t_dst, dtype=np.int64)
     _check_span(t_src, t_dst, what)
-    return quat.unflip(quat.slerp(t_src, q_src, t_dst))
+    n = len(t_src)
+    if n < 2 or len(t_dst) <= SLERP_BLOCK_ROWS:
+        return quat.unflip(quat.slerp(t_src, q_src, t_dst))
+    q_src = np.asarray(q_src)
+    out = np.empty((len(t_dst), 4))
+    for r0 in range(0, len(t_dst), SLERP_BLOCK_ROWS):  # blocks of rows, a few dozen an hour
+        td = t_dst[r0 : r0 + SLERP_BLOCK_ROWS]
+        lo = min(max(0, int(np.searchsorted(t_src, td[0], side="right")) - 1), n - 2)
+        hi = min(n, int(np.searchsorted(t_src, td[-1], side="right")) + 1)
+        out[r0 : r0 + len(td)] = quat.slerp(t_src[lo:hi], q_src[lo:hi], td)
+    return quat.unflip(out)
 
 
 def residual_linear(

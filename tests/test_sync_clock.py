@@ -325,3 +325,34 @@ def test_gyro_means_on_a_long_grid_read_through_parts_are_the_whole_means() -> N
     u = np.arange(gyro.start + 0.1, gyro.end - 0.1, 1 / clock.GRID_HZ)
     assert len(u) > clock.GRID_BLOCK
     assert np.array_equal(gyro.mean_sorted(u - 0.05, u + 0.05), gyro.mean(u - 0.05, u + 0.05))
+
+
+def _moving_mean_highpass(v: np.ndarray, mask: np.ndarray, n: int) -> np.ndarray:
+    """The high-pass written out with index arrays: the definition the fast form must match."""
+    c = np.concatenate([[0.0], np.cumsum(np.where(mask, v, 0.0))])
+    k = np.concatenate([[0], np.cumsum(mask)])
+    i = np.arange(len(v))
+    lo, hi = np.clip(i - n // 2, 0, len(v)), np.clip(i + n // 2 + 1, 0, len(v))
+    mean = (c[hi] - c[lo]) / np.maximum(k[hi] - k[lo], 1)
+    return np.where(mask, v - mean, 0.0)
+
+
+@pytest.mark.parametrize("length", [0, 1, 2, 5, 40, 3001])
+@pytest.mark.parametrize("window", [1, 2, 3, 41, 2001, 9000])
+def test_highpass_from_shifted_slices_is_the_indexed_definition(length, window) -> None:
+    """Windows clipped at both ends, windows longer than the signal, masked points: the same
+    bits as the index-array form."""
+    rng = np.random.default_rng(length * 7 + window)
+    v = rng.normal(0, 3, length)
+    mask = rng.random(length) > 0.25
+    expected = _moving_mean_highpass(v, mask, window)
+    assert clock._highpass(v, mask, window).tobytes() == expected.tobytes()
+
+
+def test_gyro_integral_is_the_cumulative_trapezoid_to_the_bit() -> None:
+    rng = np.random.default_rng(8)
+    t_ns = np.cumsum(rng.integers(1_900_000, 2_100_000, size=50_000)).astype(np.int64)
+    w = rng.normal(size=(len(t_ns), 3))
+    gyro = clock.GyroIntegral(t_ns, w, max_gap_s=0.1)
+    steps = 0.5 * (w[1:] + w[:-1]) * np.diff(gyro.t)[:, None]
+    assert gyro.g.tobytes() == np.vstack([np.zeros((1, 3)), np.cumsum(steps, axis=0)]).tobytes()

@@ -226,11 +226,13 @@ class GyroIntegral:
         self.ref_ns = int(t_ns[0])
         self.t = (t_ns - self.ref_ns).astype(np.float64) / NS_PER_S
         dt = np.diff(self.t)
-        inc = np.add(w[1:], w[:-1])  # 0.5 * (w[1:] + w[:-1]) * dt, in one buffer
+        # 0.5 * (w[1:] + w[:-1]) * dt, summed up in the integral's own buffer
+        self.g = np.zeros((len(self.t), 3))
+        inc = self.g[1:]
+        np.add(w[1:], w[:-1], out=inc)
         inc *= 0.5
         inc *= dt[:, None]
-        self.g = np.zeros((len(self.t), 3))
-        np.cumsum(inc, axis=0, out=self.g[1:])  # in place: no stacked copy of an hour's sums
+        np.cumsum(inc, axis=0, out=inc)
         big = np.flatnonzero(dt > max_gap_s)
         self.gap_a = self.t[big]
         self.gap_b = self.t[big + 1]
@@ -782,13 +784,38 @@ def _coarse_curve(
 
 
 def _highpass(v: np.ndarray, mask: np.ndarray, n: int) -> np.ndarray:
-    """``v`` minus its centred moving mean over ``n`` points (masked points ignored, set to 0)."""
-    c = np.concatenate([[0.0], np.cumsum(np.where(mask, v, 0.0))])
-    k = np.concatenate([[0], np.cumsum(mask)])
-    i = np.arange(len(v))
-    lo, hi = np.clip(i - n // 2, 0, len(v)), np.clip(i + n // 2 + 1, 0, len(v))
-    mean = (c[hi] - c[lo]) / np.maximum(k[hi] - k[lo], 1)
-    return np.where(mask, v - mean, 0.0)
+    """``v`` minus its centred moving mean over ``n`` points (masked points ignored, set to 0).
+
+    The window sums are differences of cumulative sums, read as shifted slices (the window is
+    clipped at both ends) into four grid-length arrays in all, not a dozen index and gather
+    temporaries.
+    """
+    m, h = len(v), n // 2
+    c = np.zeros(m + 1)
+    np.cumsum(np.where(mask, v, 0.0), out=c[1:])
+    k = np.zeros(m + 1, dtype=np.int64)
+    np.cumsum(mask, out=k[1:])
+    total = _window_diff(c, h)
+    count = _window_diff(k, h)
+    np.maximum(count, 1, out=count)
+    np.divide(total, count, out=total)  # the mean
+    np.subtract(v, total, out=total)
+    total[~mask] = 0.0
+    return total
+
+
+def _window_diff(cum: np.ndarray, h: int) -> np.ndarray:
+    """``cum[hi] - cum[lo]`` with ``lo = clip(i - h, 0, m)``, ``hi = clip(i + h + 1, 0, m)``
+    for each ``i < m = len(cum) - 1``, from slices of ``cum``."""
+    m = len(cum) - 1
+    out = np.empty(m, dtype=cum.dtype)
+    a = min(max(m - h, 0), m)  # rows whose window ends inside: hi = i + h + 1
+    out[:a] = cum[h + 1 : h + 1 + a]
+    out[a:] = cum[m]
+    b = min(h, m)  # rows whose window starts at 0: lo = 0
+    out[:b] -= cum[0]
+    out[b:] -= cum[: m - b]
+    return out
 
 
 def _second_peak(curve: np.ndarray, ipk: int) -> float:

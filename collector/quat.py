@@ -178,7 +178,7 @@ def slerp(t_src: np.ndarray, q_src: np.ndarray, t_dst: np.ndarray) -> np.ndarray
     _npq()  # registers np.slerp_vectorized
     with np.errstate(invalid="ignore"):  # a NaN orientation slerps to NaN, silently
         out = _as_f(np.slerp_vectorized(_as_q(qa), _as_q(qb), u))  # type: ignore[attr-defined]
-    out /= np.linalg.norm(out, axis=-1, keepdims=True)  # normalize, in place
+    out /= row_norm(out)[:, None]  # normalize, in place
     return out
 
 

@@ -47,7 +47,7 @@ def product(q: np.ndarray) -> np.ndarray:
         if len(q) % 2:
             q = np.vstack([q, quat.IDENTITY])
         q = quat.multiply(q[0::2], q[1::2])
-        q /= np.linalg.norm(q, axis=-1, keepdims=True)  # normalised in place
+        q /= quat.row_norm(q)[:, None]  # normalised in place
     return q[0]
 
 

@@ -123,8 +123,9 @@ def segment_datasets(segment: CompiledSegment) -> dict[str, np.ndarray]:
     out = {"synced/time": (segment.t_ns - reference).astype(np.float64) / NS_PER_S}
     for key in in_file_order(segment.imu):
         out[f"synced/{SYNCED_NAME[key]}"] = np.asarray(segment.imu[key], dtype=np.float64)
-    if "synced/grav" in out:
-        out["synced/gravity"] = out["synced/grav"]
+    for link, target in HARD_LINKS.items():
+        if target in out:
+            out[link] = out[target]
     if segment.position is not None and segment.orientation is not None:
         out["pose/tango_pos"] = np.asarray(segment.position, dtype=np.float64)
         out["pose/tango_ori"] = np.asarray(segment.orientation, dtype=np.float64)

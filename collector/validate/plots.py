@@ -65,9 +65,13 @@ def _new(
 
 
 def _png(fig: Figure) -> tuple[str, int, int]:
+    """The figure as base64 PNG, drawn once: the canvas's own print runs the layout engine inside
+    its one draw, where ``savefig`` would first draw the figure unrendered to run it."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
-    w, h = fig.canvas.get_width_height()
+    canvas = fig.canvas
+    assert isinstance(canvas, FigureCanvasAgg)
+    canvas.print_png(buf, metadata={"Software": None})
+    w, h = canvas.get_width_height()
     return base64.b64encode(buf.getvalue()).decode("ascii"), int(w), int(h)
 
 
@@ -262,7 +266,11 @@ def intervals(series: Series, report: Report) -> Figure_ | None:
         title = f"{s.name}: median {hist.median_ms:.3g} ms"
         if hist.over_gap:
             title += f", {hist.over_gap} gap(s)"
-        ax.set_title(title, fontsize=10, color=COLORS["fail"] if hist.over_gap else "black")
+        # at a fixed height: nothing sits above these axes to lift it past, and the automatic
+        # placement measures every tick label to find that out
+        ax.set_title(
+            title, fontsize=10, color=COLORS["fail"] if hist.over_gap else "black", y=1.0
+        )
         ax.tick_params(labelsize=8)
         ax.set_xlabel("interval (ms), last bin = longer", fontsize=8)
     b64, w, h = _png(fig)

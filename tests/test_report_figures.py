@@ -4,19 +4,24 @@ sprayed RuntimeWarnings and printed "nan deg")."""
 
 from __future__ import annotations
 
+import base64
+import io
 import re
 import warnings
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from matplotlib.figure import Figure
+from PIL import Image
 
 from collector.ingest import ingest
 from collector.pipeline import run_pipeline
 from collector.simulate import simulate
-from collector.validate import Report, validate_path
+from collector.validate import Report, plots, validate_path
 from collector.validate import checks as ck
 from collector.validate.api import evaluate, validate_outputs
 from collector.validate.models import REPORT_HTML
@@ -193,3 +198,27 @@ def test_every_figure_renders_for_the_clean_walk(work: Path, sim_dump: Path) -> 
     figures = render_figures(ev.series, report)
     assert {f.id for f in figures} >= {"trajectory", "timeline", "intervals", "world_frame"}
     assert all(f.height_px <= MAX_FIGURE_PX for f in figures)
+
+
+def _sample_figure(layout: Literal["constrained"] | None) -> Figure:
+    fig, axes = plots._new(6.0, 3.0, layout=layout)
+    ax = axes[0, 0]
+    ax.plot(np.arange(50.0), np.sin(np.arange(50.0) / 5), color=plots.BLUE, label="sine")
+    ax.set_title("a title", y=1.0)
+    ax.set_ylabel("value (m/s²)")
+    fig.legend(loc="outside lower center" if layout else "lower center", frameon=False)
+    return fig
+
+
+@pytest.mark.parametrize("layout", ["constrained", None])
+def test_figure_png_holds_the_pixels_savefig_draws(layout: Literal["constrained"] | None) -> None:
+    """One draw and an RGB encoding give the picture of matplotlib's own savefig (a layout pass
+    and an RGBA encoding) to the pixel, and the alpha it leaves out is opaque everywhere."""
+    b64, w, h = plots._png(_sample_figure(layout))
+    ours = np.asarray(Image.open(io.BytesIO(base64.b64decode(b64))))
+    buf = io.BytesIO()
+    _sample_figure(layout).savefig(buf, format="png", dpi=plots.DPI, metadata={"Software": None})
+    theirs = np.asarray(Image.open(buf))
+    assert ours.shape == (h, w, 3) and theirs.shape == (h, w, 4)
+    assert (theirs[..., 3] == 255).all()
+    np.testing.assert_array_equal(ours, theirs[..., :3])

@@ -18,12 +18,15 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
+from PIL import Image
 
 from collector.streams import STANDARD_GRAVITY, plausible
 from collector.validate.checks import Series, decimate_index
 from collector.validate.models import Report
 
 DPI = 100
+#: zlib level of the PNGs: plots compress well at a low level, and encoding at 6 costs twice as much
+PNG_LEVEL = 2
 MAX_POINTS = 4000
 COLORS = {"fail": "#c62828", "warn": "#e08600", "pass": "#2e7d32", "skip": "#888888"}
 BLUE = "#3465a4"
@@ -65,13 +68,17 @@ def _new(
 
 
 def _png(fig: Figure) -> tuple[str, int, int]:
-    """The figure as base64 PNG, drawn once: the canvas's own print runs the layout engine inside
-    its one draw, where ``savefig`` would first draw the figure unrendered to run it."""
-    buf = io.BytesIO()
+    """The figure as base64 PNG. Drawn once: ``savefig`` would first draw a laid-out figure
+    unrendered only to run its layout engine, which the one draw runs anyway. Encoded as RGB (the
+    figures are opaque: alpha is 255 everywhere) at zlib level 2: the same pixels, about the size
+    of matplotlib's RGBA at level 6, in half the time."""
     canvas = fig.canvas
     assert isinstance(canvas, FigureCanvasAgg)
-    canvas.print_png(buf, metadata={"Software": None})
+    canvas.draw()
     w, h = canvas.get_width_height()
+    rgba = Image.frombuffer("RGBA", (w, h), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+    buf = io.BytesIO()
+    rgba.convert("RGB").save(buf, format="png", dpi=(DPI, DPI), compress_level=PNG_LEVEL)
     return base64.b64encode(buf.getvalue()).decode("ascii"), int(w), int(h)
 
 
@@ -268,9 +275,7 @@ def intervals(series: Series, report: Report) -> Figure_ | None:
             title += f", {hist.over_gap} gap(s)"
         # at a fixed height: nothing sits above these axes to lift it past, and the automatic
         # placement measures every tick label to find that out
-        ax.set_title(
-            title, fontsize=10, color=COLORS["fail"] if hist.over_gap else "black", y=1.0
-        )
+        ax.set_title(title, fontsize=10, color=COLORS["fail"] if hist.over_gap else "black", y=1.0)
         ax.tick_params(labelsize=8)
         ax.set_xlabel("interval (ms), last bin = longer", fontsize=8)
     b64, w, h = _png(fig)

@@ -10,6 +10,7 @@ import pytest
 from collector.quat import normalize, row_norm
 from collector.stillness import window_stats
 from collector.validate.checks.ground_truth import speed_series
+from collector.validate.checks.measure import column_ranges
 
 pytestmark = pytest.mark.unit
 
@@ -39,6 +40,17 @@ def test_normalize_is_the_division_by_numpys_norm() -> None:
             normalize(arr), arr / np.linalg.norm(arr, axis=-1, keepdims=True)
         )
     np.testing.assert_array_equal(normalize(q[3]), q[3] / np.linalg.norm(q[3]))
+
+
+@pytest.mark.parametrize("cols", [1, 2, 3])
+def test_column_ranges_are_numpys_nan_reductions_down_the_rows(cols: int) -> None:
+    v = np.random.default_rng(cols).normal(size=(10_007, cols)) * 100
+    v[3] = np.nan
+    v[11, 0] = -np.inf
+    for arr in _layouts(v):
+        expected = np.nanmax(arr, axis=0) - np.nanmin(arr, axis=0)
+        np.testing.assert_array_equal(column_ranges(arr), expected)
+    np.testing.assert_array_equal(column_ranges(v[:1]), np.zeros(cols))  # one row
 
 
 def test_window_stats_leave_out_every_row_with_a_non_finite_value() -> None:

@@ -21,7 +21,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
 from PIL import Image
 
 from collector.streams import STANDARD_GRAVITY, plausible
-from collector.validate.checks import Series, decimate_index
+from collector.validate.checks import Series, column_ranges, decimate_index
 from collector.validate.models import Report
 
 DPI = 100
@@ -97,7 +97,7 @@ def trajectory(series: Series, report: Report) -> Figure_ | None:
     xy, speed, t = tr["xy"][ok], tr["speed"][ok], tr["t_s"][ok]
     idx = decimate_index(len(xy), MAX_POINTS)
     p, s, t = xy[idx], speed[idx], t[idx]
-    ext = np.ptp(xy, axis=0)
+    ext = column_ranges(xy)
     # height / width of the data, bounded so a long thin walk neither towers nor vanishes
     aspect = float(np.clip((ext[1] + 1) / (ext[0] + 1), 0.4, 1.0))
     fig, axes = _new(9.0, 1.6 + 5.6 * aspect)

@@ -31,6 +31,7 @@ from collector.validate.checks.figures import (
     interval_histograms,
 )
 from collector.validate.checks.measure import (
+    column_ranges,
     decimate_index,
     gap_threshold,
     masked,
@@ -72,6 +73,7 @@ __all__ = [
     "RecordingSubject",
     "Series",
     "StreamSpan",
+    "column_ranges",
     "decimate_index",
     "declare",
     "dropped_check",

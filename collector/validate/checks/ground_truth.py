@@ -22,7 +22,7 @@ from collector.recipe import CheckSettings
 from collector.stillness import runs
 from collector.sync.models import SplitPoint
 from collector.timing import find_gaps
-from collector.validate.checks.measure import pct
+from collector.validate.checks.measure import column_ranges, pct
 from collector.validate.checks.registry import Outcome, declare, make_check, outcome, skip
 from collector.validate.checks.streams import GAP_DETAIL_LIMIT
 from collector.validate.models import Check, Status
@@ -243,7 +243,7 @@ def gt_path_length(s: RecordingSubject | CompiledSubject) -> Outcome:
     ok = (dt <= cs.pose_gap_warn_s) & np.isfinite(speed[:-1])
     path = float(np.sum(speed[:-1][ok] * dt[ok]))
     status: Status = "warn" if path < cs.min_path_length_m else "pass"
-    extent = np.nanmax(xy, axis=0) - np.nanmin(xy, axis=0)
+    extent = column_ranges(xy)
     check = make_check(
         "gt_path_length",
         status,

@@ -9,6 +9,7 @@ import pytest
 
 from collector.quat import normalize, row_norm
 from collector.stillness import window_stats
+from collector.validate.checks.figures import interval_histogram
 from collector.validate.checks.ground_truth import speed_series
 from collector.validate.checks.measure import column_ranges
 
@@ -91,6 +92,28 @@ def test_speed_never_spans_a_gap_and_reads_a_constant_walk() -> None:
         np.testing.assert_allclose(part, v, rtol=0, atol=SPEED_TOLERANCE_MPS)
     short = speed_series(t[:30], pos[:30], gap_s=0.5, baseline_s=1.0)  # 0.29 s: too short
     assert np.isnan(short).all()
+
+
+@pytest.mark.parametrize("n", [3, 4, 10_001, 10_002])
+def test_interval_histogram_reordering_in_place_is_the_plain_formula(n: int) -> None:
+    """Median, 99.5th percentile, counts and gaps as numpy gives them on a copy of the intervals
+    (jitter, a gap, a backward and a repeated stamp), and the stamps left as they were."""
+    rng = np.random.default_rng(n)
+    t_ns = np.cumsum(rng.normal(5e6, 2e5, n).astype(np.int64))
+    t_ns[n // 2 :] += 400_000_000
+    t_ns[1] = t_ns[0]
+    t_ns[-1] = t_ns[-2] - 1000
+    before = t_ns.copy()
+    hist = interval_histogram(t_ns, 200.0, 0.1)
+    assert hist is not None
+    np.testing.assert_array_equal(t_ns, before)
+    d = np.diff(t_ns).astype(np.float64) / 1e6
+    med = float(np.median(d))
+    hi = max(2.5 * max(med, 5.0), float(np.percentile(d, 99.5)), 1e-3)
+    counts, edges = np.histogram(np.clip(d, 0, hi), bins=80, range=(0, hi))
+    assert (hist.median_ms, hist.nominal_ms, hist.over_gap) == (med, 5.0, np.sum(d > 100.0))
+    np.testing.assert_array_equal(hist.counts, counts)
+    np.testing.assert_array_equal(hist.edges_ms, edges)
 
 
 def _window_stats_whole(t: np.ndarray, v: np.ndarray, edges: np.ndarray):

@@ -32,12 +32,14 @@ def interval_histogram(
     """Histogram of the raw stamps' intervals; longer intervals land in the last bin."""
     if len(t_ns) < 3:
         return None
-    d = np.diff(np.asarray(t_ns, np.int64)).astype(np.float64) / NS_PER_MS
-    med = float(np.median(d))
-    nominal = 1e3 / nominal_hz if nominal_hz else med
-    hi = max(2.5 * max(med, nominal), float(np.percentile(d, 99.5)), 1e-3)
-    counts, edges = np.histogram(np.clip(d, 0, hi), bins=HISTOGRAM_BINS, range=(0, hi))
+    d = np.true_divide(np.diff(np.asarray(t_ns, np.int64)), NS_PER_MS)
     over = int(np.count_nonzero(d > gap_threshold_s * 1e3))
+    # the intervals are ours and only counted from here on: the order statistics reorder them in
+    # place and the clip overwrites them (no copies of a long recording's length)
+    med = float(np.median(d, overwrite_input=True))
+    nominal = 1e3 / nominal_hz if nominal_hz else med
+    hi = max(2.5 * max(med, nominal), float(np.percentile(d, 99.5, overwrite_input=True)), 1e-3)
+    counts, edges = np.histogram(np.clip(d, 0, hi, out=d), bins=HISTOGRAM_BINS, range=(0, hi))
     return IntervalHistogram(counts, edges, med, nominal, over)
 
 

@@ -283,6 +283,36 @@ def test_gyro_integral_part_gives_the_whole_integrals_means_bit_for_bit():
     assert not gyro.covered(np.array([-0.1]), np.array([0.3]))[0]
 
 
+def test_shifted_means_are_the_gyro_integrals_means_bit_for_bit():
+    """Window means read through a bracket of offsets (the refinement's fast path) are the
+    whole integral's, for offsets across the bracket and at its ends, on the whole gyro (ends
+    at its first and last samples, where the sample is clipped), on a part (ends inside it or
+    past it) and on repeated stamps; an offset outside the bracket is still right."""
+    rng = np.random.default_rng(4)
+    t_ns = 10**15 + np.cumsum(rng.integers(1_900_000, 2_100_000, 20_000))
+    t_ns[7_000:7_003] = t_ns[7_000]  # repeated stamps
+    t_ns[5_000:] += 300_000_000
+    gyro = clock.GyroIntegral(t_ns, rng.normal(0, 1, (len(t_ns), 3)), 0.1)
+    part = gyro.part(5.0, 15.0)
+    a = np.sort(rng.uniform(0.0, gyro.end - 0.4, 3_000))
+    a[:2] = 0.03, 0.0301  # ends read before the first sample at the bracket's high end
+    a[-1] = gyro.end - 0.4 + 0.02  # ... and after the last at its low end
+    b = a + 0.4
+    inner = slice(np.searchsorted(a, 6.0), np.searchsorted(a, 14.0))
+    repeated = np.array([gyro.t[7_000] + 0.01, gyro.t[7_001] - 0.01, gyro.t[7_004]]) + 0.015
+    lo, hi = -0.025, 0.035
+    offsets = [lo, hi, 0.0, 0.0137, -0.0211, np.nextafter(hi, 0.0), 0.05, -0.3]
+    for integral, (wa, wb) in [
+        (gyro, (a, b)),
+        (part, (a[inner], b[inner])),
+        (part, (a, b)),
+        (gyro, (repeated, repeated + 0.4)),
+    ]:
+        means = integral.shifted(wa, wb, lo, hi)
+        for x in offsets:
+            assert means.mean(x).tobytes() == gyro.mean(wa - x, wb - x).tobytes()
+
+
 def test_clock_model_line_fits_are_scipys_to_the_bit():
     """The clock model's Theil-Sen and least-squares lines (numpy, to spare importing
     scipy.stats on every run) give scipy.stats' figures exactly, on chunk-like data."""

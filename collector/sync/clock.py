@@ -291,6 +291,17 @@ class GyroIntegral:
         g = self.at(np.concatenate([b, a]))  # one search for both ends
         return (g[: len(b)] - g[len(b) :]) / (b - a)[:, None]
 
+    def shifted(self, a: np.ndarray, b: np.ndarray, lo: float, hi: float) -> ShiftedMeans:
+        """:meth:`mean` of the windows ``[a - x, b - x]`` for any ``x`` in ``[lo, hi]``, through
+        :class:`ShiftedMeans` (bit-identical; a few comparisons instead of a search per call).
+
+        A part serves when every end read lies inside it (where it gives the whole's figures),
+        else the whole integral does."""
+        ends = np.concatenate([b, a])
+        inside = self.dg is not None and len(ends) and ends.min() - hi >= self.t[1]
+        inside = inside and ends.max() - lo < self.t[-2]
+        return ShiftedMeans(self if inside else self.whole, ends, lo, hi)
+
     def mean_sorted(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """:meth:`mean` of many windows sorted by time, :data:`GRID_BLOCK` at a time through
         parts (bit-identical: a part reads the same samples the same way)."""
@@ -302,6 +313,47 @@ class GyroIntegral:
             ab, bb = a[block], b[block]
             out[block] = self.part(float(ab[0]), float(bb[-1])).mean(ab, bb)
         return out
+
+
+class ShiftedMeans:
+    """Gyro means over fixed windows shifted by an offset ``x`` that stays within ``[lo, hi]``.
+
+    A window end ``e`` is read at ``e - x``, whose sample lies between the ones found at
+    ``e - hi`` and at ``e - lo``: those few samples' stamps are gathered once, and each offset
+    counts how many of them it passes instead of searching the whole gyro. The means are the
+    whole integral's to the bit (the same samples, the same arithmetic); an offset outside the
+    bracket is handed to :meth:`GyroIntegral.mean`.
+    """
+
+    def __init__(self, gyro: GyroIntegral, ends: np.ndarray, lo: float, hi: float) -> None:
+        self.gyro, self.ends, self.lo, self.hi = gyro, ends, lo, hi
+        self.first = np.searchsorted(gyro.t, ends - hi, side="right") - 1
+        last = np.searchsorted(gyro.t, ends - lo, side="right") - 1
+        width = int(np.max(last - self.first)) if len(ends) else 0
+        # GyroIntegral.at clips the sample to the gyro's ends: needed only when an end reaches them
+        self.clip = len(ends) > 0 and (np.min(self.first) < 0 or np.max(last) > len(gyro.t) - 2)
+        # the stamps after each end's first sample, as far as its last can reach, and a column
+        # that no end passes: the stamps an end passes are then the run before its first False
+        reach = self.first[:, None] + np.arange(1, width + 2)
+        np.minimum(reach, len(gyro.t) - 1, out=reach)
+        self.stamps = gyro.t.take(reach)
+        self.stamps[:, -1] = np.inf
+
+    def mean(self, x: float) -> np.ndarray:
+        n = len(self.ends) // 2
+        if not self.lo <= x <= self.hi:
+            return self.gyro.mean(self.ends[n:] - x, self.ends[:n] - x)
+        t, g = self.gyro.t, self.gyro.g
+        at = self.ends - x
+        i = np.argmin(self.stamps <= at[:, None], axis=1)
+        i += self.first
+        if self.clip:
+            np.clip(i, 0, len(t) - 2, out=i)
+        t0 = t.take(i)
+        u = (at - t0) / (t.take(i + 1) - t0)
+        g0 = g.take(i, axis=0)
+        values = g0 + (g.take(i + 1, axis=0) - g0) * u[:, None]
+        return (values[:n] - values[n:]) / (at[:n] - at[n:])[:, None]
 
 
 def check_stamps(t_ns: np.ndarray, what: str) -> None:
@@ -844,10 +896,14 @@ def fit_rates(
     gyro: GyroIntegral, a: np.ndarray, b: np.ndarray, w_gt: np.ndarray, d_s: float
 ) -> RateFit:
     """Fit ``w_gt ~ R (gyro_mean - bias)`` over the windows shifted by the offset ``d_s``."""
-    g = gyro.mean(a - d_s, b - d_s)
+    return _fit_means(gyro.mean(a - d_s, b - d_s), w_gt)
+
+
+def _fit_means(g: np.ndarray, w_gt: np.ndarray) -> RateFit:
+    """:func:`fit_rates` from the windows' gyro means ``g``."""
     r, bias = rotations.fit_rotation_bias(g, w_gt)
     err = w_gt - (g - bias) @ r.T
-    return RateFit(r, bias, float(np.sqrt(np.mean(np.sum(err**2, axis=1)))), len(a))
+    return RateFit(r, bias, float(np.sqrt(np.mean(np.sum(err**2, axis=1)))), len(g))
 
 
 def _refine(
@@ -877,13 +933,14 @@ def _refine(
 
     def search(d: float, half: float) -> tuple[float, bool]:
         """Brent around ``d`` with the fit at ``d``; whether the minimum hit the bracket edge."""
-        fit = held or fit_rates(gyro, a, b, w_gt, d)
+        bounds = (max(lo, d - half), min(hi, d + half))
+        means = gyro.shifted(a, b, *bounds)  # d lies inside the bounds
+        fit = held or _fit_means(means.mean(d), w_gt)
         rt, bias = fit.rotation.T, fit.bias
 
         def misfit(x: float) -> float:
-            return float(np.sum((w_gt - (gyro.mean(a - x, b - x) - bias) @ rt) ** 2))
+            return float(np.sum((w_gt - (means.mean(x) - bias) @ rt) ** 2))
 
-        bounds = (max(lo, d - half), min(hi, d + half))
         res = minimize_scalar(
             misfit, bounds=bounds, method="bounded", options={"xatol": REFINE_TOLERANCE_S}
         )

@@ -212,7 +212,7 @@ def _span_rows(
         return None
     ok = np.ones(n, dtype=bool)
     w = max(1, round(jump_window_s * span.hz))
-    speed = np.linalg.norm(span.pos[w:] - span.pos[:-w], axis=1) * span.hz / w
+    speed = quat.row_norm(span.pos[w:] - span.pos[:-w]) * span.hz / w
     jumps = np.flatnonzero(speed > max_speed_mps)
     if len(jumps):
         margin = round(ACCE_JUMP_MARGIN_S * span.hz) + reach * stride
@@ -314,7 +314,7 @@ def fit_acce_calibration(
     def robust(with_scale: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         use = np.ones(n, dtype=bool)
         x, se, resid = solve(with_scale, use)
-        norm = np.linalg.norm(resid, axis=1)
+        norm = quat.row_norm(resid)
         mad = 1.4826 * float(np.median(np.abs(norm - np.median(norm))))
         use = norm <= np.median(norm) + ACCE_OUTLIER_SIGMAS * max(mad, 1e-9)
         x, se, resid = solve(with_scale, use)

@@ -345,14 +345,15 @@ class ShiftedMeans:
             return self.gyro.mean(self.ends[n:] - x, self.ends[:n] - x)
         t, g = self.gyro.t, self.gyro.g
         at = self.ends - x
-        i = np.argmin(self.stamps <= at[:, None], axis=1)
+        i = (self.stamps <= at[:, None]).argmin(axis=1)
         i += self.first
         if self.clip:
             np.clip(i, 0, len(t) - 2, out=i)
+        after = i + 1
         t0 = t.take(i)
-        u = (at - t0) / (t.take(i + 1) - t0)
+        u = (at - t0) / (t.take(after) - t0)
         g0 = g.take(i, axis=0)
-        values = g0 + (g.take(i + 1, axis=0) - g0) * u[:, None]
+        values = g0 + (g.take(after, axis=0) - g0) * u[:, None]
         return (values[:n] - values[n:]) / (at[:n] - at[n:])[:, None]
 
 
@@ -385,7 +386,7 @@ def estimate_offset(
     check_stamps(pose_t_ns, "pose")
     windows = pose_rate_windows(pose_t_ns, pose_q)
     gyro = GyroIntegral(gyro_t_ns, gyro_w, imu_gap_s)
-    speed_gt = np.linalg.norm(windows.w, axis=1)
+    speed_gt = quat.row_norm(windows.w)
     a = gyro.rel_s(windows.a_ns)
     b = gyro.rel_s(windows.b_ns)
     outer_s = OUTER_FACTOR * search_s
@@ -790,7 +791,7 @@ def _coarse_curve(
     m_gy = gyro.covered(ga, gb)
     gy = np.zeros_like(u)
     if m_gy.any():
-        gy[m_gy] = np.linalg.norm(gyro.mean_sorted(ga[m_gy], gb[m_gy]), axis=1)
+        gy[m_gy] = quat.row_norm(gyro.mean_sorted(ga[m_gy], gb[m_gy]))
     del ga, gb
 
     hp = max(1, round(HIGHPASS_S / h))
@@ -930,11 +931,14 @@ def _refine(
     keep = np.flatnonzero(gyro.covered(a - hi, b - lo))
     keep = keep[:: max(1, len(keep) // MAX_REFINE_WINDOWS)]
     a, b, w_gt = a[keep], b[keep], w_gt[keep]
+    means: ShiftedMeans | None = None  # the last search's, kept while a bracket lies inside it
 
     def search(d: float, half: float) -> tuple[float, bool]:
         """Brent around ``d`` with the fit at ``d``; whether the minimum hit the bracket edge."""
-        bounds = (max(lo, d - half), min(hi, d + half))
-        means = gyro.shifted(a, b, *bounds)  # d lies inside the bounds
+        nonlocal means
+        bounds = (max(lo, d - half), min(hi, d + half))  # d lies inside
+        if means is None or not means.lo <= bounds[0] <= bounds[1] <= means.hi:
+            means = gyro.shifted(a, b, *bounds)
         fit = held or _fit_means(means.mean(d), w_gt)
         rt, bias = fit.rotation.T, fit.bias
 
@@ -954,4 +958,5 @@ def _refine(
         d, edge = search(d, 1.5 * step)
         moves += 1
     d, _ = search(d, 0.25 * step)
-    return d, held or fit_rates(gyro, a, b, w_gt, d)
+    assert means is not None
+    return d, held or _fit_means(means.mean(d), w_gt)

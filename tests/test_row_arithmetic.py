@@ -9,6 +9,7 @@ import pytest
 
 from collector.quat import normalize, row_norm
 from collector.stillness import window_stats
+from collector.streams import PLAUSIBLE_BLOCK_ROWS, PLAUSIBLE_LIMIT, plausible
 from collector.validate.checks.figures import interval_histogram
 from collector.validate.checks.ground_truth import speed_series
 from collector.validate.checks.measure import column_ranges
@@ -52,6 +53,20 @@ def test_column_ranges_are_numpys_nan_reductions_down_the_rows(cols: int) -> Non
         expected = np.nanmax(arr, axis=0) - np.nanmin(arr, axis=0)
         np.testing.assert_array_equal(column_ranges(arr), expected)
     np.testing.assert_array_equal(column_ranges(v[:1]), np.zeros(cols))  # one row
+
+
+@pytest.mark.parametrize("kind", ["acce", "position", "finite"])
+@pytest.mark.parametrize("n", [1, PLAUSIBLE_BLOCK_ROWS, 2 * PLAUSIBLE_BLOCK_ROWS + 7])
+def test_plausible_in_blocks_is_the_whole_arrays_test(kind: str, n: int) -> None:
+    rng = np.random.default_rng(n)
+    v = rng.normal(size=(n, 3)) * 1500.0  # some beyond the acce limit
+    v[rng.integers(0, n, 5), rng.integers(0, 3, 5)] = np.nan
+    v[rng.integers(0, n, 3), 1] = -np.inf
+    for arr in _layouts(v):
+        limit = PLAUSIBLE_LIMIT.get(kind, np.inf)
+        finite = np.isfinite(arr).all(axis=1)
+        expected = finite & (np.abs(arr) <= limit).all(axis=1) if np.isfinite(limit) else finite
+        np.testing.assert_array_equal(plausible(arr, kind), expected)
 
 
 def test_window_stats_leave_out_every_row_with_a_non_finite_value() -> None:

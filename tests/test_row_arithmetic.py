@@ -168,3 +168,151 @@ def test_window_stats_in_blocks_are_the_whole_arrays_sums_to_the_bit(
         got, want = window_stats(t, arr, edges), _window_stats_whole(t, arr, edges)
         for mine, whole in zip(got, want, strict=True):
             np.testing.assert_array_equal(mine, whole)
+
+
+def _speed_whole(t_s: np.ndarray, pos: np.ndarray, gap_s: float, baseline_s: float) -> np.ndarray:
+    """The speed of every sample at once, each sample's stretch from a cumulative count."""
+    n = len(t_s)
+    breaks = np.flatnonzero(np.diff(t_s) > gap_s) + 1
+    seg = np.zeros(n, np.int64)
+    seg[breaks] = 1
+    np.cumsum(seg, out=seg)
+    first = np.concatenate([[0], breaks])[seg]
+    last = np.concatenate([breaks - 1, [n - 1]])[seg]
+    lo = np.maximum(t_s - baseline_s / 2, t_s[first])
+    hi = np.minimum(t_s + baseline_s / 2, t_s[last])
+    p_lo = np.column_stack([np.interp(lo, t_s, pos[:, k]) for k in range(pos.shape[1])])
+    p_hi = np.column_stack([np.interp(hi, t_s, pos[:, k]) for k in range(pos.shape[1])])
+    span = hi - lo
+    with np.errstate(invalid="ignore", divide="ignore"):
+        speed = np.linalg.norm(p_hi - p_lo, axis=1) / span
+    speed[span < 0.5 * baseline_s] = np.nan
+    return speed
+
+
+@pytest.mark.parametrize("block_rows", [7, 1000, 65_536])
+def test_speed_in_blocks_is_the_whole_arrays_to_the_bit(
+    block_rows: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from collector.validate.checks import measure
+
+    monkeypatch.setattr(measure, "BLOCK_ROWS", block_rows)
+    rng = np.random.default_rng(block_rows)
+    dt = rng.uniform(0.004, 0.006, 20_000)
+    dt[[3, 2500, 2501, 9000, 19_990]] = [1.0, 2.0, 0.7, 3.0, 1.5]  # two in a row, one near the end
+    t = np.cumsum(dt)
+    pos = np.cumsum(rng.normal(size=(len(t), 3)) * 0.01, axis=0)
+    pos[[100, 7000]] = np.nan
+    for arr in (pos, np.asfortranarray(pos), pos[:, :2], np.hstack([pos, pos])[:, 3:5]):
+        np.testing.assert_array_equal(
+            speed_series(t, arr, 0.5, 1.0), _speed_whole(t, arr, 0.5, 1.0)
+        )
+        np.testing.assert_array_equal(
+            speed_series(t, arr, 0.5, 0.1), _speed_whole(t, arr, 0.5, 0.1)
+        )
+
+
+@pytest.mark.parametrize("block_rows", [7, 1000, 65_536])
+def test_unflip_signs_in_blocks_are_unflips_to_the_bit(
+    block_rows: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from collector.quat import unflip
+    from collector.validate.checks import measure
+    from collector.validate.checks.sync import unflip_signs
+
+    monkeypatch.setattr(measure, "BLOCK_ROWS", block_rows)
+    rng = np.random.default_rng(block_rows)
+    q = rng.normal(size=(5003, 4)) * rng.uniform(0.5, 2.0, (5003, 1))
+    q[rng.uniform(size=5003) < 0.3] *= -1.0  # many sign flips, across block edges too
+    q[[17, 4000]] = np.nan
+    every = np.arange(len(q))
+    for at in (every, every[::13], np.array([0, len(q) - 1])):
+        want = unflip(normalize(q))[at]
+        got = normalize(q[at]) * unflip_signs(q, at)[:, None]
+        np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("block_rows", [7, 1000, 65_536])
+def test_sums_before_in_blocks_are_the_whole_cumulative_sum_to_the_bit(
+    block_rows: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from collector.validate.checks import measure
+    from collector.validate.checks.sync import sums_before
+
+    monkeypatch.setattr(measure, "BLOCK_ROWS", block_rows)
+    rng = np.random.default_rng(block_rows)
+    v = rng.normal(size=(5003, 3)) * [1e3, 1.0, 1e-3] + [9.8, 0.0, -3.0]
+    v[[3, 400, 4999], [0, 2, 1]] = np.nan
+    keep = rng.uniform(size=len(v)) > 0.1
+    at = np.concatenate([[0, 1], rng.integers(0, len(v), 50), [len(v) - 1, len(v)]])
+    for arr in (v, np.asfortranarray(v), np.hstack([v, v])[:, 2:5]):
+        whole = np.vstack([np.zeros((1, 3)), np.cumsum(np.nan_to_num(arr), axis=0)])
+        np.testing.assert_array_equal(sums_before(arr, at), whole[at])
+        keep_finite = keep & np.isfinite(arr).all(axis=1)
+        kept = np.cumsum(np.where(keep_finite[:, None], arr, 0.0), axis=0)
+        np.testing.assert_array_equal(
+            sums_before(arr, at[at > 0], keep_finite), kept[at[at > 0] - 1]
+        )
+
+
+@pytest.mark.parametrize("block_rows", [7, 1000, 65_536])
+def test_ronin_frames_in_blocks_are_the_whole_arrays_to_the_bit(
+    block_rows: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The world-frame acce and gyro and the ground-truth orientation, built a block at a time,
+    are RoNIN's loader's whole-array products."""
+    from collector.quat import multiply, rotate
+    from collector.validate.checks import measure
+    from collector.validate.checks.subjects import RoninFrames
+    from collector.writers.ronin.loader_view import init_rotor, ronin_orientation
+
+    monkeypatch.setattr(measure, "BLOCK_ROWS", block_rows)
+    rng = np.random.default_rng(block_rows)
+    n = 5003
+    ori, grv = rng.normal(size=(n, 4)), rng.normal(size=(n, 4))
+    acce, gyro = rng.normal(size=(n, 3)) * 9.8, rng.normal(size=(n, 3))
+    acce[9] = np.nan
+    start_cal = normalize(rng.normal(size=4))
+    bias, acce_bias, acce_scale = rng.normal(size=3), rng.normal(size=3), rng.uniform(0.9, 1.1, 3)
+    rotor = init_rotor(normalize(ori[:1]), start_cal, normalize(grv[:1]))
+    frames = RoninFrames(
+        np.arange(n) / 200.0, ori, grv, acce, gyro, start_cal, rotor, bias, acce_bias, acce_scale
+    )
+    q_gt = multiply(normalize(ori), start_cal)
+    q_est = ronin_orientation(normalize(ori), start_cal, normalize(grv))
+    np.testing.assert_array_equal(
+        frames.world_acce(), rotate(q_est, acce_scale * (acce - acce_bias))
+    )
+    world_gyro, q = frames.world_gyro()
+    np.testing.assert_array_equal(q, q_gt)
+    np.testing.assert_array_equal(world_gyro, rotate(q_gt, gyro - bias))
+    rows = np.arange(0, n, 97)
+    np.testing.assert_array_equal(frames.q_est(rows), q_est[rows])
+    np.testing.assert_array_equal(frames.q_gt(rows), q_gt[rows])
+
+
+@pytest.mark.parametrize("block_rows", [7, 65_536])
+def test_world_gravity_reads_the_same_from_any_layout(
+    block_rows: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The mean, the running tilt and the window means are those of the rows as numpy sums them
+    in a row-major copy, whether the world-frame acce is row-major or a view of a wider array
+    (what a quaternion rotation returns), with or without implausible rows."""
+    from collector.recipe import CheckSettings
+    from collector.validate.checks import measure
+    from collector.validate.checks.sync import world_gravity_check
+
+    monkeypatch.setattr(measure, "BLOCK_ROWS", block_rows)
+    rng = np.random.default_rng(3)
+    t = np.arange(20_000) / 200.0
+    acce = rng.normal(size=(len(t), 3)) * 0.5 + [0.1, -0.2, 9.8]
+    wild = acce.copy()
+    wild[[5, 7000]] = [1e6, 0.0, 0.0]
+    for arr in (acce, wild):
+        found = [
+            world_gravity_check(t, layout, CheckSettings())
+            for layout in (arr, np.hstack([np.zeros((len(t), 1)), arr])[:, 1:])
+        ]
+        assert found[0].checks == found[1].checks
+        for key, value in found[0].figures["world"].items():
+            np.testing.assert_array_equal(value, found[1].figures["world"][key])

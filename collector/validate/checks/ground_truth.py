@@ -22,7 +22,7 @@ from collector.recipe import CheckSettings
 from collector.stillness import runs
 from collector.sync.models import SplitPoint
 from collector.timing import find_gaps
-from collector.validate.checks.measure import column_ranges, pct
+from collector.validate.checks.measure import column_ranges, pct, row_blocks
 from collector.validate.checks.registry import Outcome, declare, make_check, outcome, skip
 from collector.validate.checks.streams import GAP_DETAIL_LIMIT
 from collector.validate.models import Check, Status
@@ -34,24 +34,30 @@ SPEED_BASELINE_S = 1.0
 
 
 def speed_series(t_s: np.ndarray, pos: np.ndarray, gap_s: float, baseline_s: float) -> np.ndarray:
-    """Speed (m/s) at each sample over a centred ``baseline_s``, never across a gap."""
+    """Speed (m/s) at each sample over a centred ``baseline_s``, never across a gap.
+
+    :data:`~.measure.BLOCK_ROWS` samples at a time (each one's speed reads only its stretch's ends
+    and the positions interpolated around it)."""
     n = len(t_s)
     if n < 2:
         return np.full(n, np.nan)
     breaks = np.flatnonzero(np.diff(t_s) > gap_s) + 1  # the first sample after each gap
-    seg = np.zeros(n, np.int64)
-    seg[breaks] = 1
-    np.cumsum(seg, out=seg)
-    first = np.concatenate([[0], breaks])[seg]  # each sample's stretch: its first and last
-    last = np.concatenate([breaks - 1, [n - 1]])[seg]
-    lo = np.maximum(t_s - baseline_s / 2, t_s[first])
-    hi = np.minimum(t_s + baseline_s / 2, t_s[last])
-    p_lo = np.column_stack([np.interp(lo, t_s, pos[:, k]) for k in range(pos.shape[1])])
-    p_hi = np.column_stack([np.interp(hi, t_s, pos[:, k]) for k in range(pos.shape[1])])
-    span = hi - lo
-    with np.errstate(invalid="ignore", divide="ignore"):
-        speed = row_norm(p_hi - p_lo) / span
-    speed[span < 0.5 * baseline_s] = np.nan
+    firsts = np.concatenate([[0], breaks])  # each stretch's first and last sample
+    lasts = np.concatenate([breaks - 1, [n - 1]])
+    columns = [np.ascontiguousarray(pos[:, k]) for k in range(pos.shape[1])]  # read per block
+    speed = np.empty(n)
+    for rows in row_blocks(n):
+        stretch = np.searchsorted(breaks, np.arange(rows.start, rows.stop), side="right")
+        t = t_s[rows]
+        lo = np.maximum(t - baseline_s / 2, t_s[firsts[stretch]])
+        hi = np.minimum(t + baseline_s / 2, t_s[lasts[stretch]])
+        p_lo = np.column_stack([np.interp(lo, t_s, c) for c in columns])
+        p_hi = np.column_stack([np.interp(hi, t_s, c) for c in columns])
+        span = hi - lo
+        with np.errstate(invalid="ignore", divide="ignore"):
+            block = row_norm(p_hi - p_lo) / span
+        block[span < 0.5 * baseline_s] = np.nan
+        speed[rows] = block
     return speed
 
 

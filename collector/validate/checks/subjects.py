@@ -27,11 +27,11 @@ from collector.timing import NS_PER_S, TimingStats, find_gaps, timing_stats
 from collector.validate.checks.figures import StreamSpan, interval_histogram
 from collector.validate.checks.ground_truth import Track
 from collector.validate.checks.imu import ImuData
-from collector.validate.checks.measure import gap_threshold, masked
+from collector.validate.checks.measure import gap_threshold, masked, row_blocks
 from collector.validate.checks.streams import shared_pose_clocks
 from collector.validate.loading import Compiled, info_vec, segment_of
 from collector.writers.ronin import SYNCED_NAME
-from collector.writers.ronin.loader_view import ronin_orientation
+from collector.writers.ronin.loader_view import init_rotor
 
 #: Canonical source stream -> compiled dataset holding it (first present wins): RoNIN's
 #: ``synced/`` name, and ``synced/gravity`` beside ``synced/grav``; the source gyro is judged
@@ -86,7 +86,7 @@ class CompiledStream:
 
     name: str
     info: StreamManifest | None
-    values: np.ndarray | None
+    parts: tuple[np.ndarray, ...]  # the dataset(s) holding its values, side by side
     dataset: str | None
     nominal_hz: float | None
     cs: CheckSettings
@@ -96,6 +96,14 @@ class CompiledStream:
     segment_start_ns: int | None
     clocks: Mapping[str, Sequence[str]]
     t_s: np.ndarray
+
+    @property
+    def values(self) -> np.ndarray | None:
+        """Its values; the ground truth's position and orientation are joined on each use, not
+        held while the other checks run."""
+        if not self.parts:
+            return None
+        return self.parts[0] if len(self.parts) == 1 else np.hstack(self.parts)
 
 
 # --- a raw dump or ingested recording --------------------------------------------------------
@@ -190,14 +198,53 @@ def recipe_stillness(
 
 @dataclass(frozen=True)
 class RoninFrames:
-    """What RoNIN's loader computes from a compiled recording: the ground-truth orientation, the
-    game rotation vector aligned to it at the start, and the calibrated IMU."""
+    """What RoNIN's loader computes from a compiled recording, for the rows asked: the
+    ground-truth orientation, the game rotation vector aligned to it at the start (RoNIN's
+    orientation) and the calibrated IMU.
+
+    Every row depends only on itself and the first row, so a check asks for the few rows it reads
+    or for a full-length world-frame array, built :data:`~.measure.BLOCK_ROWS` rows at a time; no
+    full-length orientation or calibrated copy is kept between checks."""
 
     t_s: np.ndarray
-    q_gt: np.ndarray
-    q_est: np.ndarray
-    acce_cal: np.ndarray
-    gyro_cal: np.ndarray
+    tango_ori: np.ndarray
+    game_rv: np.ndarray
+    acce: np.ndarray
+    gyro: np.ndarray  # synced/gyro_uncalib, or synced/gyro (calibrated: its bias is zero)
+    start_calibration: np.ndarray  # unit
+    rotor: np.ndarray  # RoNIN's init_rotor, from the normalised first rows
+    gyro_bias: np.ndarray
+    acce_bias: np.ndarray
+    acce_scale: np.ndarray
+
+    def q_gt(self, rows: slice | np.ndarray) -> np.ndarray:
+        return quat.multiply(quat.normalize(self.tango_ori[rows]), self.start_calibration)
+
+    def q_est(self, rows: slice | np.ndarray) -> np.ndarray:
+        return quat.multiply(self.rotor, quat.normalize(self.game_rv[rows]))
+
+    def acce_cal(self, rows: slice | np.ndarray) -> np.ndarray:
+        return self.acce_scale * (self.acce[rows] - self.acce_bias)
+
+    def gyro_cal(self, rows: slice | np.ndarray) -> np.ndarray:
+        return self.gyro[rows] - self.gyro_bias
+
+    def world_acce(self) -> np.ndarray:
+        """The calibrated acce rotated by RoNIN's orientation, every row."""
+        world = np.empty((len(self.t_s), 3))
+        for rows in row_blocks(len(self.t_s)):
+            world[rows] = quat.rotate(self.q_est(rows), self.acce_cal(rows))
+        return world
+
+    def world_gyro(self) -> tuple[np.ndarray, np.ndarray]:
+        """The calibrated gyro rotated by the ground-truth orientation, and that orientation,
+        every row."""
+        n = len(self.t_s)
+        world, q_gt = np.empty((n, 3)), np.empty((n, 4))
+        for rows in row_blocks(n):
+            q_gt[rows] = self.q_gt(rows)
+            world[rows] = quat.rotate(q_gt[rows], self.gyro_cal(rows))
+        return world, q_gt
 
 
 def split_applies(split_stream: str, name: str) -> bool:
@@ -233,11 +280,11 @@ class CompiledSubject:
         self.stream_subjects = []
         for name in in_stream_order(names):
             ds = next((d for d in STREAM_DATASETS.get(name, ()) if d in comp.arrays), None)
-            values = comp.arrays[ds] if ds else None
+            parts: tuple[np.ndarray, ...] = (comp.arrays[ds],) if ds else ()
             if name in POSE_STREAMS and name == gt_stream and "pose/tango_ori" in comp.arrays:
                 ds = "pose/tango_pos, pose/tango_ori"
                 pos = comp.arrays.get("pose/tango_pos", np.zeros((n, 3)))
-                values = np.hstack([pos, comp.arrays["pose/tango_ori"]])
+                parts = (pos, comp.arrays["pose/tango_ori"])
             mine = [p for p in splits if split_applies(p.stream, name)]
             if seg is not None:
                 inside = [p for p in mine if p.end_ns > seg.start_ns and p.start_ns < seg.end_ns]
@@ -247,7 +294,7 @@ class CompiledSubject:
                 CompiledStream(
                     name,
                     self.mstreams.get(name),
-                    values,
+                    parts,
                     ds,
                     recipe.rates.of(name),
                     self.cs,
@@ -309,21 +356,18 @@ class CompiledSubject:
         if not np.any(start_cal):
             start_cal = quat.IDENTITY.copy()
         start_cal = quat.normalize(start_cal)
-        ori_n = quat.normalize(ori)
         gyro_u = self.get("synced/gyro_uncalib")
-        if gyro_u is not None:
-            gyro_cal = gyro_u - info_vec(info, "imu_init_gyro_bias", 3, 0.0)
-        else:
-            gyro_cal = self.imu.gyro  # synced/gyro
-        acce_cal = info_vec(info, "imu_acce_scale", 3, 1.0) * (
-            acce - info_vec(info, "imu_acce_bias", 3, 0.0)
-        )
         return RoninFrames(
             self.t_s,
-            quat.multiply(ori_n, start_cal),
-            ronin_orientation(ori_n, start_cal, quat.normalize(grv)),
-            acce_cal,
-            gyro_cal,
+            ori,
+            grv,
+            acce,
+            self.imu.gyro if gyro_u is None else gyro_u,
+            start_cal,
+            init_rotor(quat.normalize(ori[:1]), start_cal, quat.normalize(grv[:1])),
+            np.zeros(3) if gyro_u is None else info_vec(info, "imu_init_gyro_bias", 3, 0.0),
+            info_vec(info, "imu_acce_bias", 3, 0.0),
+            info_vec(info, "imu_acce_scale", 3, 1.0),
         )
 
     def timeline(self) -> dict[str, Any]:

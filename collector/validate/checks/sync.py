@@ -35,7 +35,7 @@ from collector.sync.frames import Z_UP
 from collector.sync.models import SyncDiagnostics
 from collector.timing import NS_PER_S
 from collector.validate.checks.ground_truth import to_z_up
-from collector.validate.checks.measure import angle_between_deg, decimate_index
+from collector.validate.checks.measure import angle_between_deg, decimate_index, row_blocks
 from collector.validate.checks.registry import Outcome, declare, graded, make_check, outcome, skip
 from collector.validate.models import Check, Status
 
@@ -200,28 +200,32 @@ def world_gravity_check(
     """The angle of the mean world-frame acce (Z-up) from +Z; its figure shows window means
     and the judged angle as it builds up."""
     usable = plausible(acce_world, "acce")
-    mean = acce_world[usable].mean(axis=0) if usable.any() else np.full(3, np.nan)
+    every = bool(usable.all())
+    if every and acce_world.flags.c_contiguous:
+        mean = acce_world.mean(axis=0)  # what acce_world[usable] (a C-ordered copy) would give
+    else:
+        mean = acce_world[usable].mean(axis=0) if usable.any() else np.full(3, np.nan)
     tilt = float(angle_between_deg(mean, Z_UP))
     status, thr = graded(tilt, cs.world_gravity_warn_deg, cs.world_gravity_fail_deg)
     msg = (
         f"mean world-frame acce ({', '.join(f'{m:.2f}' for m in mean)}) m/s^2 is "
         f"{tilt:.2f} deg off +Z{note}"
     )
-    if not usable.all():
+    if not every:
         msg += f"; {np.count_nonzero(~usable)} implausible samples left out"
     # what is judged, as it builds up: the angle of the mean from the start to each time
-    count = np.cumsum(usable)
     pick = decimate_index(len(t_s), 2000)
     pick = pick[t_s[pick] >= t_s[0] + min(1.0, 0.1 * (t_s[-1] - t_s[0]))]  # past the first second
-    total = np.cumsum(np.where(usable[:, None], acce_world, 0.0), axis=0)[pick]
-    running = total / np.maximum(count[pick], 1)[:, None]
+    count = np.cumsum(usable)[pick]
+    total = sums_before(acce_world, pick + 1, usable)
+    running = total / np.maximum(count, 1)[:, None]
     # window means for the figure: 1 s, longer for long recordings (turns average out)
     span = float(t_s[-1] - t_s[0])
     win = float(np.clip(span / 300.0, 1.0, 10.0))
     edges = t_s[0] + win * np.arange(int(span // win) + 1)
     world = None
     if len(edges) >= 2:
-        judged = acce_world if usable.all() else np.where(usable[:, None], acce_world, np.nan)
+        judged = acce_world if every else np.where(usable[:, None], acce_world, np.nan)
         counts, wmean, _ = window_stats(t_s, judged, edges)
         keep = counts >= 0.5 * np.median(counts)
         world = {
@@ -229,7 +233,7 @@ def world_gravity_check(
             "acce": wmean[keep],
             "window_s": np.array(win),
             "running_t_s": t_s[pick],
-            "running_tilt_deg": np.where(count[pick] > 0, angle_between_deg(running, Z_UP), np.nan),
+            "running_tilt_deg": np.where(count > 0, angle_between_deg(running, Z_UP), np.nan),
             "judged_deg": np.array(tilt),
         }
     check = make_check(
@@ -246,6 +250,36 @@ def world_gravity_check(
     return outcome(check, world=world, world_up="z" if world is not None else None)
 
 
+def unflip_signs(q: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """The signs :func:`quat.unflip` gives the rows ``at`` of ``quat.normalize(q)``, to the bit,
+    normalising :data:`~.measure.BLOCK_ROWS` rows at a time."""
+    flips = np.zeros(len(q), bool)
+    for rows in row_blocks(len(q)):
+        first = max(rows.start - 1, 0)  # a block's first row follows the previous block's last
+        unit = quat.normalize(q[first : rows.stop])
+        flips[first + 1 : rows.stop] = np.einsum("ij,ij->i", unit[1:], unit[:-1]) < 0
+    return np.where(np.logical_xor.accumulate(flips)[at], -1.0, 1.0)
+
+
+def sums_before(v: np.ndarray, at: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
+    """The sum of the rows of ``v`` before each of the rows ``at`` (``at`` may be ``len(v)``),
+    the rows outside ``keep`` as zeros and NaN as zero (:func:`numpy.nan_to_num`):
+    ``np.cumsum`` along the rows read at ``at - 1`` and 0 at row 0, to the bit, summed
+    :data:`~.measure.BLOCK_ROWS` rows at a time (each block continued from the last sum)."""
+    sums = np.zeros((len(at), v.shape[1]))
+    last = None
+    for rows in row_blocks(len(v)):
+        block = v[rows] if keep is None else np.where(keep[rows, None], v[rows], 0.0)
+        block = np.nan_to_num(block, copy=keep is None)
+        if last is not None:
+            block = np.vstack([last, block])
+        running = np.cumsum(block, axis=0)[0 if last is None else 1 :]
+        here = (at > rows.start) & (at <= rows.stop)
+        sums[here] = running[at[here] - rows.start - 1]
+        last = running[-1:]
+    return sums
+
+
 def world_gyro_check(
     t_s: np.ndarray, gyro_world: np.ndarray, q_gt: np.ndarray, cs: CheckSettings
 ) -> Outcome:
@@ -258,10 +292,10 @@ def world_gyro_check(
     idx = np.arange(0, len(t_s) - k, k)
     if len(idx) < 3:
         return outcome(skip("world_gyro", "recording too short"))
-    q = quat.unflip(quat.normalize(q_gt))
-    omega_gt = quat.mean_angular_velocity(q[idx], q[idx + k], t_s[idx + k] - t_s[idx], "world")
-    cs_g = np.vstack([np.zeros((1, 3)), np.cumsum(np.nan_to_num(gyro_world), axis=0)])
-    omega_imu = (cs_g[idx + k] - cs_g[idx]) / k
+    ends = np.append(idx, idx[-1] + k)  # the windows' first rows, and the last one's end
+    q = quat.normalize(q_gt[ends]) * unflip_signs(q_gt, ends)[:, None]
+    omega_gt = quat.mean_angular_velocity(q[:-1], q[1:], t_s[ends[1:]] - t_s[ends[:-1]], "world")
+    omega_imu = np.diff(sums_before(gyro_world, ends), axis=0) / k
     diff = np.linalg.norm(omega_imu - omega_gt, axis=1)
     rms = float(np.sqrt(np.mean(diff**2)))
     ref = float(np.sqrt(np.mean(np.sum(omega_gt**2, axis=1))))
@@ -460,7 +494,7 @@ def grv_drift_of_compiled(s: CompiledSubject) -> Outcome:
     if fr is None:
         return outcome(skip("grv_drift", s.no_frames))
     idx = decimate_index(len(fr.t_s), 20_000)
-    err = orientation_error_deg(fr.q_est[idx], fr.q_gt[idx])
+    err = orientation_error_deg(fr.q_est(idx), fr.q_gt(idx))
     return grv_drift_check(fr.t_s[idx], err, s.cs)
 
 
@@ -489,8 +523,7 @@ def world_gravity_of_compiled(s: CompiledSubject) -> Outcome:
     fr = s.frames
     if fr is None:
         return outcome(skip("world_gravity", s.no_frames))
-    world = quat.rotate(fr.q_est, fr.acce_cal)
-    return world_gravity_check(fr.t_s, world, s.cs, note=" (RoNIN features)")
+    return world_gravity_check(fr.t_s, fr.world_acce(), s.cs, note=" (RoNIN features)")
 
 
 def world_gyro_of_raw(s: RecordingSubject) -> Outcome:
@@ -505,7 +538,8 @@ def world_gyro_of_compiled(s: CompiledSubject) -> Outcome:
     fr = s.frames
     if fr is None:
         return outcome(skip("world_gyro", s.no_frames))
-    return world_gyro_check(fr.t_s, quat.rotate(fr.q_gt, fr.gyro_cal), fr.q_gt, s.cs)
+    gyro_world, q_gt = fr.world_gyro()
+    return world_gyro_check(fr.t_s, gyro_world, q_gt, s.cs)
 
 
 declare("clock_offset", "sync", "Clock offset", raw=clock_offset_unaligned, compiled=clock_offset)

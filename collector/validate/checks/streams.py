@@ -536,7 +536,7 @@ def non_finite_of_raw(s: RawStream) -> Outcome:
 
 
 def non_finite_of_compiled(s: CompiledStream) -> Outcome:
-    if s.values is None:
+    if not s.parts:
         return outcome()
     where = " in data.hdf5" if s.dataset else ""
     return outcome(non_finite_check(s.name, s.values, None, where=where, t_s=s.t_s))
@@ -547,7 +547,7 @@ def _kind(name: str) -> Kind:
 
 
 def saturation(s: RawStream | CompiledStream) -> Outcome:
-    if s.values is None or _kind(s.name) is not Kind.VECTOR:
+    if _kind(s.name) is not Kind.VECTOR or s.values is None:
         return outcome()
     return outcome(saturation_check(s.name, s.values, s.cs))
 
@@ -560,9 +560,9 @@ def quaternion_norm_of_raw(s: RawStream) -> Outcome:
 
 
 def quaternion_norm_of_compiled(s: CompiledStream) -> Outcome:
-    if s.values is None or _kind(s.name) is Kind.VECTOR:
+    if not s.parts or _kind(s.name) is Kind.VECTOR:
         return outcome()
-    return outcome(quaternion_norm_check(s.name, s.values[:, -4:], s.info, s.cs))
+    return outcome(quaternion_norm_check(s.name, s.parts[-1][:, -4:], s.info, s.cs))
 
 
 declare(

@@ -221,7 +221,7 @@ def _read_stream(
             hint="the recorder wrote no usable clock here; remove the file or re-record",
         )
     cleaned = clean_times(t_ns, values, UNIT_NS[unit])
-    if cleaned.order is not None and (len(cleaned.order) != len(values) or cleaned.reordered):
+    if cleaned.order is not None:  # rows were reordered or dropped
         values = values[cleaned.order]
     t_ns = cleaned.t_ns
     dropped["duplicate"] += cleaned.duplicate
@@ -297,7 +297,7 @@ def _reorder_quaternion(kind: Kind, values: np.ndarray) -> tuple[np.ndarray, np.
     """
     q_slice = slice(0, 4) if kind is Kind.QUATERNION else slice(3, 7)
     q = quat.xyzw_to_wxyz(values[:, q_slice])
-    norm = np.linalg.norm(q, axis=1)
+    norm = quat.row_norm(q)
     ok = np.abs(norm - 1.0) <= QUATERNION_NORM_TOLERANCE
     with np.errstate(invalid="ignore", divide="ignore"):
         q = q / norm[:, None]

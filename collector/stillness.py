@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from collector.quat import row_norm
+from collector.streams import plausible
 
 #: A window turning steadily faster than this (rad/s) is smooth motion, never a gyro bias.
 MAX_STILL_GYRO = 0.5
@@ -35,6 +36,14 @@ class Stillness:
     static_start_s: float  # how long the phone is still from the first window on
 
 
+def continued_cumsum(x: np.ndarray, last: np.ndarray | None) -> np.ndarray:
+    """``np.cumsum`` of the rows of a block, continued from the previous block's last running sum
+    ``last`` (one row; None for the first block): the whole array's cumsum, to the bit."""
+    if last is None:
+        return np.cumsum(x, axis=0)
+    return np.cumsum(np.vstack([last, x]), axis=0)[1:]
+
+
 def window_stats(
     t: np.ndarray, v: np.ndarray, edges: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -43,9 +52,7 @@ def window_stats(
     Rows with a non-finite value are left out (a NaN must not poison every later window).
     """
     v = v.reshape(len(v), -1)
-    ok = np.isfinite(v[:, 0])
-    for k in range(1, v.shape[1]):  # column by column: a reduce over 3 values a row is slower
-        ok &= np.isfinite(v[:, k])
+    ok = plausible(v, "finite")
     idx = np.searchsorted(t, edges)
     c_ok = np.concatenate([[0], np.cumsum(ok)])
     counts = c_ok[idx[1:]] - c_ok[idx[:-1]]
@@ -62,12 +69,10 @@ def window_stats(
         d = v[start:stop] - ref
         if not every:
             d[~ok[start:stop]] = 0.0
-        sums = []
-        for x, last in zip((d, d * d), carry or (None, None), strict=True):
-            if last is not None:  # continued from the previous block's last sum, exactly
-                x = np.vstack([last, x])
-            c = np.cumsum(x, axis=0)
-            sums.append(c[1:] if last is not None else c)
+        sums = [
+            continued_cumsum(x, last)
+            for x, last in zip((d, d * d), carry or (None, None), strict=True)
+        ]
         at = slice(*np.searchsorted(idx, [start, stop], side="right"))  # edges in (start, stop]
         cs[at], cs2[at] = (c[idx[at] - start - 1] for c in sums)
         carry = (sums[0][-1:], sums[1][-1:])

@@ -285,11 +285,12 @@ def non_finite_check(
     """NaN/inf, and finite values no sensor produces (:data:`PLAUSIBLE_LIMIT`), fail."""
     bad = 0
     wild = np.zeros(0, bool)
-    if values is not None and len(values) and not plausible_rows(values, name).all():
+    usable = plausible_rows(values, name) if values is not None and len(values) else None
+    if values is not None and usable is not None and not usable.all():
         # only then is any value non-finite or beyond the limit (a plausible row is finite)
         finite = np.isfinite(values.reshape(len(values), -1))
         bad = int(finite.size - np.count_nonzero(finite))
-        wild = np.all(finite, axis=1) & ~plausible_rows(values, name)
+        wild = np.all(finite, axis=1) & ~usable
     nan_rows = info.dropped.get("non_finite", 0) if info is not None else 0
     wild_rows = info.dropped.get("implausible", 0) if info is not None else 0
     if bad or wild.any():

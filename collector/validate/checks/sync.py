@@ -28,7 +28,7 @@ import numpy as np
 
 from collector import quat
 from collector.recipe import CheckSettings
-from collector.stillness import window_stats
+from collector.stillness import continued_cumsum, window_stats
 from collector.streams import STREAMS, plausible
 from collector.sync.clock import AGREE_S, MIN_ROTATION_STD
 from collector.sync.frames import Z_UP
@@ -271,9 +271,7 @@ def sums_before(v: np.ndarray, at: np.ndarray, keep: np.ndarray | None = None) -
     for rows in row_blocks(len(v)):
         block = v[rows] if keep is None else np.where(keep[rows, None], v[rows], 0.0)
         block = np.nan_to_num(block, copy=keep is None)
-        if last is not None:
-            block = np.vstack([last, block])
-        running = np.cumsum(block, axis=0)[0 if last is None else 1 :]
+        running = continued_cumsum(block, last)
         here = (at > rows.start) & (at <= rows.stop)
         sums[here] = running[at[here] - rows.start - 1]
         last = running[-1:]

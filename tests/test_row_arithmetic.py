@@ -10,6 +10,7 @@ import pytest
 from collector.quat import normalize, row_norm
 from collector.stillness import window_stats
 from collector.streams import PLAUSIBLE_BLOCK_ROWS, PLAUSIBLE_LIMIT, plausible
+from collector.validate.checks import measure
 from collector.validate.checks.figures import interval_histogram
 from collector.validate.checks.ground_truth import speed_series
 from collector.validate.checks.measure import column_ranges
@@ -190,13 +191,16 @@ def _speed_whole(t_s: np.ndarray, pos: np.ndarray, gap_s: float, baseline_s: flo
     return speed
 
 
-@pytest.mark.parametrize("block_rows", [7, 1000, 65_536])
-def test_speed_in_blocks_is_the_whole_arrays_to_the_bit(
-    block_rows: int, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    from collector.validate.checks import measure
+@pytest.fixture(params=[7, 1000, 65_536])
+def block_rows(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> int:
+    """The checks' block size (:data:`measure.BLOCK_ROWS`) patched to a few rows, to a size that
+    does not divide the arrays and to the default: block edges fall everywhere."""
+    monkeypatch.setattr(measure, "BLOCK_ROWS", request.param)
+    return int(request.param)
 
-    monkeypatch.setattr(measure, "BLOCK_ROWS", block_rows)
+
+def test_speed_in_blocks_is_the_whole_arrays_to_the_bit(block_rows: int) -> None:
+
     rng = np.random.default_rng(block_rows)
     dt = rng.uniform(0.004, 0.006, 20_000)
     dt[[3, 2500, 2501, 9000, 19_990]] = [1.0, 2.0, 0.7, 3.0, 1.5]  # two in a row, one near the end
@@ -212,15 +216,10 @@ def test_speed_in_blocks_is_the_whole_arrays_to_the_bit(
         )
 
 
-@pytest.mark.parametrize("block_rows", [7, 1000, 65_536])
-def test_unflip_signs_in_blocks_are_unflips_to_the_bit(
-    block_rows: int, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_unflip_signs_in_blocks_are_unflips_to_the_bit(block_rows: int) -> None:
     from collector.quat import unflip
-    from collector.validate.checks import measure
     from collector.validate.checks.sync import unflip_signs
 
-    monkeypatch.setattr(measure, "BLOCK_ROWS", block_rows)
     rng = np.random.default_rng(block_rows)
     q = rng.normal(size=(5003, 4)) * rng.uniform(0.5, 2.0, (5003, 1))
     q[rng.uniform(size=5003) < 0.3] *= -1.0  # many sign flips, across block edges too
@@ -232,14 +231,9 @@ def test_unflip_signs_in_blocks_are_unflips_to_the_bit(
         np.testing.assert_array_equal(got, want)
 
 
-@pytest.mark.parametrize("block_rows", [7, 1000, 65_536])
-def test_sums_before_in_blocks_are_the_whole_cumulative_sum_to_the_bit(
-    block_rows: int, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    from collector.validate.checks import measure
+def test_sums_before_in_blocks_are_the_whole_cumulative_sum_to_the_bit(block_rows: int) -> None:
     from collector.validate.checks.sync import sums_before
 
-    monkeypatch.setattr(measure, "BLOCK_ROWS", block_rows)
     rng = np.random.default_rng(block_rows)
     v = rng.normal(size=(5003, 3)) * [1e3, 1.0, 1e-3] + [9.8, 0.0, -3.0]
     v[[3, 400, 4999], [0, 2, 1]] = np.nan
@@ -255,18 +249,13 @@ def test_sums_before_in_blocks_are_the_whole_cumulative_sum_to_the_bit(
         )
 
 
-@pytest.mark.parametrize("block_rows", [7, 1000, 65_536])
-def test_ronin_frames_in_blocks_are_the_whole_arrays_to_the_bit(
-    block_rows: int, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_ronin_frames_in_blocks_are_the_whole_arrays_to_the_bit(block_rows: int) -> None:
     """The world-frame acce and gyro and the ground-truth orientation, built a block at a time,
     are RoNIN's loader's whole-array products."""
     from collector.quat import multiply, rotate
-    from collector.validate.checks import measure
     from collector.validate.checks.subjects import RoninFrames
     from collector.writers.ronin.loader_view import init_rotor, ronin_orientation
 
-    monkeypatch.setattr(measure, "BLOCK_ROWS", block_rows)
     rng = np.random.default_rng(block_rows)
     n = 5003
     ori, grv = rng.normal(size=(n, 4)), rng.normal(size=(n, 4))
@@ -291,18 +280,14 @@ def test_ronin_frames_in_blocks_are_the_whole_arrays_to_the_bit(
     np.testing.assert_array_equal(frames.q_gt(rows), q_gt[rows])
 
 
-@pytest.mark.parametrize("block_rows", [7, 65_536])
-def test_world_gravity_reads_the_same_from_any_layout(
-    block_rows: int, monkeypatch: pytest.MonkeyPatch
-) -> None:
+@pytest.mark.parametrize("block_rows", [7, 65_536], indirect=True)
+def test_world_gravity_reads_the_same_from_any_layout(block_rows: int) -> None:
     """The mean, the running tilt and the window means are those of the rows as numpy sums them
     in a row-major copy, whether the world-frame acce is row-major or a view of a wider array
     (what a quaternion rotation returns), with or without implausible rows."""
     from collector.recipe import CheckSettings
-    from collector.validate.checks import measure
     from collector.validate.checks.sync import world_gravity_check
 
-    monkeypatch.setattr(measure, "BLOCK_ROWS", block_rows)
     rng = np.random.default_rng(3)
     t = np.arange(20_000) / 200.0
     acce = rng.normal(size=(len(t), 3)) * 0.5 + [0.1, -0.2, 9.8]

@@ -246,10 +246,7 @@ class _Rows:
         dropped: Counter[str],
         growth: float,
     ) -> None:
-        t = table.column("t").to_numpy()
-        values = np.empty((len(t), n_keep))
-        for i in range(n_keep):
-            values[:, i] = table.column(i + 1).to_numpy()
+        t, values = _stamps_and_values(table, n_keep)
         if rows is not None:
             t, _, values, bad = rows(t, None, values)
             dropped.update(bad)
@@ -409,11 +406,17 @@ def _fast(
     buf: pa.Buffer, delimiter: str, width: int, value_counts: tuple[int, ...], n_keep: int
 ) -> ParsedText:
     table, dropped, comments = _fast_table(buf, delimiter, width, value_counts)
+    t, values = _stamps_and_values(table, n_keep)
+    return ParsedText(t, None, values, dropped, comments)
+
+
+def _stamps_and_values(table: pa.Table, n_keep: int) -> tuple[np.ndarray, np.ndarray]:
+    """The stamp column and the first ``n_keep`` value columns of a parsed table, as arrays."""
     t = table.column("t").to_numpy()
     values = np.empty((len(t), n_keep))
     for i in range(n_keep):
         values[:, i] = table.column(i + 1).to_numpy()
-    return ParsedText(t, None, values, dropped, comments)
+    return t, values
 
 
 def _fast_table(

@@ -271,11 +271,17 @@ class GyroIntegral:
             ok &= ~hit
         return ok
 
+    def between(self, i: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """The integral at ``t``, interpolated between its samples ``i`` and ``i + 1``."""
+        t0 = self.t.take(i)
+        u = (t - t0) / (self.t.take(i + 1) - t0)
+        g0 = self.g.take(i, axis=0)
+        return g0 + (self.g.take(i + 1, axis=0) - g0) * u[:, None]
+
     def at(self, t: np.ndarray) -> np.ndarray:
         if self.dg is None or self.dt is None:
             i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 2)
-            u = (t - self.t[i]) / (self.t[i + 1] - self.t[i])
-            return self.g[i] + (self.g[i + 1] - self.g[i]) * u[:, None]
+            return self.between(i, t)
         if len(t) and (t.min() < self.t[1] or t.max() >= self.t[-2]):
             return self.whole.at(t)  # outside the part, where the whole's ends decide
         i = np.searchsorted(self.t, t, side="right") - 1
@@ -343,17 +349,13 @@ class ShiftedMeans:
         n = len(self.ends) // 2
         if not self.lo <= x <= self.hi:
             return self.gyro.mean(self.ends[n:] - x, self.ends[:n] - x)
-        t, g = self.gyro.t, self.gyro.g
+        t = self.gyro.t
         at = self.ends - x
         i = (self.stamps <= at[:, None]).argmin(axis=1)
         i += self.first
         if self.clip:
             np.clip(i, 0, len(t) - 2, out=i)
-        after = i + 1
-        t0 = t.take(i)
-        u = (at - t0) / (t.take(after) - t0)
-        g0 = g.take(i, axis=0)
-        values = g0 + (g.take(after, axis=0) - g0) * u[:, None]
+        values = self.gyro.between(i, at)
         return (values[:n] - values[n:]) / (at[:n] - at[n:])[:, None]
 
 

@@ -96,3 +96,19 @@ def test_every_registered_check_is_reported_and_in_the_shipped_schema(tmp_path: 
         assert list(dict.fromkeys(c.id for c in checks)) == ran + elsewhere, kind
         seen |= {c.id for c in checks}
     assert seen == set(CHECKS)
+
+
+@pytest.mark.unit
+def test_an_imu_slower_than_its_recipe_fails_with_the_fix() -> None:
+    """A 200 Hz phone read with a 500 Hz recipe fails its rate and says how to declare the device;
+    a pose stream (whatever its rate) and a rate within the tolerance do not."""
+    from collector.recipe import CheckSettings
+    from collector.validate.checks.streams import rate_check
+
+    cs = CheckSettings()
+    slow = rate_check("gyro", 200.0, 500.0, cs)
+    assert slow.status == "fail"
+    assert "[rates]" in slow.message and "--recipe FILE" in slow.message
+    assert rate_check("gyro", 500.0, 500.0, cs).status == "pass"
+    assert "--recipe" not in rate_check("gyro", 500.0, 500.0, cs).message
+    assert rate_check("pose_sensor", 15.0, 30.0, cs).status != "fail"

@@ -78,6 +78,11 @@ def rate_check(
     msg = f"{source}{measured_hz:.1f} Hz against {nominal_hz:g} Hz nominal ({rel:+.0%})"
     if status == "info":
         msg += "; faster than the recipe expects (set [rates] in a recipe for this device)"
+    elif status in ("warn", "fail"):
+        msg += (
+            "; slower than the recipe expects: samples lost, or a device that records at this"
+            " rate (then set [rates] in a recipe for it and pass --recipe FILE)"
+        )
     return make_check(
         "rate",
         status,

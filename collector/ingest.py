@@ -34,6 +34,7 @@ from collector.timing import (
     NS_PER_MS,
     UNIT_NS,
     UNIT_SAMPLE_ROWS,
+    all_representable,
     clean_times,
     detect_unit,
     representable,
@@ -201,7 +202,7 @@ def _read_stream(
         return None
 
     unit = detect_unit(parsed.t_float(UNIT_SAMPLE_ROWS), kind.typical_hz)
-    if not _all_representable(t_int, unit):
+    if not all_representable(t_int, unit):
         fits = representable(t_int, unit)
         dropped["bad_timestamp"] += int(np.count_nonzero(~fits))
         t_int, values = t_int[fits], values[fits]
@@ -279,15 +280,6 @@ def _usable_rows(name: str, kind: StreamKind) -> RowFilter:
         return t_int, t_frac, values, dropped
 
     return usable
-
-
-def _all_representable(t_int: np.ndarray, unit: str) -> bool:
-    """Whether every stamp is :func:`representable`, from the extremes (no full-length mask;
-    ``np.abs`` of the int64 minimum is the minimum itself, so that stamp is judged alone)."""
-    lo, hi = t_int.min(), t_int.max()
-    if lo == np.iinfo(np.int64).min:
-        return bool(representable(t_int, unit).all())
-    return bool(representable(np.array([lo, hi]), unit).all())
 
 
 def _reorder_quaternion(kind: Kind, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

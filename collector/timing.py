@@ -108,7 +108,14 @@ def detect_unit(t: np.ndarray, nominal_hz: float) -> str:
 def representable(t_int: np.ndarray, unit: str) -> np.ndarray:
     """Stamps that fit int64 nanoseconds (with room for differences) once in ``unit``."""
     limit = np.iinfo(np.int64).max // 4 // UNIT_NS[unit]
-    return np.abs(np.asarray(t_int, dtype=np.int64)) < limit
+    t = np.asarray(t_int, dtype=np.int64)
+    return (t > -limit) & (t < limit)  # not np.abs: it leaves the int64 minimum negative
+
+
+def all_representable(t_int: np.ndarray, unit: str) -> bool:
+    """Whether every stamp is :func:`representable`, judged by the extremes (no full-length
+    mask)."""
+    return len(t_int) == 0 or bool(representable(np.array([t_int.min(), t_int.max()]), unit).all())
 
 
 def to_ns(

@@ -112,3 +112,21 @@ def test_an_imu_slower_than_its_recipe_fails_with_the_fix() -> None:
     assert rate_check("gyro", 500.0, 500.0, cs).status == "pass"
     assert "--recipe" not in rate_check("gyro", 500.0, 500.0, cs).message
     assert rate_check("pose_sensor", 15.0, 30.0, cs).status != "fail"
+
+
+@pytest.mark.unit
+def test_rows_of_another_width_are_not_all_called_other_streams() -> None:
+    """A line cut short in gyro.txt has another width too: the message must not claim that
+    every such row is a copy of another stream."""
+    from collector.models import StreamManifest
+    from collector.recipe import CheckSettings
+    from collector.validate.checks.streams import dropped_check
+
+    # only the fields the check reads
+    info = StreamManifest.model_construct(
+        file="gyro.txt", input_rows=1000, dropped={"wrong_column_count": 1}
+    )
+    check = dropped_check("gyro", info, CheckSettings())
+    assert "1 rows of another width in gyro.txt skipped" in check.message
+    assert "or lines cut short" in check.message
+    assert check.status == "pass"

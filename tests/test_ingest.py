@@ -523,6 +523,15 @@ def test_timestamps_beyond_int64_nanoseconds_are_dropped(tmp_path: Path) -> None
     assert info.dropped == {"bad_timestamp": 1}
 
 
+def test_the_most_negative_int64_stamp_is_dropped(tmp_path: Path) -> None:
+    """Its absolute value overflows int64 (it stays negative): judged by range, not np.abs."""
+    rows = imu_rows(200)
+    rows[50][0] = int(np.iinfo(np.int64).min)
+    info = stream_info(make_dump(tmp_path / "d", gyro=rows), "gyro")
+    assert info.rows == 199
+    assert info.dropped == {"bad_timestamp": 1}
+
+
 def test_exact_median_is_numpys_median_to_the_bit():
     """The one-partition median the stamps' statistics use equals np.median exactly: floats,
     ties, huge integers, odd and even lengths."""

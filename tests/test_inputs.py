@@ -288,6 +288,27 @@ def test_an_arcore_dump_without_its_poses_is_refused_not_compiled_imu_only(
     assert "ground truth: none (IMU-only)" in forced.stdout
 
 
+@pytest.mark.parametrize("missing", ["gyro.txt", "acce.txt"])
+def test_a_dump_missing_an_imu_file_is_refused_naming_it(
+    sim_dump: Path, tmp_path: Path, missing: str
+) -> None:
+    """The recorder's own files identify the dump; the refusal names the file it lacks instead
+    of saying that no layout recognises the folder."""
+    dump = tmp_path / "walk"
+    shutil.copytree(sim_dump, dump)
+    (dump / missing).unlink()
+    result = runner.invoke(app, ["run", str(dump), "-o", str(tmp_path / "ds")])
+    assert_one_line_error(result, str(dump), "ARCore recorder", f"without {missing}")
+    assert not (tmp_path / "ds").exists()
+    for name in ARCORE_POSES[1:]:  # pose.txt alone marks a Tango recorder's dump
+        (dump / name).unlink()
+    result = runner.invoke(app, ["ingest", str(dump), "-o", str(tmp_path / "rec")])
+    assert_one_line_error(result, "Tango recorder (recognised by pose.txt)", f"without {missing}")
+    (dump / "pose.txt").unlink()  # nothing left that names a recorder: no layout at all
+    result = runner.invoke(app, ["ingest", str(dump), "-o", str(tmp_path / "rec")])
+    assert_one_line_error(result, "no known recorder layout recognises this")
+
+
 def test_pose_files_without_usable_rows_are_refused_too(tmp_path: Path) -> None:
     dump = make_dump(tmp_path / "d", android_sensor_pose="# Created at 0\n", pose="# x\n")
     result = runner.invoke(app, ["ingest", str(dump), "-o", str(tmp_path / "rec")])

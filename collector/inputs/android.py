@@ -9,7 +9,8 @@ app of this family is one more subclass of :class:`AndroidTextBackend` registere
 A dump that shows a pose-bearing recorder's files but lacks every one of its ground-truth
 streams is refused rather than compiled IMU-only: a user building training data must not get a
 success without ground truth. ``--layout ronin-android`` compiles such a dump IMU-only on
-purpose.
+purpose. A dump showing the app's files but lacking ``acce.txt`` or ``gyro.txt`` is refused
+naming the missing file.
 """
 
 from __future__ import annotations
@@ -81,12 +82,15 @@ class AndroidTextBackend:
 
     def can_open(self, path: Path) -> float:
         present = file_names(path)
-        if not all(name in present for name in self.layout.required):
-            return 0.0
         signature = self.layout.signature
         if signature and not any(name in present for name in signature):
             return 0.0
-        return self.layout.score
+        required = [name in present for name in self.layout.required]
+        # a dump showing this app's own files and one of its IMU files still scores without
+        # the other, so that open() names the missing file instead of no layout matching
+        if all(required) or (signature and any(required)):
+            return self.layout.score
+        return 0.0
 
     def inputs(self, path: Path) -> list[Path]:
         return sorted(self.layout.resolve(Path(path)).values())
@@ -94,6 +98,7 @@ class AndroidTextBackend:
     def open(self, path: Path) -> Recording:
         path = Path(path)
         files = self.layout.resolve(path)
+        self._refuse_without_imu(path, files)
         self._refuse_without_ground_truth(path, files, None)
         rec = read_text_dump(path, self.name, self.layout)
         self._refuse_without_ground_truth(path, files, set(rec.streams))
@@ -101,6 +106,23 @@ class AndroidTextBackend:
 
     def recipe(self) -> Recipe:
         return packaged_recipe(self.name)
+
+    def _refuse_without_imu(self, path: Path, files: dict[str, Path]) -> None:
+        """Refuse a dump lacking the accelerometer or gyroscope file, naming it."""
+        missing = [self.layout.files[s][0] for s in ("acce", "gyro") if s not in files]
+        if missing:
+            raise IngestError(
+                f"a dump of the {self.recorder}{self._recognised_by(path)} without "
+                + " and ".join(missing),
+                path=path,
+                expected="acce.txt and gyro.txt, the IMU streams every dataset is made of",
+                hint="copy the missing file from the phone's recording folder",
+            )
+
+    def _recognised_by(self, path: Path) -> str:
+        present = file_names(path)
+        seen = [n for n in self.layout.signature if n in present]
+        return f" (recognised by {', '.join(seen)})" if seen else ""
 
     def _refuse_without_ground_truth(
         self, path: Path, files: dict[str, Path], parsed: set[str] | None
@@ -116,11 +138,8 @@ class AndroidTextBackend:
             f"{self.layout.files[s][0]} {'holds no usable rows' if s in files else 'missing'}"
             for s in wanted
         ]
-        present = file_names(path)
-        seen = [n for n in self.layout.signature if n in present]
-        because = f" (recognised by {', '.join(seen)})" if seen else ""
         raise IngestError(
-            f"a dump of the {self.recorder}{because} without its ground truth: "
+            f"a dump of the {self.recorder}{self._recognised_by(path)} without its ground truth: "
             + ", ".join(states),
             path=path,
             hint=f"restore the pose files, or pass --layout {IMU_ONLY} to compile it IMU-only "

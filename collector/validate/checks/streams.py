@@ -266,7 +266,10 @@ def dropped_check(name: str, info: StreamManifest, cs: CheckSettings) -> Check:
         else "no unusable rows"
     )
     if foreign:
-        msg += f"; {foreign} rows of other streams in {info.file} skipped"
+        msg += (
+            f"; {foreign} rows of another width in {info.file} skipped (rows of other streams "
+            "interleaved by the recorder, or lines cut short)"
+        )
     return make_check(
         "dropped",
         status,

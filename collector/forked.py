@@ -31,12 +31,12 @@ ENABLED = sys.platform == "linux" and hasattr(os, "fork")
 class Forked(Generic[T]):
     """``fn()`` started in a child process; :meth:`result` waits for it (see the module)."""
 
-    def __init__(self, fn: Callable[[], T], timeout_s: float) -> None:
+    def __init__(self, fn: Callable[[], T], timeout_s: float, fork: bool = True) -> None:
         self._fn = fn
         self._deadline = time.monotonic() + timeout_s
         self._pid: int | None = None
         self._fd: int | None = None
-        if not ENABLED:
+        if not (ENABLED and fork):
             return
         read_fd, write_fd = os.pipe()
         try:
@@ -94,10 +94,13 @@ class Forked(Generic[T]):
         return b"".join(chunks)
 
 
-def start(fn: Callable[[], T], timeout_s: float) -> Forked[T]:
+def start(fn: Callable[[], T], timeout_s: float, *, fork: bool = True) -> Forked[T]:
     """Start ``fn()`` in a child; its result is the child's if it answers within ``timeout_s``
-    seconds of now, else ``fn()`` computed by :meth:`Forked.result` in the parent."""
-    return Forked(fn, timeout_s)
+    seconds of now, else ``fn()`` computed by :meth:`Forked.result` in the parent.
+
+    ``fork`` False runs ``fn`` inline when its result is asked for, for a caller whose job is
+    too small to repay a child's start: one code path either way."""
+    return Forked(fn, timeout_s, fork)
 
 
 def _child(fn: Callable[[], object], write_fd: int) -> None:

@@ -98,3 +98,15 @@ def test_disabled_runs_inline_when_the_result_is_asked_for(
     job = forked.start(work, timeout_s=60)
     assert not job.in_child and calls == []
     assert job.result() == "done" and calls == ["parent"]
+
+
+def test_no_fork_asked_runs_inline_when_the_result_is_asked_for() -> None:
+    calls: list[str] = []
+
+    def work() -> str:
+        calls.append(where())
+        return "done"
+
+    job = forked.start(work, timeout_s=60, fork=False)
+    assert not job.in_child and calls == []
+    assert job.result() == "done" and calls == ["parent"]

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import math
+import os
+from dataclasses import asdict
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from collector import quat
+from collector import forked, quat
 from collector.sync import calibration, clock, frames, rotations
 
 NS = 1_000_000_000
@@ -160,6 +162,100 @@ def test_too_little_overlap_gives_no_estimate(motion: Motion) -> None:
     keep = pt > gt[-1] - 2 * NS
     est = estimate(gt, gw, pt[keep], pq[keep])
     assert est.method == "none" and est.estimate_ns is None and "overlap" in est.note
+
+
+def exact(value: object) -> object:
+    """``value`` with each float and array as its bytes: equal only when equal to the bit."""
+    if isinstance(value, dict):
+        return {key: exact(v) for key, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [exact(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.dtype.str, value.shape, value.tobytes()
+    if isinstance(value, float):
+        return np.float64(value).tobytes()
+    return value
+
+
+def two_core_case(motion: Motion, case: str) -> tuple[tuple[np.ndarray, ...], float]:
+    """Estimate inputs and search range: a walk that estimates, one whose correlation peaks
+    beyond the search, one whose chunks do not back the whole walk's estimate."""
+    if case == "chunks disagree":  # test_offset_beyond_the_evaluated_lags_gives_no_estimate's
+        motion, rng, offset_s, search_s = Motion(seed=1), np.random.default_rng(8), 1.5, 0.5
+        gt, gw = motion.gyro(rng)
+    else:
+        rng = np.random.default_rng(21)
+        gt, gw = motion.gyro(rng, bias=(0.01, -0.02, 0.015))
+        offset_s, search_s = {"estimates": (-0.035, 0.5), "beyond the search": (0.35, 0.2)}[case]
+    pt, pq = motion.poses(rng, 30.0, offset_s)
+    return (gt, gw, pt, pq), search_s
+
+
+#: The cases and the children each starts: the whole recording's estimate, then the chunks'
+#: refinements when the whole recording's curve gives a peak.
+TWO_CORE_CASES = {"estimates": 2, "beyond the search": 1, "chunks disagree": 2}
+
+
+def started_jobs(monkeypatch: pytest.MonkeyPatch) -> list[bool]:
+    """For each job the estimate starts from here on, whether it started in a child."""
+    jobs: list[bool] = []
+    start = forked.start
+
+    def spy(*args, **kwargs):
+        job = start(*args, **kwargs)
+        jobs.append(job.in_child)
+        return job
+
+    monkeypatch.setattr(forked, "start", spy)
+    return jobs
+
+
+@pytest.mark.skipif(not forked.ENABLED, reason="child processes are only used on Linux")
+@pytest.mark.parametrize("case", list(TWO_CORE_CASES))
+def test_the_estimate_on_two_cores_is_the_serial_one_to_the_bit(
+    motion: Motion, case: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    inputs, search_s = two_core_case(motion, case)
+    monkeypatch.setattr(clock, "PARALLEL_MIN_S", math.inf)
+    serial = estimate(*inputs, search_s=search_s)
+    monkeypatch.setattr(clock, "PARALLEL_MIN_S", 0.0)
+    jobs = started_jobs(monkeypatch)
+    parallel = estimate(*inputs, search_s=search_s)
+    assert len(jobs) == TWO_CORE_CASES[case] and all(jobs)
+    assert serial.method == ("xcorr" if case == "estimates" else "none")
+    assert bool(serial.chunks) == (case != "beyond the search")
+    assert exact(asdict(parallel)) == exact(asdict(serial))
+
+
+@pytest.mark.parametrize("failure", ["no fork", "the children die"])
+def test_the_estimate_on_two_cores_falls_back_to_one(
+    motion: Motion, failure: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    inputs, search_s = two_core_case(motion, "estimates")
+    monkeypatch.setattr(clock, "PARALLEL_MIN_S", math.inf)
+    serial = estimate(*inputs, search_s=search_s)
+    monkeypatch.setattr(clock, "PARALLEL_MIN_S", 0.0)
+    if failure == "no fork":
+        monkeypatch.setattr(forked, "ENABLED", False)
+    else:
+        parent = os.getpid()
+        whole, refine = clock._whole_estimate, clock._Chunking.refine
+
+        def only_here(fn):
+            def run(*args, **kwargs):
+                if os.getpid() != parent:
+                    os._exit(3)
+                return fn(*args, **kwargs)
+
+            return run
+
+        monkeypatch.setattr(clock, "_whole_estimate", only_here(whole))
+        monkeypatch.setattr(clock._Chunking, "refine", only_here(refine))
+    jobs = started_jobs(monkeypatch)
+    fallback = estimate(*inputs, search_s=search_s)
+    assert len(jobs) == 2
+    assert all(jobs) == (failure != "no fork" and forked.ENABLED)
+    assert exact(asdict(fallback)) == exact(asdict(serial))
 
 
 # --- frames ------------------------------------------------------------------------------------

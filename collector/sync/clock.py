@@ -48,6 +48,12 @@ an offset beyond the search correlates at some lag inside it) give no estimate a
 ``none``, ``estimate_ns`` None): the sync stage then writes no dataset
 (:class:`~collector.errors.ClockOffsetError`) unless ``--time-offset`` gives the offset.
 
+Two cores. On a walk of :data:`PARALLEL_MIN_S` or longer a forked child process
+(:mod:`collector.forked`) computes the whole recording's curve and refinement while the chunks'
+curves, which need nothing of it, are computed here; then a second child refines half the
+chunks (in the whole recording's fit) beside the other half here. The figures are the same to
+the bit wherever they are computed; a child that fails is replaced by the same work done here.
+
 Sign convention against Kalibr: Kalibr's ``timeshift_cam_imu`` satisfies
 ``t_imu = t_cam + shift``; here ``t_imu = t_pose - d``, so Kalibr's shift is ``-d``.
 """
@@ -63,7 +69,7 @@ import numpy as np
 from scipy import fft as sfft
 from scipy.optimize import minimize_scalar
 
-from collector import quat
+from collector import forked, quat
 from collector.errors import SyncError
 from collector.sync import rotations
 from collector.sync.models import ClockMethodName
@@ -131,6 +137,12 @@ REFINE_TOLERANCE_S = 2e-6
 #: :meth:`GyroIntegral.part` (a short search and steps computed once, instead of a search of the
 #: whole hour's stamps per point; the same figures).
 GRID_BLOCK = 32_768
+#: Walks at least this long (s) are estimated on two cores (see the module docstring): a child
+#: costs 30-40 ms of CPU (its start, its copied pages, its exit) and a hand-over each way, which
+#: a 5-minute walk (0.2-0.3 s of work) does not repay on a busy machine.
+PARALLEL_MIN_S = 600.0
+#: A child that has not answered by then is given up and its work done here (s).
+FORK_TIMEOUT_S = 120.0
 
 ChunkStatus = Literal["agrees", "disagrees", "too_still", "too_short", "edge"]
 
@@ -422,47 +434,37 @@ def estimate_offset(
     ra, rb = gyro.rel_s(long.a_ns), gyro.rel_s(long.b_ns)
     keep = gyro.covered(ra - outer_s, rb + outer_s) if len(ra) else np.zeros(0, bool)
     rate = RateWindows(ra[keep], rb[keep], long.w[keep])  # relative seconds, not ns
-    lags_all, curve_all = _coarse_curve(gyro, a, b, speed, outer_s)
+    lags_all = _lags(outer_s)
     inner = np.abs(lags_all) <= search_s + 1e-9
-    lags_s, curve = lags_all[inner], curve_all[inner]
-    if not np.isfinite(curve).any():
-        return no_estimate(
-            "cross-correlation undefined (constant signals): check the gyro and pose files, or "
-            "pass --time-offset S when the clocks are known"
-        )
-    ipk = int(np.nanargmax(curve))
-    peak = float(curve[ipk])
-    outside = np.where(inner, -np.inf, np.nan_to_num(curve_all, nan=-np.inf))
-    beyond = int(np.argmax(outside))
-    second = _second_peak(curve, ipk)
-    shown: dict[str, Any] = {
-        "lags_s": [round(float(x), 6) for x in lags_s],
-        "values": _rounded(curve),
-        "peak": peak,
-        "second_peak": second,
-    }
-    if outside[beyond] > peak + MIN_PEAK_MARGIN:
-        return no_estimate(
-            f"correlation is higher ({outside[beyond]:.2f}) at {lags_all[beyond] * 1e3:+.0f} ms, "
-            f"beyond the +-{search_s:g} s search (peak inside {peak:.2f}); raise "
-            "resample.time_offset_search_s in the recipe or pass --time-offset S",
-            **shown,
-        )
-    if ipk in (0, len(curve) - 1):
-        return no_estimate(
-            f"correlation peaks at the edge of the +-{search_s:g} s search; the offset may be "
-            "larger: raise resample.time_offset_search_s in the recipe or pass --time-offset S",
-            **shown,
-        )
-    step = float(lags_s[1] - lags_s[0])
-    if len(rate) < 3:
+    lags_s = lags_all[inner]
+    # (a search of one lag has no step, nor a peak inside it: the whole recording's stops there)
+    step = float(lags_s[1] - lags_s[0]) if len(lags_s) > 1 else 1.0 / GRID_HZ
+    parallel = float(b[-1] - a[0]) >= PARALLEL_MIN_S
+    whole_job = forked.start(
+        lambda: _whole_estimate(
+            gyro, a, b, speed, windows.w[usable], inner, search_s, step, len(rate) >= 3
+        ),
+        FORK_TIMEOUT_S,
+        fork=parallel,
+    )
+    chunking = _Chunking(gyro, a, b, speed, rate, overlap, search_s, step)
+    peaks = [chunking.peak(k) for k in range(chunking.count)]  # beside the whole recording's
+    whole = whole_job.result()
+    shown = whole.shown
+    if whole.note:
+        return no_estimate(whole.note, **shown)
+    if whole.fit is None:
         return no_estimate(
             f"too few pose windows of {REFINE_WINDOW_S:g} s for the refinement: record longer, "
             "or pass --time-offset S when the clocks are known"
         )
-    d_s, fit = _refine(gyro, a, b, windows.w[usable], float(lags_s[ipk]), step)
+    d_s, fit = whole.offset_s, whole.fit
     shown.update(fit=fit, estimate_ns=round(d_s * NS_PER_S))
-    chunks = _chunk_estimates(gyro, a, b, speed, rate, overlap, search_s, step, fit)
+    chunks = [chunk for chunk, _ in peaks]
+    todo = [(k, lag) for k, (_, lag) in enumerate(peaks) if lag is not None]
+    for (k, _), offset_s in zip(todo, _refine_chunks(chunking, todo, fit, parallel), strict=True):
+        chunks[k].offset_s = offset_s
+        chunks[k].status = "disagrees"  # until the clock model says otherwise
     model = _clock_model(chunks, d_s, (float(rate.a_ns[0]), float(rate.b_ns[-1])))
     for chunk in chunks:
         chunk.t_ns += gyro.ref_ns - round(model.offset_at(chunk.t_ns) * NS_PER_S)
@@ -490,7 +492,7 @@ def estimate_offset(
             **shown,
         )
     fraction = model.agreeing / model.used
-    confidence = float(np.clip(peak, 0.0, 1.0) * fraction)
+    confidence = float(np.clip(shown["peak"], 0.0, 1.0) * fraction)
     method: ClockMethodName = "xcorr" if model.reliable else "xcorr_unreliable"
     est = OffsetEstimate(round(model.d0_s * NS_PER_S), method, confidence, model.reliable)
     for key, value in shown.items():
@@ -503,7 +505,7 @@ def estimate_offset(
     est.note = (
         f"pose clock {'ahead of' if model.d0_s >= 0 else 'behind'} the IMU clock by "
         f"{abs(model.d0_s) * 1e3:.2f} +- {model.stderr_s * 1e3:.2f} ms{drift} "
-        f"({model.agreeing} of {model.used} chunks agree; peak {peak:.2f})"
+        f"({model.agreeing} of {model.used} chunks agree; peak {shown['peak']:.2f})"
     )
     return est
 
@@ -575,66 +577,157 @@ def _jackknife_slope_se(t: np.ndarray, d: np.ndarray) -> float:
     return float(np.sqrt((n - 1) / n * np.sum((slopes - slopes.mean()) ** 2)))
 
 
-def _chunk_estimates(
+@dataclass
+class _Whole:
+    """The whole recording's correlation and refinement (:func:`_whole_estimate`)."""
+
+    shown: dict[str, Any]  # the curve and its peaks, as OffsetEstimate fields
+    note: str = ""  # why the curve gives no estimate
+    offset_s: float = math.nan
+    fit: RateFit | None = None
+
+
+def _whole_estimate(
     gyro: GyroIntegral,
     a: np.ndarray,
     b: np.ndarray,
     speed: np.ndarray,
-    rate: RateWindows,
-    overlap: float,
+    w_gt: np.ndarray,
+    inner: np.ndarray,
     search_s: float,
     step: float,
-    held: RateFit,
-) -> list[ChunkEstimate]:
-    """Independent estimates on consecutive pieces of the pose time line (gaps included).
+    refine: bool,
+) -> _Whole:
+    """The whole recording's correlation over every lag evaluated (``inner``: those inside the
+    search), its verdict, and when it gives a peak and ``refine``, the refined offset."""
+    lags_all, curve_all = _coarse_curve(gyro, a, b, speed, OUTER_FACTOR * search_s)
+    lags_s, curve = lags_all[inner], curve_all[inner]
+    if not np.isfinite(curve).any():
+        return _Whole(
+            {},
+            "cross-correlation undefined (constant signals): check the gyro and pose files, or "
+            "pass --time-offset S when the clocks are known",
+        )
+    ipk = int(np.nanargmax(curve))
+    peak = float(curve[ipk])
+    outside = np.where(inner, -np.inf, np.nan_to_num(curve_all, nan=-np.inf))
+    beyond = int(np.argmax(outside))
+    shown: dict[str, Any] = {
+        "lags_s": [round(float(x), 6) for x in lags_s],
+        "values": _rounded(curve),
+        "peak": peak,
+        "second_peak": _second_peak(curve, ipk),
+    }
+    if outside[beyond] > peak + MIN_PEAK_MARGIN:
+        return _Whole(
+            shown,
+            f"correlation is higher ({outside[beyond]:.2f}) at {lags_all[beyond] * 1e3:+.0f} ms, "
+            f"beyond the +-{search_s:g} s search (peak inside {peak:.2f}); raise "
+            "resample.time_offset_search_s in the recipe or pass --time-offset S",
+        )
+    if ipk in (0, len(curve) - 1):
+        return _Whole(
+            shown,
+            f"correlation peaks at the edge of the +-{search_s:g} s search; the offset may be "
+            "larger: raise resample.time_offset_search_s in the recipe or pass --time-offset S",
+        )
+    if not refine:
+        return _Whole(shown)
+    d_s, fit = _refine(gyro, a, b, w_gt, float(lags_s[ipk]), step)
+    return _Whole(shown, offset_s=d_s, fit=fit)
+
+
+class _Chunking:
+    """Consecutive pieces of the pose time line (gaps included), each estimated alone.
 
     ``a``, ``b``, ``speed``: the coarse windows; ``rate``: the refinement's (relative seconds).
+    A chunk's coarse peak (:meth:`peak`) needs nothing of the whole recording's estimate, its
+    refinement (:meth:`refine`) the whole recording's fit.
     """
-    mid = 0.5 * (a + b)
-    span = float(mid[-1] - mid[0])
-    length = float(np.clip(span / TARGET_CHUNKS, MIN_CHUNK_S, MAX_CHUNK_S))
-    count = max(1, int(span // length))
-    length = span / count
-    which = np.minimum(((mid - mid[0]) // length).astype(np.int64), count - 1)
-    bounds = np.searchsorted(which, np.arange(count + 1))
-    rmid = 0.5 * (rate.a_ns + rate.b_ns)
-    rbounds = np.searchsorted(rmid, mid[0] + np.arange(count + 1) * length)
-    rbounds[-1] = len(rmid)
-    reach = search_s + max(REFINE_REACH_S, 1.5 * step) + 1.0
-    chunks = []
-    for k in range(count):
-        i, j = int(bounds[k]), int(bounds[k + 1])
-        centre = float(mid[0] + (k + 0.5) * length)
-        chunk = ChunkEstimate(t_ns=round(centre * NS_PER_S), span_s=length, status="too_short")
-        chunks.append(chunk)
-        covered = float(np.sum(b[i:j] - a[i:j])) / overlap
-        if j - i < 3 or covered < MIN_CHUNK_COVERAGE * length:
-            continue
-        chunk.rotation_std = float(np.std(speed[i:j]))
+
+    def __init__(
+        self,
+        gyro: GyroIntegral,
+        a: np.ndarray,
+        b: np.ndarray,
+        speed: np.ndarray,
+        rate: RateWindows,
+        overlap: float,
+        search_s: float,
+        step: float,
+    ) -> None:
+        self.gyro, self.a, self.b, self.speed, self.rate = gyro, a, b, speed, rate
+        self.overlap, self.search_s, self.step = overlap, search_s, step
+        mid = 0.5 * (a + b)
+        self.start = float(mid[0])
+        span = float(mid[-1] - mid[0])
+        length = float(np.clip(span / TARGET_CHUNKS, MIN_CHUNK_S, MAX_CHUNK_S))
+        self.count = max(1, int(span // length))
+        self.length = span / self.count
+        which = np.minimum(((mid - mid[0]) // self.length).astype(np.int64), self.count - 1)
+        self.bounds = np.searchsorted(which, np.arange(self.count + 1))
+        rmid = 0.5 * (rate.a_ns + rate.b_ns)
+        self.rbounds = np.searchsorted(rmid, mid[0] + np.arange(self.count + 1) * self.length)
+        self.rbounds[-1] = len(rmid)
+        # the gyro a chunk's curve and refinement read: its windows' midpoints, their lags and
+        # a second for the windows' half-lengths
+        self.reach = search_s + max(REFINE_REACH_S, 1.5 * step) + 1.0
+
+    def part(self, k: int) -> GyroIntegral:
+        start = self.start + k * self.length
+        return self.gyro.part(start - self.reach, start + self.length + self.reach)
+
+    def peak(self, k: int) -> tuple[ChunkEstimate, float | None]:
+        """Chunk ``k`` up to its coarse correlation peak, and the lag to refine from (None when
+        the chunk gives no estimate: too short, too still, no curve, a peak at the edge)."""
+        i, j = int(self.bounds[k]), int(self.bounds[k + 1])
+        centre = self.start + (k + 0.5) * self.length
+        chunk = ChunkEstimate(t_ns=round(centre * NS_PER_S), span_s=self.length, status="too_short")
+        rows = slice(i, j)
+        covered = float(np.sum(self.b[rows] - self.a[rows])) / self.overlap
+        if j - i < 3 or covered < MIN_CHUNK_COVERAGE * self.length:
+            return chunk, None
+        chunk.rotation_std = float(np.std(self.speed[rows]))
         if chunk.rotation_std < MIN_ROTATION_STD:
             chunk.status = "too_still"
-            continue
-        # the gyro the chunk's curve and refinement read: its windows' midpoints, their lags
-        # and a second for the windows' half-lengths
-        start = float(mid[0] + k * length)
-        part = gyro.part(start - reach, start + length + reach)
-        lags, curve = _coarse_curve(part, a[i:j], b[i:j], speed[i:j], search_s)
+            return chunk, None
+        lags, curve = _coarse_curve(
+            self.part(k), self.a[rows], self.b[rows], self.speed[rows], self.search_s
+        )
         if not np.isfinite(curve).any():
-            continue
+            return chunk, None
         ipk = int(np.nanargmax(curve))
         chunk.peak = float(curve[ipk])
         if ipk in (0, len(curve) - 1):
             chunk.status = "edge"
-            continue
-        ri, rj = int(rbounds[k]), int(rbounds[k + 1])
-        if rj - ri < 3:
-            continue
+            return chunk, None
+        if self.rbounds[k + 1] - self.rbounds[k] < 3:
+            return chunk, None
+        return chunk, float(lags[ipk])
+
+    def refine(self, k: int, lag: float, held: RateFit) -> float:
+        """Chunk ``k``'s offset refined from its peak's ``lag``, in the whole recording's fit."""
+        rows = slice(int(self.rbounds[k]), int(self.rbounds[k + 1]))
+        rate = self.rate
         d_s, _fit = _refine(
-            part, rate.a_ns[ri:rj], rate.b_ns[ri:rj], rate.w[ri:rj], float(lags[ipk]), step, held
+            self.part(k), rate.a_ns[rows], rate.b_ns[rows], rate.w[rows], lag, self.step, held
         )
-        chunk.offset_s = d_s
-        chunk.status = "disagrees"  # until the clock model says otherwise
-    return chunks
+        return d_s
+
+
+def _refine_chunks(
+    chunking: _Chunking, todo: list[tuple[int, float]], held: RateFit, parallel: bool
+) -> list[float]:
+    """:meth:`_Chunking.refine` of the chunks ``todo`` (index, lag); when ``parallel``, the
+    later half in a child process beside the first half here."""
+    half = len(todo) // 2 if parallel else len(todo)
+    later = forked.start(
+        lambda: [chunking.refine(k, lag, held) for k, lag in todo[half:]],
+        FORK_TIMEOUT_S,
+        fork=0 < half < len(todo),
+    )
+    first = [chunking.refine(k, lag, held) for k, lag in todo[:half]]
+    return first + later.result()
 
 
 def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float, float]) -> _Model:
@@ -765,6 +858,13 @@ def _rounded(values: np.ndarray) -> list[float]:
     return [round(float(v), 5) if np.isfinite(v) else 0.0 for v in values]
 
 
+def _lags(search_s: float) -> np.ndarray:
+    """The coarse grid's lags for ``-search_s .. +search_s`` (s)."""
+    h = 1.0 / GRID_HZ
+    nlag = int(np.ceil(search_s / h))
+    return np.arange(-nlag, nlag + 1) * h
+
+
 def _coarse_curve(
     gyro: GyroIntegral, a: np.ndarray, b: np.ndarray, speed_gt: np.ndarray, search_s: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -775,7 +875,8 @@ def _coarse_curve(
     h = 1.0 / GRID_HZ
     length = exact_median(b - a)
     mid = 0.5 * (a + b)
-    nlag = int(np.ceil(search_s / h))
+    lags = _lags(search_s)
+    nlag = len(lags) // 2
     j0 = int(np.floor(mid[0] / h)) - nlag - 1
     j1 = int(np.ceil(mid[-1] / h)) + nlag + 1
     u = (j0 + np.arange(j1 - j0 + 1)) * h
@@ -834,7 +935,6 @@ def _coarse_curve(
         vx = sxx - sx * sx / s1
         vy = syy - sy * sy / s1
         r = cov / np.sqrt(vx * vy)
-    lags = np.arange(-nlag, nlag + 1) * h
     return lags, r
 
 

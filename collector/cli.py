@@ -358,11 +358,12 @@ def _job_options(**values: Any) -> Any:
 
 def _report_job(job: Any) -> None:
     """Print the job's summary and each folder's verdict; exit 1 when a check failed."""
-    from collector.validate.report import summary_text
-
     typer.echo(job.pipeline.summary())
-    for folder, report in job.validated():
-        typer.echo(summary_text(report, folder))
+    if job.reports:  # the checks' text only for a validated job
+        from collector.validate.report import summary_text
+
+        for folder, report in job.validated():
+            typer.echo(summary_text(report, folder))
     if job.verdict == "fail":
         raise typer.Exit(EXIT_CHECK_FAILED)
 
@@ -391,13 +392,14 @@ def resample(
 
     Example: collector resample recordings/walk1 -o dataset --hz 200
     """
-    from collector.pipeline import run_job
 
     def job() -> Any:
         options = _job_options(
             recipe=recipe, hz=hz, time_offset_s=time_offset, skip_front_s=skip_front,
             skip_end_s=skip_end, formats=formats, validation=not no_validate, force=force,
         )  # fmt: skip
+        from collector.pipeline import run_job  # once the options are checked
+
         return run_job(recording, out, options, ingested=True)
 
     _report_job(_guard(job))
@@ -425,7 +427,6 @@ def run(
 
     Example: collector run phone_dump/20240829041605 -o dataset
     """
-    from collector.pipeline import run_job
 
     def job() -> Any:
         options = _job_options(
@@ -433,6 +434,8 @@ def run(
             skip_front_s=skip_front, skip_end_s=skip_end, formats=formats,
             validation=not no_validate, force=force,
         )  # fmt: skip
+        from collector.pipeline import run_job  # once the options are checked
+
         return run_job(dump, out, options)
 
     _report_job(_guard(job))

@@ -546,11 +546,12 @@ def _compiled_by_us(folder: Path, name: str) -> bool:
     """Whether ``folder`` is an output of recording ``name`` (and not a raw dump): compiled, or
     the report alone of a recording that could not be aligned."""
     from collector.inputs.base import looks_like_dump
-    from collector.validate.models import REPORT_HTML, REPORT_JSON
 
     try:
         owner = json.loads((folder / INFO_NAME).read_text()).get("recording")
     except (OSError, ValueError, AttributeError):
+        from collector.validate.models import REPORT_HTML, REPORT_JSON
+
         try:
             alone = {p.name for p in folder.iterdir()} == {REPORT_JSON, REPORT_HTML}
             report = json.loads((folder / REPORT_JSON).read_text()) if alone else {}

@@ -112,30 +112,35 @@ SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "walk_arcore"
 #: them: plotting only for a report, the optimiser and the quaternion library only for sync.
 NOT_FOR_LISTING = ("matplotlib", "scipy", "quaternion", "h5py")
 NOT_FOR_INGEST = ("matplotlib", "scipy", "quaternion", "h5py")
-NOT_WITHOUT_REPORT = ("matplotlib",)
+NOT_WITHOUT_REPORT = ("matplotlib", "collector.validate.checks", "collector.validate.report")
+#: A command refused for a bad option value answers before importing the pipeline.
+NOT_FOR_BAD_OPTION = ("scipy", "quaternion", "h5py", "collector.pipeline", "collector.validate")
 
 
 @pytest.mark.parametrize(
-    ("args", "forbidden"),
+    ("args", "forbidden", "code"),
     [
-        (["--help"], NOT_FOR_LISTING),
-        (["formats"], NOT_FOR_LISTING),
-        (["ingest", str(SAMPLE), "-o", "{tmp}/rec"], NOT_FOR_INGEST),
-        (["run", str(SAMPLE), "-o", "{tmp}/ds", "--no-validate"], NOT_WITHOUT_REPORT),
+        (["--help"], NOT_FOR_LISTING, 0),
+        (["formats"], NOT_FOR_LISTING, 0),
+        (["ingest", str(SAMPLE), "-o", "{tmp}/rec"], NOT_FOR_INGEST, 0),
+        (["run", str(SAMPLE), "-o", "{tmp}/ds", "--no-validate"], NOT_WITHOUT_REPORT, 0),
+        (["run", str(SAMPLE), "-o", "{tmp}/ds", "--hz", "0"], NOT_FOR_BAD_OPTION, 2),
+        (["resample", str(SAMPLE), "-o", "{tmp}/ds", "--skip-end", "-1"], NOT_FOR_BAD_OPTION, 2),
     ],
-    ids=["help", "formats", "ingest", "run-no-validate"],
+    ids=["help", "formats", "ingest", "run-no-validate", "run-bad-option", "resample-bad-option"],
 )
 def test_a_command_imports_only_what_it_uses(
-    args: list[str], forbidden: tuple[str, ...], tmp_path: Path
+    args: list[str], forbidden: tuple[str, ...], code: int, tmp_path: Path
 ) -> None:
     argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
-    code = (
+    script = (
         "import atexit, runpy, sys\n"
         f"sys.argv = ['collector', *{argv!r}]\n"
         f"used = lambda: [m for m in {forbidden!r} if m in sys.modules]\n"
         "atexit.register(lambda: print('IMPORTED', *used()))\n"
         "runpy.run_module('collector', run_name='__main__')\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert out.returncode == code, out.stderr
     imported = out.stdout.splitlines()[-1].split()[1:]
     assert not imported, f"collector {args[0]} imported {imported}"

@@ -47,6 +47,7 @@ WORKER_PRELOAD = [
     "collector.ingest",
     "collector.inputs.android",
     "quaternion",
+    "scipy.ndimage",  # the start calibration's filters
     "pandas",  # pyarrow's to_numpy imports it, in every parse
 ]
 VALIDATE_PRELOAD = [

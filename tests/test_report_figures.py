@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import base64
 import io
+import os
 import re
 import warnings
 from pathlib import Path
@@ -222,3 +223,73 @@ def test_figure_png_holds_the_pixels_savefig_draws(layout: Literal["constrained"
     assert ours.shape == (h, w, 3) and theirs.shape == (h, w, 4)
     assert (theirs[..., 3] == 255).all()
     np.testing.assert_array_equal(ours, theirs[..., :3])
+
+
+def _pngs(figures: list[plots.Figure_]) -> list[tuple[str, str]]:
+    return [(f.id, f.png_b64) for f in figures]
+
+
+@pytest.fixture(scope="module")
+def compiled_walk(work: Path, sim_dump: Path) -> tuple[ck.Series, Report]:
+    """The series and report of a compiled walk with its source's interval histograms: every
+    figure has data."""
+    from collector.recipe import default_recipe
+
+    recipe = default_recipe("arcore-android")
+    kept: dict[str, ck.IntervalHistogram] = {}
+
+    def keep(rec) -> None:  # type: ignore[no-untyped-def]
+        stamps = {n: s.t_ns for n, s in rec.streams.items()}
+        kept.update(ck.interval_histograms(stamps, recipe.rates, recipe.checks))
+
+    result = run_pipeline(sim_dump, work / "ds_forked", inspect=keep)
+    ev = evaluate(Path(result.outputs[0]), "compiled")
+    for span in ev.series.spans:
+        span.histogram = kept.get(span.name)
+    report = Report.model_validate(
+        {**_stub(ev.name), "checks": [c.model_dump() for c in ev.checks]}
+    )
+    return ev.series, report
+
+
+def test_figures_drawn_in_a_child_are_those_drawn_inline(
+    compiled_walk: tuple[ck.Series, Report], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The child's figures come back byte for byte, in the report's order among the others."""
+    series, report = compiled_walk
+    enabled = plots.forked.ENABLED
+    children: list[bool] = []
+    start = plots.forked.start
+
+    def spy(fn, timeout_s):  # type: ignore[no-untyped-def]
+        job = start(fn, timeout_s)
+        children.append(job.in_child)
+        return job
+
+    monkeypatch.setattr(plots.forked, "start", spy)
+    split = render_figures(series, report)
+    monkeypatch.setattr(plots.forked, "ENABLED", False)
+    inline = render_figures(series, report)
+    assert children == [enabled, False]
+    assert [f.id for f in inline] == [m.__name__ for m in plots.FIGURES]
+    assert _pngs(split) == _pngs(inline)
+
+
+def test_figures_of_a_child_that_dies_are_drawn_here(
+    compiled_walk: tuple[ck.Series, Report], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    series, report = compiled_walk
+    expected = _pngs(render_figures(series, report))
+    parent = os.getpid()
+
+    def dies_in_a_child(s: ck.Series, r: Report) -> plots.Figure_ | None:
+        if os.getpid() != parent:
+            os._exit(1)
+        return plots.intervals(s, r)
+
+    def swap(makes: tuple[plots.FigureFunction, ...]) -> tuple[plots.FigureFunction, ...]:
+        return tuple(dies_in_a_child if m is plots.intervals else m for m in makes)
+
+    monkeypatch.setattr(plots, "FIGURES", swap(plots.FIGURES))
+    monkeypatch.setattr(plots, "FORKED_FIGURES", swap(plots.FORKED_FIGURES))
+    assert _pngs(render_figures(series, report)) == expected

@@ -1,14 +1,16 @@
 """The report's figures: matplotlib (Agg, no pyplot state) rendered to base64 PNG.
 
 Long series are decimated before drawing so a 60-minute recording renders every figure in a
-second or two; histograms are computed on all samples (cheap) and drawn as steps.
+second or two; histograms are computed on all samples (cheap) and drawn as steps. Drawing costs
+about the same whatever the recording's length (2.4 s of a core for the eight figures), and the
+figures are independent: a forked child draws some while this process draws the others.
 """
 
 from __future__ import annotations
 
 import base64
 import io
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -20,6 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
 from PIL import Image
 
+from collector import forked
 from collector.streams import STANDARD_GRAVITY, plausible
 from collector.validate.checks import Series, column_ranges, decimate_index
 from collector.validate.models import Report
@@ -479,7 +482,8 @@ def world_gyro(series: Series, report: Report) -> Figure_ | None:
     return Figure_("world_gyro", "World-frame gyro", cap, b64, w, h)
 
 
-FIGURES: tuple[Callable[[Series, Report], Figure_ | None], ...] = (
+FigureFunction = Callable[[Series, Report], Figure_ | None]
+FIGURES: tuple[FigureFunction, ...] = (
     trajectory,
     timeline,
     intervals,
@@ -491,10 +495,24 @@ FIGURES: tuple[Callable[[Series, Report], Figure_ | None], ...] = (
 )
 
 
+#: The figures a forked child draws while this process draws the others: about half the drawing
+#: each (of a 60-minute run's 2.4 s of a core: intervals 0.86 s, timeline 0.21 s, xcorr 0.13 s).
+FORKED_FIGURES = (intervals, timeline, xcorr)
+#: A child that has not answered by then is killed and its figures are drawn here.
+FORK_TIMEOUT_S = 30.0
+
+Drawn = list[tuple[int, Figure_]]
+
+
+def draw_figures(series: Series, report: Report, makes: Sequence[FigureFunction]) -> Drawn:
+    """The figures of ``makes`` that have data, each with its place in :data:`FIGURES`."""
+    drawn = ((FIGURES.index(make), make(series, report)) for make in makes)
+    return [(k, fig) for k, fig in drawn if fig is not None]
+
+
 def render_figures(series: Series, report: Report) -> list[Figure_]:
-    out = []
-    for make in FIGURES:
-        fig = make(series, report)
-        if fig is not None:
-            out.append(fig)
-    return out
+    """Every figure that has data, in :data:`FIGURES` order; those of :data:`FORKED_FIGURES` are
+    drawn in a forked child (:mod:`collector.forked`) while this process draws the rest."""
+    child = forked.start(lambda: draw_figures(series, report, FORKED_FIGURES), FORK_TIMEOUT_S)
+    here = draw_figures(series, report, [f for f in FIGURES if f not in FORKED_FIGURES])
+    return [fig for _, fig in sorted(here + child.result(), key=lambda kf: kf[0])]

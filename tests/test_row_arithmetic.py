@@ -254,7 +254,7 @@ def test_ronin_frames_in_blocks_are_the_whole_arrays_to_the_bit(block_rows: int)
     are RoNIN's loader's whole-array products."""
     from collector.quat import multiply, rotate
     from collector.validate.checks.subjects import RoninFrames
-    from collector.writers.ronin.loader_view import init_rotor, ronin_orientation
+    from collector.writers.ronin.loader_view import init_rotor
 
     rng = np.random.default_rng(block_rows)
     n = 5003
@@ -268,7 +268,7 @@ def test_ronin_frames_in_blocks_are_the_whole_arrays_to_the_bit(block_rows: int)
         np.arange(n) / 200.0, ori, grv, acce, gyro, start_cal, rotor, bias, acce_bias, acce_scale
     )
     q_gt = multiply(normalize(ori), start_cal)
-    q_est = ronin_orientation(normalize(ori), start_cal, normalize(grv))
+    q_est = multiply(init_rotor(normalize(ori), start_cal, normalize(grv)), normalize(grv))
     np.testing.assert_array_equal(
         frames.world_acce(), rotate(q_est, acce_scale * (acce - acce_bias))
     )

@@ -49,13 +49,6 @@ def ronin_loader_view(segment: CompiledSegment) -> LoaderView | None:
     return view
 
 
-def ronin_orientation(
-    tango_ori: np.ndarray, start_calibration: np.ndarray, game_rv: np.ndarray
-) -> np.ndarray:
-    """RoNIN's device orientation: ``init_rotor * game_rv`` (see :func:`init_rotor`)."""
-    return quat.multiply(init_rotor(tango_ori, start_calibration, game_rv), game_rv)
-
-
 def init_rotor(
     tango_ori: np.ndarray, start_calibration: np.ndarray, game_rv: np.ndarray
 ) -> np.ndarray:

@@ -24,8 +24,9 @@ from typing import Generic, TypeVar
 
 T = TypeVar("T")
 
-#: Off where fork is not a cheap copy-on-write copy of the process (or does not exist).
-ENABLED = sys.platform == "linux" and hasattr(os, "fork")
+#: Off where fork is not a cheap copy-on-write copy of the process (or does not exist), and
+#: where the process may use one core only: a child would then only wait for the parent.
+ENABLED = sys.platform == "linux" and hasattr(os, "fork") and len(os.sched_getaffinity(0)) > 1
 
 
 class Forked(Generic[T]):
@@ -36,6 +37,7 @@ class Forked(Generic[T]):
         self._deadline = time.monotonic() + timeout_s
         self._pid: int | None = None
         self._fd: int | None = None
+        self._forked = False
         if not (ENABLED and fork):
             return
         read_fd, write_fd = os.pipe()
@@ -50,11 +52,12 @@ class Forked(Generic[T]):
             _child(fn, write_fd)
         os.close(write_fd)
         self._pid, self._fd = pid, read_fd
+        self._forked = True
 
     @property
     def in_child(self) -> bool:
         """Whether ``fn`` was started in a child (not whether the child succeeded)."""
-        return self._pid is not None
+        return self._forked
 
     def result(self) -> T:
         """The child's result, or ``fn()`` run here when there is none."""

@@ -32,7 +32,7 @@ def test_a_large_result_comes_back_from_the_child_unchanged() -> None:
     job = forked.start(work, timeout_s=60)
     assert job.in_child
     ran, result = job.result()
-    assert ran == "child"
+    assert ran == "child" and job.in_child
     assert np.array_equal(result, np.cumsum(data))
 
 

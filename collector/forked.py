@@ -54,6 +54,18 @@ class Forked(Generic[T]):
         self._pid, self._fd = pid, read_fd
         self._forked = True
 
+    def __enter__(self) -> Forked[T]:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.cancel()
+
+    def cancel(self) -> None:
+        """Kill and reap a child whose result was not asked for (the caller failed first); a
+        no-op once :meth:`result` has run."""
+        self._deadline = time.monotonic()
+        self._collect()
+
     @property
     def in_child(self) -> bool:
         """Whether ``fn`` was started in a child (not whether the child succeeded)."""
@@ -99,7 +111,8 @@ class Forked(Generic[T]):
 
 def start(fn: Callable[[], T], timeout_s: float, *, fork: bool = True) -> Forked[T]:
     """Start ``fn()`` in a child; its result is the child's if it answers within ``timeout_s``
-    seconds of now, else ``fn()`` computed by :meth:`Forked.result` in the parent.
+    seconds of now, else ``fn()`` computed by :meth:`Forked.result` in the parent. Used as a
+    context manager, the child is reaped even when the caller fails before asking for it.
 
     ``fork`` False runs ``fn`` inline when its result is asked for, for a caller whose job is
     too small to repay a child's start: one code path either way."""

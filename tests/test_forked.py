@@ -110,3 +110,17 @@ def test_no_fork_asked_runs_inline_when_the_result_is_asked_for() -> None:
     job = forked.start(work, timeout_s=60, fork=False)
     assert not job.in_child and calls == []
     assert job.result() == "done" and calls == ["parent"]
+
+
+def test_a_child_whose_result_is_not_asked_for_is_reaped_when_the_caller_fails() -> None:
+    def work() -> str:
+        time.sleep(60)
+        return "late"
+
+    t0 = time.monotonic()
+    with pytest.raises(KeyError), forked.start(work, timeout_s=60) as job:
+        pid = job._pid
+        raise KeyError("the caller's own work failed")
+    assert time.monotonic() - t0 < 10
+    with pytest.raises(ChildProcessError):  # killed and reaped: no zombie left
+        os.waitpid(pid, os.WNOHANG)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from collector import forked
 from collector.build.index import now
 from collector.build.lock import alive
 from collector.build.models import BuildStamp, RecordingEntry, SegmentEntry
@@ -50,6 +51,8 @@ def init_worker(lock: object, threads: int, build_pid: int) -> None:
     signal.signal(signal.SIGINT, _on_worker_interrupt)
     sys.unraisablehook = _interrupt_again_if_swallowed
     _exit_with(build_pid)
+    # a worker given one core of a full pool gains nothing from a child process beside it
+    forked.ENABLED = forked.ENABLED and threads > 1
     try:
         import pyarrow
 

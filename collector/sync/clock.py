@@ -440,16 +440,18 @@ def estimate_offset(
     # (a search of one lag has no step, nor a peak inside it: the whole recording's stops there)
     step = float(lags_s[1] - lags_s[0]) if len(lags_s) > 1 else 1.0 / GRID_HZ
     parallel = float(b[-1] - a[0]) >= PARALLEL_MIN_S
-    whole_job = forked.start(
+    chunking = _Chunking(gyro, a, b, speed, rate, overlap, search_s, step)
+    peaks = None
+    with forked.start(
         lambda: _whole_estimate(
             gyro, a, b, speed, windows.w[usable], inner, search_s, step, len(rate) >= 3
         ),
         FORK_TIMEOUT_S,
         fork=parallel,
-    )
-    chunking = _Chunking(gyro, a, b, speed, rate, overlap, search_s, step)
-    peaks = [chunking.peak(k) for k in range(chunking.count)]  # beside the whole recording's
-    whole = whole_job.result()
+    ) as whole_job:
+        if parallel:  # beside the whole recording's; else only once it gives an estimate
+            peaks = [chunking.peak(k) for k in range(chunking.count)]
+        whole = whole_job.result()
     shown = whole.shown
     if whole.note:
         return no_estimate(whole.note, **shown)
@@ -460,6 +462,8 @@ def estimate_offset(
         )
     d_s, fit = whole.offset_s, whole.fit
     shown.update(fit=fit, estimate_ns=round(d_s * NS_PER_S))
+    if peaks is None:
+        peaks = [chunking.peak(k) for k in range(chunking.count)]
     chunks = [chunk for chunk, _ in peaks]
     todo = [(k, lag) for k, (_, lag) in enumerate(peaks) if lag is not None]
     for (k, _), offset_s in zip(todo, _refine_chunks(chunking, todo, fit, parallel), strict=True):
@@ -721,13 +725,13 @@ def _refine_chunks(
     """:meth:`_Chunking.refine` of the chunks ``todo`` (index, lag); when ``parallel``, the
     later half in a child process beside the first half here."""
     half = len(todo) // 2 if parallel else len(todo)
-    later = forked.start(
+    with forked.start(
         lambda: [chunking.refine(k, lag, held) for k, lag in todo[half:]],
         FORK_TIMEOUT_S,
         fork=0 < half < len(todo),
-    )
-    first = [chunking.refine(k, lag, held) for k, lag in todo[:half]]
-    return first + later.result()
+    ) as later:
+        first = [chunking.refine(k, lag, held) for k, lag in todo[:half]]
+        return first + later.result()
 
 
 def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float, float]) -> _Model:

@@ -513,6 +513,9 @@ def draw_figures(series: Series, report: Report, makes: Sequence[FigureFunction]
 def render_figures(series: Series, report: Report) -> list[Figure_]:
     """Every figure that has data, in :data:`FIGURES` order; those of :data:`FORKED_FIGURES` are
     drawn in a forked child (:mod:`collector.forked`) while this process draws the rest."""
-    child = forked.start(lambda: draw_figures(series, report, FORKED_FIGURES), FORK_TIMEOUT_S)
-    here = draw_figures(series, report, [f for f in FIGURES if f not in FORKED_FIGURES])
-    return [fig for _, fig in sorted(here + child.result(), key=lambda kf: kf[0])]
+    with forked.start(
+        lambda: draw_figures(series, report, FORKED_FIGURES), FORK_TIMEOUT_S
+    ) as child:
+        here = draw_figures(series, report, [f for f in FIGURES if f not in FORKED_FIGURES])
+        drawn = here + child.result()
+    return [fig for _, fig in sorted(drawn, key=lambda kf: kf[0])]

@@ -357,14 +357,15 @@ def _job_options(**values: Any) -> Any:
 
 
 def _report_job(job: Any) -> None:
-    """Print the job's summary and each folder's verdict; exit 1 when a check failed."""
+    """Print the job's summary and each folder's verdict; exit 1 when a check failed or, not
+    validated, the clock offset is not reliable."""
     typer.echo(job.pipeline.summary())
     if job.reports:  # the checks' text only for a validated job
         from collector.validate.report import summary_text
 
         for folder, report in job.validated():
             typer.echo(summary_text(report, folder))
-    if job.verdict == "fail":
+    if job.failed:
         raise typer.Exit(EXIT_CHECK_FAILED)
 
 

@@ -197,6 +197,15 @@ class JobResult:
         return list(zip(self.outputs, self.reports, strict=bool(self.reports)))
 
     @property
+    def failed(self) -> bool:
+        """A check failed; or, not validated, the ground truth is aligned at a clock offset the
+        data do not confirm (the ``clock_offset`` check would fail): never a success."""
+        if self.reports:
+            return self.verdict == "fail"
+        p = self.pipeline
+        return p.ground_truth_source is not None and not p.time_offset_reliable
+
+    @property
     def verdict(self) -> str | None:
         """``fail`` / ``warn`` / ``pass``, the worst of the reports; ``None`` if not validated."""
         statuses = {r.status for r in self.reports}

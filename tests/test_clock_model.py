@@ -205,6 +205,19 @@ def test_a_still_phone_without_validation_prints_the_reason_and_writes_nothing(
     assert not (tmp_path / "ds").exists()
 
 
+def test_an_unconfirmed_offset_without_validation_exits_1_with_the_files_written(
+    tmp_path: Path,
+) -> None:
+    """Skipping the checks does not turn an offset the data do not confirm into a success."""
+    dump = tmp_path / "raw" / "slow"
+    simulate(dump, minutes=1, seed=4, motion="slow", time_offset_ms=150.0)
+    res = runner.invoke(app, ["run", str(dump), "-o", str(tmp_path / "ds"), "--no-validate"])
+    assert res.exit_code == 1, res.output
+    assert "clock offset not reliable" in res.output and "NOT RELIABLE" in res.stdout
+    info = json.loads((tmp_path / "ds" / "slow" / "info.json").read_text())
+    assert info["imu_time_offset_reliable"] is False
+
+
 def test_an_unconfirmed_offset_is_written_at_the_datas_own_estimate(tmp_path: Path) -> None:
     """A slow 4-minute walk drifting 3 ms/min: its chunks cannot pin the model to 1 ms, so the
     run fails, but the files are aligned at the data's estimate, close to the truth."""

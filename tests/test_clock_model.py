@@ -216,6 +216,14 @@ def test_an_unconfirmed_offset_without_validation_exits_1_with_the_files_written
     assert "clock offset not reliable" in res.output and "NOT RELIABLE" in res.stdout
     info = json.loads((tmp_path / "ds" / "slow" / "info.json").read_text())
     assert info["imu_time_offset_reliable"] is False
+    # a dataset build without validation places nothing and records the recording as failed
+    built = runner.invoke(app, ["build", str(dump.parent), "-o", str(tmp_path / "built"),
+                                "--no-validate"])  # fmt: skip
+    assert built.exit_code == 1, built.output
+    (entry,) = json.loads((tmp_path / "built" / "dataset.json").read_text())["recordings"]
+    assert entry["status"] == "failed" and "clock offset not reliable" in entry["reason"]
+    assert entry["reason"].count("--time-offset") == 1  # the fix is named once
+    assert not (tmp_path / "built" / "slow").exists()
 
 
 def test_an_unconfirmed_offset_is_written_at_the_datas_own_estimate(tmp_path: Path) -> None:

@@ -147,7 +147,9 @@ def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
             raise SyncError(
                 why or "clock offset not estimated reliably",
                 path=task.source.dump,
-                hint="pass --time-offset S when the clocks are known",
+                hint=None
+                if "--time-offset" in why
+                else "pass --time-offset S when the clocks are known",
             )
         for n in result.names:
             target = dataset_dir / n

@@ -9,6 +9,7 @@ import io
 import os
 import re
 import warnings
+from dataclasses import replace
 from pathlib import Path
 from typing import Literal
 
@@ -273,6 +274,22 @@ def test_figures_drawn_in_a_child_are_those_drawn_inline(
     assert children == [enabled, False]
     assert [f.id for f in inline] == [m.__name__ for m in plots.FIGURES]
     assert _pngs(split) == _pngs(inline)
+
+
+def test_without_interval_histograms_the_child_draws_figures_that_have_data(
+    compiled_walk: tuple[ck.Series, Report], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A compiled folder validated on its own has no raw stamps: the child then draws another
+    costly figure in the histograms' place, not nothing, and the report is the same."""
+    series, report = compiled_walk
+    bare = replace(series, spans=[replace(s, histogram=None) for s in series.spans])
+    share = plots.forked_share(bare)
+    assert plots.intervals not in share and len(share) == len(plots.FORKED_FIGURES)
+    assert all(make(bare, report) is not None for make in share)
+    split = render_figures(bare, report)
+    monkeypatch.setattr(plots.forked, "ENABLED", False)
+    assert _pngs(split) == _pngs(render_figures(bare, report))
+    assert [f.id for f in split] == [m.__name__ for m in plots.FIGURES if m is not plots.intervals]
 
 
 def test_figures_of_a_child_that_dies_are_drawn_here(

@@ -498,6 +498,9 @@ FIGURES: tuple[FigureFunction, ...] = (
 #: The figures a forked child draws while this process draws the others: about half the drawing
 #: each (of a 60-minute run's 2.4 s of a core: intervals 0.86 s, timeline 0.21 s, xcorr 0.13 s).
 FORKED_FIGURES = (intervals, timeline, xcorr)
+#: The child's share where there are no interval histograms (a compiled folder validated on its
+#: own: its raw stamps are gone): the world-frame figure instead, about as costly.
+FORKED_WITHOUT_HISTOGRAMS = (world_frame, timeline, xcorr)
 #: A child that has not answered by then is killed and its figures are drawn here.
 FORK_TIMEOUT_S = 30.0
 
@@ -510,12 +513,19 @@ def draw_figures(series: Series, report: Report, makes: Sequence[FigureFunction]
     return [(k, fig) for k, fig in drawn if fig is not None]
 
 
+def forked_share(series: Series) -> tuple[FigureFunction, ...]:
+    """The figures the child draws: :data:`FORKED_FIGURES`, or without interval histograms
+    :data:`FORKED_WITHOUT_HISTOGRAMS`."""
+    if any(s.histogram is not None for s in series.spans):
+        return FORKED_FIGURES
+    return FORKED_WITHOUT_HISTOGRAMS
+
+
 def render_figures(series: Series, report: Report) -> list[Figure_]:
-    """Every figure that has data, in :data:`FIGURES` order; those of :data:`FORKED_FIGURES` are
+    """Every figure that has data, in :data:`FIGURES` order; those of :func:`forked_share` are
     drawn in a forked child (:mod:`collector.forked`) while this process draws the rest."""
-    with forked.start(
-        lambda: draw_figures(series, report, FORKED_FIGURES), FORK_TIMEOUT_S
-    ) as child:
-        here = draw_figures(series, report, [f for f in FIGURES if f not in FORKED_FIGURES])
+    share = forked_share(series)
+    with forked.start(lambda: draw_figures(series, report, share), FORK_TIMEOUT_S) as child:
+        here = draw_figures(series, report, [f for f in FIGURES if f not in share])
         drawn = here + child.result()
     return [fig for _, fig in sorted(drawn, key=lambda kf: kf[0])]

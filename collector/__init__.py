@@ -1,8 +1,5 @@
 """collector: phone IMU + ground-truth recordings in, clean synchronised training data out."""
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("collector")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
+#: The package's version, also its distribution's (pyproject.toml reads it from here): a literal,
+#: as importlib.metadata costs every command 60 ms of start-up to look it up.
+__version__ = "0.1.0"

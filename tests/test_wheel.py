@@ -84,6 +84,19 @@ def test_installed_run_gives_the_same_verdict_and_bytes(installed: Path, tmp_pat
         assert a == b, f"{name} differs between the installed package and the checkout"
 
 
+def test_the_installed_distribution_has_the_packages_version(installed: Path) -> None:
+    """pyproject.toml reads the version from the package: the wheel's metadata, the installed
+    package and ``--version`` agree with the checkout's."""
+    from collector import __version__
+
+    code = "import collector, importlib.metadata as m; print(m.version('collector'))"
+    code += "; print(collector.__version__)"
+    got = _run(installed / "python", "-c", code, cwd=installed).stdout.split()
+    assert got == [__version__, __version__]
+    shown = _run(installed / "collector", "--version", cwd=installed).stdout.strip()
+    assert shown == f"collector {__version__}"
+
+
 def test_installed_simulate_gives_the_same_bytes(installed: Path, tmp_path: Path) -> None:
     args = ("simulate", "--minutes", "0.3", "--seed", "5", "--layout", "tango")
     _run(installed / "collector", *args[:1], tmp_path / "wheel", *args[1:], cwd=tmp_path)

@@ -108,32 +108,4 @@ def __getattr__(name: str) -> Any:
     return getattr(import_module(module), name)
 
 
-__all__ = [
-    "DEFAULT_SPLIT",
-    "LIST_FILES",
-    "LOCK_NAME",
-    "SUMMARY_TXT",
-    "TLIO_LIST_FILES",
-    "BuildResult",
-    "InputDigest",
-    "Outcome",
-    "Source",
-    "Task",
-    "assign_split",
-    "assign_splits",
-    "build_dataset",
-    "build_recording",
-    "check_split",
-    "device_biases",
-    "find_recordings",
-    "input_digest",
-    "list_names",
-    "owned_outputs",
-    "parse_split",
-    "read_list_file",
-    "summarise",
-    "summary_text",
-    "up_to_date",
-    "usable_cores",
-    "write_index",
-]
+__all__ = list(_EXPORTS)

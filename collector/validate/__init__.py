@@ -34,13 +34,4 @@ def __getattr__(name: str) -> Any:
     return getattr(import_module(_EXPORTS[name]), name)
 
 
-__all__ = [
-    "CHECKS",
-    "Check",
-    "DatasetReport",
-    "Report",
-    "detect_kind",
-    "evaluate",
-    "validate_dataset",
-    "validate_path",
-]
+__all__ = list(_EXPORTS)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from collector.blocks import row_blocks
 from collector.quat import row_norm
 from collector.streams import plausible
 
@@ -20,9 +21,6 @@ from collector.streams import plausible
 MAX_STILL_GYRO = 0.5
 #: A window with fewer samples of either stream than this is not judged (not still).
 MIN_WINDOW_SAMPLES = 5
-#: Rows summed at a time in :func:`window_stats`: no temporaries of a long recording's length
-#: (the sums run on from block to block, so the result is the same to the bit).
-BLOCK_ROWS = 65_536
 
 
 @dataclass
@@ -61,20 +59,20 @@ def window_stats(
         ref = v.mean(axis=0)  # what v[ok] (a C-ordered copy) would give, without the copy
     else:
         ref = v[ok].mean(axis=0) if ok.any() else np.zeros(v.shape[1])
-    # the running sums of (v - ref) and its square at the edges, a block of rows at a time
+    # the running sums of (v - ref) and its square at the edges, a block of rows at a time (each
+    # block's sums run on from the last: the whole array's, to the bit)
     cs, cs2 = np.zeros((len(idx), v.shape[1])), np.zeros((len(idx), v.shape[1]))
     carry: tuple[np.ndarray, np.ndarray] | None = None
-    for start in range(0, len(v), BLOCK_ROWS):
-        stop = min(start + BLOCK_ROWS, len(v))
-        d = v[start:stop] - ref
+    for rows in row_blocks(len(v)):
+        d = v[rows] - ref
         if not every:
-            d[~ok[start:stop]] = 0.0
+            d[~ok[rows]] = 0.0
         sums = [
             continued_cumsum(x, last)
             for x, last in zip((d, d * d), carry or (None, None), strict=True)
         ]
-        at = slice(*np.searchsorted(idx, [start, stop], side="right"))  # edges in (start, stop]
-        cs[at], cs2[at] = (c[idx[at] - start - 1] for c in sums)
+        at = slice(*np.searchsorted(idx, [rows.start, rows.stop], side="right"))  # in (start, stop]
+        cs[at], cs2[at] = (c[idx[at] - rows.start - 1] for c in sums)
         carry = (sums[0][-1:], sums[1][-1:])
     n = np.maximum(counts, 1)[:, None]
     s1 = cs[1:] - cs[:-1]

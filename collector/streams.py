@@ -18,6 +18,8 @@ from enum import StrEnum
 
 import numpy as np
 
+from collector.blocks import row_blocks
+
 
 class Kind(StrEnum):
     VECTOR = "vector"  # t x y z
@@ -128,8 +130,9 @@ PLAUSIBLE_LIMIT = {
 }
 
 
-#: Rows :func:`plausible` judges at a time: its temporaries stay in the cache instead of being a
-#: long recording's length (memory traffic, 30 % of its time at 720 000 rows).
+#: Rows :func:`plausible` judges at a time, fewer than :data:`~collector.blocks.BLOCK_ROWS`: its
+#: temporaries stay in the cache instead of making memory traffic (30 % of its time at 720 000
+#: rows).
 PLAUSIBLE_BLOCK_ROWS = 16_384
 
 
@@ -141,17 +144,17 @@ def plausible(values: np.ndarray, kind: str) -> np.ndarray:
     v = np.asarray(values, np.float64).reshape(len(values), -1)
     limit = PLAUSIBLE_LIMIT.get(kind, np.inf)
     ok = np.ones(len(v), dtype=bool)
-    rows = min(PLAUSIBLE_BLOCK_ROWS, len(v))
-    magnitude, fits = np.empty(rows), np.empty(rows, dtype=bool)
-    for start in range(0, len(v), rows):
-        block = v[start : start + rows]
+    size = min(PLAUSIBLE_BLOCK_ROWS, len(v))
+    magnitude, fits = np.empty(size), np.empty(size, dtype=bool)
+    for rows in row_blocks(len(v), size):
+        block = v[rows]
         n = len(block)
         for k in range(v.shape[1]):  # column by column: a reduce over 3 values a row is slower
             if np.isfinite(limit):  # NaN compares False and inf exceeds any finite limit
                 np.less_equal(np.abs(block[:, k], out=magnitude[:n]), limit, out=fits[:n])
             else:
                 np.isfinite(block[:, k], out=fits[:n])
-            ok[start : start + n] &= fits[:n]
+            ok[rows] &= fits[:n]
     return ok
 
 

@@ -5,6 +5,7 @@ and the writer registry's entry-point group (a third-party format is one module 
 from __future__ import annotations
 
 import ast
+import importlib
 import io
 import sys
 import tokenize
@@ -50,7 +51,11 @@ class NotAWriter:
 
 
 #: Constants with one home: the definition's module -> the literal it alone may spell.
-ONE_HOME = {"NS_PER_S": ("timing.py", 1e9), "STANDARD_GRAVITY": ("streams.py", 9.80665)}
+ONE_HOME = {
+    "NS_PER_S": ("timing.py", 1e9),
+    "STANDARD_GRAVITY": ("streams.py", 9.80665),
+    "BLOCK_ROWS": ("blocks.py", 65_536),
+}
 
 
 def numeric_literals(source: str) -> list[tuple[int, float]]:
@@ -92,7 +97,7 @@ def test_the_scan_sees_an_upward_import(tmp_path: Path) -> None:
 
 @pytest.mark.unit
 @pytest.mark.parametrize("name", ONE_HOME)
-def test_each_unit_constant_is_defined_once_and_never_spelled_out(name: str) -> None:
+def test_each_shared_constant_is_defined_once_and_never_spelled_out(name: str) -> None:
     home, value = ONE_HOME[name]
     defined, spelled = [], []
     for path in sorted(PACKAGE.rglob("*.py")):
@@ -183,3 +188,29 @@ def test_the_build_package_is_documented_module_by_module() -> None:
     documented = {line.split()[0] for line in tree.splitlines() if line.strip()}
     assert documented == {p.name for p in (PACKAGE / "build").glob("*.py")}
     assert not list(PACKAGE.glob("build_*.py")), "build modules belong in collector/build/"
+
+
+def type_checking_imports(path: Path) -> dict[str, str]:
+    """Name -> module of the imports under ``if TYPE_CHECKING:`` in a module."""
+    names = {}
+    for node in ast.parse(path.read_text(), str(path)).body:
+        if isinstance(node, ast.If) and ast.unparse(node.test) == "TYPE_CHECKING":
+            for imp in node.body:
+                assert isinstance(imp, ast.ImportFrom) and imp.module, ast.unparse(imp)
+                names.update((alias.name, imp.module) for alias in imp.names)
+    return names
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("package", ["collector.build", "collector.validate"])
+def test_a_package_of_names_imported_on_first_use_serves_what_it_declares(package: str) -> None:
+    """The names the type checker is shown are the ones ``__getattr__`` serves (``_EXPORTS``,
+    from the same module each) and ``__all__`` lists, and each resolves to its module's object."""
+    module = importlib.import_module(package)
+    init = PACKAGE.parent / package.replace(".", "/") / "__init__.py"
+    assert type_checking_imports(init) == module._EXPORTS
+    assert sorted(module.__all__) == sorted(module._EXPORTS)
+    for name, home in module._EXPORTS.items():
+        assert getattr(module, name) is getattr(importlib.import_module(home), name)
+    with pytest.raises(AttributeError):
+        module.not_exported  # noqa: B018

@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from collector import blocks
 from collector.quat import normalize, row_norm
 from collector.stillness import window_stats
 from collector.streams import PLAUSIBLE_BLOCK_ROWS, PLAUSIBLE_LIMIT, plausible
-from collector.validate.checks import measure
 from collector.validate.checks.figures import interval_histogram
 from collector.validate.checks.ground_truth import speed_series
 from collector.validate.checks.measure import column_ranges
@@ -21,6 +21,17 @@ pytestmark = pytest.mark.unit
 def _layouts(v: np.ndarray) -> list[np.ndarray]:
     """``v`` row-major, column-major, every third row, and as columns of a wider array."""
     return [v, np.asfortranarray(v), v[::3], np.hstack([v, v])[:, v.shape[1] :]]
+
+
+def test_row_blocks_cover_the_rows_in_order_each_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Blocks of the size read at the call (a patch takes effect), or of the size asked; the
+    last one shorter, none empty."""
+    monkeypatch.setattr(blocks, "BLOCK_ROWS", 7)
+    assert [(s.start, s.stop) for s in blocks.row_blocks(20)] == [(0, 7), (7, 14), (14, 20)]
+    assert [(s.start, s.stop) for s in blocks.row_blocks(14)] == [(0, 7), (7, 14)]
+    assert [(s.start, s.stop) for s in blocks.row_blocks(5, 2)] == [(0, 2), (2, 4), (4, 5)]
+    assert list(blocks.row_blocks(0)) == []
+    assert [(s.start, s.stop) for s in blocks.row_blocks(1)] == [(0, 1)]
 
 
 @pytest.mark.parametrize("cols", [1, 2, 3, 4, 7])
@@ -63,6 +74,8 @@ def test_plausible_in_blocks_is_the_whole_arrays_test(kind: str, n: int) -> None
     v = rng.normal(size=(n, 3)) * 1500.0  # some beyond the acce limit
     v[rng.integers(0, n, 5), rng.integers(0, 3, 5)] = np.nan
     v[rng.integers(0, n, 3), 1] = -np.inf
+    v[PLAUSIBLE_BLOCK_ROWS - 1 : n : PLAUSIBLE_BLOCK_ROWS, 0] = np.nan  # each block's last row
+    v[PLAUSIBLE_BLOCK_ROWS:n:PLAUSIBLE_BLOCK_ROWS, 2] = np.inf  # and the next one's first
     for arr in _layouts(v):
         limit = PLAUSIBLE_LIMIT.get(kind, np.inf)
         finite = np.isfinite(arr).all(axis=1)
@@ -156,9 +169,7 @@ def _window_stats_whole(t: np.ndarray, v: np.ndarray, edges: np.ndarray):
 def test_window_stats_in_blocks_are_the_whole_arrays_sums_to_the_bit(
     block_rows: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from collector import stillness
-
-    monkeypatch.setattr(stillness, "BLOCK_ROWS", block_rows)
+    monkeypatch.setattr(blocks, "BLOCK_ROWS", block_rows)
     rng = np.random.default_rng(block_rows)
     t = np.sort(rng.uniform(0.0, 60.0, 5003))
     v = rng.normal(size=(5003, 3)) * [1e3, 1.0, 1e-3] + [9.8, 0.0, -3.0]
@@ -193,9 +204,9 @@ def _speed_whole(t_s: np.ndarray, pos: np.ndarray, gap_s: float, baseline_s: flo
 
 @pytest.fixture(params=[7, 1000, 65_536])
 def block_rows(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> int:
-    """The checks' block size (:data:`measure.BLOCK_ROWS`) patched to a few rows, to a size that
-    does not divide the arrays and to the default: block edges fall everywhere."""
-    monkeypatch.setattr(measure, "BLOCK_ROWS", request.param)
+    """The block size (:data:`blocks.BLOCK_ROWS`) patched to a few rows, to a size that does not
+    divide the arrays and to the default: block edges fall everywhere."""
+    monkeypatch.setattr(blocks, "BLOCK_ROWS", request.param)
     return int(request.param)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import asdict
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from collector import forked, quat
+from collector import blocks, forked, quat
 from collector.sync import calibration, clock, frames, rotations
 
 NS = 1_000_000_000
@@ -431,17 +432,47 @@ def test_clock_model_line_fits_are_scipys_to_the_bit():
         )
 
 
-def test_world_acce_sum_in_blocks_is_the_stacked_sum() -> None:
+@pytest.mark.parametrize("block_rows", [7, 1000, blocks.BLOCK_ROWS])
+def test_world_acce_sum_in_blocks_is_the_stacked_sum(
+    block_rows: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """Blocks of rows with a running sum add the rows as one stacked array's sum does (bit for
     bit), also when continued over a second array."""
+    monkeypatch.setattr(blocks, "BLOCK_ROWS", block_rows)
     rng = np.random.default_rng(5)
-    n = frames.WORLD_BLOCK_ROWS * 2 + 123
+    n = block_rows * 2 + 5003
     q = quat.normalize(rng.normal(size=(n, 4)))
     acce = rng.normal(size=(n, 3)) + np.array([0.0, 9.8, 0.0])
     world = quat.rotate(q, acce)
     assert np.array_equal(frames.world_acce_sum(q, acce), world.sum(axis=0))
     first = frames.world_acce_sum(q[:1000], acce[:1000])
     assert np.array_equal(frames.world_acce_sum(q[1000:], acce[1000:], first), world.sum(axis=0))
+
+
+@pytest.mark.parametrize("block_rows", [7, 1000, blocks.BLOCK_ROWS])
+def test_gravity_angle_over_spans_in_blocks_is_the_stacked_means(
+    block_rows: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The world-frame gravity's angle off +Z over several spans, raw and calibrated, summed a
+    block at a time: the angle of the stacked world-frame samples' mean, to the bit."""
+    monkeypatch.setattr(blocks, "BLOCK_ROWS", block_rows)
+    rng = np.random.default_rng(block_rows)
+    spans = []
+    for n in (3001, 1, 2 * block_rows + 17):
+        q = quat.normalize(rng.normal(size=(n, 4)) * [10.0, 1.0, 1.0, 1.0])
+        acce = quat.rotate(quat.conjugate(q), np.array([0.3, 0.2, 9.8])) + rng.normal(size=(n, 3))
+        spans.append(calibration.AcceSpan(200.0, acce, q, np.zeros((n, 3))))
+    bias, scale = np.array([0.05, -0.02, 0.1]), np.array([1.01, 0.99, 1.002])
+
+    def stacked_angle(fix: Callable[[np.ndarray], np.ndarray]) -> float:
+        world = np.concatenate([quat.rotate(s.q_world_imu, fix(s.acce)) for s in spans])
+        m = world.sum(axis=0) / len(world)
+        return float(np.degrees(np.arccos(np.clip(m @ frames.Z_UP / np.linalg.norm(m), -1, 1))))
+
+    assert calibration._gravity_angle_deg(spans) == stacked_angle(lambda a: a)
+    assert calibration._gravity_angle_deg(spans, bias, scale) == stacked_angle(
+        lambda a: scale * (a - bias)
+    )
 
 
 def test_gyro_means_on_a_long_grid_read_through_parts_are_the_whole_means() -> None:

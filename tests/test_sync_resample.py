@@ -175,7 +175,7 @@ def test_slerp_in_blocks_gives_the_whole_slerps_figures(
 ) -> None:
     """Blocks of the grid slerped from their own source samples: the same bits as one slerp of
     the whole grid, with grid points on source stamps, between them and at both ends."""
-    import collector.sync.resample as resample
+    from collector import blocks
 
     rng = np.random.default_rng(3)
     t_src = 10**15 + np.cumsum(rng.integers(1, 40_000_000, 300)).astype(np.int64)
@@ -186,7 +186,7 @@ def test_slerp_in_blocks_gives_the_whole_slerps_figures(
         ])
     ).astype(np.int64)  # fmt: skip
     whole = quat.unflip(quat.slerp(t_src, q, t_dst))
-    monkeypatch.setattr(resample, "SLERP_BLOCK_ROWS", block)
+    monkeypatch.setattr(blocks, "BLOCK_ROWS", block)
     blocked = interp_slerp(t_src, q, t_dst)
     assert np.array_equal(blocked, whole)
     tail = t_dst[t_dst >= t_src[-2]]  # a grid within the last source interval

@@ -12,6 +12,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
+from collector import blocks
 from collector.compiled import CompiledSegment
 from collector.errors import UsageError
 from collector.ingest import read_dump
@@ -20,12 +21,11 @@ from collector.recording import Recording
 from collector.schemas import registry
 from collector.simulate import simulate
 from collector.sync.compile import compile_recording
-from collector.writers import imunet_csv
 from collector.writers.base import ReadableWriter, get_writer, registered
 from collector.writers.imunet_csv import CSV_NAME, DECIMALS
 from collector.writers.parquet import CompiledParquetRow, read_info
-from collector.writers.ronin import loader_view
 from collector.writers.ronin.info import RoninInfo, write_info
+from collector.writers.ronin.loader_view import ronin_loader_view
 from tests.loaders import ronin_glob_speed
 
 #: The CSV rounds to DECIMALS decimals; reading back is within half a unit of the last one.
@@ -297,11 +297,11 @@ def test_csv_blocks_do_not_change_a_byte(
 ) -> None:
     """The CSV is encoded in blocks two at a time: any block size gives the one-block bytes."""
     whole = (write_all(segment, tmp_path / "whole") / CSV_NAME).read_bytes()
-    assert len(segment.t_ns) < imunet_csv.CSV_BLOCK_ROWS  # one block: the plain encode
+    assert len(segment.t_ns) < blocks.BLOCK_ROWS  # one block: the plain encode
     for rows in (1000, 4097):
-        monkeypatch.setattr(imunet_csv, "CSV_BLOCK_ROWS", rows)
-        blocks = (write_all(segment, tmp_path / f"b{rows}") / CSV_NAME).read_bytes()
-        assert blocks == whole
+        monkeypatch.setattr(blocks, "BLOCK_ROWS", rows)
+        in_blocks = (write_all(segment, tmp_path / f"b{rows}") / CSV_NAME).read_bytes()
+        assert in_blocks == whole
     df = pd.read_csv(tmp_path / "b1000" / CSV_NAME, index_col=0)
     np.testing.assert_array_equal(df.index.to_numpy(), np.arange(len(segment.t_ns)))
 
@@ -310,16 +310,24 @@ def test_world_columns_in_blocks_do_not_change_a_byte(
     segment: CompiledSegment, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Parquet's world-frame columns are computed in row blocks: any block size, a last block
-    of one row included, gives the bytes of the one-block computation."""
+    of one row included, gives the bytes of the one-block computation (and the columns
+    themselves, compared while the one-block ones are alive: a row no block wrote would not
+    hold a freed copy's figures)."""
     parquet = get_writer("parquet")
     (tmp_path / "whole").mkdir()
     whole = parquet.write(segment, tmp_path / "whole")[0].read_bytes()
+    whole_view = ronin_loader_view(segment)
+    assert whole_view is not None
     n = len(segment.t_ns)
-    assert n < loader_view.BLOCK_ROWS  # one block: the plain computation
+    assert n < blocks.BLOCK_ROWS  # one block: the plain computation
     for rows in (1000, n - 1):
-        monkeypatch.setattr(loader_view, "BLOCK_ROWS", rows)
+        monkeypatch.setattr(blocks, "BLOCK_ROWS", rows)
         (tmp_path / f"b{rows}").mkdir()
         assert parquet.write(segment, tmp_path / f"b{rows}")[0].read_bytes() == whole
+        view = ronin_loader_view(segment)
+        assert view is not None
+        for name in ("ori", "gyro", "acce"):
+            np.testing.assert_array_equal(getattr(view, name), getattr(whole_view, name))
 
 
 def test_unknown_format_lists_the_registered_ones() -> None:

@@ -13,10 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from collector import quat
+from collector.blocks import row_blocks
 from collector.stillness import find_stillness, runs
 from collector.streams import STANDARD_GRAVITY
 from collector.sync import rotations
-from collector.sync.frames import WORLD_BLOCK_ROWS, Z_UP, world_acce_sum
+from collector.sync.frames import Z_UP, world_acce_sum
 from collector.timing import NS_PER_S
 
 #: The gyro bias is the mean of a still start, so it asks for steadier windows than the
@@ -179,8 +180,7 @@ def _gravity_angle_deg(
     world-frame samples, to the bit), a block of rows at a time."""
     total, count = None, 0
     for span in spans:
-        for r0 in range(0, len(span.acce), WORLD_BLOCK_ROWS):
-            rows = slice(r0, r0 + WORLD_BLOCK_ROWS)
+        for rows in row_blocks(len(span.acce)):
             raw = span.acce[rows]
             acce = raw if bias is None or scale is None else scale * (raw - bias)
             total = world_acce_sum(span.q_world_imu[rows], acce, total)

@@ -70,6 +70,7 @@ from scipy import fft as sfft
 from scipy.optimize import minimize_scalar
 
 from collector import forked, quat
+from collector.blocks import row_blocks
 from collector.errors import SyncError
 from collector.sync import rotations
 from collector.sync.models import ClockMethodName
@@ -326,8 +327,7 @@ class GyroIntegral:
         if self.dg is not None or len(a) <= GRID_BLOCK:
             return self.mean(a, b)
         out = np.empty((len(a), 3))
-        for s in range(0, len(a), GRID_BLOCK):
-            block = slice(s, s + GRID_BLOCK)
+        for block in row_blocks(len(a), GRID_BLOCK):
             ab, bb = a[block], b[block]
             out[block] = self.part(float(ab[0]), float(bb[-1])).mean(ab, bb)
         return out

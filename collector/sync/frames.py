@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from collector import quat
+from collector.blocks import row_blocks
 from collector.errors import SyncError
 from collector.sync import rotations
 from collector.sync.clock import RateFit
@@ -95,23 +96,18 @@ def find_up(sum_world_acce: np.ndarray, count: int) -> UpAxis:
     return UpAxis(measured, adopted, tilt if snapped else 0.0, snapped, q_rot)
 
 
-#: Rows rotated into the world at a time by :func:`world_acce_sum`.
-WORLD_BLOCK_ROWS = 65_536
-
-
 def world_acce_sum(
     q_world_imu: np.ndarray, acce: np.ndarray, total: np.ndarray | None = None
 ) -> np.ndarray:
     """Sum over samples of the accelerometer rotated into the world of ``q_world_imu``, continuing
     the running sum ``total`` when given (as if the arrays had been stacked after its rows).
 
-    :data:`WORLD_BLOCK_ROWS` rows at a time, each block's sum started from the running one: rows
-    are added one after the other as a stacked array's ``sum(axis=0)`` adds them (the same
-    figure) without a full-length world-frame copy.
+    :data:`~collector.blocks.BLOCK_ROWS` rows at a time, each block's sum started from the running
+    one: rows are added one after the other as a stacked array's ``sum(axis=0)`` adds them (the
+    same figure) without a full-length world-frame copy.
     """
     running = np.zeros((0, 3)) if total is None else np.asarray(total, np.float64)[None]
-    for r0 in range(0, len(acce), WORLD_BLOCK_ROWS):
-        rows = slice(r0, r0 + WORLD_BLOCK_ROWS)
+    for rows in row_blocks(len(acce)):
         world = quat.rotate(q_world_imu[rows], acce[rows])
         running = np.concatenate([running, world]).sum(axis=0, keepdims=True)
     return running[0] if len(running) else np.zeros(3)

@@ -12,12 +12,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from collector import quat
+from collector import blocks, quat
 from collector.errors import SyncError
 from collector.timing import NS_PER_S
-
-#: Rows of the output grid slerped at once (see :func:`interp_slerp`).
-SLERP_BLOCK_ROWS = 1 << 16
 
 
 def period_ns(hz: float) -> int:
@@ -121,24 +118,26 @@ def interp_slerp(
 ) -> np.ndarray:
     """Slerp of w x y z quaternions onto ``t_dst``; unit norm, sign-continuous along the output.
 
-    A long grid is slerped :data:`SLERP_BLOCK_ROWS` rows at a time from the source samples that
-    bracket the block, so the slerp's temporaries (a dozen arrays of the grid's length) exist for
-    one block only. The figures are the same: each row depends only on its two neighbours, and
-    the stamps' differences from any reference are exact in float64 (below 2**53 ns, 104 days).
+    A long grid is slerped :data:`~collector.blocks.BLOCK_ROWS` rows at a time from the source
+    samples that bracket the block, so the slerp's temporaries (a dozen arrays of the grid's
+    length) exist for one block only. The figures are the same: each row depends only on its two
+    neighbours, and the stamps' differences from any reference are exact in float64 (below
+    2**53 ns, 104 days).
     """
     t_src = np.asarray(t_src, dtype=np.int64)
     t_dst = np.asarray(t_dst, dtype=np.int64)
     _check_span(t_src, t_dst, what)
     n = len(t_src)
-    if n < 2 or len(t_dst) <= SLERP_BLOCK_ROWS:
+    # a grid of one block (or a source too short to bracket) is slerped whole: no copy into out
+    if n < 2 or len(t_dst) <= blocks.BLOCK_ROWS:
         return quat.unflip(quat.slerp(t_src, q_src, t_dst))
     q_src = np.asarray(q_src)
     out = np.empty((len(t_dst), 4))
-    for r0 in range(0, len(t_dst), SLERP_BLOCK_ROWS):  # blocks of rows, a few dozen an hour
-        td = t_dst[r0 : r0 + SLERP_BLOCK_ROWS]
+    for rows in blocks.row_blocks(len(t_dst)):
+        td = t_dst[rows]
         lo = min(max(0, int(np.searchsorted(t_src, td[0], side="right")) - 1), n - 2)
         hi = min(n, int(np.searchsorted(t_src, td[-1], side="right")) + 1)
-        out[r0 : r0 + len(td)] = quat.slerp(t_src[lo:hi], q_src[lo:hi], td)
+        out[rows] = quat.slerp(t_src[lo:hi], q_src[lo:hi], td)
     return quat.unflip(out)
 
 

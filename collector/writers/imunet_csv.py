@@ -22,6 +22,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
+from collector.blocks import row_blocks
 from collector.compiled import CompiledSegment
 from collector.streams import CATALOGUE, short_name
 from collector.writers.base import Arrays, vector_columns
@@ -29,9 +30,6 @@ from collector.writers.base import Arrays, vector_columns
 CSV_NAME = "processed/data.csv"
 #: Decimals kept: 1e-9 in SI units is far below every sensor's noise.
 DECIMALS = 9
-#: Rows encoded per block: two blocks are encoded at a time, so the text in memory stays small.
-CSV_BLOCK_ROWS = 65_536
-
 #: A stream's rows for a slice of the grid, ``(rows, columns)``.
 Column = Callable[[slice], np.ndarray]
 #: CSV column group -> catalogue stream of ``CompiledSegment.imu`` (or the ground truth), in
@@ -63,16 +61,15 @@ class ImunetCsvWriter:
                 columns += [(col, sources[key], i) for i, col in enumerate(names)]
         path = folder / CSV_NAME
         path.parent.mkdir(parents=True, exist_ok=True)
-        n = len(segment.t_ns)
-        blocks = [(i, min(i + CSV_BLOCK_ROWS, n)) for i in range(0, n, CSV_BLOCK_ROWS)]
         with path.open("wb") as fh, ThreadPoolExecutor(max_workers=2) as pool:
             # pandas' own header: the index column unnamed
             fh.write((",".join(["", "time", *(name for name, _, _ in columns)]) + "\n").encode())
             # Two blocks are encoded at a time (pyarrow's encoder is single-threaded and
-            # releases the GIL) and written in order; the rows do not depend on the blocks.
+            # releases the GIL), so the text in memory is two blocks', and written in order;
+            # the rows do not depend on the blocks.
             pending: deque[Future[pa.Buffer]] = deque()
-            for start, stop in blocks:
-                pending.append(pool.submit(_encode, segment.t_ns, columns, start, stop))
+            for rows in row_blocks(len(segment.t_ns)):
+                pending.append(pool.submit(_encode, segment.t_ns, columns, rows))
                 if len(pending) == 2:
                     fh.write(pending.popleft().result())
             while pending:
@@ -96,13 +93,10 @@ def _rows_of(values: np.ndarray) -> Column:
     return lambda rows: values[rows]
 
 
-def _encode(
-    t_ns: np.ndarray, columns: list[tuple[str, Column, int]], start: int, stop: int
-) -> pa.Buffer:
-    """Rows ``start:stop`` as CSV text: the row index, the integer time, the rounded floats."""
-    rows = slice(start, stop)
+def _encode(t_ns: np.ndarray, columns: list[tuple[str, Column, int]], rows: slice) -> pa.Buffer:
+    """The ``rows`` as CSV text: the row index, the integer time, the rounded floats."""
     blocks: dict[int, np.ndarray] = {}  # id of a source -> its rows (one call per source)
-    arrays = [pa.array(np.arange(start, stop, dtype=np.int64)), pa.array(t_ns[rows])]
+    arrays = [pa.array(np.arange(rows.start, rows.stop, dtype=np.int64)), pa.array(t_ns[rows])]
     for _, source, i in columns:
         block = blocks.setdefault(id(source), source(rows))
         arrays.append(pa.array(np.round(block[:, i], DECIMALS), pa.float64()))

@@ -17,12 +17,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from collector.blocks import row_blocks
 from collector.quat import row_norm
 from collector.recipe import CheckSettings
 from collector.stillness import runs
 from collector.sync.models import SplitPoint
 from collector.timing import find_gaps
-from collector.validate.checks.measure import column_ranges, pct, row_blocks
+from collector.validate.checks.measure import column_ranges, pct
 from collector.validate.checks.registry import Outcome, declare, make_check, outcome, skip
 from collector.validate.checks.streams import GAP_DETAIL_LIMIT
 from collector.validate.models import Check, Status
@@ -36,8 +37,8 @@ SPEED_BASELINE_S = 1.0
 def speed_series(t_s: np.ndarray, pos: np.ndarray, gap_s: float, baseline_s: float) -> np.ndarray:
     """Speed (m/s) at each sample over a centred ``baseline_s``, never across a gap.
 
-    :data:`~.measure.BLOCK_ROWS` samples at a time (each one's speed reads only its stretch's ends
-    and the positions interpolated around it)."""
+    :data:`~collector.blocks.BLOCK_ROWS` samples at a time (each one's speed reads only its
+    stretch's ends and the positions interpolated around it)."""
     n = len(t_s)
     if n < 2:
         return np.full(n, np.nan)

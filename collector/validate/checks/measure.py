@@ -2,23 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import numpy as np
 
 from collector.recipe import CheckSettings
 from collector.streams import POSE_STREAMS, by_short_name, limit_kind
 from collector.streams import plausible_rows as plausible_kind_rows
-
-#: Rows a check computes at a time where a row depends only on itself (and a few neighbours or
-#: running sums): its temporaries are a block's, not the recording's length.
-BLOCK_ROWS = 65_536
-
-
-def row_blocks(n: int) -> Iterator[slice]:
-    """Consecutive slices of :data:`BLOCK_ROWS` rows covering ``n`` rows."""
-    for start in range(0, n, BLOCK_ROWS):
-        yield slice(start, min(start + BLOCK_ROWS, n))
 
 
 def is_pose(name: str) -> bool:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from collector import quat, stillness
+from collector.blocks import row_blocks
 from collector.models import StreamManifest
 from collector.recipe import CheckSettings, Recipe
 from collector.recording import Recording, Stream
@@ -27,7 +28,7 @@ from collector.timing import NS_PER_S, TimingStats, find_gaps, timing_stats
 from collector.validate.checks.figures import StreamSpan, interval_histogram
 from collector.validate.checks.ground_truth import Track
 from collector.validate.checks.imu import ImuData
-from collector.validate.checks.measure import gap_threshold, masked, row_blocks
+from collector.validate.checks.measure import gap_threshold, masked
 from collector.validate.checks.streams import shared_pose_clocks
 from collector.validate.loading import Compiled, info_vec, segment_of
 from collector.writers.ronin import SYNCED_NAME
@@ -203,8 +204,8 @@ class RoninFrames:
     orientation) and the calibrated IMU.
 
     Every row depends only on itself and the first row, so a check asks for the few rows it reads
-    or for a full-length world-frame array, built :data:`~.measure.BLOCK_ROWS` rows at a time; no
-    full-length orientation or calibrated copy is kept between checks."""
+    or for a full-length world-frame array, built :data:`~collector.blocks.BLOCK_ROWS` rows at a
+    time; no full-length orientation or calibrated copy is kept between checks."""
 
     t_s: np.ndarray
     tango_ori: np.ndarray

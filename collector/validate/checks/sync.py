@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from collector import quat
+from collector.blocks import row_blocks
 from collector.recipe import CheckSettings
 from collector.stillness import continued_cumsum, window_stats
 from collector.streams import STREAMS, plausible
@@ -35,7 +36,7 @@ from collector.sync.frames import Z_UP
 from collector.sync.models import SyncDiagnostics
 from collector.timing import NS_PER_S
 from collector.validate.checks.ground_truth import to_z_up
-from collector.validate.checks.measure import angle_between_deg, decimate_index, row_blocks
+from collector.validate.checks.measure import angle_between_deg, decimate_index
 from collector.validate.checks.registry import Outcome, declare, graded, make_check, outcome, skip
 from collector.validate.models import Check, Status
 
@@ -252,7 +253,7 @@ def world_gravity_check(
 
 def unflip_signs(q: np.ndarray, at: np.ndarray) -> np.ndarray:
     """The signs :func:`quat.unflip` gives the rows ``at`` of ``quat.normalize(q)``, to the bit,
-    normalising :data:`~.measure.BLOCK_ROWS` rows at a time."""
+    normalising :data:`~collector.blocks.BLOCK_ROWS` rows at a time."""
     flips = np.zeros(len(q), bool)
     for rows in row_blocks(len(q)):
         first = max(rows.start - 1, 0)  # a block's first row follows the previous block's last
@@ -264,8 +265,8 @@ def unflip_signs(q: np.ndarray, at: np.ndarray) -> np.ndarray:
 def sums_before(v: np.ndarray, at: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
     """The sum of the rows of ``v`` before each of the rows ``at`` (``at`` may be ``len(v)``),
     the rows outside ``keep`` as zeros and NaN as zero (:func:`numpy.nan_to_num`):
-    ``np.cumsum`` along the rows read at ``at - 1`` and 0 at row 0, to the bit, summed
-    :data:`~.measure.BLOCK_ROWS` rows at a time (each block continued from the last sum)."""
+    ``np.cumsum`` along the rows read at ``at - 1`` and 0 at row 0, to the bit, summed a block
+    of :data:`~collector.blocks.BLOCK_ROWS` rows at a time (each continued from the last sum)."""
     sums = np.zeros((len(at), v.shape[1]))
     last = None
     for rows in row_blocks(len(v)):

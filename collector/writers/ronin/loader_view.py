@@ -12,11 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from collector import quat
+from collector.blocks import row_blocks
 from collector.compiled import CompiledSegment
-
-#: Rows computed at a time: a long recording's world-frame columns are built without
-#: temporaries of its full length.
-BLOCK_ROWS = 65_536
 
 
 @dataclass
@@ -30,8 +27,9 @@ def ronin_loader_view(segment: CompiledSegment) -> LoaderView | None:
     """``ori = tango_ori[0] * start_calibration * conj(game_rv[0]) * game_rv`` and the IMU rotated
     by it; ``None`` without ground truth or game rotation vector.
 
-    Computed in blocks of :data:`BLOCK_ROWS` rows (every row depends only on itself and the first
-    row) into column-major arrays, whose columns Parquet takes without copies.
+    Computed in blocks of :data:`~collector.blocks.BLOCK_ROWS` rows (every row depends only on
+    itself and the first row) into column-major arrays, whose columns Parquet takes without
+    copies.
     """
     if segment.orientation is None or "game_rv" not in segment.imu:
         return None
@@ -40,8 +38,7 @@ def ronin_loader_view(segment: CompiledSegment) -> LoaderView | None:
     rotor = init_rotor(segment.orientation, start_calibration, game_rv)
     n = len(game_rv)
     view = LoaderView(*(np.empty((n, width), order="F") for width in (4, 3, 3)))
-    for start in range(0, n, BLOCK_ROWS):
-        rows = slice(start, min(start + BLOCK_ROWS, n))
+    for rows in row_blocks(n):
         ori = quat.multiply(rotor, game_rv[rows])
         view.ori[rows] = ori
         view.gyro[rows] = quat.rotate(ori, segment.gyro_calibrated_rows(rows))

@@ -23,7 +23,7 @@ from collector.errors import IngestError
 from collector.ingest import read_text_dump
 from collector.recipe import Recipe, packaged_recipe
 from collector.recording import Recording
-from collector.streams import POSE_STREAMS
+from collector.streams import IMU_REQUIRED, POSE_STREAMS
 
 
 @dataclass(frozen=True)
@@ -40,8 +40,9 @@ class TextLayout:
     byproducts: tuple[str, ...] = ()
 
     @property
-    def required(self) -> tuple[str, ...]:
-        return (self.files["acce"][0], self.files["gyro"][0])
+    def required(self) -> dict[str, str]:
+        """Each stream every recording needs -> its file (the first candidate)."""
+        return {stream: self.files[stream][0] for stream in IMU_REQUIRED}
 
     def resolve(self, folder: Path) -> dict[str, Path]:
         found = {}
@@ -85,7 +86,7 @@ class AndroidTextBackend:
         signature = self.layout.signature
         if signature and not any(name in present for name in signature):
             return 0.0
-        required = [name in present for name in self.layout.required]
+        required = [name in present for name in self.layout.required.values()]
         # a dump showing this app's own files and one of its IMU files still scores without
         # the other, so that open() names the missing file instead of no layout matching
         if all(required) or (signature and any(required)):
@@ -108,14 +109,16 @@ class AndroidTextBackend:
         return packaged_recipe(self.name)
 
     def _refuse_without_imu(self, path: Path, files: dict[str, Path]) -> None:
-        """Refuse a dump lacking the accelerometer or gyroscope file, naming it."""
-        missing = [self.layout.files[s][0] for s in ("acce", "gyro") if s not in files]
+        """Refuse a dump lacking a file of the IMU streams every recording needs, naming it."""
+        required = self.layout.required
+        missing = [name for stream, name in required.items() if stream not in files]
         if missing:
+            names = " and ".join(required.values())
             raise IngestError(
                 f"a dump of the {self.recorder}{self._recognised_by(path)} without "
                 + " and ".join(missing),
                 path=path,
-                expected="acce.txt and gyro.txt, the IMU streams every dataset is made of",
+                expected=f"{names}, the IMU streams every dataset is made of",
                 hint="copy the missing file from the phone's recording folder",
             )
 

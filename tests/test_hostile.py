@@ -720,3 +720,27 @@ def test_fuzzed_run_never_tracebacks_or_changes_its_input(fuzz_dump: Path) -> No
             assert tree_digest(dump) == before, ops
 
     run_mutated()
+
+
+def _scale_positions(pose_file: Path, factor: float) -> None:
+    """Multiply the position of every pose row (``t tx ty tz qx qy qz qw``) by ``factor``."""
+    lines = pose_file.read_text().splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        tokens = line.split()
+        if len(tokens) == 8 and not line.startswith("#"):
+            position = [f"{float(v) * factor:.3f}" for v in tokens[1:4]]
+            lines[i] = " ".join([tokens[0], *position, *tokens[4:]]) + "\n"
+    pose_file.write_text("".join(lines))
+
+
+def test_ground_truth_positions_not_in_metres_fail_validation(walk: Path, tmp_path: Path) -> None:
+    """Poses written in millimetres make a walk 1000 times too fast: a dataset of it must not
+    pass with warnings, it fails gt_speed naming the likely cause."""
+    for name in ("android_sensor_pose.txt", "pose.txt", "display_oriented_pose.txt"):
+        _scale_positions(walk / name, 1000.0)
+    result = cli("run", walk, "-o", tmp_path / "out")
+    assert result.exit_code == 1, result.stdout
+    report = json.loads((tmp_path / "out" / "walk" / "report.json").read_text())
+    speed = [c for c in report["checks"] if c["id"] == "gt_speed"]
+    assert speed and all(c["status"] == "fail" for c in speed), speed
+    assert "metres" in speed[0]["message"]

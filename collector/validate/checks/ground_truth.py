@@ -4,7 +4,8 @@
 ``gt_tracking_gaps``   tracking gaps > ``pose_gap_warn_s`` or coverage of the IMU span below
                        ``gt_coverage_warn`` warn
 ``gt_jumps``           speed over ``jump_window_s`` (or across a gap) > ``max_speed_mps`` warns
-``gt_speed``           95th percentile of the 1 s speed > ``max_speed_mps`` warns
+``gt_speed``           95th percentile of the 1 s speed > ``max_speed_mps`` warns; a median
+                       over :data:`IMPOSSIBLE_SPEED_FACTOR` times it fails (not metres)
 ``gt_path_length``     horizontal path shorter than ``min_path_length_m`` warns
 """
 
@@ -32,6 +33,9 @@ if TYPE_CHECKING:
     from collector.validate.checks.subjects import CompiledSubject, RecordingSubject
 
 SPEED_BASELINE_S = 1.0
+#: A median ground-truth speed this many times ``max_speed_mps`` is no walk at all: the positions
+#: are not in metres (millimetres, centimetres) or the pose file holds something else.
+IMPOSSIBLE_SPEED_FACTOR = 10.0
 
 
 def speed_series(t_s: np.ndarray, pos: np.ndarray, gap_s: float, baseline_s: float) -> np.ndarray:
@@ -216,12 +220,16 @@ def gt_speed(s: RecordingSubject | CompiledSubject) -> Outcome:
         return outcome(few)
     finite = tr.speed[np.isfinite(tr.speed)]
     med, p95, top = (float(np.percentile(finite, q)) for q in (50, 95, 100))
-    status: Status = "warn" if p95 > cs.max_speed_mps else "pass"
+    impossible = IMPOSSIBLE_SPEED_FACTOR * cs.max_speed_mps
+    status: Status = "fail" if med > impossible else "warn" if p95 > cs.max_speed_mps else "pass"
+    message = f"horizontal speed median {med:.2f} m/s, 95% {p95:.2f} m/s, max {top:.2f} m/s"
+    if status == "fail":
+        message += f"; a median over {impossible:g} m/s is no walk: are the positions in metres?"
     return outcome(
         make_check(
             "gt_speed",
             status,
-            f"horizontal speed median {med:.2f} m/s, 95% {p95:.2f} m/s, max {top:.2f} m/s",
+            message,
             stream=tr.name,
             value=p95,
             threshold=cs.max_speed_mps,

@@ -744,3 +744,17 @@ def test_ground_truth_positions_not_in_metres_fail_validation(walk: Path, tmp_pa
     speed = [c for c in report["checks"] if c["id"] == "gt_speed"]
     assert speed and all(c["status"] == "fail" for c in speed), speed
     assert "metres" in speed[0]["message"]
+
+
+def test_an_accelerometer_in_g_is_one_line_naming_the_file(walk: Path, tmp_path: Path) -> None:
+    acce = walk / "acce.txt"
+    lines = acce.read_text().splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        tokens = line.split()
+        if len(tokens) == 4 and not line.startswith("#"):
+            lines[i] = " ".join([tokens[0], *(f"{float(v) / 9.80665:.6f}" for v in tokens[1:])])
+            lines[i] += "\n"
+    acce.write_text("".join(lines))
+    before = tree_digest(walk)
+    assert_refused(cli("run", walk, "-o", tmp_path / "out"), str(acce), "m/s^2 (not g)")
+    assert tree_digest(walk) == before

@@ -203,7 +203,16 @@ def parse_recipe(text: str, path: Path | str) -> Recipe:
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"recipe is not valid TOML: {exc}", path=path) from None
     except ValidationError as exc:
-        first = exc.errors()[0]
+        errors = exc.errors()
+        missing = [".".join(str(x) for x in e["loc"]) for e in errors if e["type"] == "missing"]
+        if missing:  # the input of a missing field is the whole table holding it: not shown
+            raise UsageError(
+                f"recipe lacks the required field{'s' if len(missing) > 1 else ''} "
+                + ", ".join(missing),
+                path=path,
+                hint="start from a shipped recipe (pipelines/<layout>.toml)",
+            ) from None
+        first = errors[0]
         where = ".".join(str(x) for x in first["loc"])
         raise UsageError(
             f"recipe field {where} = {first.get('input')!r}: {first['msg']}", path=path

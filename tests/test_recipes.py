@@ -63,7 +63,8 @@ def test_recipe_values_override_the_defaults(tmp_path: Path) -> None:
         (MINIMAL + "[resample]\nhzz = 5\n", "resample.hzz"),
         (MINIMAL + "[checks]\nstatic_window_s = 1e-9\n", "checks.static_window_s"),
         (MINIMAL + "[checks]\njump_window_s = inf\n", "checks.jump_window_s"),
-        ('name = "x"\nlayout = "tango"\n', "rates"),
+        ('name = "x"\nlayout = "tango"\n', "recipe lacks the required field rates;"),
+        ("[resample]\nhz = 100.0\n", "recipe lacks the required fields name, layout, rates;"),
         ("name = \n", "TOML"),
     ],
 )

@@ -758,3 +758,25 @@ def test_an_accelerometer_in_g_is_one_line_naming_the_file(walk: Path, tmp_path:
     before = tree_digest(walk)
     assert_refused(cli("run", walk, "-o", tmp_path / "out"), str(acce), "m/s^2 (not g)")
     assert tree_digest(walk) == before
+
+
+@pytest.mark.parametrize("name", ["acce.txt", "android_sensor_pose.txt"])
+@pytest.mark.parametrize(
+    ("make", "needle"),
+    [
+        (lambda p: p.mkdir(), "is a folder, not a file"),
+        (os.mkfifo, "is a FIFO, not a file"),
+        (lambda p: p.symlink_to(p.parent / "nowhere.txt"), "is a broken symbolic link"),
+        (lambda p: p.symlink_to(p.name), "cannot be opened"),
+    ],
+    ids=["folder", "fifo", "broken-link", "link-loop"],
+)
+def test_a_stream_name_that_is_not_a_file_is_one_line(
+    walk: Path, tmp_path: Path, name: str, make, needle: str
+) -> None:
+    """Not skipped as if absent: the dump would compile without the stream (a camera pose in
+    place of the sensor-frame one), and nothing may wait on a FIFO."""
+    (walk / name).unlink()
+    make(walk / name)
+    assert_refused(cli("ingest", walk, "-o", tmp_path / "rec"), f"{walk / name}: {name} {needle}")
+    assert not (tmp_path / "rec").exists()

@@ -15,6 +15,7 @@ naming the missing file.
 
 from __future__ import annotations
 
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
@@ -73,6 +74,21 @@ def file_names(path: Path) -> set[str]:
         return set()
 
 
+def _not_a_file(path: Path) -> str | None:
+    """What is wrong with ``path`` when it exists but is no regular file (after links), as the
+    end of a sentence about it; ``None`` for a regular file or nothing at all."""
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        return "is a broken symbolic link" if path.is_symlink() else None
+    except OSError as exc:
+        return f"cannot be opened ({exc.strerror or exc})"
+    if stat.S_ISREG(mode):
+        return None
+    what = "a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else "a device"
+    return f"is {what}, not a file"
+
+
 class AndroidTextBackend:
     """A recorder app writing one text file per stream into the dump folder."""
 
@@ -98,6 +114,7 @@ class AndroidTextBackend:
 
     def open(self, path: Path) -> Recording:
         path = Path(path)
+        self._refuse_stream_names_that_are_not_files(path)
         files = self.layout.resolve(path)
         self._refuse_without_imu(path, files)
         self._refuse_without_ground_truth(path, files, None)
@@ -121,6 +138,20 @@ class AndroidTextBackend:
                 expected=f"{names}, the IMU streams every dataset is made of",
                 hint="copy the missing file from the phone's recording folder",
             )
+
+    def _refuse_stream_names_that_are_not_files(self, path: Path) -> None:
+        """Refuse a stream's file name taken by a folder, FIFO, device or broken link: skipping
+        it would compile the dump without that stream (or wait forever on a FIFO)."""
+        for names in self.layout.files.values():
+            for name in names:
+                what = _not_a_file(path / name)
+                if what is not None:
+                    raise IngestError(
+                        f"{name} {what}",
+                        path=path / name,
+                        expected=f"the recorder's text file {name}",
+                        hint="replace it with the file from the phone, or remove it",
+                    )
 
     def _recognised_by(self, path: Path) -> str:
         present = file_names(path)

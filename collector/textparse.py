@@ -37,6 +37,9 @@ PARSE_MEMORY_FACTOR = 4
 #: beyond its result is a few times this, whatever the file's length.
 PARSE_BLOCK_BYTES = 16 << 20
 _SNIFF_LINES = 200
+#: Byte-order marks of UTF-16 text (little and big endian), which no recorder writes but an
+#: editor or a shell redirection on Windows may.
+_UTF16_BOMS = (b"\xff\xfe", b"\xfe\xff")
 _NUMBER_RE = r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$|^[+-]?(?:nan|inf|infinity)$"
 _INTEGER_RE = r"^[+-]?\d+$"
 _DECIMAL_RE = r"^[+-]?\d+(?:\.\d*)?$"
@@ -286,6 +289,13 @@ def _open_input(path: Path) -> Iterator[BinaryIO]:
                 f"{PARSE_MEMORY_FACTOR}x the file is needed)",
                 path=path,
                 hint="split the recording, or run on a machine with more memory",
+            )
+        if os.pread(fh.fileno(), len(_UTF16_BOMS[0]), 0) in _UTF16_BOMS:
+            raise IngestError(
+                "holds UTF-16 text (every character two bytes)",
+                path=path,
+                expected="ASCII or UTF-8 text, as the recorder apps write",
+                hint="convert it to UTF-8 (iconv -f UTF-16 -t UTF-8)",
             )
         yield fh
 

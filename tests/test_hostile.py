@@ -780,3 +780,14 @@ def test_a_stream_name_that_is_not_a_file_is_one_line(
     make(walk / name)
     assert_refused(cli("ingest", walk, "-o", tmp_path / "rec"), f"{walk / name}: {name} {needle}")
     assert not (tmp_path / "rec").exists()
+
+
+@pytest.mark.parametrize("name", ["acce.txt", "magnet.txt"])
+@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-be"])
+def test_a_utf16_stream_file_is_one_line_naming_the_encoding(
+    walk: Path, tmp_path: Path, name: str, encoding: str
+) -> None:
+    """Not 'no usable rows' for a required stream, nor an optional one silently absent."""
+    bom = "\ufeff" if encoding == "utf-16-be" else ""  # Python's utf-16 writes its own
+    (walk / name).write_bytes((bom + (walk / name).read_text()).encode(encoding))
+    assert_refused(cli("ingest", walk, "-o", tmp_path / "rec"), str(walk / name), "UTF-16", "iconv")

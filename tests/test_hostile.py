@@ -791,3 +791,10 @@ def test_a_utf16_stream_file_is_one_line_naming_the_encoding(
     bom = "\ufeff" if encoding == "utf-16-be" else ""  # Python's utf-16 writes its own
     (walk / name).write_bytes((bom + (walk / name).read_text()).encode(encoding))
     assert_refused(cli("ingest", walk, "-o", tmp_path / "rec"), str(walk / name), "UTF-16", "iconv")
+
+
+def test_trims_longer_than_the_walk_are_one_line_naming_them(walk: Path, tmp_path: Path) -> None:
+    """The refusal says the trims took the span, not only that the span is too short."""
+    result = cli("run", walk, "-o", tmp_path / "out", "--skip-front", 15, "--skip-end", 10)
+    assert_refused(result, "15 s skipped at the front, 10 s at the end", "lower --skip-front")
+    assert not (tmp_path / "out").exists()

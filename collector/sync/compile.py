@@ -479,10 +479,13 @@ def _plan(
         longest = max((s.duration_s for s, _ in plan.dropped), default=0.0)
         raise SyncError(
             f"no segment of at least {rs.min_segment_s:g} s: the longest continuous span of all "
-            f"needed streams is {longest:.2f} s ({len(plan.splits)} gaps split the recording)",
+            f"needed streams is {longest:.2f} s ({len(plan.splits)} gaps split the recording) "
+            f"before the trims of each segment ({rs.margin_s:g} s margins, {rs.skip_front_s:g} s "
+            f"skipped at the front, {rs.skip_end_s:g} s at the end)",
             path=rec.path,
             expected=f"a continuous span of {rs.min_segment_s:g} s after trims",
-            hint="lower resample.min_segment_s or the trims in a recipe (--recipe)",
+            hint="lower --skip-front / --skip-end, or resample.min_segment_s in a recipe "
+            "(--recipe)",
         )
     return plan, used
 

@@ -91,6 +91,16 @@ def load_recording(folder: Path, streams: tuple[str, ...] | None = None) -> Reco
             expected="the manifest 'collector ingest' wrote",
             hint="re-run 'collector ingest' with --force",
         )
+    listed = [info.parquet for info in manifest.streams.values()]
+    if not any((folder / name).is_file() for name in listed):
+        raise RecordingError(
+            f"holds none of the stream files its {MANIFEST_NAME} lists ({', '.join(listed[:2])}"
+            f"{', ...' if len(listed) > 2 else ''}): not an ingested recording",
+            path=folder,
+            expected="the output of 'collector ingest'",
+            hint=f"a compiled folder's {MANIFEST_NAME} only records its source: pass the raw "
+            "dump to 'collector run', or a folder with data.hdf5 and info.json to validate",
+        )
     loaded = {}
     for name, info in manifest.streams.items():
         if streams is not None and name not in streams:

@@ -798,3 +798,20 @@ def test_trims_longer_than_the_walk_are_one_line_naming_them(walk: Path, tmp_pat
     result = cli("run", walk, "-o", tmp_path / "out", "--skip-front", 15, "--skip-end", 10)
     assert_refused(result, "15 s skipped at the front, 10 s at the end", "lower --skip-front")
     assert not (tmp_path / "out").exists()
+
+
+def test_a_compiled_folder_given_for_an_ingested_recording_is_one_line(
+    walk: Path, tmp_path: Path
+) -> None:
+    """Its manifest.json (the source's) made it look ingested: the refusal blamed a missing
+    acce.parquet and told to re-run ingest."""
+    assert cli("run", walk, "-o", tmp_path / "ds", "--no-validate").exit_code == 0
+    compiled = tmp_path / "ds" / "walk"
+    before = tree_digest(compiled)
+    assert_refused(cli("resample", compiled, "-o", tmp_path / "again"), "not an ingested recording")
+    (compiled / "data.hdf5").unlink()
+    line = assert_refused(cli("validate", compiled, "-o", tmp_path / "report"), str(compiled))
+    assert "not an ingested recording" in line and "data.hdf5 and info.json" in line
+    assert "re-run 'collector ingest'" not in line
+    del before["data.hdf5"]
+    assert tree_digest(compiled) == before

@@ -37,6 +37,7 @@ PARSE_MEMORY_FACTOR = 4
 #: beyond its result is a few times this, whatever the file's length.
 PARSE_BLOCK_BYTES = 16 << 20
 _SNIFF_LINES = 200
+_UTF8_BOM = b"\xef\xbb\xbf"
 #: Byte-order marks of UTF-16 text (little and big endian), which no recorder writes but an
 #: editor or a shell redirection on Windows may.
 _UTF16_BOMS = (b"\xff\xfe", b"\xfe\xff")
@@ -301,11 +302,14 @@ def _open_input(path: Path) -> Iterator[BinaryIO]:
 
 
 def _read_all(path: Path, fh: BinaryIO) -> bytes:
+    """The whole file, without the UTF-8 byte-order mark an editor may put first (it would make
+    the first line unparseable)."""
     try:
         fh.seek(0)
-        return fh.read()
+        data = fh.read()
     except OSError as exc:
         raise _unreadable(path, exc) from None
+    return data[len(_UTF8_BOM) :] if data.startswith(_UTF8_BOM) else data
 
 
 def _unreadable(path: Path, exc: OSError) -> IngestError:

@@ -66,6 +66,23 @@ def test_commas_tabs_and_padding_are_understood(tmp_path: Path) -> None:
         np.testing.assert_array_equal(parsed.values, [[1, 2, 3], [4, 5, 6]])
 
 
+@pytest.mark.parametrize("header", ["# Created at 1718940155905\n", ""])
+def test_a_utf8_byte_order_mark_is_not_a_row(tmp_path: Path, header: str) -> None:
+    """An editor's byte-order mark before the first line: the header stays a comment and the
+    first data row is kept, in a file of one block and in a file of many."""
+    text = header + "".join(f"{1000 + 2 * i} {i}.5 -1.25 9.81\n" for i in range(3000))
+    plain, marked = tmp_path / "plain.txt", tmp_path / "marked.txt"
+    plain.write_text(text)
+    marked.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    for block_bytes in (1 << 20, 4096):
+        want = parse_stream_text(plain, (3,), 3, block_bytes=block_bytes)
+        got = parse_stream_text(marked, (3,), 3, block_bytes=block_bytes)
+        assert got.rows == 3000 and got.dropped == want.dropped == Counter()
+        assert got.comment_lines == want.comment_lines == bool(header)
+        np.testing.assert_array_equal(got.t_int, want.t_int)
+        np.testing.assert_array_equal(got.values, want.values)
+
+
 def test_file_whose_rows_all_have_the_wrong_width(tmp_path: Path) -> None:
     path = tmp_path / "pose.txt"
     path.write_text("# h\n" + "".join(f"{i} 1 2 3\n" for i in range(50)))

@@ -815,3 +815,18 @@ def test_a_compiled_folder_given_for_an_ingested_recording_is_one_line(
     assert "re-run 'collector ingest'" not in line
     del before["data.hdf5"]
     assert tree_digest(compiled) == before
+
+
+def test_ground_truth_positions_that_never_change_fail_validation(
+    walk: Path, tmp_path: Path
+) -> None:
+    """Pose rows with a zero position (an orientation-only tracker) give all-zero velocity
+    targets: no training data, not a pass with a short-path warning."""
+    for name in ("android_sensor_pose.txt", "pose.txt", "display_oriented_pose.txt"):
+        _scale_positions(walk / name, 0.0)
+    result = cli("run", walk, "-o", tmp_path / "out")
+    assert result.exit_code == 1, result.stdout
+    report = json.loads((tmp_path / "out" / "walk" / "report.json").read_text())
+    speed = [c for c in report["checks"] if c["id"] == "gt_speed"]
+    assert speed and all(c["status"] == "fail" for c in speed), speed
+    assert "never changes" in speed[0]["message"]

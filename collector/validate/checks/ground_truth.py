@@ -5,7 +5,8 @@
                        ``gt_coverage_warn`` warn
 ``gt_jumps``           speed over ``jump_window_s`` (or across a gap) > ``max_speed_mps`` warns
 ``gt_speed``           95th percentile of the 1 s speed > ``max_speed_mps`` warns; a median
-                       over :data:`IMPOSSIBLE_SPEED_FACTOR` times it fails (not metres)
+                       over :data:`IMPOSSIBLE_SPEED_FACTOR` times it (not metres), or a
+                       position that never changes (no positions at all), fails
 ``gt_path_length``     horizontal path shorter than ``min_path_length_m`` warns
 """
 
@@ -221,10 +222,14 @@ def gt_speed(s: RecordingSubject | CompiledSubject) -> Outcome:
     finite = tr.speed[np.isfinite(tr.speed)]
     med, p95, top = (float(np.percentile(finite, q)) for q in (50, 95, 100))
     impossible = IMPOSSIBLE_SPEED_FACTOR * cs.max_speed_mps
-    status: Status = "fail" if med > impossible else "warn" if p95 > cs.max_speed_mps else "pass"
+    status: Status = "warn" if p95 > cs.max_speed_mps else "pass"
     message = f"horizontal speed median {med:.2f} m/s, 95% {p95:.2f} m/s, max {top:.2f} m/s"
-    if status == "fail":
+    if med > impossible:
+        status = "fail"
         message += f"; a median over {impossible:g} m/s is no walk: are the positions in metres?"
+    elif top == 0.0:  # even a phone lying still shows the tracker's jitter
+        status = "fail"
+        message += "; the position never changes: the pose file holds no positions"
     return outcome(
         make_check(
             "gt_speed",

@@ -291,7 +291,11 @@ def _open_input(path: Path) -> Iterator[BinaryIO]:
                 path=path,
                 hint="split the recording, or run on a machine with more memory",
             )
-        if os.pread(fh.fileno(), len(_UTF16_BOMS[0]), 0) in _UTF16_BOMS:
+        try:
+            head = os.pread(fh.fileno(), len(_UTF16_BOMS[0]), 0)
+        except OSError as exc:
+            raise _unreadable(path, exc) from None
+        if head in _UTF16_BOMS:
             raise IngestError(
                 "holds UTF-16 text (every character two bytes)",
                 path=path,

@@ -530,6 +530,7 @@ def _exact_decimal(tokens: pa.ChunkedArray | pa.Array) -> tuple[np.ndarray, np.n
     (``None`` when every string is an integer)."""
     if len(tokens) == 0:
         return np.empty(0, np.int64), None
+    tokens = pc.utf8_ltrim(tokens, characters="+")  # Arrow's integer cast refuses a plus sign
     if pc.all(pc.match_substring_regex(tokens, _INTEGER_RE)).as_py():
         return np.asarray(pc.cast(tokens, pa.int64())), None
     parts = pc.extract_regex(tokens, r"^(?P<whole>[+-]?\d+)(?:\.(?P<frac>\d*))?$")

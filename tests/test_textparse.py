@@ -57,6 +57,22 @@ def test_fractional_second_stamps_convert_exactly(tmp_path: Path) -> None:
     np.testing.assert_array_equal(parsed.t_frac_e9, [123456789, 500000000, -250000000])
 
 
+def test_stamps_with_a_plus_sign_parse_as_without(tmp_path: Path) -> None:
+    path = tmp_path / "acce.txt"
+    for rows, fractions in (
+        ("+10 1 2 3\n20 +4 5 6\n", None),
+        ("+10.25 1 2 3\n20 4 5 6\n", [25e7, 0]),
+    ):
+        path.write_text(rows)
+        parsed = parse_stream_text(path, (3,), 3)
+        np.testing.assert_array_equal(parsed.t_int, [10, 20])
+        np.testing.assert_array_equal(parsed.values, [[1, 2, 3], [4, 5, 6]])
+        if fractions is None:
+            assert parsed.t_frac_e9 is None
+        else:
+            np.testing.assert_array_equal(parsed.t_frac_e9, fractions)
+
+
 def test_commas_tabs_and_padding_are_understood(tmp_path: Path) -> None:
     for sep in [",", "\t", "  "]:
         path = tmp_path / "f.txt"

@@ -15,6 +15,7 @@ Two paths produce the same result:
 from __future__ import annotations
 
 import os
+import re
 from collections import Counter
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -43,6 +44,8 @@ _UTF8_BOM = b"\xef\xbb\xbf"
 _UTF16_BOMS = (b"\xff\xfe", b"\xfe\xff")
 _NUMBER_RE = r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$|^[+-]?(?:nan|inf|infinity)$"
 _INTEGER_RE = r"^[+-]?\d+$"
+#: A number with a decimal comma, among whitespace-separated tokens.
+_DECIMAL_COMMA_RE = re.compile(r"[+-]?\d+,\d+")
 _DECIMAL_RE = r"^[+-]?\d+(?:\.\d*)?$"
 #: An integer part that surely fits int64: up to 18 digits, or 19 below 9e18 (epoch
 #: nanoseconds, 1.7e18 today, have 19 digits).
@@ -77,6 +80,15 @@ class _Fallback(Exception):
     """The fast path met something only the robust path handles."""
 
 
+class _DecimalComma(Exception):
+    """The rows write their numbers with a decimal comma (``0,105991``): a comma would be read
+    as a delimiter, every row then of the wrong width or with its values cut in two."""
+
+    def __init__(self, line: str) -> None:
+        super().__init__(line)
+        self.line = line
+
+
 def parse_stream_text(
     path: Path,
     value_counts: tuple[int, ...],
@@ -96,17 +108,26 @@ def parse_stream_text(
     only one block's text, table and temporaries exist besides the growing result; a file the
     fast path cannot express (see the module's docstring) is parsed whole, as a short one is.
     """
-    with _open_input(path) as fh:
-        size = os.fstat(fh.fileno()).st_size
-        if size > block_bytes:
-            try:
-                blocked = _parse_blocks(fh, size, value_counts, n_keep, rows, block_bytes)
-            except OSError as exc:
-                raise _unreadable(path, exc) from None
-            if blocked is not None:
-                return blocked
-        data = _read_all(path, fh)
-    parsed = _parse_whole(data, value_counts, n_keep)
+    try:
+        with _open_input(path) as fh:
+            size = os.fstat(fh.fileno()).st_size
+            if size > block_bytes:
+                try:
+                    blocked = _parse_blocks(fh, size, value_counts, n_keep, rows, block_bytes)
+                except OSError as exc:
+                    raise _unreadable(path, exc) from None
+                if blocked is not None:
+                    return blocked
+            data = _read_all(path, fh)
+        parsed = _parse_whole(data, value_counts, n_keep)
+    except _DecimalComma as exc:
+        raise IngestError(
+            f"numbers are written with a decimal comma ({exc.line[:60]!r})",
+            path=path,
+            expected="a decimal point, as in '0.105991'",
+            hint="the app formatted them in the phone's language; convert the file "
+            "(sed 's/,/./g') or record with the phone set to English",
+        ) from None
     if rows is not None:
         parsed = _filtered(parsed, rows)
     return parsed
@@ -159,6 +180,9 @@ def _parse_whole(data: bytes, value_counts: tuple[int, ...], n_keep: int) -> Par
 def _sniff(sample: list[str], value_counts: tuple[int, ...]) -> tuple[str, int, bool]:
     """Delimiter and width of the data rows, from a sample of them, and whether rows of other
     widths were seen (then the byte-level junk filter runs first)."""
+    commas = [ln for ln in sample if any(map(_DECIMAL_COMMA_RE.fullmatch, ln.split()[1:]))]
+    if 2 * len(commas) > len(sample):
+        raise _DecimalComma(commas[0].strip())
     delimiter = "," if "," in sample[0] else ("\t" if "\t" in sample[0] else " ")
     counts = Counter(len(line.replace(",", " ").split()) - 1 for line in sample)
     accepted = [c for c in value_counts if counts.get(c)]

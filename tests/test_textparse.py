@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from collector.errors import IngestError
 from collector.textparse import _fast, _keep_width, _parse_blocks, _robust, parse_stream_text
 
 values = st.floats(min_value=-1e4, max_value=1e4, allow_nan=False, allow_infinity=False)
@@ -71,6 +72,21 @@ def test_stamps_with_a_plus_sign_parse_as_without(tmp_path: Path) -> None:
             assert parsed.t_frac_e9 is None
         else:
             np.testing.assert_array_equal(parsed.t_frac_e9, fractions)
+
+
+@pytest.mark.parametrize("block_bytes", [1 << 20, 4096])
+def test_numbers_with_a_decimal_comma_are_one_line_naming_the_file(
+    tmp_path: Path, block_bytes: int
+) -> None:
+    """A phone in a language with a decimal comma: not rows of the wrong width, nor values cut
+    in two at the comma."""
+    path = tmp_path / "acce.txt"
+    path.write_text("# h\n" + "".join(f"{10 + i} 0,{i:06d} -9,81 1,5\n" for i in range(2000)))
+    with pytest.raises(IngestError, match="decimal comma") as err:
+        parse_stream_text(path, (3,), 3, block_bytes=block_bytes)
+    assert str(path) in err.value.one_line() and "'10 0,000000 -9,81 1,5'" in err.value.one_line()
+    path.write_text("".join(f"{10 + i},0.5,1.5,2.5\n" for i in range(2000)))  # commas between
+    assert parse_stream_text(path, (3,), 3, block_bytes=block_bytes).rows == 2000
 
 
 def test_commas_tabs_and_padding_are_understood(tmp_path: Path) -> None:

@@ -219,6 +219,22 @@ def test_bad_input_is_one_line_and_exit_2(built: dict[str, Path], tmp_path: Path
     assert (foreign / "mine.txt").read_text() == "keep\n"
 
 
+def test_a_dataset_holding_nan_is_refused_naming_it(built: dict[str, Path], tmp_path: Path) -> None:
+    """NaN in a foreign folder's data would reach every format written from it."""
+    one = tmp_path / "nan_walk"
+    shutil.copytree(built["ronin"] / folders(built["ronin"])[0], one)
+    with h5py.File(one / "data.hdf5", "r+") as f:
+        acce = f["synced/acce"][()]
+        acce[[5, 9], 1] = np.nan
+        f["synced/acce"][...] = acce
+    before = tree_digest(one)
+    assert_one_line_error(
+        cli("convert", one, "-o", tmp_path / "out", "--formats", "tum"),
+        "synced/acce has 2 rows that are not finite numbers (the first is row 5)",
+    )
+    assert not (tmp_path / "out").exists() and tree_digest(one) == before
+
+
 def test_convert_of_a_real_recording_gives_the_arrays_of_running_those_formats(
     tmp_path: Path,
 ) -> None:

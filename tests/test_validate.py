@@ -240,6 +240,26 @@ def test_nan_rows_fail_only_non_finite_without_sync_or_manifest(work: Path, sim_
     assert any("no sync.json" in n for n in report.notes)
 
 
+@pytest.mark.parametrize("name", ["sync.json", "manifest.json"])
+def test_a_damaged_sync_or_manifest_is_refused_not_skipped(
+    compiled: Path, tmp_path: Path, name: str
+) -> None:
+    """Skipping the checks of a damaged file would pass the folder unseen: one line naming the
+    file, and the two ways out (removing it validates without its checks)."""
+    folder = tmp_path / compiled.name
+    shutil.copytree(compiled, folder)
+    for report_file in (REPORT_JSON, REPORT_HTML):
+        (folder / report_file).unlink(missing_ok=True)
+    (folder / name).write_text('{"recording": 5')
+    res = runner.invoke(app, ["validate", str(folder)])
+    assert res.exit_code == 2, res.output
+    (line,) = res.stderr.strip().splitlines()
+    assert f"{folder / name}: {name} is damaged" in line and f"remove {name}" in line
+    assert not (folder / REPORT_JSON).exists()
+    (folder / name).unlink()
+    assert runner.invoke(app, ["validate", str(folder)]).exit_code == 0
+
+
 def test_gap_bridged_inside_a_compiled_segment_fails(work: Path, sim_dump: Path) -> None:
     from collector.sync.models import SplitPoint, SyncDiagnostics
 

@@ -101,14 +101,14 @@ def load_compiled(folder: Path, written: CompiledSegment | None = None) -> Compi
     if not isinstance(info, dict):
         raise ValidationError(f"{INFO_NAME} is not a JSON object", path=folder / INFO_NAME)
     problems += [f"info.json key {k} missing" for k in REQUIRED_INFO if k not in info]
+    # A folder without sync.json or manifest.json (RoNIN's own) is validated without their
+    # checks; a damaged one is refused, as skipping its checks would pass the folder unseen.
     sync = None
     if (folder / SYNC_NAME).is_file():
         try:
             sync = SyncDiagnostics.model_validate_json((folder / SYNC_NAME).read_text())
         except ValueError as exc:
-            notes.append(
-                f"sync.json unreadable, its checks are skipped: {str(exc).splitlines()[0]}"
-            )
+            raise _damaged(folder / SYNC_NAME, exc, "the synchronisation checks") from None
     else:
         notes.append("no sync.json: synchronisation checks are skipped")
     manifest = None
@@ -116,10 +116,19 @@ def load_compiled(folder: Path, written: CompiledSegment | None = None) -> Compi
         try:
             manifest = Manifest.load(folder)
         except ValueError as exc:
-            notes.append(f"manifest.json unreadable: {str(exc).splitlines()[0]}")
+            raise _damaged(folder / MANIFEST_NAME, exc, "the source's stream timing") from None
     else:
         notes.append("no manifest.json: source stream timing is not checked")
     return Compiled(folder, time_s, arrays, info, sync, manifest, problems, notes)
+
+
+def _damaged(path: Path, exc: ValueError, checks: str) -> ValidationError:
+    return ValidationError(
+        f"{path.name} is damaged: {str(exc).splitlines()[0]}",
+        path=path,
+        expected=f"the {path.name} collector wrote",
+        hint=f"compile the recording again, or remove {path.name} to validate without {checks}",
+    )
 
 
 def info_vec(info: dict[str, Any], key: str, n: int, default: float) -> np.ndarray:

@@ -10,7 +10,10 @@ Reported: the best of ``--repeat`` rounds for each, their ratio, the ratio of ea
 The timeline of each build, from the dataset folder polled every 10 ms: the head (start to the
 first recording's staging folder: start-up, imports, hashing, the worker server), the recordings
 (to the last build.json) and the tail (to the end: the dataset page, the exit). Head and tail
-are serial, so they are the evidence on a busy machine, where the ratio is not.
+are serial, so they are the evidence on a busy machine, where the ratio is not. And the cores
+kept busy (the machine's busy CPU time over the build's wall time, from /proc/stat on Linux,
+other processes included): one worker already runs threads and forked children of its own, so
+the ratio of 2 to 1 workers is bounded by 2 cores over what one worker keeps busy.
 
 Goal (issue 13): 2 workers at least 1.6x faster than 1 on a 2-core machine.
 
@@ -73,6 +76,7 @@ class Timeline:
     first_started: float
     last_stamped: float
     total: float
+    busy_cores: float | None  # the machine's busy CPU seconds per second of the build
 
     @property
     def head(self) -> float:
@@ -102,6 +106,18 @@ def watch(out: Path, t0: float, stop: threading.Event, seen: dict[str, float]) -
                 seen[name] = t
 
 
+def busy_cpu_s() -> float | None:
+    """CPU seconds the whole machine has spent busy since boot (``None`` without /proc/stat)."""
+    try:
+        with open("/proc/stat") as f:
+            user, nice, system, _idle, _iowait, irq, softirq, steal = map(
+                int, f.readline().split()[1:9]
+            )
+    except (OSError, ValueError):
+        return None
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
 def timed_build(
     raw: Path, out: Path, workers: int, extra: list[str], *, fresh: bool, tree: Path | None = None
 ) -> Timeline:
@@ -114,19 +130,22 @@ def timed_build(
     seen: dict[str, float] = {}
     stop = threading.Event()
     t0 = time.perf_counter()
+    busy0 = busy_cpu_s()
     watcher = threading.Thread(target=watch, args=(out, t0, stop, seen), daemon=True)
     watcher.start()
     done = subprocess.run(
         build_args(raw, out, workers, extra), capture_output=True, text=True, env=env
     )
     elapsed = time.perf_counter() - t0
+    busy1 = busy_cpu_s()
+    busy = None if busy0 is None or busy1 is None else (busy1 - busy0) / elapsed
     stop.set()
     watcher.join()
     if done.returncode != 0:
         sys.exit(f"build failed (exit {done.returncode}):\n{done.stdout}\n{done.stderr}")
     stamps = [t for name, t in seen.items() if name]
     first = seen.get("", elapsed)
-    return Timeline(first, max(stamps, default=first), elapsed)
+    return Timeline(first, max(stamps, default=first), elapsed, busy)
 
 
 def spread(runs: list[float]) -> float:
@@ -174,6 +193,9 @@ def main() -> None:
                 parts = sorted(getattr(t, name) for t in timelines[tree, w])
                 middle = parts[len(parts) // 2]
                 print(f"      {name:<10} best {parts[0]:5.2f} s, median {middle:5.2f} s")
+            fastest = min(timelines[tree, w], key=lambda t: t.total)
+            if fastest.busy_cores is not None:
+                print(f"      cores kept busy in the fastest round: {fastest.busy_cores:.2f}")
         ratio = best[1] / best[2]
         median = sorted(pairs)[len(pairs) // 2]
         print(f"  2 vs 1 workers, best against best: {ratio:.2f}x; per round: "

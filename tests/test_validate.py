@@ -208,6 +208,28 @@ def test_frame_mistake_fails_world_gravity(fixture_dataset: Path) -> None:
     assert _by(bad, "world_gravity").value == pytest.approx(90.0, abs=2.0)
 
 
+def test_accelerometer_axes_that_do_not_match_the_poses_fail_world_gravity(
+    sim_dump: Path, tmp_path: Path
+) -> None:
+    """acce.txt with its x and y swapped: its gravity is then far from every axis of the pose
+    world, so the output world's vertical comes from the accelerometer itself and its world
+    gravity looks perfect; the check fails and says why."""
+    dump = tmp_path / "swapped"
+    shutil.copytree(sim_dump, dump)
+    rows = (dump / "acce.txt").read_text().splitlines()
+    swap = [" ".join([p[0], p[2], p[1], p[3]]) if len(p := ln.split()) == 4 and ln[0] != "#"
+            else ln for ln in rows]  # fmt: skip
+    (dump / "acce.txt").write_text("\n".join(swap) + "\n")
+    res = runner.invoke(app, ["run", str(dump), "-o", str(tmp_path / "ds")])
+    assert res.exit_code == 1, res.output
+    report = json.loads((tmp_path / "ds" / "swapped" / REPORT_JSON).read_text())
+    check = next(c for c in report["checks"] if c["id"] == "world_gravity")
+    assert check["status"] == "fail" and check["value"] < 2.5  # level only by construction
+    assert "acce.txt's axes do not match the gyroscope and the poses" in check["message"]
+    sync = json.loads((tmp_path / "ds" / "swapped" / "sync.json").read_text())
+    assert sync["up_axis_tilt_deg"] == 0.0  # not snapped to a pose-world axis: as measured
+
+
 def test_missing_info_key_breaks_the_contract(work: Path, sim_dump: Path) -> None:
     folder = make_compiled(sim_dump, work / "broken" / "no_bias")
     info = json.loads((folder / "info.json").read_text())

@@ -32,7 +32,7 @@ from collector.recipe import CheckSettings
 from collector.stillness import continued_cumsum, window_stats
 from collector.streams import STREAMS, plausible
 from collector.sync.clock import AGREE_S, MIN_ROTATION_STD
-from collector.sync.frames import Z_UP
+from collector.sync.frames import AXIS_SNAP_DEG, Z_UP
 from collector.sync.models import SyncDiagnostics
 from collector.timing import NS_PER_S
 from collector.validate.checks.ground_truth import to_z_up
@@ -197,9 +197,12 @@ def world_gravity_check(
     cs: CheckSettings,
     *,
     note: str = "",
+    off_pose_axes_deg: float | None = None,
 ) -> Outcome:
     """The angle of the mean world-frame acce (Z-up) from +Z; its figure shows window means
-    and the judged angle as it builds up."""
+    and the judged angle as it builds up. ``off_pose_axes_deg``: how far the compile found the
+    accelerometer's up from every axis of the pose world, when it did not snap it to one (then
+    the output world's vertical was taken from the accelerometer itself, and fails)."""
     usable = plausible(acce_world, "acce")
     every = bool(usable.all())
     if every and acce_world.flags.c_contiguous:
@@ -214,6 +217,14 @@ def world_gravity_check(
     )
     if not every:
         msg += f"; {np.count_nonzero(~usable)} implausible samples left out"
+    if off_pose_axes_deg is not None:
+        status = "fail"
+        msg += (
+            f"; but only as the output world's vertical was measured from this accelerometer, "
+            f"{off_pose_axes_deg:.1f} deg from every axis of the pose world, whose vertical is "
+            "an axis: acce.txt's axes do not match the gyroscope and the poses (swapped or "
+            "flipped axes, or pose files of another device)"
+        )
     # what is judged, as it builds up: the angle of the mean from the start to each time
     pick = decimate_index(len(t_s), 2000)
     pick = pick[t_s[pick] >= t_s[0] + min(1.0, 0.1 * (t_s[-1] - t_s[0]))]  # past the first second
@@ -522,7 +533,20 @@ def world_gravity_of_compiled(s: CompiledSubject) -> Outcome:
     fr = s.frames
     if fr is None:
         return outcome(skip("world_gravity", s.no_frames))
-    return world_gravity_check(fr.t_s, fr.world_acce(), s.cs, note=" (RoNIN features)")
+    return world_gravity_check(
+        fr.t_s, fr.world_acce(), s.cs, note=" (RoNIN features)",
+        off_pose_axes_deg=unsnapped_up_deg(s.comp.sync),
+    )  # fmt: skip
+
+
+def unsnapped_up_deg(sync: SyncDiagnostics | None) -> float | None:
+    """The angle of the up measured in the pose world from its nearest axis, when it is over
+    :data:`~collector.sync.frames.AXIS_SNAP_DEG` (the compile then used it as measured)."""
+    if sync is None or sync.up_axis_pose_world is None:
+        return None
+    up = np.abs(np.asarray(sync.up_axis_pose_world, dtype=np.float64))
+    tilt = float(np.degrees(np.arccos(np.clip(up.max() / np.linalg.norm(up), -1.0, 1.0))))
+    return tilt if tilt > AXIS_SNAP_DEG else None
 
 
 def world_gyro_of_raw(s: RecordingSubject) -> Outcome:

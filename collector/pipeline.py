@@ -41,6 +41,7 @@ from collector.recipe import Recipe
 from collector.recording import Recording
 from collector.streams import IMU_REQUIRED
 from collector.sync.compile import compile_recording
+from collector.sync.frames import unsnapped_up_deg
 from collector.writers import DEFAULT_FORMATS
 from collector.writers.ronin.info import INFO_NAME, write_info
 
@@ -78,6 +79,7 @@ class PipelineResult:
     time_offset_stderr_s: float | None
     time_drift: float  # s per s, applied
     time_offset_chunks: tuple[int, int]  # (agreeing, used)
+    up_axis_unsnapped_deg: float | None  # the accelerometer's up this far from every pose axis
     formats: tuple[str, ...]
     warnings: tuple[str, ...]  # ingest warnings, then sync notices
     recipe: Recipe  # the effective recipe: shipped or --recipe, with the overrides applied
@@ -199,11 +201,13 @@ class JobResult:
     @property
     def failed(self) -> bool:
         """A check failed; or, not validated, the ground truth is aligned at a clock offset the
-        data do not confirm (the ``clock_offset`` check would fail): never a success."""
+        data do not confirm, or in an output world whose vertical is the accelerometer's own
+        (the ``clock_offset`` or ``world_gravity`` check would fail): never a success."""
         if self.reports:
             return self.verdict == "fail"
         p = self.pipeline
-        return p.ground_truth_source is not None and not p.time_offset_reliable
+        unconfirmed = not p.time_offset_reliable or p.up_axis_unsnapped_deg is not None
+        return p.ground_truth_source is not None and unconfirmed
 
     @property
     def verdict(self) -> str | None:
@@ -438,6 +442,7 @@ def _compile_and_write(
         time_offset_stderr_s=sync.time_offset_stderr_s,
         time_drift=sync.time_drift,
         time_offset_chunks=(sync.time_offset_chunks_agreeing, sync.time_offset_chunks_used),
+        up_axis_unsnapped_deg=unsnapped_up_deg(sync.up_axis_pose_world),
         formats=formats,
         warnings=tuple(manifest.warnings) + tuple(compiled.notices),
         recipe=recipe,

@@ -214,7 +214,7 @@ def test_accelerometer_axes_that_do_not_match_the_poses_fail_world_gravity(
     """acce.txt with its x and y swapped: its gravity is then far from every axis of the pose
     world, so the output world's vertical comes from the accelerometer itself and its world
     gravity looks perfect; the check fails and says why."""
-    dump = tmp_path / "swapped"
+    dump = tmp_path / "raw" / "swapped"
     shutil.copytree(sim_dump, dump)
     rows = (dump / "acce.txt").read_text().splitlines()
     swap = [" ".join([p[0], p[2], p[1], p[3]]) if len(p := ln.split()) == 4 and ln[0] != "#"
@@ -228,6 +228,13 @@ def test_accelerometer_axes_that_do_not_match_the_poses_fail_world_gravity(
     assert "acce.txt's axes do not match the gyroscope and the poses" in check["message"]
     sync = json.loads((tmp_path / "ds" / "swapped" / "sync.json").read_text())
     assert sync["up_axis_tilt_deg"] == 0.0  # not snapped to a pose-world axis: as measured
+    unchecked = runner.invoke(app, ["run", str(dump), "-o", str(tmp_path / "nv"), "--no-validate"])
+    assert unchecked.exit_code == 1, unchecked.output  # not a success without the checks either
+    assert "measured up direction is more than" in unchecked.output
+    built = runner.invoke(app, ["build", str(dump.parent), "-o", str(tmp_path / "built")])
+    assert built.exit_code == 1, built.output  # a dataset does not take it in
+    (entry,) = json.loads((tmp_path / "built" / "dataset.json").read_text())["recordings"]
+    assert entry["status"] == "failed" and "acce.txt's axes" in entry["reason"]
 
 
 def test_missing_info_key_breaks_the_contract(work: Path, sim_dump: Path) -> None:

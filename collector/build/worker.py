@@ -151,6 +151,14 @@ def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
                 if "--time-offset" in why
                 else "pass --time-offset S when the clocks are known",
             )
+        if result.ground_truth_source and result.up_axis_unsnapped_deg is not None:
+            raise SyncError(
+                f"the accelerometer's up is {result.up_axis_unsnapped_deg:.1f} deg from every "
+                "axis of the ground truth's world, whose vertical is an axis",
+                path=task.source.dump,
+                hint="check that acce.txt's axes match the gyroscope's and that the pose files "
+                "belong to this IMU",
+            )
         for n in result.names:
             target = dataset_dir / n
             if not target.exists():

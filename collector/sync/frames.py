@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,6 +95,18 @@ def find_up(sum_world_acce: np.ndarray, count: int) -> UpAxis:
     adopted = axes[k] if snapped else measured
     q_rot = rotations.between(adopted, Z_UP)
     return UpAxis(measured, adopted, tilt if snapped else 0.0, snapped, q_rot)
+
+
+def unsnapped_up_deg(up_pose_world: Sequence[float] | None) -> float | None:
+    """The angle of an up direction measured in the pose world (sync.json's
+    ``up_axis_pose_world``) from its nearest axis, when :func:`find_up` did not snap it (over
+    :data:`AXIS_SNAP_DEG`): then the output world's vertical is the accelerometer's own, which
+    a level pose world (ARCore's, Tango's) contradicts."""
+    if up_pose_world is None:
+        return None
+    up = np.abs(np.asarray(up_pose_world, dtype=np.float64))
+    tilt = float(np.degrees(np.arccos(np.clip(up.max() / np.linalg.norm(up), -1.0, 1.0))))
+    return tilt if tilt > AXIS_SNAP_DEG else None
 
 
 def world_acce_sum(

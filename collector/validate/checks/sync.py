@@ -32,7 +32,7 @@ from collector.recipe import CheckSettings
 from collector.stillness import continued_cumsum, window_stats
 from collector.streams import STREAMS, plausible
 from collector.sync.clock import AGREE_S, MIN_ROTATION_STD
-from collector.sync.frames import AXIS_SNAP_DEG, Z_UP
+from collector.sync.frames import Z_UP, unsnapped_up_deg
 from collector.sync.models import SyncDiagnostics
 from collector.timing import NS_PER_S
 from collector.validate.checks.ground_truth import to_z_up
@@ -535,18 +535,8 @@ def world_gravity_of_compiled(s: CompiledSubject) -> Outcome:
         return outcome(skip("world_gravity", s.no_frames))
     return world_gravity_check(
         fr.t_s, fr.world_acce(), s.cs, note=" (RoNIN features)",
-        off_pose_axes_deg=unsnapped_up_deg(s.comp.sync),
+        off_pose_axes_deg=unsnapped_up_deg(s.comp.sync.up_axis_pose_world if s.comp.sync else None),
     )  # fmt: skip
-
-
-def unsnapped_up_deg(sync: SyncDiagnostics | None) -> float | None:
-    """The angle of the up measured in the pose world from its nearest axis, when it is over
-    :data:`~collector.sync.frames.AXIS_SNAP_DEG` (the compile then used it as measured)."""
-    if sync is None or sync.up_axis_pose_world is None:
-        return None
-    up = np.abs(np.asarray(sync.up_axis_pose_world, dtype=np.float64))
-    tilt = float(np.degrees(np.arccos(np.clip(up.max() / np.linalg.norm(up), -1.0, 1.0))))
-    return tilt if tilt > AXIS_SNAP_DEG else None
 
 
 def world_gyro_of_raw(s: RecordingSubject) -> Outcome:

@@ -42,6 +42,8 @@ _UTF8_BOM = b"\xef\xbb\xbf"
 #: Byte-order marks of UTF-16 text (little and big endian), which no recorder writes but an
 #: editor or a shell redirection on Windows may.
 _UTF16_BOMS = (b"\xff\xfe", b"\xfe\xff")
+#: The first bytes of a file looked at for its encoding and line endings.
+_HEAD_BYTES = 1 << 16
 _NUMBER_RE = r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$|^[+-]?(?:nan|inf|infinity)$"
 _INTEGER_RE = r"^[+-]?\d+$"
 #: A number with a decimal comma, among whitespace-separated tokens.
@@ -316,15 +318,23 @@ def _open_input(path: Path) -> Iterator[BinaryIO]:
                 hint="split the recording, or run on a machine with more memory",
             )
         try:
-            head = os.pread(fh.fileno(), len(_UTF16_BOMS[0]), 0)
+            head = os.pread(fh.fileno(), _HEAD_BYTES, 0)
         except OSError as exc:
             raise _unreadable(path, exc) from None
-        if head in _UTF16_BOMS:
+        if head[: len(_UTF16_BOMS[0])] in _UTF16_BOMS:
             raise IngestError(
                 "holds UTF-16 text (every character two bytes)",
                 path=path,
                 expected="ASCII or UTF-8 text, as the recorder apps write",
                 hint="convert it to UTF-8 (iconv -f UTF-16 -t UTF-8)",
+            )
+        if b"\r" in head and b"\n" not in head:
+            raise IngestError(
+                "its lines end with a carriage return alone (old Mac line endings): it reads "
+                "as one line",
+                path=path,
+                expected="lines ending with a newline (or CR LF)",
+                hint=f"convert it: tr '\\r' '\\n' < {path.name} > fixed.txt",
             )
         yield fh
 

@@ -793,6 +793,21 @@ def test_a_utf16_stream_file_is_one_line_naming_the_encoding(
     assert_refused(cli("ingest", walk, "-o", tmp_path / "rec"), str(walk / name), "UTF-16", "iconv")
 
 
+@pytest.mark.parametrize("name", ["gyro.txt", "magnet.txt"])
+def test_a_stream_file_with_carriage_returns_alone_is_one_line_naming_them(
+    walk: Path, tmp_path: Path, name: str
+) -> None:
+    """Old Mac line endings make the file one line: not 'no usable rows', nor an optional
+    stream silently absent; CR LF still parses."""
+    text = (walk / name).read_bytes()
+    (walk / name).write_bytes(text.replace(b"\n", b"\r"))
+    assert_refused(cli("ingest", walk, "-o", tmp_path / "rec"), str(walk / name),
+                   "carriage return alone", "tr ")  # fmt: skip
+    assert not (tmp_path / "rec").exists()
+    (walk / name).write_bytes(text.replace(b"\n", b"\r\n"))
+    assert cli("ingest", walk, "-o", tmp_path / "rec").exit_code == 0
+
+
 def test_trims_longer_than_the_walk_are_one_line_naming_them(walk: Path, tmp_path: Path) -> None:
     """The refusal says the trims took the span, not only that the span is too short."""
     result = cli("run", walk, "-o", tmp_path / "out", "--skip-front", 15, "--skip-end", 10)

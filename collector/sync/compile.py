@@ -161,7 +161,8 @@ def compile_recording(
         if not up.snapped:
             notices.append(
                 "measured up direction is more than "
-                f"{frames.AXIS_SNAP_DEG:g} deg from every pose-world axis; used it as measured"
+                f"{frames.AXIS_SNAP_DEG:g} deg from every pose-world axis; used it as measured, "
+                "but the pose world is level: acce.txt's axes do not match the ground truth"
             )
         for p in pieces:
             assert p.pos is not None and p.q_ws is not None  # every piece has ground truth here

@@ -733,17 +733,21 @@ def _scale_positions(pose_file: Path, factor: float) -> None:
     pose_file.write_text("".join(lines))
 
 
-def test_ground_truth_positions_not_in_metres_fail_validation(walk: Path, tmp_path: Path) -> None:
-    """Poses written in millimetres make a walk 1000 times too fast: a dataset of it must not
-    pass with warnings, it fails gt_speed naming the likely cause."""
+@pytest.mark.parametrize(("factor", "why"), [(1000.0, "metres"), (0.0, "never changes")])
+def test_ground_truth_positions_that_are_no_walk_fail_validation(
+    walk: Path, tmp_path: Path, factor: float, why: str
+) -> None:
+    """Poses written in millimetres (a walk 1000 times too fast) or with a zero position (an
+    orientation-only tracker: all-zero velocity targets) must not pass with warnings: the
+    dataset fails gt_speed naming the likely cause."""
     for name in ("android_sensor_pose.txt", "pose.txt", "display_oriented_pose.txt"):
-        _scale_positions(walk / name, 1000.0)
+        _scale_positions(walk / name, factor)
     result = cli("run", walk, "-o", tmp_path / "out")
     assert result.exit_code == 1, result.stdout
     report = json.loads((tmp_path / "out" / "walk" / "report.json").read_text())
     speed = [c for c in report["checks"] if c["id"] == "gt_speed"]
     assert speed and all(c["status"] == "fail" for c in speed), speed
-    assert "metres" in speed[0]["message"]
+    assert why in speed[0]["message"]
 
 
 def test_an_accelerometer_in_g_is_one_line_naming_the_file(walk: Path, tmp_path: Path) -> None:
@@ -830,18 +834,3 @@ def test_a_compiled_folder_given_for_an_ingested_recording_is_one_line(
     assert "re-run 'collector ingest'" not in line
     del before["data.hdf5"]
     assert tree_digest(compiled) == before
-
-
-def test_ground_truth_positions_that_never_change_fail_validation(
-    walk: Path, tmp_path: Path
-) -> None:
-    """Pose rows with a zero position (an orientation-only tracker) give all-zero velocity
-    targets: no training data, not a pass with a short-path warning."""
-    for name in ("android_sensor_pose.txt", "pose.txt", "display_oriented_pose.txt"):
-        _scale_positions(walk / name, 0.0)
-    result = cli("run", walk, "-o", tmp_path / "out")
-    assert result.exit_code == 1, result.stdout
-    report = json.loads((tmp_path / "out" / "walk" / "report.json").read_text())
-    speed = [c for c in report["checks"] if c["id"] == "gt_speed"]
-    assert speed and all(c["status"] == "fail" for c in speed), speed
-    assert "never changes" in speed[0]["message"]

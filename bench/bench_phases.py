@@ -18,7 +18,6 @@ Run: python bench/bench_phases.py [--minutes 60] [--repeat 3]
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil
@@ -27,7 +26,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_run import GOALS, HERE, timed_process
+from bench_run import CLI, FLOOR, GOALS, jobs, parse_args, timed_process
 from common import WORK, ensure_dump
 
 #: Phases, each the span of one function of the job (the first call's start to the last end).
@@ -93,25 +92,19 @@ def phase_table(wall: float, spans: dict) -> list[tuple[str, float]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--minutes", type=float, default=60.0)
-    parser.add_argument("--repeat", type=int, default=3)
-    args = parser.parse_args()
+    args = parse_args(__doc__)
     dump = ensure_dump(args.minutes)
     out = WORK / "bench_phases"
-    jobs = {
-        "collector run --no-validate": ["run", str(dump), "-o", str(out / "nv"), "--force",
-                                        "--no-validate"],
-        "collector run": ["run", str(dump), "-o", str(out / "run"), "--force"],
-    }  # fmt: skip
+    todo = jobs(dump, out)  # bench_run's command lines, collector's run through TIMED
+    floor_argv = todo[FLOOR]
+    timed = {name: todo[name][len(CLI) :] for name in GOALS}
     floors: list[float] = []
     best: dict[str, tuple[float, dict]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         spans_file = Path(tmp) / "spans.json"
         for _ in range(args.repeat):
-            floor_argv = [sys.executable, str(HERE / "floor.py"), str(dump), str(out / "floor")]
             floors.append(timed_process(floor_argv)[0])
-            for name, argv in jobs.items():
+            for name, argv in timed.items():
                 wall, spans = timed_run(argv, spans_file)
                 if name not in best or wall < best[name][0]:
                     best[name] = (wall, spans)

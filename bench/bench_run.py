@@ -30,16 +30,27 @@ HERE = Path(__file__).resolve().parent
 GOALS = {"collector run": 1.25, "collector run --no-validate": 1.1}
 
 
+FLOOR = "I/O floor (bench/floor.py)"
+#: How each job but the floor starts: ``collector`` in a fresh interpreter.
+CLI = [sys.executable, "-m", "collector.cli"]
+
+
 def jobs(dump: Path, out: Path) -> dict[str, list[str]]:
-    cli = [sys.executable, "-m", "collector.cli"]
     return {
-        "I/O floor (bench/floor.py)": [sys.executable, str(HERE / "floor.py"), str(dump),
-                                       str(out / "floor")],
-        "collector run": [*cli, "run", str(dump), "-o", str(out / "run"), "--force"],
-        "collector run --no-validate": [*cli, "run", str(dump), "-o", str(out / "run_nv"),
+        FLOOR: [sys.executable, str(HERE / "floor.py"), str(dump), str(out / "floor")],
+        "collector run": [*CLI, "run", str(dump), "-o", str(out / "run"), "--force"],
+        "collector run --no-validate": [*CLI, "run", str(dump), "-o", str(out / "run_nv"),
                                         "--no-validate", "--force"],
-        "collector ingest": [*cli, "ingest", str(dump), "-o", str(out / "recording"), "--force"],
+        "collector ingest": [*CLI, "ingest", str(dump), "-o", str(out / "recording"), "--force"],
     }  # fmt: skip
+
+
+def parse_args(description: str | None) -> argparse.Namespace:
+    """``--minutes`` (the simulated dump's length) and ``--repeat`` (rounds, the best shown)."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--minutes", type=float, default=60.0)
+    parser.add_argument("--repeat", type=int, default=3)
+    return parser.parse_args()
 
 
 def timed_process(argv: list[str]) -> tuple[float, float, float]:
@@ -55,10 +66,7 @@ def timed_process(argv: list[str]) -> tuple[float, float, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--minutes", type=float, default=60.0)
-    parser.add_argument("--repeat", type=int, default=3)
-    args = parser.parse_args()
+    args = parse_args(__doc__)
     dump = ensure_dump(args.minutes)
     out = WORK / "bench_run"
     todo = jobs(dump, out)
@@ -72,8 +80,8 @@ def main() -> None:
             cpu[name].append(c)
             rss[name] = max(rss[name], m)
     shutil.rmtree(out, ignore_errors=True)
-    floor = min(seconds["I/O floor (bench/floor.py)"])
-    floor_cpu = min(cpu["I/O floor (bench/floor.py)"])
+    floor = min(seconds[FLOOR])
+    floor_cpu = min(cpu[FLOOR])
     load = os.getloadavg()[0]
     print(
         f"dump: {dump.name} ({dump_megabytes(dump):.0f} MB of text in {len(text_files(dump))} "

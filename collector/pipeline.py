@@ -85,6 +85,14 @@ class PipelineResult:
     recipe: Recipe  # the effective recipe: shipped or --recipe, with the overrides applied
 
     @property
+    def alignment_unconfirmed(self) -> bool:
+        """The ground truth is aligned at a clock offset the data do not confirm, or in an output
+        world whose vertical is the accelerometer's own (the ``clock_offset`` or
+        ``world_gravity`` check fails): never a success, validated or not."""
+        unsure = not self.time_offset_reliable or self.up_axis_unsnapped_deg is not None
+        return self.ground_truth_source is not None and unsure
+
+    @property
     def names(self) -> tuple[str, ...]:
         return tuple(Path(p).name for p in self.outputs)
 
@@ -200,14 +208,11 @@ class JobResult:
 
     @property
     def failed(self) -> bool:
-        """A check failed; or, not validated, the ground truth is aligned at a clock offset the
-        data do not confirm, or in an output world whose vertical is the accelerometer's own
-        (the ``clock_offset`` or ``world_gravity`` check would fail): never a success."""
+        """A check failed; or, not validated, the alignment is unconfirmed
+        (:attr:`PipelineResult.alignment_unconfirmed`)."""
         if self.reports:
             return self.verdict == "fail"
-        p = self.pipeline
-        unconfirmed = not p.time_offset_reliable or p.up_axis_unsnapped_deg is not None
-        return p.ground_truth_source is not None and unconfirmed
+        return self.pipeline.alignment_unconfirmed
 
     @property
     def verdict(self) -> str | None:

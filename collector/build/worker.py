@@ -142,7 +142,7 @@ def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
 
     def place(result: PipelineResult) -> list[Path]:
         """Move the staged folders into the dataset (validation then runs on them there)."""
-        if result.ground_truth_source and not result.time_offset_reliable:
+        if result.alignment_unconfirmed and not result.time_offset_reliable:
             why = next((w for w in result.warnings if w.startswith("clock offset not")), "")
             raise SyncError(
                 why or "clock offset not estimated reliably",
@@ -151,7 +151,8 @@ def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
                 if "--time-offset" in why
                 else "pass --time-offset S when the clocks are known",
             )
-        if result.ground_truth_source and result.up_axis_unsnapped_deg is not None:
+        if result.alignment_unconfirmed:  # the output world's vertical is the accelerometer's
+            assert result.up_axis_unsnapped_deg is not None
             raise SyncError(
                 f"the accelerometer's up is {result.up_axis_unsnapped_deg:.1f} deg from every "
                 "axis of the ground truth's world, whose vertical is an axis",

@@ -151,10 +151,9 @@ def compile_recording(
             count += len(p.t)
         try:
             up = frames.find_up(total, count)
-        except SyncError as e:
+        except SyncError as e:  # about the accelerometer: name its file
             raise SyncError(e.message, path=_input_file(rec, "acce"), expected=e.expected,
-                            hint="check that the accelerometer is in m/s^2 (not g) and that "
-                            "the pose files belong to this IMU") from None  # fmt: skip
+                            hint=e.hint) from None  # fmt: skip
         diag.up_axis_pose_world = [round(float(x), 6) for x in up.measured]
         diag.up_axis_tilt_deg = round(up.tilt_deg, 4)
         diag.pose_world_to_output_wxyz = [float(x) for x in up.q_out_from_pose]

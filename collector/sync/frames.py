@@ -85,14 +85,13 @@ def find_up(sum_world_acce: np.ndarray, count: int) -> UpAxis:
             f"the accelerometer averages to {norm:.2f} m/s^2 in the ground-truth world, "
             "not gravity; the ground-truth orientation does not match the IMU",
             expected="about 9.8 m/s^2",
+            hint="check that the accelerometer is in m/s^2 (not g) and that the pose files "
+            "belong to this IMU",
         )
     measured = mean / norm
-    axes = np.vstack([np.eye(3), -np.eye(3)])
-    cos = axes @ measured
-    k = int(np.argmax(cos))
-    tilt = float(np.degrees(np.arccos(np.clip(cos[k], -1.0, 1.0))))
+    axis, tilt = _nearest_axis(measured)
     snapped = tilt <= AXIS_SNAP_DEG
-    adopted = axes[k] if snapped else measured
+    adopted = axis if snapped else measured
     q_rot = rotations.between(adopted, Z_UP)
     return UpAxis(measured, adopted, tilt if snapped else 0.0, snapped, q_rot)
 
@@ -104,9 +103,17 @@ def unsnapped_up_deg(up_pose_world: Sequence[float] | None) -> float | None:
     a level pose world (ARCore's, Tango's) contradicts."""
     if up_pose_world is None:
         return None
-    up = np.abs(np.asarray(up_pose_world, dtype=np.float64))
-    tilt = float(np.degrees(np.arccos(np.clip(up.max() / np.linalg.norm(up), -1.0, 1.0))))
+    up = np.asarray(up_pose_world, dtype=np.float64)
+    _, tilt = _nearest_axis(up / np.linalg.norm(up))
     return tilt if tilt > AXIS_SNAP_DEG else None
+
+
+def _nearest_axis(unit: np.ndarray) -> tuple[np.ndarray, float]:
+    """The coordinate axis (either sign) nearest the unit vector ``unit``, and its angle, deg."""
+    axes = np.vstack([np.eye(3), -np.eye(3)])
+    cos = axes @ unit
+    k = int(np.argmax(cos))
+    return axes[k], float(np.degrees(np.arccos(np.clip(cos[k], -1.0, 1.0))))
 
 
 def world_acce_sum(

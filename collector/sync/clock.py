@@ -444,7 +444,7 @@ def estimate_offset(
     peaks = None
     with forked.start(
         lambda: _whole_estimate(
-            gyro, a, b, speed, windows.w[usable], inner, search_s, step, len(rate) >= 3
+            gyro, a, b, speed, windows.w[usable], inner, outer_s, search_s, step, len(rate) >= 3
         ),
         FORK_TIMEOUT_S,
         fork=parallel,
@@ -598,13 +598,15 @@ def _whole_estimate(
     speed: np.ndarray,
     w_gt: np.ndarray,
     inner: np.ndarray,
+    outer_s: float,
     search_s: float,
     step: float,
     refine: bool,
 ) -> _Whole:
-    """The whole recording's correlation over every lag evaluated (``inner``: those inside the
-    search), its verdict, and when it gives a peak and ``refine``, the refined offset."""
-    lags_all, curve_all = _coarse_curve(gyro, a, b, speed, OUTER_FACTOR * search_s)
+    """The whole recording's correlation over every lag evaluated (``_lags(outer_s)``;
+    ``inner``: those inside the search), its verdict, and when it gives a peak and ``refine``,
+    the refined offset."""
+    lags_all, curve_all = _coarse_curve(gyro, a, b, speed, outer_s)
     lags_s, curve = lags_all[inner], curve_all[inner]
     if not np.isfinite(curve).any():
         return _Whole(

@@ -94,7 +94,6 @@ class RoninDataset:
         folder = Path(path)
         info = _load_info(folder)
         arrays = read_arrays(folder)
-        _refuse_non_finite(arrays, folder / DATA_NAME)
         ours = info.get("format") == "collector-compiled"
         absent: dict[str, str] = {}
 
@@ -187,28 +186,6 @@ class RoninDataset:
             manifest=manifest or _bare_manifest(name, folder),
         )
         return ReadBack(segment, folder, ours, absent, sync, manifest)
-
-
-#: Where :func:`read_arrays` found the arrays that are not a stream of ``synced/``.
-_DATASET_OF = {"time": "synced/time", "position": "pose/tango_pos", "orientation": "pose/tango_ori"}
-
-
-def _refuse_non_finite(arrays: dict[str, np.ndarray], path: Path) -> None:
-    """NaN or inf in a dataset would reach a training loader through every format written from
-    it: refused, naming the dataset and its first such row (collector's own files have none)."""
-    for name, values in arrays.items():
-        bad = ~np.isfinite(values)
-        rows = bad.any(axis=1) if bad.ndim > 1 else bad
-        if rows.any():
-            dataset = _DATASET_OF.get(name) or f"synced/{SYNCED_NAME.get(name, name)}"
-            raise RecordingError(
-                f"{dataset} has {int(rows.sum())} rows that are not finite numbers (the first "
-                f"is row {int(np.argmax(rows))})",
-                path=path,
-                expected="finite values in every row",
-                hint="'collector validate' on the folder shows where; compile the recording "
-                "again from its raw dump",
-            )
 
 
 def manifest_files(manifest: Manifest | None) -> set[str]:

@@ -225,11 +225,25 @@ def read_datasets(
 
 def read_arrays(folder: Path) -> Arrays:
     """``time`` (s), the streams under their catalogue names, and ``position`` / ``orientation``
-    from a RoNIN ``data.hdf5``; a dataset of the wrong shape is an error."""
+    from a RoNIN ``data.hdf5``; a dataset of the wrong shape, or holding NaN or inf (which would
+    reach a training loader through every format written from it; collector's own files hold
+    none), is an error."""
     found = read_datasets(folder, [n for n in DATASETS if n != "pose/ekf_ori"])
     if found.problems:
         raise RecordingError(found.problems[0], path=Path(folder) / DATA_NAME)
     values = found.values
+    for name, column in values.items():
+        bad = ~np.isfinite(column)
+        rows = bad.any(axis=1) if bad.ndim > 1 else bad
+        if rows.any():
+            raise RecordingError(
+                f"{name} has {int(rows.sum())} rows that are not finite numbers (the first is "
+                f"row {int(np.argmax(rows))})",
+                path=Path(folder) / DATA_NAME,
+                expected="finite values in every row",
+                hint="'collector validate' on the folder shows where; compile the recording "
+                "again from its raw dump",
+            )
     out: Arrays = {"time": values["synced/time"]}
     for key, stream in CANONICAL.items():
         if f"synced/{key}" in values and stream not in out:

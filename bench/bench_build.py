@@ -41,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import WORK
 
 from collector.build.models import STAMP_NAME
+from collector.forked import usable_cores
 from collector.fsutil import TMP_PREFIX
 
 GOAL = 1.6
@@ -174,7 +175,7 @@ def main() -> None:
                 )
     rerun = [timed_build(raw, out / "w2", 2, extra, fresh=False).total for _ in range(args.repeat)]
     shutil.rmtree(out, ignore_errors=True)
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    cores = usable_cores()
     print(f"raw root: {raw} ({args.walks} walks x {args.minutes:g} min, {megabytes:.0f} MB text)")
     print(f"machine: {cores} usable core(s), load average {os.getloadavg()[0]:.1f} at the end; "
           f"validation {'off' if extra else 'on'}; best of {args.repeat} rounds")  # fmt: skip

@@ -24,9 +24,18 @@ from typing import Generic, TypeVar
 
 T = TypeVar("T")
 
+
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity; every core where there is none)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
 #: Off where fork is not a cheap copy-on-write copy of the process (or does not exist), and
 #: where the process may use one core only: a child would then only wait for the parent.
-ENABLED = sys.platform == "linux" and hasattr(os, "fork") and len(os.sched_getaffinity(0)) > 1
+ENABLED = sys.platform == "linux" and hasattr(os, "fork") and usable_cores() > 1
 
 
 class Forked(Generic[T]):

@@ -25,18 +25,12 @@ from collector.build.models import RecordingEntry
 from collector.build.resume import remove_leftovers
 from collector.build.server import start_worker_server, worker_context
 from collector.build.worker import Outcome, Task, build_recording, failed, init_worker
+from collector.forked import usable_cores
 from collector.options import JobOptions
 from collector.progress import REDRAW_S, Progress
 
 #: Seconds given to running workers to finish after Ctrl-C before they are interrupted too.
 INTERRUPT_GRACE_S = 2.0
-
-
-def usable_cores() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
 
 
 def run_tasks(

@@ -1,10 +1,16 @@
-"""Sweep of simulated walks: does any walk the clock model calls reliable sit >1 ms off the truth?
+"""Sweep of simulated walks: how many does the clock model refuse, and are the others right?
 
-For every walk (seeds x motion walk/slow x durations x offsets x drift 0 / 3 ms/min) the clock
-model is estimated exactly as ``collector run`` does (same ground-truth stream, same settings);
-for those it calls reliable (``clock_offset`` passes, exit 0) the worst error of the model along
-the walk is measured against the simulator's truth.
-Run: ``python bench/sweep_clock.py [--seeds N]``.
+Every combination of motion (brisk walk, slow turns), length (0.4-10 minutes), pose-clock drift
+(0, +-3 ms/min) and stamp clock (uptime ns, epoch ms) is simulated ``--seeds`` times, each with
+an offset drawn across the search range (+-900 ms of the +-1 s search). The clock model is
+estimated exactly as ``collector run`` does (:func:`collector.sync.compile.clock_diagnostics`:
+same ground-truth stream, same recipe). For the walks it accepts (``clock_offset`` passes, exit 0)
+the error of the applied model against the simulator's truth is measured at 200 points along the
+walk and set against the model's own stated standard error there.
+
+Judged: refused at most 2 % of brisk and 15 % of slow walks; among accepted walks the error
+within 3 stated standard errors in at least 99 % of walks, and never over the tolerance.
+Run: ``python bench/sweep_clock.py [--seeds 3] [--jobs 2]``.
 """
 
 from __future__ import annotations
@@ -14,44 +20,49 @@ import itertools
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass, field
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from collector import quat
 from collector.ingest import read_dump
 from collector.recipe import default_recipe
 from collector.simulate import SimulationTruth, simulate
-from collector.sync import clock
-from collector.sync.compile import ground_truth_source
+from collector.sync.compile import clock_diagnostics
+from collector.sync.models import SyncDiagnostics
 
 MOTIONS = ("walk", "slow")
-MINUTES = (1.0, 2.0, 3.0, 4.0, 6.0)
-OFFSETS_MS = (-180.0, -40.0, 25.0, 150.0)
-DRIFTS_MS_PER_MIN = (0.0, 3.0)
-#: Error allowed anywhere along a walk that exits 0 (the clock model's accuracy goal).
-TOLERANCE_S = 1e-3
+MINUTES = (0.4, 0.75, 1.5, 3.0, 6.0, 10.0)
+DRIFTS_MS_PER_MIN = (0.0, 3.0, -3.0)
+CLOCKS = ("uptime-ns", "epoch-ms")
+#: Offsets are drawn uniformly within this (ms): the search is +-1000 ms.
+OFFSET_RANGE_MS = 900.0
+#: The judged limits.
+MAX_REFUSED = {"walk": 0.02, "slow": 0.15}
+MIN_WITHIN_3_SIGMA = 0.99
 
 
-def walk_error(dump: Path, truth: SimulationTruth) -> tuple[clock.OffsetEstimate, np.ndarray]:
-    """The clock model of the dump and its error against the truth along the walk (s, 200 points
-    from the first gyro sample to the end)."""
+def walk_error(
+    dump: Path, truth: SimulationTruth
+) -> tuple[SyncDiagnostics, np.ndarray, np.ndarray]:
+    """The clock verdict of the dump as ``collector run`` gives it, the applied model's error
+    against the truth along the walk and its stated standard error there (s, 200 points from
+    the first gyro sample to the end)."""
     rec = read_dump(dump, "auto")
-    source = ground_truth_source(rec)
-    assert source is not None
-    rs = default_recipe(truth.layout).resample
-    gyro, pose = rec.streams["gyro"], rec.streams[source]
-    q = quat.unflip(quat.normalize(pose.values[:, 3:7]))
-    est = clock.estimate_offset(
-        gyro.t_ns, gyro.values, pose.t_ns, q, search_s=rs.time_offset_search_s,
-        imu_gap_s=rs.imu_gap_s,
-    )  # fmt: skip
+    sync = clock_diagnostics(rec, default_recipe(truth.layout))
+    assert sync is not None
+    gyro = rec.streams["gyro"]
     t_imu = np.linspace(max(truth.t0_ns, int(gyro.t_ns[0])), truth.t_end_ns, 200)
     true = (truth.time_offset_ns + truth.clock_drift * (t_imu - truth.t0_ns)) / 1e9
-    t_pose = t_imu + true * 1e9
-    model = est.offset_s + est.applied_drift * (t_pose - est.reference_ns) / 1e9
-    return est, model - true
+    ref = sync.time_offset_reference_ns or int(gyro.t_ns[0])
+    model = sync.time_offset_s + sync.time_drift * ((t_imu - ref) / 1e9 + true)
+    if sync.time_offset_band:
+        bt = np.array([b.t_ns for b in sync.time_offset_band], float)
+        sigma = np.interp(t_imu, bt, [b.stderr_s for b in sync.time_offset_band])
+    else:
+        sigma = np.full_like(t_imu, np.nan)
+    return sync, model - true, sigma
 
 
 @dataclass
@@ -61,73 +72,103 @@ class Walk:
     minutes: float
     offset_ms: float
     drift_ms_per_min: float
+    clock: str
     reliable: bool
+    model: str
     error_s: np.ndarray  # along the walk
+    sigma_s: np.ndarray  # the stated standard error along the walk
+    tolerance_s: float
     note: str
 
+    @property
+    def worst_s(self) -> float:
+        return float(np.max(np.abs(self.error_s)))
 
-@dataclass
-class Sweep:
-    walks: list[Walk] = field(default_factory=list)
+    @property
+    def worst_z(self) -> float:
+        return float(np.max(np.abs(self.error_s) / self.sigma_s))
 
-    def exit0(self) -> list[Walk]:
-        return [w for w in self.walks if w.reliable]
 
-    def worst_exit0_s(self) -> float:
-        return max((float(np.max(np.abs(w.error_s))) for w in self.exit0()), default=0.0)
-
-    def refused(self, motion: str) -> tuple[int, int]:
-        of = [w for w in self.walks if w.motion == motion]
-        return sum(not w.reliable for w in of), len(of)
+def one_walk(seed: int, motion: str, minutes: float, drift: float, clock_name: str) -> Walk:
+    offset = float(np.random.default_rng(seed).uniform(-OFFSET_RANGE_MS, OFFSET_RANGE_MS))
+    with tempfile.TemporaryDirectory() as tmp:
+        dump = Path(tmp) / "w"
+        truth = simulate(dump, minutes=minutes, seed=seed, motion=motion, time_offset_ms=offset,
+                         clock_drift_ms_per_min=drift, clock=clock_name)  # fmt: skip
+        sync, err, sigma = walk_error(dump, truth)
+        shutil.rmtree(dump)
+    reliable = sync.time_offset_method == "xcorr" and sync.time_offset_reliable
+    return Walk(seed, motion, minutes, offset, drift, clock_name, reliable,
+                sync.time_offset_model or "none", err, sigma, sync.time_offset_tolerance_s or 0.0,
+                sync.time_offset_note)  # fmt: skip
 
 
 def sweep(
-    seeds: int, first_seed: int, combos: list[tuple[str, float, float]] | None = None
-) -> Sweep:
-    """Simulate and estimate every combination (motion, minutes, drift) ``seeds`` times."""
-    grid = combos or list(itertools.product(MOTIONS, MINUTES, DRIFTS_MS_PER_MIN))
-    result = Sweep()
-    with tempfile.TemporaryDirectory() as tmp:
-        for n, (_k, (motion, minutes, drift)) in enumerate(itertools.product(range(seeds), grid)):
-            seed = first_seed + n
-            offset = OFFSETS_MS[n % len(OFFSETS_MS)]
-            dump = Path(tmp) / f"w{n}"
-            truth = simulate(dump, minutes=minutes, seed=seed, motion=motion,  # type: ignore[arg-type]
-                             time_offset_ms=offset, clock_drift_ms_per_min=drift)  # fmt: skip
-            est, err = walk_error(dump, truth)
-            shutil.rmtree(dump)
-            result.walks.append(Walk(seed, motion, minutes, offset, drift, est.reliable, err,
-                                     est.note))  # fmt: skip
-    return result
+    seeds: int, first_seed: int, combos: list[tuple[str, float, float, str]] | None = None,
+    jobs: int = 1,
+) -> list[Walk]:  # fmt: skip
+    """Simulate and estimate every combination (motion, minutes, drift, clock) ``seeds`` times."""
+    grid = combos or list(itertools.product(MOTIONS, MINUTES, DRIFTS_MS_PER_MIN, CLOCKS))
+    tasks = [(first_seed + n, *combo)
+             for n, (_k, combo) in enumerate(itertools.product(range(seeds), grid))]  # fmt: skip
+    if jobs <= 1:
+        return [one_walk(*task) for task in tasks]
+    with ProcessPoolExecutor(jobs) as pool:
+        return list(pool.map(one_walk, *zip(*tasks, strict=True)))
+
+
+def summary(walks: list[Walk]) -> list[str]:
+    lines = []
+    accepted = [w for w in walks if w.reliable]
+    for motion in MOTIONS:
+        of = [w for w in walks if w.motion == motion]
+        refused = sum(not w.reliable for w in of)
+        if of:
+            share = 100 * refused / len(of)
+            limit = 100 * MAX_REFUSED[motion]
+            lines.append(
+                f"{motion}: {refused} of {len(of)} refused ({share:.1f} %, limit {limit:g} %)"
+            )
+    if accepted:
+        within = sum(w.worst_z <= 3.0 for w in accepted)
+        over = sum(w.worst_s > w.tolerance_s for w in accepted)
+        worst = max(accepted, key=lambda w: w.worst_s)
+        lines.append(
+            f"accepted: {len(accepted)}; error within 3 stated standard errors all along the walk "
+            f"in {within} ({100 * within / len(accepted):.1f} %, limit "
+            f"{100 * MIN_WITHIN_3_SIGMA:g} %); over the {worst.tolerance_s * 1e3:g} ms tolerance: "
+            f"{over}; worst error {worst.worst_s * 1e3:.2f} ms"
+        )
+        drifting = [w for w in accepted if w.drift_ms_per_min]
+        followed = sum(w.model == "drift" for w in drifting)
+        lines.append(f"drifting walks accepted: {len(drifting)}, of which modelled with a drift: "
+                     f"{followed}")  # fmt: skip
+        constant = [w for w in accepted if not w.drift_ms_per_min]
+        given = sum(w.model == "drift" for w in constant)
+        lines.append(f"constant walks accepted: {len(constant)}, given a drift: {given}")
+    return lines
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--seeds", type=int, default=2, help="seeds per combination")
+    parser.add_argument("--seeds", type=int, default=3, help="seeds per combination")
     parser.add_argument("--first-seed", type=int, default=1000)
+    parser.add_argument("--jobs", type=int, default=1, help="walks estimated at once")
     args = parser.parse_args()
     start = time.perf_counter()
-    result = sweep(args.seeds, args.first_seed)
-    for w in result.walks:
-        off = float(np.max(np.abs(w.error_s)))
-        verdict = "EXIT 0" + ("  <-- over 1 ms" if off > TOLERANCE_S else "")
-        if not w.reliable:
-            verdict = "FAIL: " + w.note[:200]
-        print(f"seed {w.seed} {w.motion:4} {w.minutes:3.0f} min {w.offset_ms:+6.0f} ms "
-              f"{w.drift_ms_per_min:g} ms/min: ends {w.error_s[0] * 1e3:+6.2f} "
-              f"{w.error_s[-1] * 1e3:+6.2f} ms, worst {off * 1e3:6.2f} ms {verdict}")  # fmt: skip
-    exit0 = result.exit0()
-    bad = sum(float(np.max(np.abs(w.error_s))) > TOLERANCE_S for w in exit0)
-    print(f"{len(result.walks)} walks in {time.perf_counter() - start:.0f} s: {len(exit0)} exit 0 "
-          f"(worst {result.worst_exit0_s() * 1e3:.2f} ms, {bad} over 1 ms), "
-          f"{len(result.walks) - len(exit0)} fail loudly")  # fmt: skip
-    for motion in MOTIONS:
-        refused, total = result.refused(motion)
-        print(f"{motion}: {refused} of {total} refused ({100 * refused / total:.0f} %)")
-    drifting = [w for w in exit0 if w.drift_ms_per_min]
-    if drifting:
-        ends = max(max(abs(w.error_s[0]), abs(w.error_s[-1])) for w in drifting)
-        print(f"drifting walks that exit 0: {len(drifting)}, worst end {ends * 1e3:.2f} ms")
+    walks = sweep(args.seeds, args.first_seed, jobs=args.jobs)
+    for w in walks:
+        verdict = "EXIT 0" if w.reliable else "REFUSED: " + w.note[:160]
+        if w.reliable and w.worst_z > 3.0:
+            verdict += "  <-- over 3 sigma"
+        if w.reliable and w.worst_s > w.tolerance_s:
+            verdict += "  <-- over the tolerance"
+        print(f"seed {w.seed} {w.motion:4} {w.minutes:4g} min {w.clock:9} {w.offset_ms:+7.1f} ms "
+              f"{w.drift_ms_per_min:+g} ms/min {w.model:8}: worst {w.worst_s * 1e3:5.2f} ms "
+              f"({w.worst_z:4.1f} sigma) {verdict}")  # fmt: skip
+    print(f"{len(walks)} walks in {time.perf_counter() - start:.0f} s")
+    for line in summary(walks):
+        print(line)
 
 
 if __name__ == "__main__":

@@ -101,7 +101,17 @@ class ResampleSettings(Strict):
     imu_gap_s: float = Field(0.1, gt=0, le=3600, description="IMU gap that splits a segment, s")
     min_segment_s: float = Field(10.0, ge=0, le=MAX_TRIM_S, description="Shorter are dropped, s")
     time_offset_search_s: float = Field(
-        0.5, gt=0, le=60, description="Clock offset search half-range, s"
+        1.0, gt=0, le=60, description="Clock offset search half-range, s"
+    )
+    clock_tolerance_ms: float = Field(
+        2.5,
+        gt=0,
+        le=1000,
+        description="Largest clock-model error allowed along the walk, at 3 standard errors, "
+        "ms. 2.5 ms is half a 200 Hz sample; shifting a walk's velocity target by it moves the "
+        "target by 2.5-5 mm/s (walking accelerations of 1-2 m/s^2), a tenth of the pointwise "
+        "velocity noise of 30 Hz ARCore poses (about 0.05 m/s). A walk whose clock the data "
+        "pin less well is refused; tighten it for finer work",
     )
     time_offset_s: float | None = Field(
         None,

@@ -55,6 +55,11 @@ Layout = Literal["arcore-android", "tango"]
 LAYOUTS: tuple[str, ...] = ("arcore-android", "tango")
 Motion = Literal["walk", "slow", "still"]
 MOTIONS: tuple[str, ...] = ("walk", "slow", "still")
+#: The clock every stream file is stamped with: the phone's uptime in ns (Android's
+#: SensorEvent.timestamp), or the wall clock in whole milliseconds (apps that stamp with
+#: System.currentTimeMillis): 1 ms resolution, values about 1.7e12.
+Clock = Literal["uptime-ns", "epoch-ms"]
+CLOCKS: tuple[str, ...] = ("uptime-ns", "epoch-ms")
 FILES: dict[str, tuple[str, ...]] = {
     "arcore-android": (
         "acce.txt", "gyro.txt", "gravity.txt", "linacce.txt", "magnet.txt", "orientation.txt",
@@ -182,6 +187,7 @@ class SimulationTruth(BaseModel):
         0.0, description="s per s: t_pose = t_imu + time_offset_ns + clock_drift * (t_imu - t0_ns)"
     )
     motion: Motion = "walk"
+    clock: Clock = Field("uptime-ns", description="the stamps' clock; t0_ns etc. are on it, in ns")
     created_at_ms: int = Field(description="epoch ms written in every '# Created at' header")
     gravity: float
     gyro_bias: list[float]
@@ -230,6 +236,7 @@ def simulate(
     motion: str = "walk",
     clock_drift_ms_per_min: float = 0.0,
     acce_bias: float | None = None,
+    clock: str = "uptime-ns",
 ) -> SimulationTruth:
     """Write a simulated raw dump into ``out_dir`` (which must not exist or be empty).
 
@@ -238,13 +245,18 @@ def simulate(
     all pose rows for that long from ~55 % into the walk. ``motion`` is walk, slow or still;
     ``clock_drift_ms_per_min`` drifts the pose clock; ``acce_bias`` (m/s^2) sets the magnitude
     of the accelerometer bias on every axis (random signs; default random in
-    ACCE_BIAS_RANGE). Deterministic for a given ``seed``.
+    ACCE_BIAS_RANGE). ``clock`` is uptime-ns or epoch-ms (see :data:`CLOCKS`). Deterministic
+    for a given ``seed``.
     """
     out_dir = Path(out_dir)
     _check_args(out_dir, minutes, layout, seed, pose_hz, time_offset_ms, gap_s, imu_hz)
     if motion not in MOTIONS:
         raise UsageError(
             f"unknown motion {motion!r}", expected="one of " + ", ".join(MOTIONS), hint="--motion"
+        )
+    if clock not in CLOCKS:
+        raise UsageError(
+            f"unknown clock {clock!r}", expected="one of " + ", ".join(CLOCKS), hint="--clock"
         )
     for name, value, lo, hi in (
         ("clock_drift_ms_per_min", clock_drift_ms_per_min, -100.0, 100.0),
@@ -263,6 +275,7 @@ def simulate(
         truth = _simulate_into(
             tmp, minutes, layout, seed, pose_hz, time_offset_ms, gap_s, imu_hz, junk_rows,
             cast(Motion, motion), clock_drift_ms_per_min * 1e-3 / 60.0, acce_bias,
+            cast(Clock, clock),
         )  # fmt: skip
         if out_dir.exists():
             out_dir.rmdir()
@@ -334,6 +347,7 @@ def _simulate_into(
     motion: Motion,
     clock_drift: float,
     acce_bias_m_s2: float | None,
+    clock: Clock,
 ) -> SimulationTruth:
     rng = np.random.default_rng(seed)
     r_walk, r_setup, r_imu, r_fused, r_mag, r_pose = rng.spawn(6)
@@ -343,6 +357,11 @@ def _simulate_into(
     t0 = int(r_setup.integers(500_000_000_000_000, 2_000_000_000_000_000))
     t_end = t0 + round(duration_s * NS_PER_S)
     created_at_ms = CREATED_AT_MS + int(r_setup.integers(0, 365 * 86_400_000))
+    unit_ns = 1
+    if clock == "epoch-ms":  # the walk starts at the header's instant, stamped in whole ms
+        unit_ns = round(NS_PER_MS)
+        t0 = created_at_ms * unit_ns + t0 % unit_ns
+        t_end = t0 + round(duration_s * NS_PER_S)
     gyro_bias = _random_signed(r_setup, GYRO_BIAS_RANGE)
     acce_bias = _random_signed(r_setup, ACCE_BIAS_RANGE)
     if acce_bias_m_s2 is not None:
@@ -385,7 +404,7 @@ def _simulate_into(
     for name in ("acce.txt", "gyro.txt"):
         order, rows[name] = _defects(r_imu, n)
         t_w, v_w = t_imu[order], streams.pop(name)[order]
-        _write_stream(out / name, header, t_w, v_w)
+        _write_stream(out / name, header, t_w, v_w, unit_ns)
         written[name] = (t_w, v_w)
     del t_imu
 
@@ -406,7 +425,7 @@ def _simulate_into(
         fused["rv.txt"] = _rotation_vector(r_fused, k["q"], np.full(n, np.radians(rv_yaw)))
     del k, q_sw
     for name, values in fused.items():
-        _write_stream(out / name, header, t_fused, values)
+        _write_stream(out / name, header, t_fused, values, unit_ns)
         rows[name] = FileRows(rows=n)
     written["linacce.txt"] = (t_fused, fused["linacce.txt"])
     del fused
@@ -416,7 +435,7 @@ def _simulate_into(
     q_mag = walk.evaluate(tau_of(t_mag), position=False)["q"]
     mag = quat.rotate(quat.conjugate(q_mag), np.array(MAGNET_WORLD_UT))
     mag += r_mag.normal(0.0, MAGNET_NOISE, mag.shape)
-    _write_stream(out / "magnet.txt", header, t_mag, mag)
+    _write_stream(out / "magnet.txt", header, t_mag, mag, unit_ns)
     rows["magnet.txt"] = FileRows(rows=len(t_mag))
     written["magnet.txt"] = (t_mag, mag)
 
@@ -446,7 +465,7 @@ def _simulate_into(
     )
     for name, q_frame in pose_frames.items():
         q = quat.make_positive_w(quat.multiply(q_as, q_frame))
-        lines = _lines(stamps, np.hstack([p_a, quat.wxyz_to_xyzw(q)]))
+        lines = _lines(stamps, np.hstack([p_a, quat.wxyz_to_xyzw(q)]), unit_ns)
         junk = pa.array([], pa.string())
         if layout == "arcore-android" and junk_rows:
             source, per_pose = JUNK_SOURCES[name]
@@ -454,7 +473,7 @@ def _simulate_into(
             src_hz = len(t_src) / duration_s
             stride = max(1, round(src_hz / (per_pose * rate)))
             pick = slice(int(r_pose.integers(0, stride)), None, stride)
-            junk = _lines(t_src[pick], v_src[pick])
+            junk = _lines(t_src[pick], v_src[pick], unit_ns)
             order = np.argsort(
                 np.concatenate([stamps + POSE_WRITE_LATENCY_NS, t_src[pick]]), kind="stable"
             )
@@ -475,6 +494,7 @@ def _simulate_into(
         time_offset_ns=offset_ns,
         clock_drift=clock_drift,
         motion=motion,
+        clock=clock,
         created_at_ms=created_at_ms,
         gravity=STANDARD_GRAVITY,
         gyro_bias=gyro_bias.tolist(),
@@ -782,9 +802,11 @@ def _format_fixed6(x: np.ndarray) -> pa.Array:
     return pc.if_else(pa.array(x < 0), pc.binary_join_element_wise("-", text, ""), text)
 
 
-def _lines(t_ns: np.ndarray, values: np.ndarray) -> pa.Array:
-    """``t v1 v2 ...`` lines (without newline): integer stamps, values with 6 decimals."""
-    columns: list[pa.Array] = [pc.cast(pa.array(t_ns), pa.string())]
+def _lines(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> pa.Array:
+    """``t v1 v2 ...`` lines (without newline): integer stamps (``t_ns`` in units of
+    ``unit_ns``, rounded down as a clock of that resolution reads), values with 6 decimals."""
+    stamps = t_ns // unit_ns if unit_ns != 1 else t_ns
+    columns: list[pa.Array] = [pc.cast(pa.array(stamps), pa.string())]
     columns += [_format_fixed6(values[:, i]) for i in range(values.shape[1])]
     return pc.binary_join_element_wise(*columns, " ")
 
@@ -801,8 +823,10 @@ def _append(fh: BinaryIO, lines: pa.Array) -> None:
         pacsv.write_csv(pa.table({"line": lines}), fh, options)
 
 
-def _write_stream(path: Path, header: bytes, t_ns: np.ndarray, values: np.ndarray) -> None:
+def _write_stream(
+    path: Path, header: bytes, t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1
+) -> None:
     with open(path, "wb") as fh:
         fh.write(header)
         for lo in range(0, len(t_ns), BLOCK):
-            _append(fh, _lines(t_ns[lo : lo + BLOCK], values[lo : lo + BLOCK]))
+            _append(fh, _lines(t_ns[lo : lo + BLOCK], values[lo : lo + BLOCK], unit_ns))

@@ -68,8 +68,14 @@ def motion() -> Motion:
     return Motion(seed=11)
 
 
+#: The clock tolerance of the recipes (resample.clock_tolerance_ms).
+TOLERANCE_S = 2.5e-3
+
+
 def estimate(gyro_t, gyro_w, pose_t, pose_q, search_s: float = 0.5) -> clock.OffsetEstimate:
-    return clock.estimate_offset(gyro_t, gyro_w, pose_t, pose_q, search_s=search_s, imu_gap_s=0.1)
+    return clock.estimate_offset(
+        gyro_t, gyro_w, pose_t, pose_q, search_s=search_s, imu_gap_s=0.1, tolerance_s=TOLERANCE_S
+    )
 
 
 # --- clock offset ------------------------------------------------------------------------------
@@ -192,9 +198,9 @@ def two_core_case(motion: Motion, case: str) -> tuple[tuple[np.ndarray, ...], fl
     return (gt, gw, pt, pq), search_s
 
 
-#: The cases and the children each starts: the whole recording's estimate, then the chunks'
-#: refinements when the whole recording's curve gives a peak.
-TWO_CORE_CASES = {"estimates": 2, "beyond the search": 1, "chunks disagree": 2}
+#: The cases and the children each starts: the chunks' estimates, once the whole recording's
+#: curve gives a peak inside the search.
+TWO_CORE_CASES = {"estimates": 1, "beyond the search": 0, "chunks disagree": 1}
 
 
 def started_jobs(monkeypatch: pytest.MonkeyPatch) -> list[bool]:
@@ -240,7 +246,7 @@ def test_the_estimate_on_two_cores_falls_back_to_one(
         monkeypatch.setattr(forked, "ENABLED", False)
     else:
         parent = os.getpid()
-        whole, refine = clock._whole_estimate, clock._Chunking.refine
+        chunk = clock._Chunking.estimate
 
         def only_here(fn):
             def run(*args, **kwargs):
@@ -250,11 +256,10 @@ def test_the_estimate_on_two_cores_falls_back_to_one(
 
             return run
 
-        monkeypatch.setattr(clock, "_whole_estimate", only_here(whole))
-        monkeypatch.setattr(clock._Chunking, "refine", only_here(refine))
+        monkeypatch.setattr(clock._Chunking, "estimate", only_here(chunk))
     jobs = started_jobs(monkeypatch)
     fallback = estimate(*inputs, search_s=search_s)
-    assert len(jobs) == 2
+    assert len(jobs) == 1
     assert all(jobs) == (failure != "no fork" and forked.ENABLED)
     assert exact(asdict(fallback)) == exact(asdict(serial))
 
@@ -410,26 +415,31 @@ def test_shifted_means_are_the_gyro_integrals_means_bit_for_bit():
             assert means.mean(x).tobytes() == gyro.mean(wa - x, wb - x).tobytes()
 
 
-def test_clock_model_line_fits_are_scipys_to_the_bit():
-    """The clock model's Theil-Sen and least-squares lines (numpy, to spare importing
-    scipy.stats on every run) give scipy.stats' figures exactly, on chunk-like data."""
+def test_clock_model_fits_are_weighted_least_squares_with_scipys_chi_square():
+    """The candidate models are numpy's weighted least squares (weights 1 / sigma), their
+    standard errors the inverse normal matrix's, and the consistency p-value scipy.stats'."""
     from scipy import stats
 
     rng = np.random.default_rng(5)
-    for trial in range(200):
+    for trial in range(50):
         n = int(rng.integers(3, 40))
         t = np.sort(rng.uniform(0, 600, n))
-        t[1] = t[0] if trial % 5 == 0 else t[1]  # repeated chunk times
-        d = 0.02 + rng.normal(0, 1e-3, n) + (trial % 3) * 5e-5 * t
-        d = np.full(n, 0.0231) if trial % 11 == 0 else d  # a constant offset
-        with np.errstate(invalid="ignore"):  # scipy's confidence interval of a constant
-            ref_theil = stats.theilslopes(d, t)[:2]
-        assert clock._theil_sen(t, d) == tuple(map(float, ref_theil))
-        mine, ref = clock._least_squares(t, d), stats.linregress(t, d)
-        np.testing.assert_array_equal(
-            [mine.slope, mine.intercept, mine.stderr, mine.intercept_stderr],
-            [ref.slope, ref.intercept, ref.stderr, ref.intercept_stderr],
-        )
+        sigma = rng.uniform(0.1e-3, 3e-3, n)
+        d = 0.02 + rng.normal(0, 1, n) * sigma + (trial % 3) * 5e-5 * t
+        constant = clock._weighted_fit(t, d, sigma, "constant")
+        line = clock._weighted_fit(t, d, sigma, "drift")
+        w = sigma**-2
+        assert constant.offset_s == pytest.approx(np.sum(w * d) / np.sum(w), rel=1e-12)
+        assert constant.offset_stderr_s == pytest.approx(np.sum(w) ** -0.5, rel=1e-12)
+        (slope, intercept), cov = np.polyfit(t, d, 1, w=1 / sigma, cov="unscaled")
+        assert (line.drift, line.offset_s) == pytest.approx((slope, intercept), rel=1e-9)
+        assert line.drift_stderr == pytest.approx(math.sqrt(cov[0, 0]), rel=1e-9)
+        assert line.chi2 == pytest.approx(np.sum(w * (d - intercept - slope * t) ** 2), rel=1e-9)
+        assert (constant.dof, line.dof) == (n - 1, n - 2)
+        for fit in (constant, line):
+            assert clock._chi2_sf(fit.chi2, fit.dof) == pytest.approx(
+                stats.chi2.sf(fit.chi2, fit.dof), rel=1e-9, abs=1e-300
+            )
 
 
 @pytest.mark.parametrize("block_rows", [7, 1000, blocks.BLOCK_ROWS])

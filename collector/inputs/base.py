@@ -210,7 +210,7 @@ def recording_from_arrays(
     from collector.models import Manifest, StreamManifest
     from collector.recording import Recording, Stream
     from collector.streams import STREAMS
-    from collector.timing import timing_stats
+    from collector.timing import clock_resolution, exact_median, timing_stats
 
     path = Path(path)
     root = path if path.is_dir() else path.parent
@@ -238,7 +238,7 @@ def recording_from_arrays(
             input_rows=len(t_ns),
             time_unit="ns",
             reordered=0,
-            clock_resolution_ns=int(np.diff(t_ns).min()),
+            clock_resolution_ns=clock_resolution(t_ns, exact_median(np.diff(t_ns)), 1),
             coarse_clock=False,
             timestamps_reconstructed=0,
             **vars(stats),

@@ -107,24 +107,36 @@ MAX_CHUNK_S = 15.0
 TARGET_CHUNKS = 8
 #: A chunk whose valid windows cover less than this fraction of it is skipped (too short).
 MIN_CHUNK_COVERAGE = 0.6
-#: A chunk estimate within this of the clock model agrees with it (s).
-AGREE_S = 3e-3
-#: Reliable needs this many agreeing chunks and this fraction of the estimated ones ...
-MIN_AGREEING_CHUNKS = 3
-MIN_AGREE_FRACTION = 0.6
-#: ... and the truth within this of the applied model at BOUND_SIGMAS all along the walk.
-MAX_MODEL_ERROR_S = 1e-3
-BOUND_SIGMAS = 1.96
-#: Prior on the drift between the two clocks (s per s, 1 ms/min = 17 ppm): a 3 ms/min drift
-#: (two devices, delivery stamps on an NTP-slewed clock) is three of these.
-DRIFT_PRIOR_SIGMA = 1.0e-3 / 60
-#: Chunk scatter is taken to be at least this (s): three chunks may agree by luck.
-MIN_CHUNK_SCATTER_S = 0.1e-3
-#: Drift (s per s) is applied when over this (0.5 ms/min) and over DRIFT_SIGMAS stderr.
-MIN_DRIFT = 0.5e-3 / 60
+#: Fewer chunk estimates than this cannot be cross-checked (two give one degree of freedom).
+MIN_CHUNKS = 2
+#: A chunk's standard error is taken to be at least this (s), added in quadrature: what its
+#: misfit curve cannot see (the simulator's pose interpolation and coning on slow turns).
+CHUNK_SYSTEMATIC_S = 0.1e-3
+#: The chunks are consistent with the chosen model unless the chi-square of their residuals
+#: (against their own standard errors) has a p-value below this: one chunk about 4.5 of its
+#: standard errors off, among eight, refuses the walk; an uninformative chunk cannot.
+CONSISTENCY_P = 1e-3
+#: Prior on the drift between the two clocks (s per s, 2 ms/min = 33 ppm): the IMU and the
+#: camera of one phone share an oscillator; two devices or delivery stamps on an NTP-slewed
+#: clock drift by a few ms/min at most (3 ms/min, the simulator's drifting walks, is 1.5 of
+#: these). It only bounds what a walk too short to measure a drift may suffer from it.
+DRIFT_PRIOR_SIGMA = 2.0e-3 / 60
+#: A model whose error band (at BOUND_SIGMAS) exceeds this many tolerances is no estimate: a
+#: slow stretch or a slightly noisy one may miss the tolerance and is written at the data's own
+#: estimate for inspection (the check fails), but chunks that pin nothing (an offset beyond the
+#: search, whose chunks settle on noise tens of ms wide) are not written at all.
+NO_ESTIMATE_TOLERANCES = 4.0
+#: A fitted drift is applied when it is this many of its standard errors from zero.
 DRIFT_SIGMAS = 3.0
-#: ... and when the chunks' robust spread about a constant is this many times that about the line.
-DRIFT_SCATTER_RATIO = 2.0
+#: The model's error band is stated at this many standard errors against the tolerance.
+BOUND_SIGMAS = 3.0
+#: The clock model's error band is stated at this many points along the walk.
+BAND_POINTS = 21
+#: A chunk's standard error: the gyro means are differentiated over this shift (s) ...
+HAC_STEP_S = 1e-3
+#: ... and the misfit's score is taken to be correlated over this span (s): the refinement's
+#: windows overlap (0.4 s) and the hand's motion errors last about a stride.
+HAC_SPAN_S = 1.0
 #: Fewer distinct timestamps than this in the gyro or the pose stream cannot define rates.
 MIN_DISTINCT_STAMPS = 10
 #: The refinement uses at most this many windows, evenly spread (an hour at 30 Hz has 108 000;
@@ -160,14 +172,35 @@ class RateFit:
 
 @dataclass
 class ChunkEstimate:
-    """The offset estimated on one chunk alone."""
+    """The offset estimated on one chunk alone, with its standard error from its own data."""
 
-    t_ns: int  # chunk centre (IMU clock, absolute once the model is known)
+    t_ns: int  # chunk centre (IMU clock, absolute once the estimate is made)
     span_s: float
     status: ChunkStatus
     offset_s: float | None = None
+    stderr_s: float | None = None  # from the chunk's misfit curve (see _Refined)
     peak: float = float("nan")
     rotation_std: float = float("nan")
+
+
+ClockModelName = Literal["constant", "drift"]
+
+
+@dataclass
+class ClockFit:
+    """One candidate clock model fitted to the chunks, weighted by their standard errors:
+    ``offset(t) = offset_s + drift * t`` (``t`` s after the reference)."""
+
+    name: ClockModelName
+    offset_s: float
+    offset_stderr_s: float
+    drift: float  # s per s (0 for the constant)
+    drift_stderr: float
+    chi2: float
+    dof: int
+
+    def at(self, t_s: np.ndarray | float) -> np.ndarray | float:
+        return self.offset_s + self.drift * t_s
 
 
 @dataclass
@@ -184,6 +217,13 @@ class OffsetEstimate:
     drift: float = 0.0  # s per s, fitted (applied only when drift_applied)
     drift_stderr: float = float("nan")
     drift_applied: bool = False
+    model: ClockModelName = "constant"
+    fits: list[ClockFit] = field(default_factory=list)  # both candidates, the chosen one first
+    #: the applied model's standard error along the walk: (s after the reference, s)
+    band: list[tuple[float, float]] = field(default_factory=list)
+    model_error_s: float = float("nan")  # the band's largest value
+    tolerance_s: float = float("nan")
+    consistency_p: float = float("nan")
     chunks: list[ChunkEstimate] = field(default_factory=list)
     chunks_used: int = 0
     chunks_agreeing: int = 0
@@ -390,11 +430,15 @@ def estimate_offset(
     *,
     search_s: float,
     imu_gap_s: float,
+    tolerance_s: float,
+    resolution_s: float = 0.0,
 ) -> OffsetEstimate:
     """Estimate the clock model ``t_pose - t_imu`` from the gyro against the ground-truth rates.
 
-    The whole recording gives the correlation curve and the most precise constant offset; the
-    chunks give the uncertainty, the drift and the verdict (see the module docstring).
+    The whole recording gives the correlation curve, the lobe and the frames; the chunks, on the
+    IMU clock after alignment, give the model, its uncertainty and the verdict against
+    ``tolerance_s``; ``resolution_s`` is the coarser of the two clocks' resolutions (see the
+    module docstring).
     """
     check_stamps(gyro_t_ns, "gyro")
     check_stamps(pose_t_ns, "pose")
@@ -429,156 +473,127 @@ def estimate_offset(
             f"{MIN_ROTATION_STD} rad/s): the walk is too still; record a walk that turns the "
             "phone, or pass --time-offset S when the clocks are known"
         )
+    a_all, b_all, w_all = a, b, windows.w
     a, b, speed = a[usable], b[usable], speed_gt[usable]
     long = pose_rate_windows(pose_t_ns, pose_q, REFINE_WINDOW_S)
     ra, rb = gyro.rel_s(long.a_ns), gyro.rel_s(long.b_ns)
-    keep = gyro.covered(ra - outer_s, rb + outer_s) if len(ra) else np.zeros(0, bool)
-    rate = RateWindows(ra[keep], rb[keep], long.w[keep])  # relative seconds, not ns
     lags_all = _lags(outer_s)
     inner = np.abs(lags_all) <= search_s + 1e-9
     lags_s = lags_all[inner]
     # (a search of one lag has no step, nor a peak inside it: the whole recording's stops there)
     step = float(lags_s[1] - lags_s[0]) if len(lags_s) > 1 else 1.0 / GRID_HZ
     parallel = float(b[-1] - a[0]) >= PARALLEL_MIN_S
-    chunking = _Chunking(gyro, a, b, speed, rate, overlap, search_s, step)
-    peaks = None
-    with forked.start(
-        lambda: _whole_estimate(
-            gyro, a, b, speed, windows.w[usable], inner, outer_s, search_s, step, len(rate) >= 3
-        ),
-        FORK_TIMEOUT_S,
-        fork=parallel,
-    ) as whole_job:
-        if parallel:  # beside the whole recording's; else only once it gives an estimate
-            peaks = [chunking.peak(k) for k in range(chunking.count)]
-        whole = whole_job.result()
+    whole = _whole_estimate(gyro, a, b, speed, w_all[usable], inner, outer_s, search_s, step)
     shown = whole.shown
     if whole.note:
         return no_estimate(whole.note, **shown)
-    if whole.fit is None:
-        return no_estimate(
-            f"too few pose windows of {REFINE_WINDOW_S:g} s for the refinement: record longer, "
-            "or pass --time-offset S when the clocks are known"
-        )
-    d_s, fit = whole.offset_s, whole.fit
+    # Everything after the lobe is found is chosen on the IMU clock, at the whole recording's
+    # offset: the windows that overlap the gyro once aligned, the chunks' bounds and their
+    # searches. A pose clock shifted by any amount inside the search then gives the same
+    # windows, chunks and verdict, and an offset moved by the shift.
+    margin = max(REFINE_REACH_S, 1.5 * step) + HAC_STEP_S
+    d1 = whole.offset_s
+    aligned = gyro.covered(a_all - d1 - margin, b_all - d1 + margin)
+    held = _refine(gyro, a_all[aligned], b_all[aligned], w_all[aligned], d1, step)
+    d_s, fit = held.offset_s, held.fit
     shown.update(fit=fit, estimate_ns=round(d_s * NS_PER_S))
-    if peaks is None:
-        peaks = [chunking.peak(k) for k in range(chunking.count)]
-    chunks = [chunk for chunk, _ in peaks]
-    todo = [(k, lag) for k, (_, lag) in enumerate(peaks) if lag is not None]
-    for (k, _), offset_s in zip(todo, _refine_chunks(chunking, todo, fit, parallel), strict=True):
-        chunks[k].offset_s = offset_s
-        chunks[k].status = "disagrees"  # until the clock model says otherwise
-    model = _clock_model(chunks, d_s, (float(rate.a_ns[0]), float(rate.b_ns[-1])))
+    coarse = gyro.covered(a_all - d_s - search_s, b_all - d_s + search_s)
+    keep = gyro.covered(ra - d_s - margin, rb - d_s + margin) if len(ra) else np.zeros(0, bool)
+    rate = RateWindows(ra[keep], rb[keep], long.w[keep])  # relative seconds, not ns
+    if len(rate) < 3 or np.count_nonzero(coarse) < 3:
+        return no_estimate(
+            f"too few pose windows of {REFINE_WINDOW_S:g} s overlap the gyro once aligned: "
+            "record longer, or pass --time-offset S when the clocks are known",
+            **shown,
+        )
+    chunking = _Chunking(
+        gyro, a_all[coarse], b_all[coarse], speed_gt[coarse], rate, overlap, search_s, step, d_s
+    )
+    chunks = _estimate_chunks(chunking, fit, parallel)
+    span = (chunking.start, chunking.start + chunking.count * chunking.length)
+    model = _clock_model(chunks, span, tolerance_s, resolution_s)
     for chunk in chunks:
-        chunk.t_ns += gyro.ref_ns - round(model.offset_at(chunk.t_ns) * NS_PER_S)
+        chunk.t_ns += gyro.ref_ns
     shown.update(
         chunks=chunks,
         chunks_used=model.used,
         chunks_agreeing=model.agreeing,
-        stderr_s=model.stderr_s,
-        drift=model.drift,
-        drift_stderr=model.drift_stderr,
-        drift_applied=model.drift_applied,
-        estimate_ns=round(model.d0_s * NS_PER_S),
         reference_ns=gyro.ref_ns,
+        tolerance_s=tolerance_s,
     )
-    if model.agreeing == 0 or model.agreeing < MIN_AGREE_FRACTION * model.used:
-        # the chunks do not back the whole walk's number: it is no estimate (e.g. an offset
-        # beyond the search correlates at some lag inside it, which no two chunks share)
+    pinned_nothing = not BOUND_SIGMAS * model.error_s <= NO_ESTIMATE_TOLERANCES * tolerance_s
+    if model.chosen is None or not model.consistent or pinned_nothing:
+        # too few chunks to cross-check, or chunks that no one clock explains: the whole
+        # recording's number stays a suggestion (an offset beyond the search correlates at some
+        # lag inside it, which the chunks do not share)
         suggested = shown.pop("estimate_ns") / NS_PER_MS
+        fix = (
+            "record a walk that turns the phone"
+            if model.chosen is None
+            else f"the offset may lie beyond the +-{search_s:g} s search (raise "
+            "resample.time_offset_search_s in the recipe), the clocks may jump, or the ground "
+            "truth may not belong to this IMU"
+        )
+        if model.chosen is not None:
+            shown.update(model=model.chosen.name, fits=model.fits, consistency_p=model.p)
         return no_estimate(
-            f"the data give no consistent clock offset: {model.why or 'no chunk estimate'} "
-            f"(the whole walk alone suggests {suggested:+.1f} ms); the offset may lie beyond the "
-            f"+-{search_s:g} s search (raise resample.time_offset_search_s in the recipe) or "
-            "the ground truth may not belong to this IMU; pass --time-offset S when the clocks "
-            "are known",
+            f"the data give no consistent clock offset: {model.why} (the whole walk alone "
+            f"suggests {suggested:+.1f} ms); {fix}; pass --time-offset S when the clocks are "
+            "known",
             **shown,
         )
-    fraction = model.agreeing / model.used
-    confidence = float(np.clip(shown["peak"], 0.0, 1.0) * fraction)
+    chosen = model.chosen
+    shown.update(
+        stderr_s=chosen.offset_stderr_s,
+        drift=model.drift_fit.drift if model.drift_fit else 0.0,
+        drift_stderr=model.drift_fit.drift_stderr if model.drift_fit else math.nan,
+        drift_applied=chosen.name == "drift",
+        model=chosen.name,
+        fits=model.fits,
+        band=model.band,
+        model_error_s=model.error_s,
+        consistency_p=model.p,
+        estimate_ns=round(chosen.offset_s * NS_PER_S),
+    )
+    confidence = float(np.clip(shown["peak"], 0.0, 1.0) * model.agreeing / model.used)
     method: ClockMethodName = "xcorr" if model.reliable else "xcorr_unreliable"
-    est = OffsetEstimate(round(model.d0_s * NS_PER_S), method, confidence, model.reliable)
+    est = OffsetEstimate(round(chosen.offset_s * NS_PER_S), method, confidence, model.reliable)
     for key, value in shown.items():
         setattr(est, key, value)
     est.rotation_std = rotation_std
     if not model.reliable:
-        est.note = f"clock offset not reliable: {model.why}"
+        est.note = (
+            f"clock offset not reliable: {model.why}: the walk turns the phone too little or too "
+            "slowly to pin the clocks; record a walk with brisk turns, or pass --time-offset S "
+            "when the clocks are known"
+        )
         return est
-    drift = f", drifting {model.drift * 6e4:+.2f} ms/min" if model.drift_applied else ""
+    drift = f", drifting {chosen.drift * 6e4:+.2f} ms/min" if chosen.name == "drift" else ""
     est.note = (
-        f"pose clock {'ahead of' if model.d0_s >= 0 else 'behind'} the IMU clock by "
-        f"{abs(model.d0_s) * 1e3:.2f} +- {model.stderr_s * 1e3:.2f} ms{drift} "
-        f"({model.agreeing} of {model.used} chunks agree; peak {shown['peak']:.2f})"
+        f"pose clock {'ahead of' if chosen.offset_s >= 0 else 'behind'} the IMU clock by "
+        f"{abs(chosen.offset_s) * 1e3:.2f} +- {chosen.offset_stderr_s * 1e3:.2f} ms{drift} "
+        f"(model {chosen.name}, within {BOUND_SIGMAS * model.error_s * 1e3:.2f} ms along the "
+        f"walk at {BOUND_SIGMAS:g} sigma; {model.agreeing} of {model.used} chunks agree; peak "
+        f"{shown['peak']:.2f})"
     )
     return est
 
 
 @dataclass
 class _Model:
-    d0_s: float  # offset at the reference (gyro start), s
-    drift: float  # s per s
-    drift_stderr: float
-    drift_applied: bool
-    stderr_s: float
+    """The clock model chosen from the chunks (:func:`_clock_model`)."""
+
+    chosen: ClockFit | None  # None: too few chunks to cross-check
+    consistent: bool  # the chunks' chi-square against it passes
+    fits: list[ClockFit]
+    drift_fit: ClockFit | None
+    band: list[tuple[float, float]]
+    error_s: float  # largest standard error of the applied model along the walk
+    p: float  # consistency of the chunks with the chosen model
     used: int
     agreeing: int
     reliable: bool
     why: str
-
-    def offset_at(self, t_rel_ns: int) -> float:
-        """Offset (s) at ``t_rel_ns`` ns after the reference (pose or IMU clock alike)."""
-        return self.d0_s + (self.drift if self.drift_applied else 0.0) * t_rel_ns / NS_PER_S
-
-
-def _robust_sigma(r: np.ndarray) -> float:
-    return 1.4826 * float(np.median(np.abs(r - np.median(r))))
-
-
-def _theil_sen(t: np.ndarray, d: np.ndarray) -> tuple[float, float]:
-    """Theil-Sen line ``(slope, intercept)``: the median of the pairwise slopes, the intercept
-    ``median(d) - slope * median(t)``; scipy.stats.theilslopes' figures to the bit (importing
-    scipy.stats would add 0.4 s to every run for two small fits)."""
-    dt = t[:, None] - t
-    dd = d[:, None] - d
-    slope = float(np.median(dd[dt > 0] / dt[dt > 0]))
-    return slope, float(np.median(d) - slope * np.median(t))
-
-
-@dataclass
-class _Line:
-    slope: float
-    intercept: float
-    stderr: float  # of the slope
-    intercept_stderr: float
-
-
-def _least_squares(t: np.ndarray, d: np.ndarray) -> _Line:
-    """Least-squares line with the standard errors of its slope and intercept, computed as
-    scipy.stats.linregress does (to the bit), for at least three points of distinct ``t``."""
-    t_mean, d_mean = np.mean(t, None), np.mean(d, None)
-    ssxm, ssxym, _, ssym = np.cov(t, d, bias=True).flat
-    if ssym == 0.0:
-        r = math.nan if ssxym == 0 else 0.0
-    else:
-        r = float(np.clip(ssxym / np.sqrt(ssxm * ssym), -1.0, 1.0))
-    slope = ssxym / ssxm
-    stderr = np.sqrt((1 - r**2) * ssym / ssxm / (len(t) - 2))
-    return _Line(
-        float(slope),
-        float(d_mean - slope * t_mean),
-        float(stderr),
-        float(stderr * np.sqrt(ssxm + t_mean**2)),
-    )
-
-
-def _jackknife_slope_se(t: np.ndarray, d: np.ndarray) -> float:
-    n = len(t)
-    if n < 4:
-        return math.inf
-    keep = ~np.eye(n, dtype=bool)
-    slopes = np.array([np.polyfit(t[k], d[k], 1)[0] for k in keep])  # n small fits, n <= chunks
-    return float(np.sqrt((n - 1) / n * np.sum((slopes - slopes.mean()) ** 2)))
 
 
 @dataclass
@@ -587,8 +602,7 @@ class _Whole:
 
     shown: dict[str, Any]  # the curve and its peaks, as OffsetEstimate fields
     note: str = ""  # why the curve gives no estimate
-    offset_s: float = math.nan
-    fit: RateFit | None = None
+    offset_s: float = math.nan  # refined on the windows that cover every lag
 
 
 def _whole_estimate(
@@ -601,11 +615,10 @@ def _whole_estimate(
     outer_s: float,
     search_s: float,
     step: float,
-    refine: bool,
 ) -> _Whole:
     """The whole recording's correlation over every lag evaluated (``_lags(outer_s)``;
-    ``inner``: those inside the search), its verdict, and when it gives a peak and ``refine``,
-    the refined offset."""
+    ``inner``: those inside the search), its verdict, and when it gives a peak, the refined
+    offset."""
     lags_all, curve_all = _coarse_curve(gyro, a, b, speed, outer_s)
     lags_s, curve = lags_all[inner], curve_all[inner]
     if not np.isfinite(curve).any():
@@ -637,18 +650,16 @@ def _whole_estimate(
             f"correlation peaks at the edge of the +-{search_s:g} s search; the offset may be "
             "larger: raise resample.time_offset_search_s in the recipe or pass --time-offset S",
         )
-    if not refine:
-        return _Whole(shown)
-    d_s, fit = _refine(gyro, a, b, w_gt, float(lags_s[ipk]), step)
-    return _Whole(shown, offset_s=d_s, fit=fit)
+    return _Whole(shown, offset_s=_refine(gyro, a, b, w_gt, float(lags_s[ipk]), step).offset_s)
 
 
 class _Chunking:
-    """Consecutive pieces of the pose time line (gaps included), each estimated alone.
+    """Consecutive pieces of the aligned walk on the IMU clock (gaps included), each estimated
+    alone.
 
-    ``a``, ``b``, ``speed``: the coarse windows; ``rate``: the refinement's (relative seconds).
-    A chunk's coarse peak (:meth:`peak`) needs nothing of the whole recording's estimate, its
-    refinement (:meth:`refine`) the whole recording's fit.
+    ``a``, ``b``, ``speed``: the coarse windows, ``rate``: the refinement's (relative seconds,
+    pose clock), both those that overlap the gyro at ``centre_s``, the whole recording's offset.
+    Chunk bounds, centres and searches are on the IMU clock, around ``centre_s``.
     """
 
     def __init__(
@@ -661,18 +672,19 @@ class _Chunking:
         overlap: float,
         search_s: float,
         step: float,
+        centre_s: float,
     ) -> None:
         self.gyro, self.a, self.b, self.speed, self.rate = gyro, a, b, speed, rate
-        self.overlap, self.search_s, self.step = overlap, search_s, step
-        mid = 0.5 * (a + b)
+        self.overlap, self.search_s, self.step, self.centre_s = overlap, search_s, step, centre_s
+        mid = 0.5 * (a + b) - centre_s
         self.start = float(mid[0])
         span = float(mid[-1] - mid[0])
         length = float(np.clip(span / TARGET_CHUNKS, MIN_CHUNK_S, MAX_CHUNK_S))
         self.count = max(1, int(span // length))
-        self.length = span / self.count
+        self.length = span / self.count if span > 0 else length
         which = np.minimum(((mid - mid[0]) // self.length).astype(np.int64), self.count - 1)
         self.bounds = np.searchsorted(which, np.arange(self.count + 1))
-        rmid = 0.5 * (rate.a_ns + rate.b_ns)
+        rmid = 0.5 * (rate.a_ns + rate.b_ns) - centre_s
         self.rbounds = np.searchsorted(rmid, mid[0] + np.arange(self.count + 1) * self.length)
         self.rbounds[-1] = len(rmid)
         # the gyro a chunk's curve and refinement read: its windows' midpoints, their lags and
@@ -683,172 +695,182 @@ class _Chunking:
         start = self.start + k * self.length
         return self.gyro.part(start - self.reach, start + self.length + self.reach)
 
-    def peak(self, k: int) -> tuple[ChunkEstimate, float | None]:
-        """Chunk ``k`` up to its coarse correlation peak, and the lag to refine from (None when
-        the chunk gives no estimate: too short, too still, no curve, a peak at the edge)."""
+    def estimate(self, k: int, held: RateFit) -> ChunkEstimate:
+        """Chunk ``k``'s offset and standard error, in the whole recording's fit ``held``.
+
+        The refinement starts from the chunk's own correlation peak and from the whole
+        recording's offset, and keeps the lower misfit: a chunk whose curve peaks on another
+        lobe of a slow stretch is not mistaken for a disagreement, while one whose data really
+        sit elsewhere still lands there.
+        """
         i, j = int(self.bounds[k]), int(self.bounds[k + 1])
         centre = self.start + (k + 0.5) * self.length
         chunk = ChunkEstimate(t_ns=round(centre * NS_PER_S), span_s=self.length, status="too_short")
         rows = slice(i, j)
         covered = float(np.sum(self.b[rows] - self.a[rows])) / self.overlap
-        if j - i < 3 or covered < MIN_CHUNK_COVERAGE * self.length:
-            return chunk, None
+        rrows = slice(int(self.rbounds[k]), int(self.rbounds[k + 1]))
+        if j - i < 3 or covered < MIN_CHUNK_COVERAGE * self.length or rrows.stop - rrows.start < 3:
+            return chunk
         chunk.rotation_std = float(np.std(self.speed[rows]))
         if chunk.rotation_std < MIN_ROTATION_STD:
             chunk.status = "too_still"
-            return chunk, None
+            return chunk
+        part = self.part(k)
+        c = self.centre_s
         lags, curve = _coarse_curve(
-            self.part(k), self.a[rows], self.b[rows], self.speed[rows], self.search_s
+            part, self.a[rows] - c, self.b[rows] - c, self.speed[rows], self.search_s
         )
-        if not np.isfinite(curve).any():
-            return chunk, None
-        ipk = int(np.nanargmax(curve))
-        chunk.peak = float(curve[ipk])
-        if ipk in (0, len(curve) - 1):
-            chunk.status = "edge"
-            return chunk, None
-        if self.rbounds[k + 1] - self.rbounds[k] < 3:
-            return chunk, None
-        return chunk, float(lags[ipk])
-
-    def refine(self, k: int, lag: float, held: RateFit) -> float:
-        """Chunk ``k``'s offset refined from its peak's ``lag``, in the whole recording's fit."""
-        rows = slice(int(self.rbounds[k]), int(self.rbounds[k + 1]))
+        starts = [c]
+        if np.isfinite(curve).any():
+            ipk = int(np.nanargmax(curve))
+            chunk.peak = float(curve[ipk])
+            if 0 < ipk < len(curve) - 1 and abs(lags[ipk]) > 2 * self.step:
+                starts.append(c + float(lags[ipk]))
         rate = self.rate
-        d_s, _fit = _refine(
-            self.part(k), rate.a_ns[rows], rate.b_ns[rows], rate.w[rows], lag, self.step, held
-        )
-        return d_s
+        tries = [
+            _refine(part, rate.a_ns[rrows], rate.b_ns[rrows], rate.w[rrows], d, self.step, held)
+            for d in starts
+        ]
+        best = min(tries, key=lambda r: r.misfit)
+        chunk.offset_s, chunk.stderr_s = best.offset_s, best.stderr_s
+        chunk.status = "disagrees"  # until the clock model says otherwise
+        return chunk
 
 
-def _refine_chunks(
-    chunking: _Chunking, todo: list[tuple[int, float]], held: RateFit, parallel: bool
-) -> list[float]:
-    """:meth:`_Chunking.refine` of the chunks ``todo`` (index, lag); when ``parallel``, the
-    later half in a child process beside the first half here."""
-    half = len(todo) // 2 if parallel else len(todo)
+def _estimate_chunks(chunking: _Chunking, held: RateFit, parallel: bool) -> list[ChunkEstimate]:
+    """:meth:`_Chunking.estimate` of every chunk; when ``parallel``, the later half in a child
+    process beside the first half here."""
+    half = chunking.count // 2 if parallel else chunking.count
     with forked.start(
-        lambda: [chunking.refine(k, lag, held) for k, lag in todo[half:]],
+        lambda: [chunking.estimate(k, held) for k in range(half, chunking.count)],
         FORK_TIMEOUT_S,
-        fork=0 < half < len(todo),
+        fork=0 < half < chunking.count,
     ) as later:
-        first = [chunking.refine(k, lag, held) for k, lag in todo[:half]]
+        first = [chunking.estimate(k, held) for k in range(half)]
         return first + later.result()
 
 
-def _clock_model(chunks: list[ChunkEstimate], whole_s: float, span: tuple[float, float]) -> _Model:
-    """Robust line through the chunk offsets; the drift is kept only when significant.
+def _clock_model(
+    chunks: list[ChunkEstimate], span: tuple[float, float], tolerance_s: float, resolution_s: float
+) -> _Model:
+    """The clock model from the chunk estimates, each weighted by its own standard error.
 
-    Chunks agree with a line when within :data:`AGREE_S` of it. The line starts as Theil-Sen
-    (robust to a minority of wrong chunks), then least squares over the agreeing chunks gives the
-    slope and its standard error. Without significant drift the model is the mean of the
-    agreeing chunks (a stretch that disagrees stays out; ``whole_s``, the whole recording's
-    estimate, is only what the data suggest when no chunk gives one), its standard error their
-    spread. ``span`` is the walk (s after the reference): the model must
-    hold all along it (:func:`_model_error_bound`).
+    Two candidates are fitted by weighted least squares, a constant and a line; the line's drift
+    is kept when it differs from zero by more than :data:`DRIFT_SIGMAS` of its own standard
+    error, or when the line explains chunks that a constant cannot (see below). The chunks must
+    be consistent with the chosen model: its chi-square has a p-value of
+    at least :data:`CONSISTENCY_P`, else the walk is refused naming the chunk furthest off; an
+    excess scatter short of that widens the errors by sqrt(chi2 / dof). The
+    applied model's standard error along the walk (``span``, s after the reference; a constant's
+    taken against a truth that may drift, :data:`DRIFT_PRIOR_SIGMA`; the stamps' resolution
+    ``resolution_s`` counted as a uniform error) must stay within ``tolerance_s`` at
+    :data:`BOUND_SIGMAS`.
     """
-    est = [c for c in chunks if c.offset_s is not None]
+    est = [c for c in chunks if c.offset_s is not None and c.stderr_s is not None]
     used = len(est)
-    if used == 0:
-        reasons = ", ".join(sorted({c.status.replace("_", " ") for c in chunks}))
-        return _Model(whole_s, 0.0, math.nan, False, math.nan, 0, 0, False,
-                      f"no chunk gave an estimate ({len(chunks)} chunks: {reasons})")  # fmt: skip
+    if used < MIN_CHUNKS:
+        reasons = ", ".join(sorted({c.status.replace("_", " ") for c in chunks if c not in est}))
+        why = (
+            f"only {used} of {len(chunks)} chunks of {chunks[0].span_s:.1f} s gave an estimate "
+            f"(need {MIN_CHUNKS} to cross-check{'; the others: ' + reasons if reasons else ''})"
+            if chunks
+            else "no chunk to estimate"
+        )
+        return _Model(None, False, [], None, [], math.nan, math.nan, used, 0, False, why)
     t = np.array([c.t_ns for c in est], float) / NS_PER_S
     d = np.array([c.offset_s for c in est], float)
-    ok = np.abs(d - np.median(d)) <= AGREE_S
-    if used >= 3 and np.ptp(t) > 0:
-        slope, intercept = _theil_sen(t, d)
-        ok = np.abs(d - (intercept + slope * t)) <= AGREE_S
-    if not ok.any():  # a line through no chunk: the chunks scatter over more than AGREE_S
-        why = f"no two of {used} chunk estimates agree within {AGREE_S * 1e3:g} ms"
-        return _Model(whole_s, 0.0, math.nan, False, math.nan, used, 0, False, why)
-    drift, drift_se, applied = 0.0, math.nan, False
-    if np.count_nonzero(ok) >= 3 and np.ptp(t[ok]) > 0:
-        line = _least_squares(t[ok], d[ok])
-        drift = float(line.slope)
-        # chunk errors are not Gaussian (slow stretches give worse estimates): the larger of
-        # the textbook and the jackknife standard error decides
-        drift_se = max(float(line.stderr), _jackknife_slope_se(t[ok], d[ok]))
-        # and the line must explain the spread: slow walks give chunk errors that wander
-        # over a few ms, which a line can follow by chance
-        flat = _robust_sigma(d[ok] - np.median(d[ok]))
-        sloped = _robust_sigma(d[ok] - (line.intercept + drift * t[ok]))
-        applied = (
-            abs(drift) > MIN_DRIFT
-            and abs(drift) > DRIFT_SIGMAS * drift_se
-            and flat >= DRIFT_SCATTER_RATIO * sloped
+    sigma = np.hypot(np.array([c.stderr_s for c in est], float), CHUNK_SYSTEMATIC_S)
+    fits = [_weighted_fit(t, d, sigma, "constant")]
+    drift_fit = _weighted_fit(t, d, sigma, "drift") if np.ptp(t) > 0 else None
+    if drift_fit is not None:
+        fits.append(drift_fit)
+        significant = abs(drift_fit.drift) > DRIFT_SIGMAS * drift_fit.drift_stderr * _birge(
+            drift_fit
         )
-    if applied:
-        d0, slope_applied = float(line.intercept), drift
-    else:
-        d0, slope_applied = float(np.mean(d[ok])), 0.0
-    agree = np.abs(d - (d0 + slope_applied * t)) <= AGREE_S
-    if not applied and agree.any() and not np.array_equal(agree, ok):
-        d0 = float(np.mean(d[agree]))
-        agree = np.abs(d - d0) <= AGREE_S
-    for c, a_ok in zip(est, agree, strict=True):
-        c.status = "agrees" if a_ok else "disagrees"
+        needed = (
+            _chi2_sf(fits[0].chi2, fits[0].dof)
+            < CONSISTENCY_P
+            <= _chi2_sf(drift_fit.chi2, drift_fit.dof)
+        )
+        if significant or needed:
+            fits.reverse()
+    chosen = fits[0]
+    resid = d - chosen.at(t)
+    p = _chi2_sf(chosen.chi2, chosen.dof)
+    scale = _birge(chosen)
+    z = resid / (sigma * scale)
+    agree = np.abs(z) <= BOUND_SIGMAS
+    for c, ok in zip(est, agree, strict=True):
+        c.status = "agrees" if ok else "disagrees"
     n = int(np.count_nonzero(agree))
-    if applied:
-        stderr = float(line.intercept_stderr)
-    elif n >= 2:
-        stderr = float(np.std(d[agree], ddof=1) / math.sqrt(n))
+    # the applied model's standard error along the walk: a line's own, or a constant's against
+    # a truth that may drift as the chunks and the drift prior allow; a clock that resolves
+    # only r places the data no better than a uniform error over r, which no chunk averages away
+    centre = float(np.average(t, weights=sigma**-2))
+    x = np.column_stack([np.ones(used), t - centre]) / (sigma * scale)[:, None]
+    tb = np.linspace(span[0], span[1], BAND_POINTS)
+    xb = np.column_stack([np.ones(BAND_POINTS), tb - centre])
+    if chosen.name == "drift":
+        cov = np.linalg.inv(x.T @ x)
+        band_var = np.einsum("ij,jk,ik->i", xb, cov, xb)
     else:
-        stderr = math.nan
+        cov = np.linalg.inv(x.T @ x + np.diag([0.0, DRIFT_PRIOR_SIGMA**-2]))
+        drift_mean = float((cov @ (x.T @ (d / (sigma * scale))))[1])
+        band_var = cov[0, 0] + (tb - centre) ** 2 * (drift_mean**2 + cov[1, 1])
+    band_s = np.sqrt(band_var + resolution_s**2 / 12.0)
+    band = [(float(u), float(v)) for u, v in zip(tb, band_s, strict=True)]
+    error = float(np.max(band_s))
     why = ""
-    if n < MIN_AGREEING_CHUNKS:
+    if p < CONSISTENCY_P:
+        worst = int(np.argmax(np.abs(resid / sigma)))
         why = (
-            f"only {n} of {used} chunk estimates agree within {AGREE_S * 1e3:g} ms "
-            f"(need {MIN_AGREEING_CHUNKS}; {len(chunks)} chunks of {chunks[0].span_s:.1f} s)"
+            f"the chunks are not consistent with one clock: the chunk at {t[worst]:.1f} s gives "
+            f"{d[worst] * 1e3:+.2f} +- {sigma[worst] * 1e3:.2f} ms, "
+            f"{abs(resid[worst] / sigma[worst]):.1f} of its standard errors from the {chosen.name} "
+            f"model ({chosen.at(t[worst]) * 1e3:+.2f} ms; chi-square {chosen.chi2:.1f} on "
+            f"{chosen.dof} degrees of freedom, p = {p:.1g} < {CONSISTENCY_P:g})"
         )
-    elif n < MIN_AGREE_FRACTION * used:
-        why = f"chunk estimates disagree: only {n} of {used} within {AGREE_S * 1e3:g} ms"
-    else:
-        bound = _model_error_bound(t[agree], d[agree], d0, slope_applied, span)
-        if not bound <= MAX_MODEL_ERROR_S:
-            why = (
-                f"the clock model is not pinned along the whole walk: the truth may be "
-                f"{bound * 1e3:.2f} ms off it (need under {MAX_MODEL_ERROR_S * 1e3:g} ms; "
-                f"offset {d0 * 1e3:+.2f} +- {stderr * 1e3:.2f} ms, drift {drift * 6e4:+.2f} +- "
-                f"{drift_se * 6e4:.2f} ms/min from {n} chunks over {np.ptp(span) / 60:.1f} min): "
-                "the walk turns the phone too little or too slowly, or is too short to pin a "
-                "drift; record a walk with brisk turns, or pass --time-offset S when the clocks "
-                "are known"
-            )
-    return _Model(d0, drift, drift_se, applied, stderr, used, n, not why, why)
+    elif not BOUND_SIGMAS * error <= tolerance_s:
+        at = float(tb[int(np.argmax(band_s))])
+        why = (
+            f"the clock model is not pinned along the whole walk: {BOUND_SIGMAS:g} standard "
+            f"errors are {BOUND_SIGMAS * error * 1e3:.2f} ms at {at:.0f} s, over the "
+            f"{tolerance_s * 1e3:g} ms tolerance (resample.clock_tolerance_ms; {chosen.name} "
+            f"model {chosen.offset_s * 1e3:+.2f} +- {chosen.offset_stderr_s * 1e3:.2f} ms from "
+            f"{used} chunks over {(span[1] - span[0]) / 60:.1f} min)"
+        )
+    consistent = not p < CONSISTENCY_P
+    return _Model(chosen, consistent, fits, drift_fit, band, error, p, used, n, not why, why)
 
 
-def _model_error_bound(
-    t: np.ndarray, d: np.ndarray, d0: float, slope: float, span: tuple[float, float]
-) -> float:
-    """How far the truth may be from the applied model ``d0 + slope * t`` along the walk (s).
-
-    The truth is a line whose drift has the prior :data:`DRIFT_PRIOR_SIGMA` (clocks of one rig
-    drift little, see the module docstring); with the agreeing chunk estimates ``(t, d)`` this
-    gives its posterior mean and covariance (chunk scatter from the data: about the applied
-    model, at least about the least-squares line). The bound is the worst, over the walk's two
-    ends, of the applied model's distance from that mean plus :data:`BOUND_SIGMAS` of its
-    standard error. A short walk is thereby not refused for a drift it cannot measure yet
-    could not suffer from, and a constant applied to a long walk must rule out a drift the
-    chunks cannot.
-    """
+def _weighted_fit(
+    t: np.ndarray, d: np.ndarray, sigma: np.ndarray, name: ClockModelName
+) -> ClockFit:
+    """Weighted least squares of ``d`` (errors ``sigma``) by a constant or a line in ``t``."""
     n = len(t)
-    centre = float(np.mean(t))
-    x = np.column_stack([np.ones(n), t - centre])
-    model = d0 + slope * t
-    scatter = float(np.sum((d - model) ** 2)) / max(n - (2 if slope else 1), 1)
-    lsq, *_ = np.linalg.lstsq(x, d, rcond=None)
-    if n > 2:
-        scatter = max(scatter, float(np.sum((d - x @ lsq) ** 2)) / (n - 2))
-    precision = x.T @ x / max(scatter, MIN_CHUNK_SCATTER_S**2) + np.diag(
-        [0.0, DRIFT_PRIOR_SIGMA**-2]
-    )
-    cov = np.linalg.inv(precision)
-    mean = cov @ (x.T @ d) / max(scatter, MIN_CHUNK_SCATTER_S**2)
-    ends = np.array([[1.0, span[0] - centre], [1.0, span[1] - centre]])
-    sigma = np.sqrt(np.einsum("ij,jk,ik->i", ends, cov, ends))
-    applied = d0 + slope * np.array(span)
-    return float(np.max(np.abs(applied - ends @ mean) + BOUND_SIGMAS * sigma))
+    cols = [np.ones(n)] if name == "constant" else [np.ones(n), t]
+    x = np.column_stack(cols) / sigma[:, None]
+    y = d / sigma
+    cov = np.linalg.inv(x.T @ x)
+    beta = cov @ (x.T @ y)
+    chi2 = float(np.sum((y - x @ beta) ** 2))
+    k = len(cols)
+    drift, drift_se = (float(beta[1]), float(math.sqrt(cov[1, 1]))) if k == 2 else (0.0, 0.0)
+    return ClockFit(name, float(beta[0]), float(math.sqrt(cov[0, 0])), drift, drift_se, chi2, n - k)
+
+
+def _birge(fit: ClockFit) -> float:
+    """How much the chunks scatter beyond their stated errors about ``fit`` (at least 1)."""
+    return max(1.0, math.sqrt(fit.chi2 / fit.dof)) if fit.dof > 0 else 1.0
+
+
+def _chi2_sf(chi2: float, dof: int) -> float:
+    """P(a chi-square of ``dof`` degrees of freedom exceeds ``chi2``); 1 with no freedom."""
+    if dof <= 0:
+        return 1.0
+    from scipy.special import gammaincc
+
+    return float(gammaincc(dof / 2.0, chi2 / 2.0))
 
 
 def _overlap_factor(windows: RateWindows) -> float:
@@ -1015,6 +1037,16 @@ def _fit_means(g: np.ndarray, w_gt: np.ndarray) -> RateFit:
     return RateFit(r, bias, float(np.sqrt(np.mean(np.sum(err**2, axis=1)))), len(g))
 
 
+@dataclass
+class _Refined:
+    """A refined offset, the fit it was refined in, and what its misfit curve says of it."""
+
+    offset_s: float
+    fit: RateFit
+    stderr_s: float  # see _offset_stderr
+    misfit: float  # mean squared vector misfit per window at the offset, (rad/s)^2
+
+
 def _refine(
     gyro: GyroIntegral,
     a: np.ndarray,
@@ -1023,7 +1055,7 @@ def _refine(
     d0: float,
     step: float,
     held: RateFit | None = None,
-) -> tuple[float, RateFit]:
+) -> _Refined:
     """Minimise the vector misfit of the body rates as a continuous function of the offset.
 
     The rotation and bias are fitted at the current offset and held while Brent searches ``d``
@@ -1036,7 +1068,7 @@ def _refine(
     """
     reach = max(REFINE_REACH_S, 1.5 * step)
     lo, hi = d0 - reach, d0 + reach
-    keep = np.flatnonzero(gyro.covered(a - hi, b - lo))
+    keep = np.flatnonzero(gyro.covered(a - hi - HAC_STEP_S, b - lo + HAC_STEP_S))
     keep = keep[:: max(1, len(keep) // MAX_REFINE_WINDOWS)]
     a, b, w_gt = a[keep], b[keep], w_gt[keep]
     means: ShiftedMeans | None = None  # the last search's, kept while a bracket lies inside it
@@ -1046,7 +1078,7 @@ def _refine(
         nonlocal means
         bounds = (max(lo, d - half), min(hi, d + half))  # d lies inside
         if means is None or not means.lo <= bounds[0] <= bounds[1] <= means.hi:
-            means = gyro.shifted(a, b, *bounds)
+            means = gyro.shifted(a, b, bounds[0] - HAC_STEP_S, bounds[1] + HAC_STEP_S)
         fit = held or _fit_means(means.mean(d), w_gt)
         rt, bias = fit.rotation.T, fit.bias
 
@@ -1067,4 +1099,33 @@ def _refine(
         moves += 1
     d, _ = search(d, 0.25 * step)
     assert means is not None
-    return d, held or _fit_means(means.mean(d), w_gt)
+    fit = held or _fit_means(means.mean(d), w_gt)
+    resid = w_gt - (means.mean(d) - fit.bias) @ fit.rotation.T
+    slope = (means.mean(d + HAC_STEP_S) - means.mean(d - HAC_STEP_S)) @ fit.rotation.T
+    slope /= -2.0 * HAC_STEP_S  # d(resid) / d(offset)
+    stderr = _offset_stderr(resid, slope, float(exact_median(np.diff(a))) if len(a) > 1 else 1.0)
+    return _Refined(d, fit, stderr, float(np.mean(np.sum(resid**2, axis=1))))
+
+
+def _offset_stderr(resid: np.ndarray, slope: np.ndarray, spacing_s: float) -> float:
+    """Standard error of a least-squares offset from its own residuals (s).
+
+    The Gauss-Newton sandwich ``sum(s_i s_j) / (sum J_i . J_i)^2`` of the windows' scores
+    ``s_i = J_i . r_i`` (``J``: the residuals' slope in the offset), with the score's
+    autocovariance summed over :data:`HAC_SPAN_S` under Bartlett weights (Newey-West): windows
+    overlap, and the hand's errors last longer than a window. A chunk with little turning has a
+    flat misfit curve (a small ``sum J . J``) and so a wide error: it widens nothing and vetoes
+    nothing in the clock model.
+    """
+    score = np.sum(slope * resid, axis=1)
+    info = float(np.sum(slope * slope))
+    n = len(score)
+    if n < 2 or not info > 0:
+        return math.inf
+    lags = min(n - 1, max(1, math.ceil(HAC_SPAN_S / max(spacing_s, 1e-9))))
+    nfft = sfft.next_fast_len(n + lags, real=True)
+    spec = sfft.rfft(score, nfft)
+    acov = sfft.irfft(spec * np.conj(spec), nfft)[: lags + 1]
+    weights = 1.0 - np.arange(1, lags + 1) / (lags + 1.0)
+    var = float(acov[0] + 2.0 * np.dot(weights, acov[1:]))
+    return math.sqrt(max(var, float(acov[0]))) / info

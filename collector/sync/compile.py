@@ -10,6 +10,7 @@ derive their files from it.
 
 from __future__ import annotations
 
+import math
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -42,7 +43,9 @@ from collector.streams import (
 )
 from collector.sync import calibration, clock, frames
 from collector.sync.models import (
+    BandPoint,
     ChunkOffset,
+    ClockFitRecord,
     DroppedSpan,
     SegmentSpan,
     SplitPoint,
@@ -102,6 +105,39 @@ def ground_truth_source(rec: Recording) -> str | None:
     return None
 
 
+def clock_diagnostics(rec: Recording, recipe: Recipe) -> SyncDiagnostics | None:
+    """What the sync stage finds of the clocks of ``rec``, without compiling it: the verdict
+    ``collector run`` gives (``validate`` of a raw folder judges the same walk the same way);
+    None without a gyro or a ground truth."""
+    gyro, source = rec.get("gyro"), ground_truth_source(rec)
+    if gyro is None or len(gyro) < 2 or source is None:
+        return None
+    diag = _new_diagnostics(rec, source, period_ns(recipe.resample.hz))
+    try:
+        _synchronise(rec, source, gyro, recipe, diag, diag.notices)
+    except ClockOffsetError:
+        pass  # diag holds what the stage found
+    return diag
+
+
+def _clock_resolution_s(rec: Recording, names: tuple[str, ...]) -> float:
+    """The coarsest clock resolution among the streams ``names`` (s), from the manifest."""
+    res = [m.clock_resolution_ns for n in names if (m := rec.manifest.streams.get(n)) is not None]
+    return max(res, default=0) / NS_PER_S
+
+
+def _new_diagnostics(rec: Recording, source: str | None, step: int) -> SyncDiagnostics:
+    return SyncDiagnostics(
+        recording=rec.name,
+        grid_hz=NS_PER_S / step,
+        time_offset_s=0.0,
+        time_offset_method="none",
+        time_offset_confidence=0.0,
+        time_offset_reliable=False,
+        ground_truth_source=source,
+    )
+
+
 def compile_recording(
     rec: Recording, recipe: Recipe, *, release_streams: bool = False
 ) -> CompiledRecording:
@@ -118,15 +154,7 @@ def compile_recording(
             raise SyncError(f"stream {name} is missing or empty", path=rec.path)
     gyro = rec.streams["gyro"]
     source = ground_truth_source(rec)
-    diag = SyncDiagnostics(
-        recording=rec.name,
-        grid_hz=NS_PER_S / step,
-        time_offset_s=0.0,
-        time_offset_method="none",
-        time_offset_confidence=0.0,
-        time_offset_reliable=False,
-        ground_truth_source=source,
-    )
+    diag = _new_diagnostics(rec, source, step)
     notices: list[str] = []
     gt = None
     if source is None:
@@ -236,7 +264,8 @@ def _synchronise(
     q_raw = quat.unflip(quat.normalize(pose.values[:, 3:7]))
     est = clock.estimate_offset(
         gyro.t_ns, gyro.values, pose.t_ns, q_raw, search_s=rs.time_offset_search_s,
-        imu_gap_s=rs.imu_gap_s,
+        imu_gap_s=rs.imu_gap_s, tolerance_s=rs.clock_tolerance_ms * 1e-3,
+        resolution_s=_clock_resolution_s(rec, ("gyro", source)),
     )  # fmt: skip
     diag.time_offset_chunks = [
         ChunkOffset(
@@ -244,10 +273,32 @@ def _synchronise(
             span_s=round(c.span_s, 4),
             status=c.status,
             offset_s=c.offset_s,
+            stderr_s=_finite_or_none(c.stderr_s) if c.stderr_s is not None else None,
             peak=_finite_or_none(c.peak),
         )
         for c in est.chunks
     ]
+    diag.time_offset_tolerance_s = rs.clock_tolerance_ms * 1e-3
+    if est.fits:
+        diag.time_offset_model = est.model
+        diag.time_offset_fits = [
+            ClockFitRecord(
+                model=f.name,
+                offset_s=f.offset_s,
+                offset_stderr_s=f.offset_stderr_s,
+                drift=f.drift,
+                drift_stderr=f.drift_stderr,
+                chi2=round(f.chi2, 4),
+                dof=f.dof,
+            )
+            for f in est.fits
+        ]
+        diag.time_offset_band = [
+            BandPoint(t_ns=est.reference_ns + round(t * NS_PER_S), stderr_s=sigma)
+            for t, sigma in est.band
+        ]
+        diag.time_offset_model_error_s = _finite_or_none(est.model_error_s)
+        diag.time_offset_consistency_p = _finite_or_none(est.consistency_p)
     diag.time_offset_chunks_used = est.chunks_used
     diag.time_offset_chunks_agreeing = est.chunks_agreeing
     diag.time_drift_fitted = _finite_or_none(est.drift) if est.chunks else None
@@ -374,7 +425,7 @@ def _check_segment_clocks(diag: SyncDiagnostics, notices: list[str]) -> None:
         if not inside or diag.time_offset_method not in ("xcorr", "xcorr_unreliable"):
             continue
         seg.chunk_residual_s = float(np.median(inside))
-        if abs(seg.chunk_residual_s) > clock.AGREE_S:
+        if abs(seg.chunk_residual_s) > (diag.time_offset_tolerance_s or math.inf):
             notices.append(
                 f"segment {seg.name}: its chunks sit {seg.chunk_residual_s * 1e3:+.2f} ms from "
                 "the recording's clock model"

@@ -53,7 +53,27 @@ class ChunkOffset(Strict):
     span_s: float = Field(description="Chunk length")
     status: Literal["agrees", "disagrees", "too_still", "too_short", "edge"]
     offset_s: float | None = Field(None, description="The chunk's own estimate of t_pose - t_imu")
+    stderr_s: float | None = Field(
+        None, description="Its standard error, from the chunk's own misfit curve"
+    )
     peak: float | None = Field(None, description="Correlation peak of the chunk")
+
+
+class ClockFitRecord(Strict):
+    """One candidate clock model fitted to the chunks (weighted by their standard errors)."""
+
+    model: Literal["constant", "drift"]
+    offset_s: float = Field(description="At time_offset_reference_ns")
+    offset_stderr_s: float
+    drift: float = Field(description="s per s; 0 for the constant")
+    drift_stderr: float
+    chi2: float = Field(description="Of the chunks' residuals against their standard errors")
+    dof: int
+
+
+class BandPoint(Strict):
+    t_ns: int = Field(description="IMU clock")
+    stderr_s: float = Field(description="Standard error of the applied clock model here")
 
 
 class DroppedSpan(Strict):
@@ -81,7 +101,7 @@ class SyncDiagnostics(Strict, JsonFile):
     time_offset_reliable: bool
     time_offset_note: str = ""
     time_offset_stderr_s: float | None = Field(
-        None, description="Standard error of the offset from the spread of the chunk estimates"
+        None, description="Standard error of the offset, from the chunks' weighted fit"
     )
     time_offset_reference_ns: int | None = Field(
         None,
@@ -93,8 +113,29 @@ class SyncDiagnostics(Strict, JsonFile):
         None, description="Drift fitted to the chunks (s per s), also when not significant"
     )
     time_drift_stderr: float | None = Field(None, description="Its standard error (s per s)")
+    time_offset_model: Literal["constant", "drift"] | None = Field(
+        None,
+        description="The clock model applied: a drift only when 3 of its standard errors from 0",
+    )
+    time_offset_fits: list[ClockFitRecord] = Field(
+        default_factory=list, description="Both candidate models, the chosen one first"
+    )
+    time_offset_band: list[BandPoint] = Field(
+        default_factory=list, description="The applied model's standard error along the walk"
+    )
+    time_offset_model_error_s: float | None = Field(
+        None, description="The band's largest value (s): 3 of these must be within the tolerance"
+    )
+    time_offset_tolerance_s: float | None = Field(
+        None, description="resample.clock_tolerance_ms of the recipe, s"
+    )
+    time_offset_consistency_p: float | None = Field(
+        None, description="p-value of the chunks' chi-square against the chosen model"
+    )
     time_offset_chunks_used: int = Field(0, description="Chunks that gave an estimate")
-    time_offset_chunks_agreeing: int = Field(0, description="Of those, within the agreement")
+    time_offset_chunks_agreeing: int = Field(
+        0, description="Of those, within 3 standard errors of the model"
+    )
     time_offset_chunks: list[ChunkOffset] = Field(
         default_factory=list, description="Per-chunk estimates (the clock-model figure)"
     )

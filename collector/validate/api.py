@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
 from collector import __version__
-from collector.errors import CollectorError, ValidationError
+from collector.errors import CollectorError, SyncError, ValidationError
 from collector.fsutil import write_text_atomic
 from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
@@ -287,14 +287,17 @@ def validate_dataset(
 
 def evaluate(path: Path, kind: PathKind, recipe: Recipe | Path | str | None = None) -> Evaluation:
     """Load ``path`` in memory and run every check (no files written)."""
-    if kind == "raw_dump":
+    if kind in ("raw_dump", "recording"):
         from collector.ingest import read_dump
+        from collector.sync.compile import clock_diagnostics
 
-        rec = read_dump(path)
-        return evaluate_recording(rec, _recipe_for(recipe, rec.manifest.layout), "raw_dump")
-    if kind == "recording":
-        rec = load_recording(path)
-        return evaluate_recording(rec, _recipe_for(recipe, rec.manifest.layout), "recording")
+        rec = read_dump(path) if kind == "raw_dump" else load_recording(path)
+        rcp = _recipe_for(recipe, rec.manifest.layout)
+        try:  # the clock verdict collector run gives this walk
+            sync = clock_diagnostics(rec, rcp)
+        except SyncError:  # stamps the stream checks report on
+            sync = None
+        return evaluate_recording(rec, rcp, kind, sync)
     if kind == "compiled":
         comp = load_compiled(path)
         layout = comp.manifest.layout if comp.manifest is not None else None

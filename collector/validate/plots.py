@@ -324,7 +324,8 @@ def xcorr(series: Series, report: Report) -> Figure_ | None:
 
 
 def clock_model(series: Series, report: Report) -> Figure_ | None:
-    """Chunk offsets with error bars (their spread) and the fitted clock model through them."""
+    """Chunk offsets with their own error bars, the applied clock model with its band of 3
+    standard errors, and the candidate model it was chosen over."""
     x = series.clock_model
     if x is None or not len(x["t_s"]):
         return None
@@ -333,19 +334,24 @@ def clock_model(series: Series, report: Report) -> Figure_ | None:
     scale, unit = _time_axis(float(max(x["line_t_s"][-1], 1.0)))
     for a, b in x["segments_s"]:
         ax.axvspan(a / scale, b / scale, color="#f1f4f9", zorder=0)
-    t, off, agree = x["t_s"] / scale, x["offset_ms"], x["agrees"]
-    err = x["sigma_ms"] if np.isfinite(x["sigma_ms"]) else None
-    ax.errorbar(t[agree], off[agree], yerr=err, fmt="o", color=BLUE, markersize=5, capsize=3,
-                label="chunk estimate (agrees)")  # fmt: skip
+    t, off, agree, err = x["t_s"] / scale, x["offset_ms"], x["agrees"], x["stderr_ms"]
+    err = np.where(np.isfinite(err), err, 0.0)
+    ax.errorbar(t[agree], off[agree], yerr=err[agree], fmt="o", color=BLUE, markersize=5,
+                capsize=3, label="chunk estimate +- its standard error")  # fmt: skip
     if (~agree).any():
-        ax.plot(t[~agree], off[~agree], "x", color=COLORS["fail"], markersize=7,
-                label="chunk estimate (disagrees)")  # fmt: skip
+        ax.errorbar(t[~agree], off[~agree], yerr=err[~agree], fmt="x", color=COLORS["fail"],
+                    markersize=7, capsize=3, label="chunk off the model (> 3 s.e.)")  # fmt: skip
     line_t = x["line_t_s"] / scale
     colour = COLORS["pass"] if x["reliable"] else COLORS["fail"]
-    ax.plot(line_t, x["line_ms"], color=colour, linewidth=1.6, label="clock model")
-    if np.isfinite(x["stderr_ms"]):
-        ax.fill_between(line_t, x["line_ms"] - x["stderr_ms"], x["line_ms"] + x["stderr_ms"],
-                        color=colour, alpha=0.15, linewidth=0)  # fmt: skip
+    name = x["model"] or "clock model"
+    ax.plot(line_t, x["line_ms"], color=colour, linewidth=1.6, label=f"applied: {name}")
+    band = x["band_ms"]
+    if len(band) == len(line_t) and np.isfinite(band).all():
+        ax.fill_between(line_t, x["line_ms"] - 3 * band, x["line_ms"] + 3 * band, color=colour,
+                        alpha=0.15, linewidth=0, label="3 standard errors")  # fmt: skip
+    if x["rejected"] is not None:
+        ax.plot(line_t, x["rejected"]["line_ms"], color=GREY, linewidth=1.0, linestyle="--",
+                label=f"not chosen: {x['rejected']['model']}")  # fmt: skip
     if len(x["skipped_t_s"]):
         lo = float(np.min(off)) if len(off) else 0.0
         ax.plot(x["skipped_t_s"] / scale, np.full(len(x["skipped_t_s"]), lo), "|",
@@ -357,11 +363,18 @@ def clock_model(series: Series, report: Report) -> Figure_ | None:
     drift = (
         f", drift {x['drift_ms_per_min']:+.2f} ms/min" if x["drift_ms_per_min"] else ", no drift"
     )
-    stderr = f" +- {x['stderr_ms']:.2f} ms" if np.isfinite(x["stderr_ms"]) else ""
+    stderr = f" +- {x['offset_stderr_ms']:.2f} ms" if np.isfinite(x["offset_stderr_ms"]) else ""
+    tolerance = (
+        f"; the band must stay within the {x['tolerance_ms']:g} ms tolerance"
+        if np.isfinite(x["tolerance_ms"])
+        else ""
+    )
     cap = (
-        "Offset estimated on independent chunks of the recording (error bars: the spread of the "
-        f"agreeing chunks) and the clock model fitted through them ({x['method']}{stderr}"
-        f"{drift}); shaded: the compiled segments."
+        "Offset estimated on independent chunks of the recording, each with the standard error "
+        f"of its own data, and the clock model fitted through them, weighted by those errors "
+        f"({x['method']}, {name}{stderr}{drift}); band: 3 standard errors of the applied model "
+        f"along the walk{tolerance}; dashed: the candidate model not chosen; shaded: the "
+        "compiled segments."
     )
     if not x["reliable"]:
         cap += " Not reliable: the ground truth is aligned at this unconfirmed estimate."

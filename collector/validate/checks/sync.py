@@ -22,6 +22,7 @@ the world frame, as a consumer's loader computes its features (one result each p
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -31,7 +32,7 @@ from collector.blocks import row_blocks
 from collector.recipe import CheckSettings
 from collector.stillness import continued_cumsum, window_stats
 from collector.streams import STREAMS, plausible
-from collector.sync.clock import AGREE_S, MIN_ROTATION_STD
+from collector.sync.clock import MIN_ROTATION_STD
 from collector.sync.frames import Z_UP, unsnapped_up_deg
 from collector.sync.models import SyncDiagnostics
 from collector.timing import NS_PER_S
@@ -51,34 +52,43 @@ NOT_COMPILED = (
 
 
 def clock_model_series(sync: SyncDiagnostics) -> dict[str, Any]:
-    """Chunk estimates (s since the first chunk) and the clock model through them, in ms."""
+    """Chunk estimates with their standard errors (s since the first chunk), the applied clock
+    model with its band and the candidate it was chosen over, in ms."""
     chunks = sync.time_offset_chunks
     t0 = min(c.t_ns for c in chunks)
     ref = sync.time_offset_reference_ns or t0
+
+    def line_ms(d0: float, drift: float, t_ns: np.ndarray) -> np.ndarray:
+        return (d0 + drift * ((t_ns - ref) / NS_PER_S + d0)) * 1e3
+
     d0, drift = sync.time_offset_s, sync.time_drift
     if sync.time_offset_method == "override" and sync.time_offset_estimate_s is not None:
         d0, drift = sync.time_offset_estimate_s, 0.0  # the data's own estimate, not applied
-
-    def model_ms(t_ns: np.ndarray) -> np.ndarray:
-        return (d0 + drift * ((t_ns - ref) / NS_PER_S + d0)) * 1e3
-
     est = [c for c in chunks if c.offset_s is not None]
     t_est = np.array([c.t_ns for c in est], dtype=np.int64)
-    agree = np.array([c.status == "agrees" for c in est], dtype=bool)
-    off = np.array([c.offset_s for c in est], dtype=float) * 1e3
-    resid = off[agree] - model_ms(t_est[agree]) if agree.any() else np.zeros(0)
-    sigma = float(np.std(resid, ddof=1)) if len(resid) >= 2 else float("nan")
     line_t = np.array([min(c.t_ns for c in chunks), max(c.t_ns for c in chunks)], np.int64)
+    if sync.time_offset_band:
+        line_t = np.array([p.t_ns for p in sync.time_offset_band], np.int64)
+    rejected = None
+    if len(sync.time_offset_fits) > 1:
+        other = sync.time_offset_fits[1]
+        rejected = {"model": other.model, "line_ms": line_ms(other.offset_s, other.drift, line_t)}
     return {
         "t_s": (t_est - t0) / NS_PER_S,
-        "offset_ms": off,
-        "agrees": agree,
-        "sigma_ms": sigma,
+        "offset_ms": np.array([c.offset_s for c in est], dtype=float) * 1e3,
+        "stderr_ms": np.array(
+            [np.nan if c.stderr_s is None else c.stderr_s * 1e3 for c in est], dtype=float
+        ),
+        "agrees": np.array([c.status == "agrees" for c in est], dtype=bool),
         "skipped_t_s": np.array([(c.t_ns - t0) / NS_PER_S for c in chunks if c.offset_s is None]),
         "line_t_s": (line_t - t0) / NS_PER_S,
-        "line_ms": model_ms(line_t),
-        "stderr_ms": (sync.time_offset_stderr_s or float("nan")) * 1e3,
+        "line_ms": line_ms(d0, drift, line_t),
+        "band_ms": np.array([p.stderr_s * 1e3 for p in sync.time_offset_band], dtype=float),
+        "rejected": rejected,
+        "model": sync.time_offset_model,
+        "offset_stderr_ms": (sync.time_offset_stderr_s or float("nan")) * 1e3,
         "drift_ms_per_min": sync.time_drift * 6e4,
+        "tolerance_ms": (sync.time_offset_tolerance_s or float("nan")) * 1e3,
         "method": sync.time_offset_method,
         "reliable": sync.time_offset_reliable,
         "segments_s": [
@@ -110,7 +120,7 @@ def _clock_offset_problems(sync: SyncDiagnostics, cs: CheckSettings) -> tuple[li
         problems.append(f"low confidence (< {cs.offset_confidence_warn:g})")
     for seg in sync.segments:
         r = seg.chunk_residual_s
-        if r is not None and abs(r) > AGREE_S:
+        if r is not None and abs(r) > (sync.time_offset_tolerance_s or math.inf):
             problems.append(f"segment {seg.name} sits {r * 1e3:+.2f} ms off the clock model")
     return problems, "warn" if problems else "pass"
 
@@ -343,8 +353,9 @@ def clock_offset(s: CompiledSubject) -> Outcome:
 
 
 def clock_offset_unaligned(s: RecordingSubject) -> Outcome:
-    """A raw recording checks its clock offset only when the sync stage could not estimate it
-    (no dataset written, ``s.sync`` what that stage found): then it fails, with the reason."""
+    """A raw recording's clock offset as the sync stage judges it (``s.sync``: what that stage
+    found of this recording's clocks), so that ``validate`` of a raw folder and ``run`` give the
+    same verdict."""
     if s.sync is None:
         return outcome(skip("clock_offset", NOT_COMPILED))
     return _clock_offset_outcome(s.sync, s.cs)

@@ -29,14 +29,16 @@ from collector.streams import (
     limit_kind,
     plausible_rows,
 )
-from collector.textparse import RowFilter, parse_stream_text
+from collector.textparse import ParsedText, RowFilter, parse_stream_text
 from collector.timing import (
+    CONFLICTING_STAMP_FRACTION,
     NS_PER_MS,
     UNIT_NS,
     UNIT_SAMPLE_ROWS,
     all_representable,
     clean_times,
     detect_unit,
+    find_unit_change,
     representable,
     timing_stats,
     to_ns,
@@ -135,6 +137,7 @@ def read_text_dump(dump: Path, name: str, layout: TextLayout) -> Recording:
                 hint="this dump cannot be used for inertial navigation without it",
             )
     warnings += _implausible_warnings(infos)
+    warnings += _conflicting_stamp_warnings(infos)
     warnings += _unit_warnings(infos)
     warnings += _clock_warnings(infos)
     used = {p.name for p in files.values()}
@@ -202,6 +205,7 @@ def _read_stream(
         return None
 
     unit = detect_unit(parsed.t_float(UNIT_SAMPLE_ROWS), kind.typical_hz)
+    _refuse_unit_change(path, parsed, kind.typical_hz)
     if not all_representable(t_int, unit):
         fits = representable(t_int, unit)
         dropped["bad_timestamp"] += int(np.count_nonzero(~fits))
@@ -221,12 +225,14 @@ def _read_stream(
             expected="a stream with at least two distinct timestamps",
             hint="the recorder wrote no usable clock here; remove the file or re-record",
         )
+    n_rows = len(t_ns)
     cleaned = clean_times(t_ns, values, UNIT_NS[unit])
     if cleaned.order is not None:  # rows were reordered or dropped
         values = values[cleaned.order]
     t_ns = cleaned.t_ns
     dropped["duplicate"] += cleaned.duplicate
     dropped["duplicate_timestamp"] += cleaned.duplicate_timestamp
+    _refuse_conflicting_stamps(path, cleaned.duplicate_timestamp, n_rows)
     stats = timing_stats(t_ns, cleaned.median_step_ns, steps=cleaned.steps_ns)
     cleaned.steps_ns = None
     stream = Stream(name, t_ns, values, kind.columns)
@@ -252,6 +258,45 @@ def _read_stream(
         longest_gap_s=stats.longest_gap_s,
     )
     return stream, info
+
+
+def _refuse_unit_change(path: Path, parsed: ParsedText, nominal_hz: float) -> None:
+    """Refuse a file whose stamps change unit part-way (see :func:`find_unit_change`): read in
+    one unit, the other part would land days or milliseconds away and drop out of the
+    recording unseen."""
+    change = find_unit_change(parsed.t_float(), nominal_hz)
+    if change is None:
+        return
+    units = (
+        f"{change.unit} after {change.before_unit}"
+        if change.unit != change.before_unit
+        else f"a factor {change.step / change.before_step:.3g} apart"
+    )
+    raise IngestError(
+        f"timestamps change unit at row {change.row + 1} (stamp {change.stamp:.15g}): "
+        f"{change.rows} of {parsed.rows} rows step by {change.step:.6g} where the others "
+        f"step by {change.before_step:.6g} ({units})",
+        path=path,
+        expected="one timestamp unit throughout the file",
+        hint="another app build or a conversion wrote those rows; rewrite them in the "
+        "unit of the others, or cut the file where the unit changes",
+    )
+
+
+def _refuse_conflicting_stamps(path: Path, conflicting: int, rows: int) -> None:
+    """Refuse a stream where more than :data:`CONFLICTING_STAMP_FRACTION` of its ``rows``
+    repeat a stamp with other values (on a clock fine enough to tell samples apart)."""
+    if conflicting <= CONFLICTING_STAMP_FRACTION * rows:
+        return
+    raise IngestError(
+        f"{conflicting} of {rows} rows ({conflicting / rows:.1%}) repeat the "
+        "timestamp of another row with other values: two writers or a corrupted copy, not "
+        f"one sensor's record (more than {CONFLICTING_STAMP_FRACTION:.0%} is refused)",
+        path=path,
+        expected="one row per timestamp",
+        hint="remove the rows that do not belong to the recording, or re-copy the file "
+        "from the phone",
+    )
 
 
 def _usable_rows(name: str, kind: StreamKind) -> RowFilter:
@@ -309,6 +354,19 @@ def _implausible_warnings(infos: dict[str, StreamManifest]) -> list[str]:
                 f"{info.file}: {n} row{'s' if n > 1 else ''} with a {what} no phone produces "
                 f"(|{what}| over {PLAUSIBLE_LIMIT[kind]:g} {unit}) dropped as implausible; "
                 "check the recorder"
+            )
+    return out
+
+
+def _conflicting_stamp_warnings(infos: dict[str, StreamManifest]) -> list[str]:
+    out = []
+    for info in infos.values():
+        n = info.dropped.get("duplicate_timestamp", 0)
+        if n:
+            out.append(
+                f"{info.file}: {n} row{'s' if n > 1 else ''} repeat{'' if n > 1 else 's'} the "
+                "timestamp of an earlier row with other values; the first row of each stamp "
+                "kept, the others dropped"
             )
     return out
 

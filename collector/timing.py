@@ -26,9 +26,17 @@ COARSE_CLOCK_FRACTION = 0.05
 #: Rows looked at to decide the timestamp unit.
 UNIT_SAMPLE_ROWS = 20_000
 
-#: More repeated stamps than this fraction of the rows means the clock does not resolve the
-#: samples (whatever its nominal resolution); fewer are duplicate deliveries on a fine clock.
-REPEATED_STAMP_FRACTION = 0.005
+#: On a clock fine enough for its rate a stamp is one sample: rows repeating a stamp with other
+#: values are a second writer or a corrupted copy, and which row is the sensor's cannot be told.
+#: A few are re-delivered events (the first row is kept); past this fraction of the rows the
+#: stream is refused, naming its file.
+CONFLICTING_STAMP_FRACTION = 0.01
+
+#: Rows per stretch of a stream whose sampling interval is compared with the rest of the
+#: stream's (fewer in a short stream, down to :data:`UNIT_BLOCK_MIN_ROWS`): enough that no odd
+#: step moves its median.
+UNIT_BLOCK_ROWS = 64
+UNIT_BLOCK_MIN_ROWS = 8
 
 
 def find_gaps(t: np.ndarray, max_gap: float) -> np.ndarray:
@@ -96,13 +104,98 @@ def detect_unit(t: np.ndarray, nominal_hz: float) -> str:
     epoch ms); the sampling interval does: a 500 Hz stream steps by ~2e6 in ns and ~2 in ms.
     """
     # The units are a factor 1000 apart: the first rows tell the interval well enough.
-    dt = median_interval(t[:UNIT_SAMPLE_ROWS])
+    return _nearest_unit(median_interval(t[:UNIT_SAMPLE_ROWS]), nominal_hz)
+
+
+def _nearest_unit(dt: float, nominal_hz: float) -> str:
+    """The unit in which a sampling interval of ``dt`` raw units is closest to ``nominal_hz``."""
     if not np.isfinite(dt) or dt <= 0:
         return "ns"
     scores = {
         unit: abs(np.log10(dt * scale * 1e-9 * nominal_hz)) for unit, scale in UNIT_NS.items()
     }
     return min(scores, key=lambda u: scores[u])
+
+
+@dataclass(frozen=True)
+class UnitChange:
+    """Where the stamps of a stream change unit, in file order."""
+
+    row: int  # the first row in the other unit (index among the stream's rows)
+    stamp: float  # its raw stamp
+    rows: int  # rows in that unit (all of them, also any after a change back)
+    step: float  # their median step, raw units
+    unit: str  # the unit that step reads as at the nominal rate
+    before_step: float  # the median step of the rows in the first row's unit
+    before_unit: str
+
+
+def find_unit_change(t: np.ndarray, nominal_hz: float) -> UnitChange | None:
+    """Where raw stamps ``t`` (file order) change unit, if they do.
+
+    The unit is a property of the whole file, decided from its sampling interval
+    (:func:`detect_unit`). The stamps, sorted, are cut into stretches of
+    :data:`UNIT_BLOCK_ROWS`; a stretch is in another unit when its median step reads as another
+    power of 1000 than the stream's typical one (further than the geometric midpoint, a factor
+    10^1.5, between two units) while the ratio of its mean step to its median stays the
+    stream's typical one: a gap moves only the mean, bunched stamps only the median, a change
+    of unit both by the same factor. Sorting first also finds the rows of two units interleaved
+    (two writers of one file).
+    """
+    t = np.asarray(t, dtype=np.float64)
+    block = min(UNIT_BLOCK_ROWS, (len(t) - 1) // 4)
+    if block < UNIT_BLOCK_MIN_ROWS:
+        return None
+    steps = np.diff(t)
+    in_order = bool(np.all(steps >= 0))
+    s = t if in_order else np.sort(t)
+    if not in_order:
+        steps = np.diff(s)
+    nb = len(steps) // block
+    blk = steps[: nb * block].reshape(nb, block)
+    positive = blk > 0
+    count = positive.sum(axis=1)
+    ranked = np.sort(np.where(positive, blk, np.inf), axis=1)
+    med = np.take_along_axis(ranked, (np.maximum(count, 1) - 1)[:, None] // 2, axis=1)[:, 0]
+    mean = blk.sum(axis=1) / block
+    ok = count > 0
+    if np.count_nonzero(ok) < 2:
+        return None
+    shape = mean / med  # unmoved by a change of unit
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k_med = np.round(np.log10(med / np.median(med[ok])) / 3)
+        k_shape = np.round(np.log10(shape / np.median(shape[ok])) / 3)
+    other = ok & (k_med != 0) & (k_shape == 0)
+    if not other.any():
+        return None
+    f = int(np.argmax(other))
+    stretch = other & (k_med == k_med[f])
+    g = f + (int(np.argmin(stretch[f:])) if not stretch[f:].all() else nb - f)
+    # The stretch's ends, to the row: the largest step about each of its block boundaries.
+    lo = 0 if f == 0 else _largest_step(steps, (f - 1) * block, (f + 1) * block) + 1
+    hi = len(s) if g == nb else _largest_step(steps, (g - 1) * block, (g + 1) * block) + 1
+    inside = (t >= s[lo]) & (t <= s[max(hi, lo + 1) - 1])
+    stretch_step = float(np.median(med[f:g]))
+    rest = ok & ~other
+    rest_step = float(np.median(med[rest])) if rest.any() else float(np.median(med[ok]))
+    if inside[0]:  # the file begins in the stretch's unit: the change is to the rest's
+        inside = ~inside
+        stretch_step, rest_step = rest_step, stretch_step
+    row = int(np.argmax(inside))
+    return UnitChange(
+        row=row,
+        stamp=float(t[row]),
+        rows=int(np.count_nonzero(inside)),
+        step=stretch_step,
+        unit=_nearest_unit(stretch_step, nominal_hz),
+        before_step=rest_step,
+        before_unit=_nearest_unit(rest_step, nominal_hz),
+    )
+
+
+def _largest_step(steps: np.ndarray, a: int, b: int) -> int:
+    """Index of the largest of ``steps[a:b]``."""
+    return a + int(np.argmax(steps[a:b]))
 
 
 def representable(t_int: np.ndarray, unit: str) -> np.ndarray:
@@ -155,10 +248,12 @@ class CleanedTimes:
 def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> CleanedTimes:
     """Sort stably, drop exact duplicates, then resolve repeated stamps.
 
-    On a fine clock a repeated stamp is a duplicate delivery: the first row is kept. On a coarse
-    clock (see :data:`COARSE_CLOCK_FRACTION`, :data:`REPEATED_STAMP_FRACTION`) every row is a
-    real sample, and the samples sharing a stamp are spread at the local sampling interval, never
-    past the next distinct stamp. ``unit_ns`` is the tick of the raw stamps (1e6 for ms).
+    On a fine clock a repeated stamp is a duplicate delivery, or contamination (see
+    :data:`CONFLICTING_STAMP_FRACTION`): the first row is kept. On a coarse clock (see
+    :data:`COARSE_CLOCK_FRACTION`; judged by the clock's tick, never by how many stamps repeat)
+    every row is a real sample, and the samples sharing a stamp are spread at the local
+    sampling interval, never past the next distinct stamp. ``unit_ns`` is the tick of the raw
+    stamps (1e6 for ms).
     """
     n = len(t_ns)
     steps = np.diff(t_ns)
@@ -201,12 +296,14 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
     # Repeated stamps with other values (or fewer than two stamps).
     same = np.concatenate([[False], t[1:] == t[:-1]]) if len(t) > 1 else np.zeros(len(t), bool)
     interval = median_interval(t)
-    resolution = clock_resolution(t, interval, unit_ns)
     n_same = int(np.count_nonzero(same))
-    coarse = bool(
-        n_same > REPEATED_STAMP_FRACTION * len(t)
-        or (np.isfinite(interval) and resolution >= COARSE_CLOCK_FRACTION * interval)
-    )
+    # Whether the clock is coarse is told by its tick against the step between distinct stamps,
+    # never by how many stamps repeat: rows repeated at one instant would halve the run-aware
+    # interval and call a fine clock coarse.
+    distinct = np.diff(t[~same]) if n_same else np.diff(t)
+    step = exact_median(distinct) if len(distinct) else float("nan")
+    resolution = clock_resolution(t, step, unit_ns, steps=distinct)
+    coarse = bool(np.isfinite(step) and resolution >= COARSE_CLOCK_FRACTION * step)
     if not n_same:
         t_out = t
         dup_ts = 0

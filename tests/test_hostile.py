@@ -834,3 +834,106 @@ def test_a_compiled_folder_given_for_an_ingested_recording_is_one_line(
     assert "re-run 'collector ingest'" not in line
     del before["data.hdf5"]
     assert tree_digest(compiled) == before
+
+
+# --- stamps that change unit part-way, and rows that conflict at one stamp -------------------
+
+
+def _rewrite_stamps(path: Path, stamp, rows: slice | None = None, every: int = 1) -> int:
+    """Rewrite the stamp of the data rows ``rows`` (all by default; of those, every
+    ``every``-th) of a stream file with ``stamp(int) -> str``; returns how many changed."""
+    lines = path.read_text().splitlines(keepends=True)
+    data = [i for i, ln in enumerate(lines) if not ln.startswith("#") and ln.strip()]
+    chosen = data[rows or slice(None)][::every]
+    for i in chosen:
+        t, _, rest = lines[i].partition(" ")
+        lines[i] = f"{stamp(int(t))} {rest}"
+    path.write_text("".join(lines))
+    return len(chosen)
+
+
+def _second_half(path: Path) -> slice:
+    n = sum(1 for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#"))
+    return slice(n // 2, None)
+
+
+@pytest.mark.parametrize(
+    ("name", "stamp", "half", "every", "units"),
+    [
+        ("acce.txt", lambda t: int(t // 1e6), "second", 1, "ms after ns"),
+        ("android_sensor_pose.txt", lambda t: t // 1_000_000, "second", 1, "ms after ns"),
+        ("magnet.txt", lambda t: t // 1000, "second", 1, "us after ns"),
+        ("gyro.txt", lambda t: f"{t / 1e9:.6f}", "second", 1, "s after ns"),
+        ("acce.txt", lambda t: t // 1_000_000, "first", 1, "ns after ms"),
+        ("gyro.txt", lambda t: t // 1_000_000, "all", 2, "ns after ms"),
+    ],
+    ids=["acce-ms", "pose-ms", "magnet-us", "gyro-s", "acce-ms-first", "gyro-interleaved"],
+)
+def test_stamps_that_change_unit_are_one_line_naming_the_file(
+    walk: Path, tmp_path: Path, name: str, stamp, half: str, every: int, units: str
+) -> None:
+    """Read in one unit, the rows of the other landed days (or microseconds) away and the run
+    compiled the half that overlapped, exit 0 and no warning."""
+    path = walk / name
+    second = _second_half(path)
+    rows = {"second": second, "first": slice(None, second.start), "all": None}[half]
+    _rewrite_stamps(path, stamp, rows, every)
+    before = tree_digest(walk)
+    line = assert_refused(cli("run", walk, "-o", tmp_path / "out"), str(path), "change unit",
+                          units, "one timestamp unit")  # fmt: skip
+    assert "at row " in line and "(stamp " in line
+    assert tree_digest(walk) == before and not (tmp_path / "out").exists()
+
+
+def test_pose_rows_conflicting_at_one_stamp_are_refused_not_reconstructed(
+    walk: Path, tmp_path: Path
+) -> None:
+    """Each pose row followed by one at its stamp 0.5 m away: the run reported a wrong clock
+    offset and called the 1 ns clock coarse, spreading the copies in time."""
+    path = walk / "android_sensor_pose.txt"
+    out = []
+    for line in path.read_text().splitlines(keepends=True):
+        out.append(line)
+        tokens = line.split()
+        if len(tokens) == 8 and not line.startswith("#"):
+            out.append(" ".join([tokens[0], f"{float(tokens[1]) + 0.5:.6f}", *tokens[2:]]) + "\n")
+    path.write_text("".join(out))
+    before = tree_digest(walk)
+    needle = "repeat the timestamp of another row with other values"
+    line = assert_refused(cli("run", walk, "-o", tmp_path / "out"), str(path), needle, "1%")
+    assert "reconstructed" not in line and "coarse" not in line
+    assert tree_digest(walk) == before and not (tmp_path / "out").exists()
+
+
+def test_imu_rows_conflicting_at_one_stamp_past_the_fraction_are_refused(
+    walk: Path, tmp_path: Path
+) -> None:
+    """A variant: 3 % of the accelerometer's rows repeated at their stamp with other values."""
+    path = walk / "acce.txt"
+    lines = path.read_text().splitlines(keepends=True)
+    out = []
+    for i, line in enumerate(lines):
+        out.append(line)
+        tokens = line.split()
+        if i % 33 == 5 and len(tokens) == 4 and not line.startswith("#"):
+            out.append(" ".join([tokens[0], "0.5", "0.5", "9.0"]) + "\n")
+    path.write_text("".join(out))
+    assert_refused(cli("ingest", walk, "-o", tmp_path / "rec"), str(path), "repeat the timestamp")
+
+
+def test_a_few_conflicting_rows_are_counted_and_reported(walk: Path, tmp_path: Path) -> None:
+    """Below the fraction: the first row of each stamp kept, the count in the manifest and a
+    warning; the 1 ns clock stays fine, nothing is reconstructed."""
+    path = walk / "gyro.txt"
+    lines = path.read_text().splitlines(keepends=True)
+    for i in (40, 900, 2500):
+        t = lines[i].split()[0]
+        lines.insert(i + 1, f"{t} 0.5 -0.5 0.25\n")
+    path.write_text("".join(lines))
+    result = cli("ingest", walk, "-o", tmp_path / "rec")
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((tmp_path / "rec" / "manifest.json").read_text())
+    gyro = manifest["streams"]["gyro"]
+    assert gyro["dropped"].get("duplicate_timestamp") == 3
+    assert not gyro["coarse_clock"] and gyro["timestamps_reconstructed"] == 0
+    assert any("gyro.txt: 3 rows repeat the timestamp" in w for w in manifest["warnings"])

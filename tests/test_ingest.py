@@ -597,3 +597,48 @@ def test_cleaning_in_order_stamps_takes_the_short_way_to_the_same_result():
         for field in ("clock_resolution_ns", "coarse_clock", "median_step_ns", "reordered"):
             assert getattr(fast, field) == getattr(full, field), (unit, field)
         assert timing_stats(t, fast.median_step_ns, steps=fast.steps_ns) == timing_stats(t)
+
+
+@pytest.mark.parametrize(("unit", "period"), [(1, 33_333_333), (1_000_000, 33)])
+def test_rows_repeated_at_their_stamp_do_not_make_a_fine_clock_coarse(unit: int, period: int):
+    """Every stamp twice with other values: the run-aware interval halves, and the clock (1 ns,
+    or 1 ms at 30 Hz) was called coarse and the copies spread in time. The tick against the
+    step between distinct stamps says fine: the copies are conflicting duplicates."""
+    from collector.timing import clean_times
+
+    rng = np.random.default_rng(3)
+    t = (1_092_750_236 + np.arange(600) * period + rng.integers(0, 2, 600)) * unit
+    doubled = np.repeat(t, 2)
+    values = rng.normal(size=(len(doubled), 7))
+    cleaned = clean_times(doubled, values, unit)
+    assert not cleaned.coarse_clock and cleaned.reconstructed == 0
+    assert cleaned.duplicate_timestamp == 600
+    np.testing.assert_array_equal(cleaned.t_ns, t)
+    assert cleaned.order is not None
+    np.testing.assert_array_equal(cleaned.order, np.arange(0, 1200, 2))  # the first of each
+
+
+def test_a_unit_change_needs_the_median_and_the_mean_step_to_move_together() -> None:
+    """Bunched stamps (the median step falls, the mean does not) and long gaps (the mean
+    grows, the median does not) are one unit; a stretch in ms among ns is found to the row,
+    in file order, also when its rows are interleaved with the others."""
+    from collector.timing import find_unit_change
+
+    rng = np.random.default_rng(5)
+    t = 10**12 + np.cumsum(rng.normal(2e6, 2e4, 6000))
+    bunched = t.copy()
+    bunched[1000:3000] = np.repeat(t[1000:3000:10], 10) + np.tile(np.arange(10) * 1e3, 200)
+    gaps = t + np.repeat(np.arange(6) * 600e9, 1000)  # 10 minutes between stretches of 2 s
+    assert find_unit_change(bunched, 500) is None
+    assert find_unit_change(gaps, 500) is None
+    assert find_unit_change(t[:30], 500) is None
+    mixed = t.copy()
+    mixed[3500:] //= 1e6
+    change = find_unit_change(mixed, 500)
+    assert change is not None
+    assert (change.row, change.rows, change.unit, change.before_unit) == (3500, 2500, "ms", "ns")
+    assert change.stamp == mixed[3500]
+    interleaved = t.copy()
+    interleaved[1::3] //= 1e6
+    change = find_unit_change(interleaved, 500)
+    assert change is not None and (change.row, change.unit) == (1, "ms") and change.rows == 2000

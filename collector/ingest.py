@@ -120,7 +120,8 @@ def read_text_dump(dump: Path, name: str, layout: TextLayout) -> Recording:
         if path is None:
             absent.append(stream)
             continue
-        result = futures[stream].result()
+        result, stream_warnings = futures[stream].result()
+        warnings += stream_warnings
         if result is None:
             absent.append(stream)
             warnings.append(f"{path.name}: no usable rows, stream {stream} treated as absent")
@@ -195,14 +196,17 @@ def write_recording_files(rec: Recording, folder: Path) -> None:
 
 def _read_stream(
     name: str, kind: StreamKind, path: Path, dump: Path
-) -> tuple[Stream, StreamManifest] | None:
+) -> tuple[tuple[Stream, StreamManifest] | None, list[str]]:
+    """The stream of ``path`` and its manifest entry (``None`` without usable rows), and the
+    warnings about its file."""
     n_keep = len(kind.columns)
     parsed = parse_stream_text(path, kind.value_counts, n_keep, _usable_rows(name, kind))
+    warnings = [] if parsed.binary_at is None else [_binary_warning(path, dump, parsed)]
     dropped = Counter(parsed.dropped)
     input_rows = parsed.rows + sum(v for k, v in dropped.items() if k != "truncated_line")
     t_int, t_frac, values = parsed.t_int, parsed.t_frac_e9, parsed.values
     if len(t_int) == 0:
-        return None
+        return None, warnings
 
     unit = detect_unit(parsed.t_float(UNIT_SAMPLE_ROWS), kind.typical_hz)
     _refuse_unit_change(path, parsed, kind.typical_hz)
@@ -212,7 +216,7 @@ def _read_stream(
         t_int, values = t_int[fits], values[fits]
         t_frac = None if t_frac is None else t_frac[fits]
         if len(t_int) == 0:
-            return None
+            return None, warnings
     first_stamp = t_int[0]
     t_ns = to_ns(t_int, t_frac, unit, overwrite=True)  # t_int is ours, and no longer needed
     del t_int, parsed
@@ -257,7 +261,17 @@ def _read_stream(
         jitter_ms=stats.jitter_ms,
         longest_gap_s=stats.longest_gap_s,
     )
-    return stream, info
+    return (stream, info), warnings
+
+
+def _binary_warning(path: Path, dump: Path, parsed: ParsedText) -> str:
+    rows = parsed.rows + sum(v for k, v in parsed.dropped.items() if k != "truncated_line")
+    return (
+        f"{path.relative_to(dump)}: binary bytes (NUL or no text) from byte {parsed.binary_at} "
+        f"on, {parsed.binary_bytes} bytes to the end of the file: reading stopped there and "
+        f"the {rows} rows before were read; the recorder was cut off or the file was "
+        "overwritten, check the copy from the phone"
+    )
 
 
 def _refuse_unit_change(path: Path, parsed: ParsedText, nominal_hz: float) -> None:

@@ -14,6 +14,7 @@ Two paths produce the same result:
 
 from __future__ import annotations
 
+import codecs
 import os
 import re
 from collections import Counter
@@ -37,6 +38,15 @@ PARSE_MEMORY_FACTOR = 4
 #: Text parsed at a time in a file longer than this (cut at a line end): the parse's memory
 #: beyond its result is a few times this, whatever the file's length.
 PARSE_BLOCK_BYTES = 16 << 20
+#: Where this many bytes in a row hold at least half binary bytes (below TAB, DEL, or above
+#: ASCII and no UTF-8 text), a stream's text has ended: a file preallocated and never written
+#: (NUL bytes), erased flash (0xFF), another file's bytes. The rows before are kept and the
+#: rest is not read. A stray byte or two inside a row leave it an unparseable row instead.
+BINARY_RUN_BYTES = 64
+#: Bytes read at a time while looking for the end of a file's text.
+_READ_BYTES = 1 << 20
+#: Bytes looked at a time for binary ones, past a first look at the extremes.
+_SCAN_BYTES = 1 << 16
 _SNIFF_LINES = 200
 _UTF8_BOM = b"\xef\xbb\xbf"
 #: Byte-order marks of UTF-16 text (little and big endian), which no recorder writes but an
@@ -67,6 +77,10 @@ class ParsedText:
     values: np.ndarray
     dropped: Counter[str] = field(default_factory=Counter)
     comment_lines: int = 0
+    #: Offset of the binary bytes that ended the text (see :data:`BINARY_RUN_BYTES`), and the
+    #: bytes from there to the end of the file, which were not read.
+    binary_at: int | None = None
+    binary_bytes: int = 0
 
     @property
     def rows(self) -> int:
@@ -113,15 +127,30 @@ def parse_stream_text(
     try:
         with _open_input(path) as fh:
             size = os.fstat(fh.fileno()).st_size
+            blocked = None
             if size > block_bytes:
                 try:
                     blocked = _parse_blocks(fh, size, value_counts, n_keep, rows, block_bytes)
                 except OSError as exc:
                     raise _unreadable(path, exc) from None
-                if blocked is not None:
-                    return blocked
-            data = _read_all(path, fh)
+            if blocked is None:
+                data, binary_at = _read_text(path, fh)
+            else:
+                binary_at = blocked.binary_at
+            if binary_at is not None:
+                _refuse_text_after(path, fh, size, binary_at)
+        if blocked is not None:
+            return blocked
+        truncated = 0
+        if binary_at is not None:  # the text ends at its last newline before the binary bytes
+            end = data.rfind(b"\n") + 1
+            truncated = int(bool(data[end:].strip()))
+            del data[end:]
         parsed = _parse_whole(data, value_counts, n_keep)
+        parsed.dropped["truncated_line"] += truncated
+        parsed.dropped = +parsed.dropped
+        if binary_at is not None:
+            parsed.binary_at, parsed.binary_bytes = binary_at, size - binary_at
     except _DecimalComma as exc:
         raise IngestError(
             f"numbers are written with a decimal comma ({exc.line[:60]!r})",
@@ -146,10 +175,18 @@ RowFilter = Callable[
 def _filtered(parsed: ParsedText, rows: RowFilter) -> ParsedText:
     t_int, t_frac, values, dropped = rows(parsed.t_int, parsed.t_frac_e9, parsed.values)
     parsed.dropped.update(dropped)
-    return ParsedText(t_int, t_frac, values, parsed.dropped, parsed.comment_lines)
+    return ParsedText(
+        t_int,
+        t_frac,
+        values,
+        parsed.dropped,
+        parsed.comment_lines,
+        parsed.binary_at,
+        parsed.binary_bytes,
+    )
 
 
-def _parse_whole(data: bytes, value_counts: tuple[int, ...], n_keep: int) -> ParsedText:
+def _parse_whole(data: bytes | bytearray, value_counts: tuple[int, ...], n_keep: int) -> ParsedText:
     dropped: Counter[str] = Counter()
     end = _complete_end(data)
     if end < len(data):
@@ -210,7 +247,10 @@ def _parse_blocks(
     fd = fh.fileno()
     tail = os.pread(fd, min(size, _TAIL_BYTES), size - min(size, _TAIL_BYTES))
     end = size
-    if not tail.endswith(b"\n"):
+    # binary bytes at the end: the text ends before them, where a block finds them
+    binary_tail = binary_start(tail) is not None
+    binary_at = None
+    if not binary_tail and not tail.endswith(b"\n"):
         cut = tail.rfind(b"\n") + 1
         if tail.rfind(b"\n", 0, max(cut - 1, 0)) < 0:
             return None  # the line before the last is not wholly in the tail
@@ -227,6 +267,14 @@ def _parse_blocks(
         n = min(len(buffer), end - pos)
         if os.preadv(fd, [memoryview(buffer)[:n]], pos) != n:
             return None  # the file shrank while it was read
+        run = binary_start(memoryview(buffer)[:n])
+        if run is not None:  # the text ends at its last newline before the binary bytes
+            binary_at = pos + run
+            n = buffer.rfind(b"\n", 0, run) + 1
+            dropped["truncated_line"] += int(bool(buffer[n:run].strip()))
+            end = pos + n
+            if n == 0:
+                break
         cut = n if pos + n == end else buffer.rfind(b"\n", 0, n) + 1
         if cut == 0:
             return None  # a line longer than a block
@@ -250,13 +298,19 @@ def _parse_blocks(
                 table, bad, table_comments = _fast_table(kept, delimiter, width, value_counts)
                 dropped.update(bad)
                 comments += table_comments
-                out.append(table, n_keep, rows, dropped, size / (pos + cut))
+                # the rows per byte so far tell the rows of the whole text, when it is known
+                seen = pos + cut
+                known = not binary_tail and binary_at is None
+                out.append(table, n_keep, rows, dropped, (size if known else seen) / seen)
         except (_Fallback, pa.ArrowInvalid):
             return None
         del kept, block
         pos += cut
     t_int, values = out.result()
-    return ParsedText(t_int, None, values, +dropped, comments)
+    parsed = ParsedText(t_int, None, values, +dropped, comments)
+    if binary_at is not None:
+        parsed.binary_at, parsed.binary_bytes = binary_at, size - binary_at
+    return parsed
 
 
 class _Rows:
@@ -310,6 +364,8 @@ def _open_input(path: Path) -> Iterator[BinaryIO]:
         size = os.fstat(fh.fileno()).st_size
         available = available_memory()
         if available is not None and size * PARSE_MEMORY_FACTOR > available:
+            size = _text_size(path, fh, size)  # binary bytes after the text are not read
+        if available is not None and size * PARSE_MEMORY_FACTOR > available:
             raise IngestError(
                 f"file of {size / 2**30:.1f} GiB is too big to parse on this machine "
                 f"({available / 2**30:.1f} GiB of memory available, about "
@@ -339,15 +395,134 @@ def _open_input(path: Path) -> Iterator[BinaryIO]:
         yield fh
 
 
-def _read_all(path: Path, fh: BinaryIO) -> bytes:
-    """The whole file, without the UTF-8 byte-order mark an editor may put first (it would make
-    the first line unparseable)."""
+def _read_text(path: Path, fh: BinaryIO) -> tuple[bytearray, int | None]:
+    """The file's text, without the UTF-8 byte-order mark an editor may put first (it would
+    make the first line unparseable): all of it, or, when binary bytes end the text (see
+    :data:`BINARY_RUN_BYTES`), up to them, and their offset. Nothing past them is read."""
+    fd = fh.fileno()
+    data = bytearray()
+    binary_at = None
     try:
-        fh.seek(0)
-        data = fh.read()
+        while chunk := os.pread(fd, _READ_BYTES, len(data)):
+            look = max(0, len(data) - BINARY_RUN_BYTES)  # a run may begin in the last chunk
+            data += chunk
+            run = binary_start(memoryview(data)[look:])
+            if run is not None:
+                binary_at = look + run
+                del data[binary_at:]
+                break
     except OSError as exc:
         raise _unreadable(path, exc) from None
-    return data[len(_UTF8_BOM) :] if data.startswith(_UTF8_BOM) else data
+    if data.startswith(_UTF8_BOM):
+        del data[: len(_UTF8_BOM)]
+    return data, binary_at
+
+
+def _refuse_text_after(path: Path, fh: BinaryIO, size: int, binary_at: int) -> None:
+    """Refuse a file whose binary bytes at ``binary_at`` are followed by text again at its end
+    (its last bytes all text): damage inside the file, where stopping would lose the rows
+    after it."""
+    n = min(size, BINARY_RUN_BYTES)
+    try:
+        last = os.pread(fh.fileno(), n, size - n)
+    except OSError as exc:
+        raise _unreadable(path, exc) from None
+    raw = np.frombuffer(last, dtype=np.uint8)
+    bad = _BINARY_BYTE[raw]
+    if bad.any() and not _utf8_text(raw, int(np.argmax(bad)), len(raw)):
+        return  # the file ends in binary bytes: a tail, nothing after the text
+    raise IngestError(
+        f"binary bytes (NUL or no text) from byte {binary_at} with text again after them "
+        f"before the end of the file ({size} bytes): the file is damaged inside, and the "
+        "rows after the damage would be lost",
+        path=path,
+        expected="a text file",
+        hint="copy the file from the phone again, or remove the binary bytes (for NUL bytes: "
+        f"tr -d '\\000' < {path.name} > fixed.txt)",
+    )
+
+
+def _text_size(path: Path, fh: BinaryIO, size: int) -> int:
+    """Bytes of the file's text: up to binary bytes that end it, or all ``size`` of them; read
+    a chunk at a time, nothing kept."""
+    pos = 0
+    try:
+        while chunk := os.pread(fh.fileno(), _READ_BYTES + BINARY_RUN_BYTES, pos):
+            run = binary_start(chunk)
+            if run is not None:
+                return pos + run
+            pos += _READ_BYTES  # the chunks overlap: a run across two is seen whole
+    except OSError as exc:
+        raise _unreadable(path, exc) from None
+    return size
+
+
+_BINARY_BYTE = np.zeros(256, dtype=bool)
+_BINARY_BYTE[:9] = _BINARY_BYTE[127:] = True
+
+
+def binary_start(data: bytes | bytearray | memoryview) -> int | None:
+    """Offset of the first binary byte of the first stretch of :data:`BINARY_RUN_BYTES` bytes
+    of which at least half are binary (below TAB, DEL, above ASCII), unless the stretch is
+    UTF-8 text without control bytes (a comment in another script); ``None`` when there is
+    none. One look at the extremes clears plain ASCII text; the rest is looked at a piece of
+    :data:`_SCAN_BYTES` at a time, so the temporaries stay small whatever ``data`` holds."""
+    raw = np.frombuffer(data, dtype=np.uint8)
+    if len(raw) < BINARY_RUN_BYTES or (raw.min() >= 9 and raw.max() < 127):
+        return None
+    pos = 0
+    while pos <= len(raw) - BINARY_RUN_BYTES:  # over pieces, and lines of non-ASCII text
+        hit = _dense_start(raw[pos : pos + _SCAN_BYTES + BINARY_RUN_BYTES - 1])
+        if hit is None:
+            pos += _SCAN_BYTES
+            continue
+        first = pos + hit
+        end = _line_end(raw, first)
+        if not _utf8_text(raw, first, end):
+            return first
+        pos = end + 1
+    return None
+
+
+def _dense_start(part: np.ndarray) -> int | None:
+    """The first binary byte of the first stretch of :data:`BINARY_RUN_BYTES` bytes of
+    ``part`` at least half binary, if any."""
+    if part.min() >= 9 and part.max() < 127:
+        return None
+    bad = _BINARY_BYTE[part]
+    count = np.cumsum(bad, dtype=np.int32)
+    window = count[BINARY_RUN_BYTES - 1 :] - np.concatenate([[0], count[:-BINARY_RUN_BYTES]])
+    hits = np.flatnonzero(window >= BINARY_RUN_BYTES // 2)
+    if len(hits) == 0:
+        return None
+    first = int(hits[0])
+    return first + int(np.argmax(bad[first : first + BINARY_RUN_BYTES]))
+
+
+def _line_end(raw: np.ndarray, pos: int) -> int:
+    """Index of the first newline in the :data:`_SCAN_BYTES` from ``pos`` (or that piece's
+    end)."""
+    piece = raw[pos : pos + _SCAN_BYTES]
+    nl = np.flatnonzero(piece == 10)
+    return pos + (int(nl[0]) if len(nl) else len(piece))
+
+
+def _utf8_text(raw: np.ndarray, start: int, end: int) -> bool:
+    """Whether ``raw[start:end]``, from a non-ASCII byte to a line's end (or the data's), is
+    UTF-8 text: no control byte, valid UTF-8 from the start of the character holding
+    ``start`` (up to 3 bytes back) to the end (whose last character may be cut off)."""
+    part = raw[max(start - 3, 0) : end]
+    if np.any(part < 9) or np.any(part == 127):
+        return False
+    text = part.tobytes()
+    leads = [i for i in range(min(4, len(text))) if text[i] < 0x80 or text[i] >= 0xC0]
+    if not leads:
+        return False
+    try:
+        codecs.getincrementaldecoder("utf-8")().decode(text[leads[0] :], final=False)
+    except UnicodeDecodeError:
+        return False
+    return True
 
 
 def _unreadable(path: Path, exc: OSError) -> IngestError:
@@ -374,7 +549,7 @@ def _empty(n_keep: int, dropped: Counter[str], comments: int) -> ParsedText:
     return ParsedText(np.empty(0, np.int64), None, np.empty((0, n_keep)), dropped, comments)
 
 
-def _complete_end(data: bytes) -> int:
+def _complete_end(data: bytes | bytearray) -> int:
     """Length of ``data`` without a last line that was cut off mid-write.
 
     Recorders terminate every row with a newline, so a final line without one was interrupted.

@@ -425,7 +425,25 @@ def test_a_tampered_recording_is_one_line(recording: Path, tmp_path: Path, tampe
 # --- 15: a file too big for memory -----------------------------------------------------------
 
 
-def test_a_file_too_big_for_memory_is_refused_up_front(walk: Path, tmp_path: Path) -> None:
+def test_a_file_too_big_for_memory_is_refused_up_front(
+    walk: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from collector import textparse
+
+    magnet = walk / "magnet.txt"
+    with magnet.open("a") as fh:  # the largest file, by comments that cost nothing to parse
+        fh.write("# padding\n" * 300_000)
+    sizes = {p.name: p.stat().st_size for p in walk.glob("*.txt")}
+    assert max(sizes, key=lambda n: sizes[n]) == "magnet.txt"
+    available = sizes["magnet.txt"] * textparse.PARSE_MEMORY_FACTOR - 1
+    monkeypatch.setattr(textparse, "available_memory", lambda: available)
+    for command in ("ingest", "run"):
+        assert_refused(cli(command, walk, "-o", tmp_path / command), "magnet.txt", "too big")
+
+
+def test_a_huge_file_of_nul_bytes_is_judged_by_its_text(walk: Path, tmp_path: Path) -> None:
+    """A sparse file (NUL bytes) bigger than memory holds no text: not 'too big', it is not
+    read past its first block; the stream is absent with a warning naming the bytes."""
     from collector.textparse import PARSE_MEMORY_FACTOR, available_memory
 
     available = available_memory()
@@ -435,8 +453,13 @@ def test_a_file_too_big_for_memory_is_refused_up_front(walk: Path, tmp_path: Pat
     with open(walk / "magnet.txt", "wb") as fh:  # sparse: takes no disk space
         fh.truncate(size)
     t0 = time.perf_counter()
-    for command in ("ingest", "run"):
-        assert_refused(cli(command, walk, "-o", tmp_path / command), "magnet.txt", "too big")
+    result = cli("ingest", walk, "-o", tmp_path / "rec")
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((tmp_path / "rec" / "manifest.json").read_text())
+    assert "magnet" in manifest["absent_streams"]
+    assert f"magnet.txt: binary bytes (NUL or no text) from byte 0 on, {size} bytes" in (
+        result.output
+    )
     assert time.perf_counter() - t0 < 10.0
 
 
@@ -937,3 +960,41 @@ def test_a_few_conflicting_rows_are_counted_and_reported(walk: Path, tmp_path: P
     assert gyro["dropped"].get("duplicate_timestamp") == 3
     assert not gyro["coarse_clock"] and gyro["timestamps_reconstructed"] == 0
     assert any("gyro.txt: 3 rows repeat the timestamp" in w for w in manifest["warnings"])
+
+
+# --- binary bytes in a text stream -------------------------------------------------------------
+
+
+@pytest.mark.parametrize("tail", [4 << 20, 20 << 20], ids=["4MB", "20MB"])
+def test_a_tail_of_nul_bytes_stops_the_stream_with_a_warning(
+    walk: Path, tmp_path: Path, tail: int
+) -> None:
+    """A 2 GB tail of NULs after magnet.txt passed with no warning, after 22 s and 6.5 GB of
+    memory counting one truncated line. The rows before are kept, the rest is not read, and
+    the warning names the file and the byte where the text ends."""
+    path = walk / "magnet.txt"
+    assert cli("ingest", walk, "-o", tmp_path / "clean").exit_code == 0
+    text_bytes = path.stat().st_size
+    with path.open("ab") as fh:
+        fh.write(bytes(tail))
+    before = tree_digest(walk)
+    result = cli("ingest", walk, "-o", tmp_path / "rec")
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((tmp_path / "rec" / "manifest.json").read_text())
+    clean = json.loads((tmp_path / "clean" / "manifest.json").read_text())
+    warning = [w for w in manifest["warnings"] if w.startswith("magnet.txt: binary bytes")]
+    assert len(warning) == 1 and f"from byte {text_bytes} on, {tail} bytes" in warning[0]
+    assert warning[0] in result.output
+    assert manifest["streams"]["magnet"] == clean["streams"]["magnet"]
+    assert tree_digest(walk) == before
+
+
+def test_binary_bytes_inside_a_stream_are_one_line(walk: Path, tmp_path: Path) -> None:
+    """A hole of NULs with rows after it: stopping there would lose the rows after."""
+    path = walk / "acce.txt"
+    text = path.read_bytes()
+    half = text.index(b"\n", len(text) // 2) + 1
+    path.write_bytes(text[:half] + bytes(1 << 20) + text[half:])
+    assert_refused(cli("run", walk, "-o", tmp_path / "out"), str(path), f"from byte {half}",
+                   "text again after them", "tr -d")  # fmt: skip
+    assert not (tmp_path / "out").exists()

@@ -282,3 +282,117 @@ def test_a_blocked_parse_holds_one_block_besides_its_result(tmp_path: Path) -> N
         del parsed
     assert peaks["blocks"] < 1.15 * result_bytes + 6 * block
     assert peaks["whole"] > len(text)  # the measure sees the whole text
+
+
+# --- binary bytes end a stream's text ----------------------------------------------------------
+
+FILLS = {
+    "nul": lambda n: bytes(n),  # preallocated and never written
+    "erased": lambda n: b"\xff" * n,  # erased flash
+    "random": lambda n: np.random.default_rng(0).integers(0, 256, n, dtype=np.uint8).tobytes(),
+}
+
+
+def _counting_reads(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Bytes returned by each ``os.pread`` / ``os.preadv`` from now on."""
+    import os
+
+    reads: list[int] = []
+    pread, preadv = os.pread, os.preadv
+
+    def counted_pread(fd: int, n: int, offset: int) -> bytes:
+        data = pread(fd, n, offset)
+        reads.append(len(data))
+        return data
+
+    def counted_preadv(fd: int, buffers, offset: int) -> int:
+        n = preadv(fd, buffers, offset)
+        reads.append(n)
+        return n
+
+    monkeypatch.setattr(os, "pread", counted_pread)
+    monkeypatch.setattr(os, "preadv", counted_preadv)
+    return reads
+
+
+@pytest.mark.parametrize("fill", sorted(FILLS))
+@pytest.mark.parametrize("block", [BLOCK, None], ids=["blocks", "whole"])
+def test_binary_bytes_end_the_text_and_nothing_after_is_read(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, fill: str, block: int | None
+) -> None:
+    """A tail of binary bytes after the rows: the rows before are the file's, the offset is
+    reported, and the bytes read do not grow with the tail (a 2 GB tail of NULs took 6.5 GB
+    of memory to count one truncated line)."""
+    text, _ = _stream_file(2, **dict.fromkeys(HAZARDS, False))
+    alone = tmp_path / "alone.txt"
+    alone.write_bytes(text)
+    want = parse_stream_text(alone, (3,), 3)
+    read: dict[int, int] = {}
+    for tail in (4 << 20, 24 << 20):
+        path = tmp_path / f"magnet_{tail}.txt"
+        path.write_bytes(text + FILLS[fill](tail))
+        reads = _counting_reads(monkeypatch)
+        parsed = parse_stream_text(path, (3,), 3, block_bytes=block or tail + len(text))
+        monkeypatch.undo()
+        read[tail] = sum(reads)
+        # random bytes may begin with a few printable ones: a cut line before the binary
+        start = parsed.binary_at or 0
+        assert len(text) <= start <= len(text) + (0 if fill != "random" else 64)
+        assert parsed.binary_bytes == len(text) + tail - start
+        parsed.dropped -= Counter(truncated_line=int(start > len(text)))
+        _same(parsed, want)
+    if block is not None:
+        assert read[4 << 20] == read[24 << 20] < len(text) + 2 * BLOCK + (256 << 10)
+    else:
+        assert max(read.values()) < len(text) + (2 << 20)
+
+
+def test_the_default_blocks_stop_at_binary_bytes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A file longer than a default block whose text is a fraction of one: one block is read."""
+    from collector.textparse import PARSE_BLOCK_BYTES
+
+    text, _ = _stream_file(4, **dict.fromkeys(HAZARDS, False))
+    path = tmp_path / "magnet.txt"
+    path.write_bytes(text + bytes(3 * PARSE_BLOCK_BYTES))
+    reads = _counting_reads(monkeypatch)
+    parsed = parse_stream_text(path, (3,), 3)
+    monkeypatch.undo()
+    assert parsed.binary_at == len(text) and parsed.rows == 4000
+    assert sum(reads) < PARSE_BLOCK_BYTES + (1 << 20)
+
+
+@pytest.mark.parametrize("block", [BLOCK, None], ids=["blocks", "whole"])
+def test_a_line_cut_by_binary_bytes_is_a_truncated_line(tmp_path: Path, block: int | None):
+    text, _ = _stream_file(5, **dict.fromkeys(HAZARDS, False))
+    path = tmp_path / "gyro.txt"
+    path.write_bytes(text + b"1000000012345 0.12 -0." + bytes(1 << 20))
+    parsed = parse_stream_text(path, (3,), 3, block_bytes=block or (2 << 20))
+    assert parsed.rows == 4000 and parsed.dropped == {"truncated_line": 1}
+    assert parsed.binary_at == len(text) + len(b"1000000012345 0.12 -0.")
+
+
+@pytest.mark.parametrize("block", [BLOCK, None], ids=["blocks", "whole"])
+def test_binary_bytes_with_text_after_them_are_one_line(tmp_path: Path, block: int | None):
+    """Damage inside the file: stopping would lose the rows after it, so it is refused."""
+    text, _ = _stream_file(6, **dict.fromkeys(HAZARDS, False))
+    half = text.index(b"\n", len(text) // 2) + 1
+    path = tmp_path / "acce.txt"
+    path.write_bytes(text[:half] + bytes(200_000) + text[half:])
+    with pytest.raises(IngestError) as err:
+        parse_stream_text(path, (3,), 3, block_bytes=block or (2 << 20))
+    line = err.value.one_line()
+    assert str(path) in line and f"from byte {half}" in line and "text again after" in line
+    assert "tr -d" in line
+
+
+def test_text_in_another_script_is_not_binary(tmp_path: Path) -> None:
+    """A comment in Chinese is all bytes above ASCII, and UTF-8: the file is read whole."""
+    text, _ = _stream_file(7, n=500, **dict.fromkeys(HAZARDS, False))
+    comment = "# 这是一个很长的中文注释行，用来说明这个文件里面的数据是加速度计在行走时记录的\n"
+    path = tmp_path / "acce.txt"
+    path.write_bytes(comment.encode() + text + comment.encode() * 3)
+    assert len(comment.encode()) > 64
+    parsed = parse_stream_text(path, (3,), 3)
+    assert parsed.binary_at is None and parsed.rows == 500

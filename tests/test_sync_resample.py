@@ -284,6 +284,43 @@ def test_overlapping_gaps_of_several_streams_merge() -> None:
     assert p.kept[1].start_ns >= 22 * NS
 
 
+@pytest.mark.parametrize("edge", ["start", "end"])
+def test_a_gap_across_an_end_of_the_common_span_is_no_negative_piece(edge: str) -> None:
+    """The IMU's gap runs past where the ground truth begins (or ends): the piece between the
+    common start and the gap's start was planned backwards, and 'dropped -570.02 s at [a, b]'
+    printed with a > b."""
+    imu = np.concatenate([regular(0, 60, 400), regular(630, 700, 400)])
+    pose = regular(629.5, 700, 30) if edge == "start" else regular(0, 60.5, 30)
+    p = plan({"imu": imu, "pose": pose}, {"imu": 0.1, "pose": 0.5})
+    assert not p.dropped and len(p.kept) == 1
+    seg = p.kept[0]
+    assert (seg.start_ns > 630 * NS) if edge == "start" else (seg.end_ns < 60 * NS)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.lists(st.tuples(st.integers(0, 4_000), st.integers(1, 400)), min_size=1, max_size=5),
+        min_size=1,
+        max_size=4,
+    ),
+    st.integers(0, 3),
+)
+def test_every_planned_span_runs_forward_inside_the_common_span(pieces, min_s: int) -> None:
+    """Streams of random pieces (start and length in 0.1 s): every kept and dropped span has a
+    length of at least zero and lies inside the span all streams share."""
+    streams = {
+        f"s{k}": np.unique(np.concatenate([regular(a / 10, (a + n) / 10, 20) for a, n in runs]))
+        for k, runs in enumerate(pieces)
+    }
+    p = plan(streams, dict.fromkeys(streams, 0.2), min_s=float(min_s), margin_s=0.0)
+    spans = p.kept + [span for span, _ in p.dropped]
+    for span in spans:
+        assert span.duration_s >= 0
+        assert p.common is not None
+        assert p.common.start_ns <= span.start_ns <= span.end_ns <= p.common.end_ns
+
+
 def test_no_common_span_gives_no_plan() -> None:
     p = plan({"a": regular(0, 10, 100), "b": regular(20, 30, 100)}, {"a": 0.1, "b": 0.1})
     assert p.common is None and not p.kept

@@ -87,6 +87,11 @@ def plan_segments(
         piece_a = np.array([start], dtype=np.int64)
         piece_b = np.array([end], dtype=np.int64)
 
+    # A gap across an end of the common span (a stream resuming after the others began, or
+    # pausing before they end) leaves no piece there, not one running backwards.
+    piece_a, piece_b = np.maximum(piece_a, start), np.minimum(piece_b, end)
+    forward = piece_b > piece_a
+    piece_a, piece_b = piece_a[forward], piece_b[forward]
     lo = piece_a + margin_ns + skip_front_ns
     hi = piece_b - margin_ns - skip_end_ns
     first, last = snap_inward(lo, hi, step_ns)

@@ -136,48 +136,56 @@ def find_unit_change(t: np.ndarray, nominal_hz: float) -> UnitChange | None:
     The unit is a property of the whole file, decided from its sampling interval
     (:func:`detect_unit`). The stamps, sorted, are cut into stretches of
     :data:`UNIT_BLOCK_ROWS`; a stretch is in another unit when its median step reads as another
-    power of 1000 than the stream's typical one (further than the geometric midpoint, a factor
+    power of 1000 than the stream's median step (further than the geometric midpoint, a factor
     10^1.5, between two units) while the ratio of its mean step to its median stays the
     stream's typical one: a gap moves only the mean, bunched stamps only the median, a change
     of unit both by the same factor. Sorting first also finds the rows of two units interleaved
-    (two writers of one file).
+    (two writers of one file). Only the stretches whose steps are mostly that far off are
+    ranked (a median of their own): in a file of one unit, none.
     """
     t = np.asarray(t, dtype=np.float64)
     block = min(UNIT_BLOCK_ROWS, (len(t) - 1) // 4)
     if block < UNIT_BLOCK_MIN_ROWS:
         return None
     steps = np.diff(t)
-    in_order = bool(np.all(steps >= 0))
+    in_order = steps.min() >= 0
     s = t if in_order else np.sort(t)
     if not in_order:
         steps = np.diff(s)
+    repeats = steps.min() == 0  # sorted: no step is negative
+    positive = steps[steps > 0] if repeats else steps
+    if len(positive) < 2:
+        return None
+    typical = exact_median(positive, overwrite=repeats)  # (a copy of its own, if any)
     nb = len(steps) // block
     blk = steps[: nb * block].reshape(nb, block)
-    positive = blk > 0
-    count = positive.sum(axis=1)
-    ranked = np.sort(np.where(positive, blk, np.inf), axis=1)
-    med = np.take_along_axis(ranked, (np.maximum(count, 1) - 1)[:, None] // 2, axis=1)[:, 0]
-    mean = blk.sum(axis=1) / block
-    ok = count > 0
-    if np.count_nonzero(ok) < 2:
+    count = np.count_nonzero(blk, axis=1) if repeats else np.full(nb, block)
+    below = np.count_nonzero(blk < typical / _UNIT_MIDPOINT, axis=1) - (block - count)
+    above = np.count_nonzero(blk > typical * _UNIT_MIDPOINT, axis=1)
+    side = np.where(2 * below > count, -1, 0) + np.where(2 * above > count, 1, 0)
+    candidates = np.flatnonzero(side)
+    if len(candidates) == 0:
         return None
-    shape = mean / med  # unmoved by a change of unit
-    with np.errstate(divide="ignore", invalid="ignore"):
-        k_med = np.round(np.log10(med / np.median(med[ok])) / 3)
-        k_shape = np.round(np.log10(shape / np.median(shape[ok])) / 3)
-    other = ok & (k_med != 0) & (k_shape == 0)
+    med, shape = _block_stats(blk[candidates])
+    others = np.flatnonzero((side == 0) & (count > 0))
+    sample = others[:: max(1, len(others) // 1000)]  # the typical shape, from up to ~1000
+    typical_shape = float(np.median(_block_stats(blk[sample])[1])) if len(sample) else 1.0
+    moved = np.abs(np.log10(shape / typical_shape)) <= np.log10(_UNIT_MIDPOINT)
+    other = np.zeros(nb, dtype=bool)
+    other[candidates[moved]] = True
     if not other.any():
         return None
     f = int(np.argmax(other))
-    stretch = other & (k_med == k_med[f])
+    stretch = other & (side == side[f])
     g = f + (int(np.argmin(stretch[f:])) if not stretch[f:].all() else nb - f)
     # The stretch's ends, to the row: the largest step about each of its block boundaries.
     lo = 0 if f == 0 else _largest_step(steps, (f - 1) * block, (f + 1) * block) + 1
     hi = len(s) if g == nb else _largest_step(steps, (g - 1) * block, (g + 1) * block) + 1
     inside = (t >= s[lo]) & (t <= s[max(hi, lo + 1) - 1])
-    stretch_step = float(np.median(med[f:g]))
-    rest = ok & ~other
-    rest_step = float(np.median(med[rest])) if rest.any() else float(np.median(med[ok]))
+    block_med = np.zeros(nb)
+    block_med[candidates] = med
+    stretch_step = float(np.median(block_med[f:g]))
+    rest_step = typical
     if inside[0]:  # the file begins in the stretch's unit: the change is to the rest's
         inside = ~inside
         stretch_step, rest_step = rest_step, stretch_step
@@ -191,6 +199,20 @@ def find_unit_change(t: np.ndarray, nominal_hz: float) -> UnitChange | None:
         before_step=rest_step,
         before_unit=_nearest_unit(rest_step, nominal_hz),
     )
+
+
+#: Two steps read as different units when further apart than this factor: the geometric
+#: midpoint between units 1000 apart (what the nearest-unit rule of :func:`detect_unit` is).
+_UNIT_MIDPOINT = 10**1.5
+
+
+def _block_stats(blk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each row's (of steps) median positive step and ratio of its mean step to that."""
+    positive = blk > 0
+    count = np.maximum(positive.sum(axis=1), 1)
+    ranked = np.sort(np.where(positive, blk, np.inf), axis=1)
+    med = np.take_along_axis(ranked, ((count - 1) // 2)[:, None], axis=1)[:, 0]
+    return med, blk.sum(axis=1) / blk.shape[1] / med
 
 
 def _largest_step(steps: np.ndarray, a: int, b: int) -> int:

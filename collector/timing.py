@@ -169,7 +169,8 @@ def find_unit_change(t: np.ndarray, nominal_hz: float) -> UnitChange | None:
     med, shape = _block_stats(blk[candidates])
     others = np.flatnonzero((side == 0) & (count > 0))
     sample = others[:: max(1, len(others) // 1000)]  # the typical shape, from up to ~1000
-    typical_shape = float(np.median(_block_stats(blk[sample])[1])) if len(sample) else 1.0
+    rest_med, rest_shape = _block_stats(blk[sample])
+    typical_shape = float(np.median(rest_shape)) if len(sample) else 1.0
     moved = np.abs(np.log10(shape / typical_shape)) <= np.log10(_UNIT_MIDPOINT)
     other = np.zeros(nb, dtype=bool)
     other[candidates[moved]] = True
@@ -185,7 +186,7 @@ def find_unit_change(t: np.ndarray, nominal_hz: float) -> UnitChange | None:
     block_med = np.zeros(nb)
     block_med[candidates] = med
     stretch_step = float(np.median(block_med[f:g]))
-    rest_step = typical
+    rest_step = float(np.median(rest_med)) if len(sample) else typical
     if inside[0]:  # the file begins in the stretch's unit: the change is to the rest's
         inside = ~inside
         stretch_step, rest_step = rest_step, stretch_step

@@ -638,6 +638,12 @@ def test_a_unit_change_needs_the_median_and_the_mean_step_to_move_together() -> 
     assert change is not None
     assert (change.row, change.rows, change.unit, change.before_unit) == (3500, 2500, "ms", "ns")
     assert change.stamp == mixed[3500]
+    assert change.step == pytest.approx(2, abs=1) and change.before_step == pytest.approx(2e6, 0.02)
+    even = t.copy()
+    even[3000:] //= 1e6  # half and half: each side's step is its own median
+    change = find_unit_change(even, 500)
+    assert change is not None and change.row == 3000
+    assert change.step == pytest.approx(2, abs=1) and change.before_step == pytest.approx(2e6, 0.02)
     interleaved = t.copy()
     interleaved[1::3] //= 1e6
     change = find_unit_change(interleaved, 500)

@@ -29,14 +29,16 @@ from collector.streams import (
     limit_kind,
     plausible_rows,
 )
-from collector.textparse import RowFilter, parse_stream_text
+from collector.textparse import ParsedText, RowFilter, parse_stream_text
 from collector.timing import (
+    CONFLICTING_STAMP_FRACTION,
     NS_PER_MS,
     UNIT_NS,
     UNIT_SAMPLE_ROWS,
     all_representable,
     clean_times,
     detect_unit,
+    find_unit_change,
     representable,
     timing_stats,
     to_ns,
@@ -118,7 +120,8 @@ def read_text_dump(dump: Path, name: str, layout: TextLayout) -> Recording:
         if path is None:
             absent.append(stream)
             continue
-        result = futures[stream].result()
+        result, stream_warnings = futures[stream].result()
+        warnings += stream_warnings
         if result is None:
             absent.append(stream)
             warnings.append(f"{path.name}: no usable rows, stream {stream} treated as absent")
@@ -135,6 +138,7 @@ def read_text_dump(dump: Path, name: str, layout: TextLayout) -> Recording:
                 hint="this dump cannot be used for inertial navigation without it",
             )
     warnings += _implausible_warnings(infos)
+    warnings += _conflicting_stamp_warnings(infos)
     warnings += _unit_warnings(infos)
     warnings += _clock_warnings(infos)
     used = {p.name for p in files.values()}
@@ -192,23 +196,27 @@ def write_recording_files(rec: Recording, folder: Path) -> None:
 
 def _read_stream(
     name: str, kind: StreamKind, path: Path, dump: Path
-) -> tuple[Stream, StreamManifest] | None:
+) -> tuple[tuple[Stream, StreamManifest] | None, list[str]]:
+    """The stream of ``path`` and its manifest entry (``None`` without usable rows), and the
+    warnings about its file."""
     n_keep = len(kind.columns)
     parsed = parse_stream_text(path, kind.value_counts, n_keep, _usable_rows(name, kind))
+    warnings = [] if parsed.binary_at is None else [_binary_warning(path, dump, parsed)]
     dropped = Counter(parsed.dropped)
     input_rows = parsed.rows + sum(v for k, v in dropped.items() if k != "truncated_line")
     t_int, t_frac, values = parsed.t_int, parsed.t_frac_e9, parsed.values
     if len(t_int) == 0:
-        return None
+        return None, warnings
 
     unit = detect_unit(parsed.t_float(UNIT_SAMPLE_ROWS), kind.typical_hz)
+    _refuse_unit_change(path, parsed, kind.typical_hz)
     if not all_representable(t_int, unit):
         fits = representable(t_int, unit)
         dropped["bad_timestamp"] += int(np.count_nonzero(~fits))
         t_int, values = t_int[fits], values[fits]
         t_frac = None if t_frac is None else t_frac[fits]
         if len(t_int) == 0:
-            return None
+            return None, warnings
     first_stamp = t_int[0]
     t_ns = to_ns(t_int, t_frac, unit, overwrite=True)  # t_int is ours, and no longer needed
     del t_int, parsed
@@ -221,12 +229,14 @@ def _read_stream(
             expected="a stream with at least two distinct timestamps",
             hint="the recorder wrote no usable clock here; remove the file or re-record",
         )
+    n_rows = len(t_ns)
     cleaned = clean_times(t_ns, values, UNIT_NS[unit])
     if cleaned.order is not None:  # rows were reordered or dropped
         values = values[cleaned.order]
     t_ns = cleaned.t_ns
     dropped["duplicate"] += cleaned.duplicate
     dropped["duplicate_timestamp"] += cleaned.duplicate_timestamp
+    _refuse_conflicting_stamps(path, cleaned.duplicate_timestamp, n_rows)
     stats = timing_stats(t_ns, cleaned.median_step_ns, steps=cleaned.steps_ns)
     cleaned.steps_ns = None
     stream = Stream(name, t_ns, values, kind.columns)
@@ -251,7 +261,56 @@ def _read_stream(
         jitter_ms=stats.jitter_ms,
         longest_gap_s=stats.longest_gap_s,
     )
-    return stream, info
+    return (stream, info), warnings
+
+
+def _binary_warning(path: Path, dump: Path, parsed: ParsedText) -> str:
+    rows = parsed.rows + sum(v for k, v in parsed.dropped.items() if k != "truncated_line")
+    return (
+        f"{path.relative_to(dump)}: binary bytes (NUL or no text) from byte {parsed.binary_at} "
+        f"on, {parsed.binary_bytes} bytes to the end of the file: reading stopped there and "
+        f"the {rows} rows before were read; the recorder was cut off or the file was "
+        "overwritten, check the copy from the phone"
+    )
+
+
+def _refuse_unit_change(path: Path, parsed: ParsedText, nominal_hz: float) -> None:
+    """Refuse a file whose stamps change unit part-way (see :func:`find_unit_change`): read in
+    one unit, the other part would land days or milliseconds away and drop out of the
+    recording unseen."""
+    change = find_unit_change(parsed.t_float(), nominal_hz)
+    if change is None:
+        return
+    units = (
+        f"{change.unit} after {change.before_unit}"
+        if change.unit != change.before_unit
+        else f"a factor {change.step / change.before_step:.3g} apart"
+    )
+    raise IngestError(
+        f"timestamps change unit at row {change.row + 1} (stamp {change.stamp:.15g}): "
+        f"{change.rows} of {parsed.rows} rows step by {change.step:.6g} where the others "
+        f"step by {change.before_step:.6g} ({units})",
+        path=path,
+        expected="one timestamp unit throughout the file",
+        hint="another app build or a conversion wrote those rows; rewrite them in the "
+        "unit of the others, or cut the file where the unit changes",
+    )
+
+
+def _refuse_conflicting_stamps(path: Path, conflicting: int, rows: int) -> None:
+    """Refuse a stream where more than :data:`CONFLICTING_STAMP_FRACTION` of its ``rows``
+    repeat a stamp with other values (on a clock fine enough to tell samples apart)."""
+    if conflicting <= CONFLICTING_STAMP_FRACTION * rows:
+        return
+    raise IngestError(
+        f"{conflicting} of {rows} rows ({conflicting / rows:.1%}) repeat the "
+        "timestamp of another row with other values: two writers or a corrupted copy, not "
+        f"one sensor's record (more than {CONFLICTING_STAMP_FRACTION:.0%} is refused)",
+        path=path,
+        expected="one row per timestamp",
+        hint="remove the rows that do not belong to the recording, or re-copy the file "
+        "from the phone",
+    )
 
 
 def _usable_rows(name: str, kind: StreamKind) -> RowFilter:
@@ -309,6 +368,19 @@ def _implausible_warnings(infos: dict[str, StreamManifest]) -> list[str]:
                 f"{info.file}: {n} row{'s' if n > 1 else ''} with a {what} no phone produces "
                 f"(|{what}| over {PLAUSIBLE_LIMIT[kind]:g} {unit}) dropped as implausible; "
                 "check the recorder"
+            )
+    return out
+
+
+def _conflicting_stamp_warnings(infos: dict[str, StreamManifest]) -> list[str]:
+    out = []
+    for info in infos.values():
+        n = info.dropped.get("duplicate_timestamp", 0)
+        if n:
+            out.append(
+                f"{info.file}: {n} row{'s' if n > 1 else ''} repeat{'' if n > 1 else 's'} the "
+                "timestamp of an earlier row with other values; the first row of each stamp "
+                "kept, the others dropped"
             )
     return out
 

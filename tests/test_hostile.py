@@ -425,7 +425,25 @@ def test_a_tampered_recording_is_one_line(recording: Path, tmp_path: Path, tampe
 # --- 15: a file too big for memory -----------------------------------------------------------
 
 
-def test_a_file_too_big_for_memory_is_refused_up_front(walk: Path, tmp_path: Path) -> None:
+def test_a_file_too_big_for_memory_is_refused_up_front(
+    walk: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from collector import textparse
+
+    magnet = walk / "magnet.txt"
+    with magnet.open("a") as fh:  # the largest file, by comments that cost nothing to parse
+        fh.write("# padding\n" * 300_000)
+    sizes = {p.name: p.stat().st_size for p in walk.glob("*.txt")}
+    assert max(sizes, key=lambda n: sizes[n]) == "magnet.txt"
+    available = sizes["magnet.txt"] * textparse.PARSE_MEMORY_FACTOR - 1
+    monkeypatch.setattr(textparse, "available_memory", lambda: available)
+    for command in ("ingest", "run"):
+        assert_refused(cli(command, walk, "-o", tmp_path / command), "magnet.txt", "too big")
+
+
+def test_a_huge_file_of_nul_bytes_is_judged_by_its_text(walk: Path, tmp_path: Path) -> None:
+    """A sparse file (NUL bytes) bigger than memory holds no text: not 'too big', it is not
+    read past its first block; the stream is absent with a warning naming the bytes."""
     from collector.textparse import PARSE_MEMORY_FACTOR, available_memory
 
     available = available_memory()
@@ -435,8 +453,13 @@ def test_a_file_too_big_for_memory_is_refused_up_front(walk: Path, tmp_path: Pat
     with open(walk / "magnet.txt", "wb") as fh:  # sparse: takes no disk space
         fh.truncate(size)
     t0 = time.perf_counter()
-    for command in ("ingest", "run"):
-        assert_refused(cli(command, walk, "-o", tmp_path / command), "magnet.txt", "too big")
+    result = cli("ingest", walk, "-o", tmp_path / "rec")
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((tmp_path / "rec" / "manifest.json").read_text())
+    assert "magnet" in manifest["absent_streams"]
+    assert f"magnet.txt: binary bytes (NUL or no text) from byte 0 on, {size} bytes" in (
+        result.output
+    )
     assert time.perf_counter() - t0 < 10.0
 
 
@@ -834,3 +857,144 @@ def test_a_compiled_folder_given_for_an_ingested_recording_is_one_line(
     assert "re-run 'collector ingest'" not in line
     del before["data.hdf5"]
     assert tree_digest(compiled) == before
+
+
+# --- stamps that change unit part-way, and rows that conflict at one stamp -------------------
+
+
+def _rewrite_stamps(path: Path, stamp, rows: slice | None = None, every: int = 1) -> int:
+    """Rewrite the stamp of the data rows ``rows`` (all by default; of those, every
+    ``every``-th) of a stream file with ``stamp(int) -> str``; returns how many changed."""
+    lines = path.read_text().splitlines(keepends=True)
+    data = [i for i, ln in enumerate(lines) if not ln.startswith("#") and ln.strip()]
+    chosen = data[rows or slice(None)][::every]
+    for i in chosen:
+        t, _, rest = lines[i].partition(" ")
+        lines[i] = f"{stamp(int(t))} {rest}"
+    path.write_text("".join(lines))
+    return len(chosen)
+
+
+def _second_half(path: Path) -> slice:
+    n = sum(1 for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#"))
+    return slice(n // 2, None)
+
+
+@pytest.mark.parametrize(
+    ("name", "stamp", "half", "every", "units"),
+    [
+        ("acce.txt", lambda t: int(t // 1e6), "second", 1, "ms after ns"),
+        ("android_sensor_pose.txt", lambda t: t // 1_000_000, "second", 1, "ms after ns"),
+        ("magnet.txt", lambda t: t // 1000, "second", 1, "us after ns"),
+        ("gyro.txt", lambda t: f"{t / 1e9:.6f}", "second", 1, "s after ns"),
+        ("acce.txt", lambda t: t // 1_000_000, "first", 1, "ns after ms"),
+        ("gyro.txt", lambda t: t // 1_000_000, "all", 2, "ns after ms"),
+    ],
+    ids=["acce-ms", "pose-ms", "magnet-us", "gyro-s", "acce-ms-first", "gyro-interleaved"],
+)
+def test_stamps_that_change_unit_are_one_line_naming_the_file(
+    walk: Path, tmp_path: Path, name: str, stamp, half: str, every: int, units: str
+) -> None:
+    """Read in one unit, the rows of the other landed days (or microseconds) away and the run
+    compiled the half that overlapped, exit 0 and no warning."""
+    path = walk / name
+    second = _second_half(path)
+    rows = {"second": second, "first": slice(None, second.start), "all": None}[half]
+    _rewrite_stamps(path, stamp, rows, every)
+    before = tree_digest(walk)
+    line = assert_refused(cli("run", walk, "-o", tmp_path / "out"), str(path), "change unit",
+                          units, "one timestamp unit")  # fmt: skip
+    assert "at row " in line and "(stamp " in line
+    assert tree_digest(walk) == before and not (tmp_path / "out").exists()
+
+
+def test_pose_rows_conflicting_at_one_stamp_are_refused_not_reconstructed(
+    walk: Path, tmp_path: Path
+) -> None:
+    """Each pose row followed by one at its stamp 0.5 m away: the run reported a wrong clock
+    offset and called the 1 ns clock coarse, spreading the copies in time."""
+    path = walk / "android_sensor_pose.txt"
+    out = []
+    for line in path.read_text().splitlines(keepends=True):
+        out.append(line)
+        tokens = line.split()
+        if len(tokens) == 8 and not line.startswith("#"):
+            out.append(" ".join([tokens[0], f"{float(tokens[1]) + 0.5:.6f}", *tokens[2:]]) + "\n")
+    path.write_text("".join(out))
+    before = tree_digest(walk)
+    needle = "repeat the timestamp of another row with other values"
+    line = assert_refused(cli("run", walk, "-o", tmp_path / "out"), str(path), needle, "1%")
+    assert "reconstructed" not in line and "coarse" not in line
+    assert tree_digest(walk) == before and not (tmp_path / "out").exists()
+
+
+def test_imu_rows_conflicting_at_one_stamp_past_the_fraction_are_refused(
+    walk: Path, tmp_path: Path
+) -> None:
+    """A variant: 3 % of the accelerometer's rows repeated at their stamp with other values."""
+    path = walk / "acce.txt"
+    lines = path.read_text().splitlines(keepends=True)
+    out = []
+    for i, line in enumerate(lines):
+        out.append(line)
+        tokens = line.split()
+        if i % 33 == 5 and len(tokens) == 4 and not line.startswith("#"):
+            out.append(" ".join([tokens[0], "0.5", "0.5", "9.0"]) + "\n")
+    path.write_text("".join(out))
+    assert_refused(cli("ingest", walk, "-o", tmp_path / "rec"), str(path), "repeat the timestamp")
+
+
+def test_a_few_conflicting_rows_are_counted_and_reported(walk: Path, tmp_path: Path) -> None:
+    """Below the fraction: the first row of each stamp kept, the count in the manifest and a
+    warning; the 1 ns clock stays fine, nothing is reconstructed."""
+    path = walk / "gyro.txt"
+    lines = path.read_text().splitlines(keepends=True)
+    for i in (40, 900, 2500):
+        t = lines[i].split()[0]
+        lines.insert(i + 1, f"{t} 0.5 -0.5 0.25\n")
+    path.write_text("".join(lines))
+    result = cli("ingest", walk, "-o", tmp_path / "rec")
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((tmp_path / "rec" / "manifest.json").read_text())
+    gyro = manifest["streams"]["gyro"]
+    assert gyro["dropped"].get("duplicate_timestamp") == 3
+    assert not gyro["coarse_clock"] and gyro["timestamps_reconstructed"] == 0
+    assert any("gyro.txt: 3 rows repeat the timestamp" in w for w in manifest["warnings"])
+
+
+# --- binary bytes in a text stream -------------------------------------------------------------
+
+
+@pytest.mark.parametrize("tail", [4 << 20, 20 << 20], ids=["4MB", "20MB"])
+def test_a_tail_of_nul_bytes_stops_the_stream_with_a_warning(
+    walk: Path, tmp_path: Path, tail: int
+) -> None:
+    """A 2 GB tail of NULs after magnet.txt passed with no warning, after 22 s and 6.5 GB of
+    memory counting one truncated line. The rows before are kept, the rest is not read, and
+    the warning names the file and the byte where the text ends."""
+    path = walk / "magnet.txt"
+    assert cli("ingest", walk, "-o", tmp_path / "clean").exit_code == 0
+    text_bytes = path.stat().st_size
+    with path.open("ab") as fh:
+        fh.write(bytes(tail))
+    before = tree_digest(walk)
+    result = cli("ingest", walk, "-o", tmp_path / "rec")
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((tmp_path / "rec" / "manifest.json").read_text())
+    clean = json.loads((tmp_path / "clean" / "manifest.json").read_text())
+    warning = [w for w in manifest["warnings"] if w.startswith("magnet.txt: binary bytes")]
+    assert len(warning) == 1 and f"from byte {text_bytes} on, {tail} bytes" in warning[0]
+    assert warning[0] in result.output
+    assert manifest["streams"]["magnet"] == clean["streams"]["magnet"]
+    assert tree_digest(walk) == before
+
+
+def test_binary_bytes_inside_a_stream_are_one_line(walk: Path, tmp_path: Path) -> None:
+    """A hole of NULs with rows after it: stopping there would lose the rows after."""
+    path = walk / "acce.txt"
+    text = path.read_bytes()
+    half = text.index(b"\n", len(text) // 2) + 1
+    path.write_bytes(text[:half] + bytes(1 << 20) + text[half:])
+    assert_refused(cli("run", walk, "-o", tmp_path / "out"), str(path), f"from byte {half}",
+                   "text again after them", "tr -d")  # fmt: skip
+    assert not (tmp_path / "out").exists()

@@ -250,3 +250,95 @@ def test_convert_of_a_real_recording_gives_the_arrays_of_running_those_formats(
         a, b = tmp_path / "conv" / name, tmp_path / "direct" / name
         np.testing.assert_array_equal(np.load(a / NPY_NAME), np.load(b / NPY_NAME))
         assert pq.read_table(a / "data.parquet").equals(pq.read_table(b / "data.parquet"))
+
+
+def _edited(built: dict[str, Path], tmp_path: Path, info=None, datasets=None) -> Path:  # type: ignore[no-untyped-def]
+    """A copy of a built folder with ``info`` keys set (``...`` deletes one) and ``datasets``
+    edited (name -> function of the array)."""
+    one = tmp_path / "src" / folders(built["ronin"])[0]
+    shutil.copytree(built["ronin"] / one.name, one)
+    if info:
+        text = json.loads((one / "info.json").read_text())
+        text.update(info)
+        (one / "info.json").write_text(json.dumps(text))
+    with h5py.File(one / "data.hdf5", "r+") as f:
+        for name, edit in (datasets or {}).items():
+            f[name][...] = edit(f[name][()])
+    return one
+
+
+def _zero_row(k: int):  # type: ignore[no-untyped-def]
+    def edit(a: np.ndarray) -> np.ndarray:
+        a[k] = 0.0
+        return a
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    ("info", "datasets", "needles"),
+    [
+        ({"start_calibration": [0, 0, 0, 0]}, None,
+         ["info.json: start_calibration is [0, 0, 0, 0]: norm 0, not a unit quaternion"]),
+        ({"start_calibration": [2.0, 0, 0, 0]}, None, ["start_calibration is [2.0, 0, 0, 0]"]),
+        (None, {"pose/tango_ori": lambda a: a * 0.0},
+         ["data.hdf5: pose/tango_ori has", "off unit norm (the first is row 0, norm 0)"]),
+        (None, {"pose/tango_ori": lambda a: a * 2.0}, ["pose/tango_ori", "norm 2"]),
+        (None, {"synced/game_rv": _zero_row(40)}, ["synced/game_rv has 1 quaternions", "row 40"]),
+        (None, {"pose/tango_pos": lambda a: a * 0.0 + 1e308},
+         ["pose/tango_pos has", "values no sensor produces", "1e+308"]),
+    ],
+)  # fmt: skip
+def test_zero_or_non_unit_quaternions_and_implausible_values_are_refused(
+    built: dict[str, Path],
+    tmp_path: Path,
+    info,
+    datasets,
+    needles: list[str],  # type: ignore[no-untyped-def]
+) -> None:
+    """A zero quaternion gives all-zero world IMU in TLIO and norm-0 TUM poses; 1e308 positions
+    give inf in processed/data.csv. What validate fails, convert refuses, naming the file and the
+    key or dataset; nothing is written and the input is untouched."""
+    one = _edited(built, tmp_path, info, datasets)
+    before = tree_digest(one)
+    out = tmp_path / "out"
+    assert_one_line_error(cli("convert", one, "-o", out, "--formats", "tlio,tum,imunet"), *needles)
+    assert not out.exists() and tree_digest(one) == before
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "needle"),
+    [
+        ("start_calibration", [1, 0], "start_calibration is [1, 0]: list should have at least 4"),
+        ("start_calibration", "x", 'start_calibration is "x": input should be a valid list'),
+        ("imu_init_gyro_bias", [0.0, "0", 0.0], 'imu_init_gyro_bias is [0.0, "0", 0.0]: item 1'),
+        ("imu_acce_bias", [float("nan"), 0, 0], "imu_acce_bias is [NaN, 0, 0]"),
+        ("imu_acce_scale", [0, 0, 0], "imu_acce_scale is [0, 0, 0]: a scale of 0 or less"),
+        ("grid_hz", 0, "grid_hz is 0: input should be greater than 0"),
+        ("imu_time_offset", "25 ms", 'imu_time_offset is "25 ms"'),
+        ("segment", 1.5, "segment is 1.5"),
+        ("device", 5, "device is 5: input should be a valid string (expected a string)"),
+    ],
+)
+def test_info_keys_of_a_wrong_type_or_shape_are_refused_naming_key_value_and_expected(
+    built: dict[str, Path], tmp_path: Path, key: str, value: object, needle: str
+) -> None:
+    one = _edited(built, tmp_path, {key: value})
+    before = tree_digest(one)
+    out = tmp_path / "out"
+    assert_one_line_error(
+        cli("convert", one, "-o", out, "--formats", "tum"),
+        f"{one / 'info.json'}: {needle}",
+        "expected",
+    )
+    assert not out.exists() and tree_digest(one) == before
+
+
+def test_a_null_key_is_an_absent_one(built: dict[str, Path], tmp_path: Path) -> None:
+    """A null is what the folder does not say: stated as absent, never a traceback."""
+    nulls = {"start_calibration": None, "segment": None, "notices": None, "grid_hz": None}
+    one = _edited(built, tmp_path, nulls)
+    result = cli("convert", one, "-o", tmp_path / "out", "--formats", "tum")
+    assert result.exit_code == 0, result.output
+    [entry] = ConvertIndex.load(tmp_path / "out").folders
+    assert {"start_calibration", "grid_hz"} <= set(entry.absent)

@@ -21,7 +21,7 @@ from collector.recording import Recording
 from collector.schemas import registry
 from collector.simulate import simulate
 from collector.sync.compile import compile_recording
-from collector.writers.base import ReadableWriter, get_writer, registered
+from collector.writers.base import OutputError, ReadableWriter, get_writer, registered
 from collector.writers.imunet_csv import CSV_NAME, DECIMALS
 from collector.writers.parquet import CompiledParquetRow, read_info
 from collector.writers.ronin.info import RoninInfo, write_info
@@ -372,3 +372,52 @@ def test_tum_poses_are_the_ronin_ground_truth(segment: CompiledSegment, tmp_path
     q_wxyz = np.column_stack([q_xyzw[:, 3], q_xyzw[:, :3]])
     dot = np.clip(np.abs(np.sum(q_wxyz * tango_ori, axis=1)), 0.0, 1.0)
     assert np.max(2 * np.arccos(dot)) < 1e-6
+
+
+# --- a writer checks what it writes ----------------------------------------------------------
+
+#: Every built-in format: the file it writes (the one a consumer reads the poses from).
+FORMAT_FILES = {
+    "ronin": "data.hdf5",
+    "parquet": "data.parquet",
+    "imunet": CSV_NAME,
+    "tum": "groundtruth.tum",
+    "tlio": "imu0_resampled.npy",
+}
+
+
+@pytest.mark.parametrize("name", sorted(FORMAT_FILES))
+def test_every_writer_refuses_a_non_finite_or_non_unit_output(
+    segment: CompiledSegment, tmp_path: Path, name: str
+) -> None:
+    """Whatever produced the segment, no format is written holding NaN or a quaternion of norm
+    0 or 2 (which turn every rotated vector a consumer computes into NaN, zeros or a scaled
+    copy): one error naming the output file and the first bad row."""
+    writer = get_writer(name)
+    position = segment.position.copy()
+    position[7, 1] = np.nan
+    zero_q, double_q = segment.orientation.copy(), segment.orientation * 2.0
+    zero_q[11] = 0.0
+    for bad, needle in (
+        ({"position": position}, "(the first at row 7)"),
+        ({"orientation": zero_q}, "(the first at row 11, norm 0)"),
+        ({"orientation": double_q}, "(the first at row 0, norm 2)"),
+    ):
+        folder = tmp_path / f"out{len(list(tmp_path.iterdir()))}"
+        folder.mkdir()
+        with pytest.raises(OutputError) as err:
+            writer.write(replace(segment, **bad), folder)
+        line = err.value.one_line()
+        assert line.startswith(f"{segment.name}/{FORMAT_FILES[name]}: not written"), line
+        assert needle in line, line
+
+
+@pytest.mark.parametrize("name", ["imunet", "tlio"])
+def test_a_finite_input_that_overflows_in_the_format_is_refused(
+    segment: CompiledSegment, tmp_path: Path, name: str
+) -> None:
+    """1e308 is finite, but rounded to 9 decimals (imunet) or differentiated (TLIO's velocity)
+    it is inf: the writer judges its own output, not only its input."""
+    big = replace(segment, position=np.full_like(segment.position, 1e308))
+    with pytest.raises(OutputError, match=r"would hold -?inf in column (pos_x|vel_World\[0\])"):
+        get_writer(name).write(big, tmp_path)

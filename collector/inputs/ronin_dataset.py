@@ -38,7 +38,7 @@ from collector.sync.models import CLOCK_METHODS, SYNC_NAME, SyncDiagnostics
 from collector.timing import NS_PER_S
 from collector.writers.ronin import SYNCED_NAME
 from collector.writers.ronin.hdf5 import CANONICAL, DATA_NAME, read_arrays
-from collector.writers.ronin.info import INFO_NAME
+from collector.writers.ronin.info import INFO_NAME, info_problems
 
 #: Canonical stream of each ``synced/`` dataset; ``gravity`` is the name RoNIN's own writer
 #: sometimes used for ``grav``.
@@ -280,7 +280,16 @@ def _load_info(folder: Path) -> dict[str, Any]:
         raise RecordingError(f"unreadable {INFO_NAME}: {exc}", path=path) from None
     if not isinstance(info, dict):
         raise RecordingError(f"{INFO_NAME} is not a JSON object", path=path)
-    return info
+    for problem in info_problems(info):
+        raise RecordingError(
+            problem.line(),
+            path=path,
+            expected=problem.expected,
+            hint=f"correct {problem.key}, or remove it to convert without it (convert.json "
+            "then states what its absence means)",
+        )
+    # a null is an absent key: what the folder does not say is never invented
+    return {key: value for key, value in info.items() if value is not None}
 
 
 def _load_model(path: Path, model: Any) -> Any:

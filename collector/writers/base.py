@@ -12,6 +12,7 @@ of the installed distributions, so a third-party package adds a format with one 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from importlib import import_module
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -20,7 +21,9 @@ from typing import ClassVar, Protocol, cast
 import numpy as np
 
 from collector.compiled import CompiledSegment
-from collector.errors import UsageError
+from collector.errors import RecordingError, UsageError
+from collector.quat import row_norm
+from collector.recipe import CheckSettings
 from collector.writers import BUILTIN, DEFAULT_FORMATS
 
 #: What :meth:`ReadableWriter.read` returns: ``t_ns`` plus arrays named like
@@ -28,6 +31,9 @@ from collector.writers import BUILTIN, DEFAULT_FORMATS
 Arrays = dict[str, np.ndarray]
 
 ENTRY_POINT_GROUP = "collector.writers"
+#: How far off unit norm a quaternion a consumer reads may be (read by ``collector convert``,
+#: written by every format): the level at which ``collector validate`` fails ``quaternion_norm``.
+UNIT_NORM_TOLERANCE: float = CheckSettings.model_fields["quaternion_norm_tolerance"].default
 
 
 class Writer(Protocol):
@@ -88,3 +94,55 @@ def vector_columns(prefix: str, width: int) -> list[str]:
     """``prefix_x..z`` for vectors, ``prefix_w..z`` for quaternions."""
     axes = "wxyz" if width == 4 else "xyz"
     return [f"{prefix}_{a}" for a in axes]
+
+
+class OutputError(RecordingError):
+    """A segment whose output would not hold what a consumer can read (a non-finite value, a
+    quaternion off unit norm), though its input was read: nothing is written."""
+
+
+def check_finite(
+    segment: CompiledSegment,
+    file: str,
+    values: np.ndarray,
+    columns: Sequence[str],
+    *,
+    first_row: int = 0,
+) -> None:
+    """Refuse to write ``values`` (rows of ``columns``, the first being row ``first_row`` of
+    ``file``) when any is NaN or inf: arithmetic on finite input can overflow (1e308 rounded,
+    rotated, differentiated), and a writer checks what it writes, not only what it read."""
+    v = np.asarray(values)
+    if v.dtype.kind != "f":
+        return
+    finite = np.isfinite(v.reshape(len(v), -1))
+    if finite.all():
+        return
+    row = int(np.argmax(~finite.all(axis=1)))
+    col = int(np.argmax(~finite[row]))
+    raise OutputError(
+        f"not written: it would hold {v.reshape(len(v), -1)[row, col]} in column {columns[col]} "
+        f"(the first at row {first_row + row}), the format's arithmetic on the input's values "
+        "overflowing float64 or the input holding it",
+        path=f"{segment.name}/{file}",
+        expected="finite values in every row of every output",
+        hint="'collector validate' on the input names the implausible values; fix or drop them",
+    )
+
+
+def check_unit(segment: CompiledSegment, file: str, q_wxyz: np.ndarray, name: str) -> None:
+    """Refuse to write the quaternions ``q_wxyz`` (one a row, w x y z, stored as ``name`` of
+    ``file``) unless every one is of unit norm within :data:`UNIT_NORM_TOLERANCE`: a zero or
+    scaled quaternion rotates every vector a consumer computes into a wrong one."""
+    norm = row_norm(q_wxyz)
+    bad = ~(np.abs(norm - 1.0) <= UNIT_NORM_TOLERANCE)
+    if not bad.any():
+        return
+    row = int(np.argmax(bad))
+    raise OutputError(
+        f"not written: {int(bad.sum())} quaternions of {name} would be off unit norm (the first "
+        f"at row {row}, norm {norm[row]:.6g})",
+        path=f"{segment.name}/{file}",
+        expected=f"unit quaternions (|norm - 1| <= {UNIT_NORM_TOLERANCE:g})",
+        hint="'collector validate' on the input fails its quaternion_norm; fix the orientations",
+    )

@@ -25,7 +25,7 @@ import pyarrow.csv as pacsv
 from collector.blocks import row_blocks
 from collector.compiled import CompiledSegment
 from collector.streams import CATALOGUE, short_name
-from collector.writers.base import Arrays, vector_columns
+from collector.writers.base import Arrays, check_finite, check_unit, vector_columns
 
 CSV_NAME = "processed/data.csv"
 #: Decimals kept: 1e-9 in SI units is far below every sensor's noise.
@@ -52,8 +52,11 @@ class ImunetCsvWriter:
         sources: dict[str, Column] = {k: _rows_of(v) for k, v in segment.imu.items()}
         sources["acce"] = segment.acce_calibrated_rows  # calibrated block by block
         if segment.position is not None and segment.orientation is not None:
+            check_unit(segment, CSV_NAME, segment.orientation, "ori_w..z")
             sources["position"] = _rows_of(segment.position)
             sources["orientation"] = _rows_of(segment.orientation)
+        if "game_rv" in segment.imu:
+            check_unit(segment, CSV_NAME, segment.imu["game_rv"], "rv_w..z")
         columns: list[tuple[str, Column, int]] = []
         for group, key in GROUPS.items():
             if key in sources:
@@ -69,7 +72,7 @@ class ImunetCsvWriter:
             # the rows do not depend on the blocks.
             pending: deque[Future[pa.Buffer]] = deque()
             for rows in row_blocks(len(segment.t_ns)):
-                pending.append(pool.submit(_encode, segment.t_ns, columns, rows))
+                pending.append(pool.submit(_encode, segment, columns, rows))
                 if len(pending) == 2:
                     fh.write(pending.popleft().result())
             while pending:
@@ -93,13 +96,20 @@ def _rows_of(values: np.ndarray) -> Column:
     return lambda rows: values[rows]
 
 
-def _encode(t_ns: np.ndarray, columns: list[tuple[str, Column, int]], rows: slice) -> pa.Buffer:
-    """The ``rows`` as CSV text: the row index, the integer time, the rounded floats."""
+def _encode(
+    segment: CompiledSegment, columns: list[tuple[str, Column, int]], rows: slice
+) -> pa.Buffer:
+    """The ``rows`` as CSV text: the row index, the integer time, the rounded floats (each
+    checked finite: rounding a huge finite value overflows)."""
     blocks: dict[int, np.ndarray] = {}  # id of a source -> its rows (one call per source)
-    arrays = [pa.array(np.arange(rows.start, rows.stop, dtype=np.int64)), pa.array(t_ns[rows])]
-    for _, source, i in columns:
+    index = np.arange(rows.start, rows.stop, dtype=np.int64)
+    arrays = [pa.array(index), pa.array(segment.t_ns[rows])]
+    for name, source, i in columns:
         block = blocks.setdefault(id(source), source(rows))
-        arrays.append(pa.array(np.round(block[:, i], DECIMALS), pa.float64()))
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused next
+            values = np.round(block[:, i], DECIMALS)
+        check_finite(segment, CSV_NAME, values, [name], first_row=rows.start)
+        arrays.append(pa.array(values, pa.float64()))
     sink = pa.BufferOutputStream()
     pacsv.write_csv(
         pa.table(arrays, names=["index", "time"] + [name for name, _, _ in columns]),

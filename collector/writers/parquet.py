@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, create_model
 
 from collector.compiled import CompiledSegment
 from collector.streams import CATALOGUE, QUATERNION_COLUMNS, by_short_name, short_name
-from collector.writers.base import Arrays, vector_columns
+from collector.writers.base import Arrays, check_finite, check_unit, vector_columns
 from collector.writers.ronin import in_file_order
 from collector.writers.ronin.info import ronin_info
 from collector.writers.ronin.loader_view import ronin_loader_view
@@ -97,7 +97,11 @@ class ParquetWriter:
         names, arrays = ["t_ns"], [pa.array(segment.t_ns, pa.int64())]
 
         def add(group: str, values: np.ndarray) -> None:
-            for i, col in enumerate(vector_columns(group, values.shape[1])):
+            columns = vector_columns(group, values.shape[1])
+            if values.shape[1] == len(QUATERNION_COLUMNS):
+                check_unit(segment, PARQUET_NAME, values, f"{group}_w..z")
+            check_finite(segment, PARQUET_NAME, values, columns)
+            for i, col in enumerate(columns):
                 names.append(col)
                 arrays.append(pa.array(np.ascontiguousarray(values[:, i]), pa.float64()))
 

@@ -29,7 +29,7 @@ from collector import quat
 from collector.compiled import CompiledSegment
 from collector.errors import UsageError
 from collector.timing import NS_PER_S, NS_PER_US
-from collector.writers.base import Arrays
+from collector.writers.base import Arrays, check_finite, check_unit
 
 NPY_NAME = "imu0_resampled.npy"
 DESCRIPTION_NAME = "imu0_resampled_description.json"
@@ -42,6 +42,10 @@ COLUMNS: tuple[tuple[str, int], ...] = (
     ("qxyzw_World_Device", 4),
     ("pos_World_Device", 3),
     ("vel_World", 3),
+)
+#: The label of each of the 17 columns, for the refusal of a non-finite one.
+COLUMN_LABELS = tuple(
+    name if width == 1 else f"{name}[{k}]" for name, width in COLUMNS for k in range(width)
 )
 #: The velocity fit spans this many pose intervals (see :func:`world_velocity`).
 VELOCITY_WINDOW_POSE_INTERVALS = 6.0
@@ -93,17 +97,21 @@ class TlioWriter:
                 hint="drop tlio from --formats for IMU-only recordings",
             )
         ori = segment.orientation
-        rows = np.column_stack(
-            [
-                segment.t_ns / NS_PER_US,
-                quat.rotate(ori, segment.gyro_calibrated),
-                quat.rotate(ori, segment.acce_calibrated),
-                ori[:, 1:],
-                ori[:, :1],
-                segment.position,
-                world_velocity(segment.t_ns, segment.position, pose_rate_hz(segment)),
-            ]
-        ).astype(np.float64)
+        check_unit(segment, NPY_NAME, ori, "qxyzw_World_Device")
+        check_finite(segment, NPY_NAME, segment.position, COLUMN_LABELS[11:14])  # the fit's input
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused just below
+            rows = np.column_stack(
+                [
+                    segment.t_ns / NS_PER_US,
+                    quat.rotate(ori, segment.gyro_calibrated),
+                    quat.rotate(ori, segment.acce_calibrated),
+                    ori[:, 1:],
+                    ori[:, :1],
+                    segment.position,
+                    world_velocity(segment.t_ns, segment.position, pose_rate_hz(segment)),
+                ]
+            ).astype(np.float64)
+        check_finite(segment, NPY_NAME, rows, COLUMN_LABELS)
         npy = folder / NPY_NAME
         np.save(npy, rows)
         description = {

@@ -19,7 +19,7 @@ import pyarrow.csv as pacsv
 from collector.compiled import CompiledSegment
 from collector.errors import UsageError
 from collector.timing import NS_PER_S
-from collector.writers.base import Arrays
+from collector.writers.base import Arrays, check_finite, check_unit
 
 TUM_NAME = "groundtruth.tum"
 COLUMNS = ("t", "x", "y", "z", "qx", "qy", "qz", "qw")
@@ -39,7 +39,9 @@ class TumWriter:
             )
         t_s = segment.t_ns / NS_PER_S
         wxyz = segment.orientation
+        check_unit(segment, TUM_NAME, wxyz, "qx qy qz qw")
         values = [t_s, *segment.position.T, *wxyz[:, 1:].T, wxyz[:, 0]]
+        check_finite(segment, TUM_NAME, segment.position, COLUMNS[1:4])
         table = pa.table([pa.array(np.ascontiguousarray(v), pa.float64()) for v in values],
                          names=list(COLUMNS))  # fmt: skip
         path = folder / TUM_NAME

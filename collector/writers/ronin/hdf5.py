@@ -19,9 +19,10 @@ import numpy as np
 
 from collector.compiled import CompiledSegment
 from collector.errors import CollectorError, RecordingError
-from collector.streams import GROUND_TRUTH, STREAMS
+from collector.quat import row_norm
+from collector.streams import GROUND_TRUTH, PLAUSIBLE_LIMIT, STREAMS, limit_kind, plausible_rows
 from collector.timing import NS_PER_S
-from collector.writers.base import Arrays
+from collector.writers.base import UNIT_NORM_TOLERANCE, Arrays, check_finite, check_unit
 from collector.writers.ronin import SYNCED_NAME, in_file_order
 from collector.writers.ronin.info import INFO_NAME
 
@@ -73,6 +74,9 @@ class RoninHdf5Writer:
                 if name in HARD_LINKS:  # the same dataset, both names
                     f[group][key] = f[HARD_LINKS[name]]
                     continue
+                if name in QUATERNION_DATASETS:
+                    check_unit(segment, DATA_NAME, values, name)
+                check_finite(segment, DATA_NAME, values, _columns(name, values))
                 _put(f.require_group(group), key, values)
                 if name == "pose/ekf_ori":
                     f[name].attrs["placeholder"] = True
@@ -98,6 +102,9 @@ DATASETS: dict[str, int] = {
     "pose/tango_ori": len(GROUND_TRUTH["orientation"].columns),
     "pose/ekf_ori": len(GROUND_TRUTH["orientation"].columns),
 }
+
+#: The datasets holding w x y z quaternions, one a row.
+QUATERNION_DATASETS = ("synced/game_rv", "synced/rv", "pose/tango_ori", "pose/ekf_ori")
 
 #: A dataset that our files write as a hard link to another (read once when both are asked for).
 HARD_LINKS = {"synced/gravity": "synced/grav"}
@@ -225,25 +232,17 @@ def read_datasets(
 
 def read_arrays(folder: Path) -> Arrays:
     """``time`` (s), the streams under their catalogue names, and ``position`` / ``orientation``
-    from a RoNIN ``data.hdf5``; a dataset of the wrong shape, or holding NaN or inf (which would
-    reach a training loader through every format written from it; collector's own files hold
-    none), is an error."""
+    from a RoNIN ``data.hdf5``. Every dataset read is judged as ``collector validate`` judges it
+    and an error otherwise: of the wrong shape, holding NaN or inf or values no sensor produces
+    (which would reach a training loader through every format written from it; collector's own
+    files hold none), or quaternions off unit norm (:data:`UNIT_NORM_TOLERANCE`)."""
     found = read_datasets(folder, [n for n in DATASETS if n != "pose/ekf_ori"])
+    path = Path(folder) / DATA_NAME
     if found.problems:
-        raise RecordingError(found.problems[0], path=Path(folder) / DATA_NAME)
+        raise RecordingError(found.problems[0], path=path)
     values = found.values
     for name, column in values.items():
-        bad = ~np.isfinite(column)
-        rows = bad.any(axis=1) if bad.ndim > 1 else bad
-        if rows.any():
-            raise RecordingError(
-                f"{name} has {int(rows.sum())} rows that are not finite numbers (the first is "
-                f"row {int(np.argmax(rows))})",
-                path=Path(folder) / DATA_NAME,
-                expected="finite values in every row",
-                hint="'collector validate' on the folder shows where; compile the recording "
-                "again from its raw dump",
-            )
+        _judge(path, name, column)
     out: Arrays = {"time": values["synced/time"]}
     for key, stream in CANONICAL.items():
         if f"synced/{key}" in values and stream not in out:
@@ -252,6 +251,56 @@ def read_arrays(folder: Path) -> Arrays:
         out["position"] = values["pose/tango_pos"]
         out["orientation"] = values["pose/tango_ori"]
     return out
+
+
+def _judge(path: Path, name: str, values: np.ndarray) -> None:
+    """Refuse a dataset read from ``path`` that a consumer cannot use (see :func:`read_arrays`)."""
+    hint = (
+        "'collector validate' on the folder shows where; compile the recording again from its "
+        "raw dump"
+    )
+    v = values.reshape(len(values), -1)
+    bad = ~np.isfinite(v).all(axis=1)
+    if bad.any():
+        raise RecordingError(
+            f"{name} has {int(bad.sum())} rows that are not finite numbers (the first is "
+            f"row {int(np.argmax(bad))})",
+            path=path,
+            expected="finite values in every row",
+            hint=hint,
+        )
+    group, key = name.split("/")
+    kind = limit_kind(CANONICAL[key]) if group == "synced" and key in CANONICAL else "finite"
+    kind = "position" if name == "pose/tango_pos" else kind
+    wild = ~plausible_rows(v, kind)
+    if wild.any():
+        row = int(np.argmax(wild))
+        raise RecordingError(
+            f"{name} has {int(wild.sum())} rows with values no sensor produces (the first is "
+            f"row {row}, |value| up to {np.abs(v[row]).max():.3g})",
+            path=path,
+            expected=f"|values| up to {PLAUSIBLE_LIMIT[kind]:g}",
+            hint=hint,
+        )
+    if name in QUATERNION_DATASETS:
+        norm = row_norm(v)
+        off = ~(np.abs(norm - 1.0) <= UNIT_NORM_TOLERANCE)
+        if off.any():
+            row = int(np.argmax(off))
+            raise RecordingError(
+                f"{name} has {int(off.sum())} quaternions off unit norm (the first is row {row}, "
+                f"norm {norm[row]:.6g})",
+                path=path,
+                expected=f"unit w x y z quaternions (|norm - 1| <= {UNIT_NORM_TOLERANCE:g})",
+                hint=hint,
+            )
+
+
+def _columns(name: str, values: np.ndarray) -> list[str]:
+    """``name`` of a one-column dataset, else ``name[k]`` of each of its columns."""
+    if values.ndim == 1:
+        return [name]
+    return [f"{name}[{k}]" for k in range(values.shape[1])]
 
 
 def _put(group: h5py.Group, key: str, values: np.ndarray) -> None:

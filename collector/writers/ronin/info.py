@@ -6,14 +6,21 @@ model is exported as JSON Schema (``schemas/info.schema.json``).
 
 from __future__ import annotations
 
+import json
+import math
+import types
+from collections.abc import Collection, Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal, Union, get_args, get_origin
 
-from pydantic import ConfigDict, Field
+from annotated_types import Ge, Gt, Le, MaxLen, MinLen
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, create_model
 
 from collector.compiled import CompiledSegment
 from collector.models import JsonFile
 from collector.sync.models import ClockMethod
+from collector.writers.base import UNIT_NORM_TOLERANCE
 from collector.writers.ronin import SYNCED_NAME, in_file_order
 
 INFO_NAME = "info.json"
@@ -195,3 +202,144 @@ def write_info(segment: CompiledSegment, folder: Path) -> Path:
     """Write ``info.json`` into ``folder``: every compiled folder carries it (validate and build
     read it), whatever the formats."""
     return ronin_info(segment).save(folder)
+
+
+# --- reading an info.json written by anyone ----------------------------------------------------
+
+
+def _unit_quaternion(q: list[float]) -> list[float]:
+    norm = math.hypot(*q)
+    if not abs(norm - 1.0) <= UNIT_NORM_TOLERANCE:
+        raise ValueError(f"norm {norm:.6g}, not a unit quaternion")
+    return q
+
+
+def _positive(v: list[float]) -> list[float]:
+    if not all(x > 0 for x in v):  # three values, not samples
+        raise ValueError("a scale of 0 or less erases or mirrors the accelerometer")
+    return v
+
+
+Quaternion = Annotated[list[float], MinLen(4), MaxLen(4), AfterValidator(_unit_quaternion)]
+#: The type a reader accepts for a key, where it differs from (is stricter or looser than) what
+#: :class:`RoninInfo` writes: quaternions of unit norm, a positive scale, a RoNIN-era
+#: ``imu_reference_time`` that is a float, a method or format of another version.
+READ_TYPES: dict[str, Any] = {
+    "start_calibration": Quaternion,
+    "camera_to_imu_rotation": Quaternion,
+    "pose_world_to_output": Quaternion,
+    "imu_acce_scale": Annotated[list[float], MinLen(3), MaxLen(3), AfterValidator(_positive)],
+    "imu_reference_time": Annotated[int | float, Ge(-(2**62)), Le(2**62)],
+    "start_frame": Annotated[int, Ge(0)],
+    "segment": Annotated[int, Ge(0)],
+    "segments": Annotated[int, Ge(1)],
+    "grid_hz": Annotated[float, Gt(0)],
+    "imu_time_offset_method": str,  # an older method's name reads as "none"
+    "format": str,  # RoNIN's own files: any, or none
+}
+
+
+def _read_type(name: str) -> Any:
+    field = RoninInfo.model_fields[name]
+    if name in READ_TYPES:
+        return READ_TYPES[name]
+    return Annotated[field.annotation, *field.metadata] if field.metadata else field.annotation
+
+
+#: Every key of :class:`RoninInfo`, of its type (or :data:`READ_TYPES`'), each optional and
+#: nullable (what a reader does without it is its own business), numbers strict and finite (no
+#: string, bool, NaN or inf for a number), other keys allowed: RoNIN's own info.json read
+#: key by key.
+RoninInfoRead: type[BaseModel] = create_model(
+    "RoninInfoRead",
+    __config__=ConfigDict(strict=True, allow_inf_nan=False, extra="allow"),
+    **{name: (_read_type(name) | None, None) for name in RoninInfo.model_fields},  # type: ignore[call-overload]
+)
+
+
+@dataclass(frozen=True)
+class InfoProblem:
+    """A key of an info.json that a consumer cannot read as it is."""
+
+    key: str
+    value: str  # as found, in JSON
+    problem: str
+    expected: str
+
+    def line(self) -> str:
+        return f"{self.key} is {self.value}: {self.problem}"
+
+
+def info_problems(info: Mapping[str, Any], required: Collection[str] = ()) -> list[InfoProblem]:
+    """Every key of ``info`` (an info.json's object) whose value is not what
+    :class:`RoninInfo` (with :data:`READ_TYPES`) declares, in the model's order; a key of
+    ``required`` that is null where the model allows no null is one too (an absent one is the
+    caller's to report)."""
+    problems: dict[str, InfoProblem] = {}
+    try:
+        RoninInfoRead.model_validate(dict(info))
+    except ValidationError as exc:
+        for err in exc.errors():
+            key = str(err["loc"][0])
+            if key in problems:
+                continue
+            msg = str(err["msg"]).removeprefix("Value error, ").replace(" after validation", "")
+            msg = msg[:1].lower() + msg[1:]
+            if len(err["loc"]) > 1:
+                msg = f"item {err['loc'][1]}: {msg}"
+            problems[key] = InfoProblem(key, _shown(info[key]), msg, _expected(key))
+    for key in required:
+        if key in info and info[key] is None and key not in problems:
+            field = RoninInfo.model_fields.get(key)
+            if field is not None and not _nullable(field.annotation):
+                problems[key] = InfoProblem(key, "null", "RoNIN's loader reads it", _expected(key))
+    order = list(RoninInfo.model_fields)
+    return sorted(problems.values(), key=lambda p: order.index(p.key))
+
+
+def _shown(value: Any, width: int = 60) -> str:
+    text = json.dumps(value, allow_nan=True, default=str)
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def _nullable(annotation: Any) -> bool:
+    return get_origin(annotation) in (Union, types.UnionType) and type(None) in get_args(annotation)
+
+
+def _expected(key: str) -> str:
+    """What a reader accepts for ``key``, in words."""
+    text = _describe(_read_type(key))
+    if key in ("start_calibration", "camera_to_imu_rotation", "pose_world_to_output"):
+        text += f": a w x y z unit quaternion, |norm - 1| <= {UNIT_NORM_TOLERANCE:g}"
+    elif key == "imu_acce_scale":
+        text += ", each above 0"
+    if _nullable(RoninInfo.model_fields[key].annotation):
+        text += ", or null"
+    return text
+
+
+def _describe(tp: Any) -> str:
+    meta: list[Any] = []
+    if get_origin(tp) is Annotated:
+        tp, *meta = get_args(tp)
+    args = [a for a in get_args(tp) if a is not type(None)]
+    origin = get_origin(tp)
+    if origin in (Union, types.UnionType):
+        text = " or ".join(_describe(a) for a in args) if len(args) > 1 else _describe(args[0])
+    elif origin is Literal:
+        text = "one of " + ", ".join(json.dumps(a) for a in get_args(tp))
+    elif origin is list:
+        n = next((m.min_length for m in meta if isinstance(m, MinLen)), None)
+        item = _describe(args[0]).removeprefix("a ").removeprefix("an ")
+        text = f"a list of {n} {item}s" if n is not None else f"a list of {item}s"
+    elif origin is dict:
+        text = "an object of strings"
+    else:
+        text = {bool: "true or false", int: "an integer", float: "a finite number",
+                str: "a string"}.get(tp, str(tp))  # fmt: skip
+    for m in meta:
+        if isinstance(m, Gt):
+            text += f" above {m.gt}"
+        elif isinstance(m, Ge) and not isinstance(m, Le):
+            text += f" of at least {m.ge}"
+    return text

@@ -549,3 +549,120 @@ def test_cli_help_has_examples() -> None:
     result = runner.invoke(app, ["validate", "--help"])
     assert result.exit_code == 0
     assert "Example" in result.output and "REPORT_DIR" in result.output
+
+
+# --- every value a consumer reads is judged ---------------------------------------------------
+
+
+def _hostile_copy(compiled: Path, tmp_path: Path, *, sidecars: bool = True) -> Path:
+    """A copy of the compiled walk without its reports (``sidecars=False``: without sync.json
+    and manifest.json either, like RoNIN's own folders)."""
+    folder = tmp_path / compiled.name
+    shutil.copytree(compiled, folder)
+    names = [REPORT_JSON, REPORT_HTML] + ([] if sidecars else ["sync.json", "manifest.json"])
+    for name in names:
+        (folder / name).unlink(missing_ok=True)
+    return folder
+
+
+def _set(folder: Path, name: str, edit) -> None:  # type: ignore[no-untyped-def]
+    with h5py.File(folder / "data.hdf5", "r+") as f:
+        f[name][...] = edit(f[name][()])
+
+
+def _nan_row(a: np.ndarray) -> np.ndarray:
+    a[100, 1] = np.nan
+    return a
+
+
+@pytest.mark.parametrize(
+    ("dataset", "edit", "sidecars", "failed"),
+    [
+        ("synced/gyro", _nan_row, True, "synced/gyro non_finite"),
+        ("synced/gyro", _nan_row, False, "gyro non_finite"),
+        ("pose/tango_pos", _nan_row, False, "pose/tango_pos non_finite"),
+        ("pose/tango_ori", lambda a: a * 2.0, False, "pose/tango_ori quaternion_norm"),
+        ("pose/ekf_ori", lambda a: a * 0.0, True, "pose/ekf_ori quaternion_norm"),
+    ],
+)
+def test_every_dataset_a_consumer_reads_is_judged(
+    compiled: Path,
+    tmp_path: Path,
+    dataset: str,
+    edit,
+    sidecars: bool,
+    failed: str,  # type: ignore[no-untyped-def]
+) -> None:
+    """synced/gyro used to go unjudged beside synced/gyro_uncalib, and without a manifest the
+    poses too: RoNIN's loader reads each of them."""
+    folder = _hostile_copy(compiled, tmp_path, sidecars=sidecars)
+    _set(folder, dataset, edit)
+    report = validate_path(folder)
+    assert isinstance(report, Report)
+    assert failed in [c.label for c in report.failed()], _bad(report)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "needle"),
+    [
+        ("start_calibration", [1, 0], "start_calibration is [1, 0]: list should have at least 4"),
+        ("start_calibration", "x", 'start_calibration is "x": input should be a valid list'),
+        ("start_calibration", [0, 0, 0, 0], "start_calibration is [0, 0, 0, 0]: norm 0, not a"),
+        ("start_calibration", None, "start_calibration is null: RoNIN's loader reads it"),
+        ("imu_acce_scale", [0, 0, 0], "imu_acce_scale is [0, 0, 0]: a scale of 0 or less"),
+        ("ekf_ori_error", "1e6", 'ekf_ori_error is "1e6": input should be a valid number'),
+    ],
+)
+def test_info_keys_a_consumer_reads_are_type_and_shape_checked(
+    compiled: Path, tmp_path: Path, key: str, value: object, needle: str
+) -> None:
+    """validate used to pass what convert choked on: the key, its value and what is expected."""
+    folder = _hostile_copy(compiled, tmp_path)
+    info = json.loads((folder / "info.json").read_text())
+    info[key] = value
+    (folder / "info.json").write_text(json.dumps(info))
+    report = validate_path(folder)
+    assert isinstance(report, Report)
+    contract = _by(report, "compiled_contract")
+    assert contract.status == "fail" and f"info.json {needle}" in contract.message
+    assert "(expected " in contract.message
+
+
+@pytest.mark.parametrize("sidecars", [True, False])
+def test_an_all_zero_orientation_fails_with_a_report_not_a_traceback(
+    compiled: Path, tmp_path: Path, sidecars: bool
+) -> None:
+    """Its world-frame figures have nothing finite to draw: each says so in its panel."""
+    folder = _hostile_copy(compiled, tmp_path, sidecars=sidecars)
+    _set(folder, "pose/tango_ori", lambda a: a * 0.0)
+    out = tmp_path / "report"
+    result = runner.invoke(app, ["validate", str(folder), "-o", str(out)])
+    assert result.exit_code == 1, result.output
+    assert "Traceback" not in result.output
+    report = Report.model_validate_json((out / REPORT_JSON).read_text())
+    stream = "pose_sensor" if sidecars else "pose/tango_ori"
+    assert _by(report, "quaternion_norm", stream).status == "fail"
+    html = (out / REPORT_HTML).read_text()
+    assert "Not drawn: no window where both angular velocities are finite" in html
+
+
+@pytest.mark.parametrize(
+    ("edit", "needle"),
+    [
+        (lambda t: np.where(np.arange(len(t)) == 100, np.nan, t), "synced/time at row 100 is nan"),
+        (lambda t: t[::-1].copy(), "synced/time at row 1 is"),
+        (lambda t: t * 0.0, "synced/time at row 1 is 0 s, not after row 0's 0 s"),
+    ],
+)
+def test_a_time_axis_that_places_no_sample_is_refused_in_one_line(
+    compiled: Path,
+    tmp_path: Path,
+    edit,
+    needle: str,  # type: ignore[no-untyped-def]
+) -> None:
+    folder = _hostile_copy(compiled, tmp_path)
+    _set(folder, "synced/time", edit)
+    result = runner.invoke(app, ["validate", str(folder), "-o", str(tmp_path / "report")])
+    assert result.exit_code == 2, result.output
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith(f"collector: error: {folder / 'data.hdf5'}: {needle}"), line

@@ -26,7 +26,7 @@ from collector.writers.ronin.hdf5 import (
     read_datasets,
     segment_datasets,
 )
-from collector.writers.ronin.info import INFO_NAME
+from collector.writers.ronin.info import INFO_NAME, info_problems
 
 if TYPE_CHECKING:
     from collector.compiled import CompiledSegment
@@ -94,6 +94,7 @@ def load_compiled(folder: Path, written: CompiledSegment | None = None) -> Compi
     notes: list[str] = []
     if len(time_s) < 2:
         raise ValidationError("synced/time has fewer than 2 rows", path=folder / DATA_NAME)
+    _check_grid(time_s, folder / DATA_NAME)
     try:
         info = json.loads((folder / INFO_NAME).read_text())
     except (OSError, ValueError) as exc:
@@ -101,6 +102,9 @@ def load_compiled(folder: Path, written: CompiledSegment | None = None) -> Compi
     if not isinstance(info, dict):
         raise ValidationError(f"{INFO_NAME} is not a JSON object", path=folder / INFO_NAME)
     problems += [f"info.json key {k} missing" for k in REQUIRED_INFO if k not in info]
+    problems += [
+        f"info.json {p.line()} (expected {p.expected})" for p in info_problems(info, REQUIRED_INFO)
+    ]
     # A folder without sync.json or manifest.json (RoNIN's own) is validated without their
     # checks; a damaged one is refused, as skipping its checks would pass the folder unseen.
     sync = None
@@ -120,6 +124,28 @@ def load_compiled(folder: Path, written: CompiledSegment | None = None) -> Compi
     else:
         notes.append("no manifest.json: source stream timing is not checked")
     return Compiled(folder, time_s, arrays, info, sync, manifest, problems, notes)
+
+
+def _check_grid(time_s: np.ndarray, path: Path) -> None:
+    """Refuse a ``synced/time`` that places no sample: NaN or inf, or a step that is not
+    forward. Every check reads the others on it; an uneven but increasing grid is judged by
+    ``grid_uniform`` instead."""
+    finite = np.isfinite(time_s)
+    steps = np.diff(time_s) > 0  # NaN compares False
+    if finite.all() and steps.all():
+        return
+    if not finite.all():
+        row = int(np.argmin(finite))
+        what = "not a finite number"
+    else:
+        row = int(np.argmin(steps)) + 1
+        what = f"not after row {row - 1}'s {float(time_s[row - 1]):.9g} s"
+    raise ValidationError(
+        f"synced/time at row {row} is {float(time_s[row]):.9g} s, {what}: no time grid",
+        path=path,
+        expected="strictly increasing finite seconds",
+        hint="compile the recording again from its raw dump",
+    )
 
 
 def _damaged(path: Path, exc: ValueError, checks: str) -> ValidationError:

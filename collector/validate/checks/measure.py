@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from collector.quat import row_norm
 from collector.recipe import CheckSettings
 from collector.streams import POSE_STREAMS, by_short_name, limit_kind
 from collector.streams import plausible_rows as plausible_kind_rows
@@ -41,6 +42,18 @@ def masked(values: np.ndarray, stream: str) -> np.ndarray:
         return values
     out = np.array(values, np.float64, copy=True)
     out[~ok] = np.nan
+    return out
+
+
+def no_rotation_masked(q: np.ndarray) -> np.ndarray:
+    """Quaternions ``q`` with the rows of norm 0 (no rotation at all, which no normalisation
+    mends) set to NaN, so the orientations computed from them are NaN, not a division by zero
+    (``quaternion_norm`` names them)."""
+    bad = ~(row_norm(q) > 0)
+    if not bad.any():
+        return q
+    out = np.array(q, np.float64, copy=True)
+    out[bad] = np.nan
     return out
 
 

@@ -43,6 +43,7 @@ from collector.validate.checks.measure import (
 )
 from collector.validate.checks.registry import Outcome, declare, graded, make_check, outcome
 from collector.validate.models import Check, Status
+from collector.writers.ronin.hdf5 import QUATERNION_DATASETS
 
 if TYPE_CHECKING:
     from collector.validate.checks.subjects import CompiledStream, RawStream
@@ -552,6 +553,10 @@ def non_finite_of_compiled(s: CompiledStream) -> Outcome:
 
 
 def _kind(name: str) -> Kind:
+    """A stream's kind; a dataset judged under its own name (``pose/tango_ori``) is a
+    quaternion when it holds them."""
+    if name in QUATERNION_DATASETS:
+        return Kind.QUATERNION
     return STREAMS[name].kind if name in STREAMS else Kind.VECTOR
 
 

@@ -28,10 +28,11 @@ from collector.timing import NS_PER_S, TimingStats, find_gaps, timing_stats
 from collector.validate.checks.figures import StreamSpan, interval_histogram
 from collector.validate.checks.ground_truth import Track
 from collector.validate.checks.imu import ImuData
-from collector.validate.checks.measure import gap_threshold, masked
+from collector.validate.checks.measure import gap_threshold, masked, no_rotation_masked
 from collector.validate.checks.streams import shared_pose_clocks
 from collector.validate.loading import Compiled, info_vec, segment_of
 from collector.writers.ronin import SYNCED_NAME
+from collector.writers.ronin.hdf5 import HARD_LINKS, QUATERNION_DATASETS
 from collector.writers.ronin.loader_view import init_rotor
 
 #: Canonical source stream -> compiled dataset holding it (first present wins): RoNIN's
@@ -248,6 +249,18 @@ class RoninFrames:
         return world, q_gt
 
 
+def unjudged_datasets(
+    arrays: Mapping[str, np.ndarray], streams: Sequence[CompiledStream]
+) -> list[str]:
+    """The datasets of ``arrays`` that hold none of the source ``streams`` (the gyro that
+    recorders do not write but RoNIN's loader reads, the poses without a manifest naming their
+    stream, RoNIN's EKF orientation): each is judged as a stream of its own, under its name,
+    since a consumer reads it. A hard link (``synced/gravity``) is its target's dataset."""
+    judged = {name for s in streams if s.dataset for name in s.dataset.split(", ")}
+    judged |= {link for link, target in HARD_LINKS.items() if target in arrays}
+    return [name for name in arrays if name not in judged]
+
+
 def split_applies(split_stream: str, name: str) -> bool:
     """Pose streams come from the same tracked frames: a ground-truth split (the sync stage names
     it after any pose stream) is a gap of all of them."""
@@ -280,7 +293,10 @@ class CompiledSubject:
         clocks = shared_pose_clocks(self.mstreams)
         self.stream_subjects = []
         for name in in_stream_order(names):
-            ds = next((d for d in STREAM_DATASETS.get(name, ()) if d in comp.arrays), None)
+            # a dataset named for another of the streams is that stream's
+            own = {f"synced/{SYNCED_NAME[n]}" for n in names if n != name and n in SYNCED_NAME}
+            candidates = [d for d in STREAM_DATASETS.get(name, ()) if d not in own]
+            ds = next((d for d in candidates if d in comp.arrays), None)
             parts: tuple[np.ndarray, ...] = (comp.arrays[ds],) if ds else ()
             if name in POSE_STREAMS and name == gt_stream and "pose/tango_ori" in comp.arrays:
                 ds = "pose/tango_pos, pose/tango_ori"
@@ -307,8 +323,17 @@ class CompiledSubject:
                     t,
                 )
             )
+        self.stream_subjects += [
+            CompiledStream(
+                name, None, (comp.arrays[name],), name, None, self.cs, [], [], False, None, {}, t
+            )
+            for name in unjudged_datasets(comp.arrays, self.stream_subjects)
+        ]
         #: the datasets with implausible samples masked
         self.arrays = {k: masked(v, k) for k, v in comp.arrays.items()}
+        for name in QUATERNION_DATASETS:
+            if name in self.arrays:
+                self.arrays[name] = no_rotation_masked(self.arrays[name])
         acce = self.get("synced/acce")
         gyro_raw = self.get("synced/gyro_uncalib", "synced/gyro")
         self.imu: ImuData | None = None

@@ -39,6 +39,8 @@ AXES = ("#c62828", "#2e7d32", "#1f5fbf")  # x y z
 SPEED_MIN_RANGE = 0.3
 #: Samples slower than this (m/s) are standing still and do not set the speed colour scale.
 SPEED_MOVING = 0.2
+#: Where a figure that cannot be drawn sends the reader: the checks that name the bad values.
+SEE = "(see the quaternion_norm and non_finite checks)"
 
 
 @dataclass
@@ -83,6 +85,26 @@ def _png(fig: Figure) -> tuple[str, int, int]:
     buf = io.BytesIO()
     rgba.convert("RGB").save(buf, format="png", dpi=(DPI, DPI), compress_level=PNG_LEVEL)
     return base64.b64encode(buf.getvalue()).decode("ascii"), int(w), int(h)
+
+
+def cannot_draw(fig_id: str, title: str, reason: str) -> Figure_:
+    """The panel of a figure whose data cannot be drawn (nothing finite to plot): what it would
+    have shown, and why it does not, so a missing figure is never silent."""
+    fig, axes = _new(8.0, 1.2, layout=None)
+    ax = axes[0, 0]
+    ax.set_axis_off()
+    ax.text(0.5, 0.5, f"cannot be drawn: {reason}", ha="center", va="center", fontsize=11,
+            color=COLORS["fail"], wrap=True, transform=ax.transAxes)  # fmt: skip
+    b64, w, h = _png(fig)
+    return Figure_(fig_id, title, f"Not drawn: {reason}.", b64, w, h)
+
+
+def finite_rows(*arrays: np.ndarray) -> np.ndarray:
+    """Rows where every one of ``arrays`` (the same length) is finite: what a figure draws."""
+    ok = np.ones(len(arrays[0]), dtype=bool)
+    for a in arrays:
+        ok &= np.isfinite(np.asarray(a, np.float64).reshape(len(a), -1)).all(axis=1)
+    return ok
 
 
 def _time_axis(t_end_s: float) -> tuple[float, str]:
@@ -372,13 +394,18 @@ def orientation_error(series: Series, report: Report) -> Figure_ | None:
     o = series.ori_error
     if o is None:
         return None
-    scale, unit = _time_axis(float(o["t_s"][-1]))
-    idx = decimate_index(len(o["t_s"]), MAX_POINTS)
+    title = "Orientation error over time"
+    ok = finite_rows(o["t_s"], o["err_deg"])
+    if ok.sum() < 2:
+        return cannot_draw("orientation_error", title, f"no finite orientation error {SEE}")
+    t_s, err, fit = o["t_s"][ok], o["err_deg"][ok], o["fit_deg"][ok]
+    scale, unit = _time_axis(float(t_s[-1]))
+    idx = decimate_index(len(t_s), MAX_POINTS)
     fig, axes = _new(11.0, 3.2)
     ax = axes[0, 0]
-    t = o["t_s"][idx] / scale
-    ax.plot(t, o["err_deg"][idx], color=BLUE, linewidth=1.2, label="error")
-    ax.plot(t, o["fit_deg"][idx], color="black", linestyle="--", linewidth=1, label="linear fit")
+    t = t_s[idx] / scale
+    ax.plot(t, err[idx], color=BLUE, linewidth=1.2, label="error")
+    ax.plot(t, fit[idx], color="black", linestyle="--", linewidth=1, label="linear fit")
     ax.set_xlabel(f"time ({unit})")
     ax.set_ylabel("orientation error (deg)")
     ax.set_ylim(bottom=0)
@@ -394,13 +421,21 @@ def orientation_error(series: Series, report: Report) -> Figure_ | None:
             "phone turns this error includes the clock offset (about 1 deg per 17 ms at "
             "1 rad/s); the compiled recording's report measures it after synchronisation."
         )
-    return Figure_("orientation_error", "Orientation error over time", cap, b64, w, h)
+    if not ok.all():
+        cap += f" {np.count_nonzero(~ok)} rows without a finite error left out."
+    return Figure_("orientation_error", title, cap, b64, w, h)
 
 
 def world_frame(series: Series, report: Report) -> Figure_ | None:
     wd = series.world
     if wd is None or len(wd["t_s"]) < 2:
         return None
+    title = "World-frame gravity check"
+    judged = float(wd["judged_deg"])
+    ok = finite_rows(wd["t_s"], wd["acce"])
+    if ok.sum() < 2 or not np.isfinite(judged):
+        reason = f"the accelerometer rotated into the world is not finite {SEE}"
+        return cannot_draw("world_frame", title, reason)
     fig, axes = _new(11.0, 5.4, 2, 1)
     ax_a, ax_t = axes[:, 0]
     ax_t.sharex(ax_a)
@@ -417,7 +452,6 @@ def world_frame(series: Series, report: Report) -> Figure_ | None:
     ax_a.set_ylabel(f"acce, {win:.3g} s means (m/s²)")
     ax_a.legend(fontsize=8, ncol=3, loc="center right")
     rt = wd["running_t_s"] / scale
-    judged = float(wd["judged_deg"])
     ax_t.plot(rt, wd["running_tilt_deg"], color=BLUE, linewidth=1.4, label="mean so far")
     t_end = float(rt[-1]) if len(rt) else float(t[-1])
     ax_t.plot([t_end], [judged], "o", color=BLUE, markersize=7)
@@ -453,14 +487,19 @@ def world_frame(series: Series, report: Report) -> Figure_ | None:
         f"start up to each time; the check judges the final value ({judged:.2f} deg) against the "
         "dashed levels."
     )
-    return Figure_("world_frame", "World-frame gravity check", cap, b64, w, h)
+    return Figure_("world_frame", title, cap, b64, w, h)
 
 
 def world_gyro(series: Series, report: Report) -> Figure_ | None:
     wd = series.world_gyro
     if wd is None:
         return None
-    gi, gg = wd["gyro_imu"], wd["gyro_gt"]
+    title = "World-frame gyro"
+    ok = finite_rows(wd["gyro_imu"], wd["gyro_gt"])
+    if not ok.any():
+        reason = f"no window where both angular velocities are finite {SEE}"
+        return cannot_draw("world_gyro", title, reason)
+    gi, gg = wd["gyro_imu"][ok], wd["gyro_gt"][ok]
     j = decimate_index(len(gi), 3000)
     lim = float(np.percentile(np.abs(gg[j]), 99.5)) * 1.1 + 1e-3
     fig, axes = _new(5.6, 5.2)
@@ -479,7 +518,9 @@ def world_gyro(series: Series, report: Report) -> Figure_ | None:
         "World-frame gyro against the ground truth's angular velocity (0.2 s windows, per axis): "
         "on the diagonal when frames and clocks agree."
     )
-    return Figure_("world_gyro", "World-frame gyro", cap, b64, w, h)
+    if not ok.all():
+        cap += f" {np.count_nonzero(~ok)} windows without finite values left out."
+    return Figure_("world_gyro", title, cap, b64, w, h)
 
 
 FigureFunction = Callable[[Series, Report], Figure_ | None]

@@ -834,3 +834,24 @@ def test_a_compiled_folder_given_for_an_ingested_recording_is_one_line(
     assert "re-run 'collector ingest'" not in line
     del before["data.hdf5"]
     assert tree_digest(compiled) == before
+
+
+# --- a spread that was not computed is never shown as a measured zero ----------------------
+
+
+def test_a_bias_spread_of_fewer_than_three_recordings_is_not_shown_as_zero() -> None:
+    from collector.build.index import bias_text, device_biases
+    from collector.build.models import RecordingEntry
+
+    def entry(name: str, bias: list[float]) -> RecordingEntry:
+        return RecordingEntry(name=name, path=name, source=f"/raw/{name}", status="ok",
+                              split="train", device="Pixel 7", acce_bias=bias)  # fmt: skip
+
+    two = device_biases([entry("a", [0.0, 0.1, 0.0]), entry("b", [0.22, 0.1, 0.0])])["Pixel 7"]
+    assert two.spread is None and two.disagreeing == []
+    line = bias_text("Pixel 7", two)
+    assert "spread not computed (needs 3 recordings) over 2 recording(s)" in line, line
+    assert "0.000, 0.000, 0.000" not in line
+    three = device_biases([entry(n, [0.01 * k, 0.1, 0.0]) for k, n in enumerate("abc")])
+    assert three["Pixel 7"].spread is not None
+    assert "spread (0.015, 0.000, 0.000) over 3" in bias_text("Pixel 7", three["Pixel 7"])

@@ -11,6 +11,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from collector.build.models import (
+    BIAS_SPREAD_MIN_RECORDINGS,
     DATASET_JSON,
     SPLITS,
     DatasetIndex,
@@ -86,14 +87,16 @@ def device_biases(entries: Sequence[RecordingEntry]) -> dict[str, DeviceBias]:
     for device, group in sorted(by_device.items()):
         b = np.array([e.acce_bias for e in group])
         median = np.median(b, axis=0)
-        spread = 1.4826 * np.median(np.abs(b - median), axis=0) if len(b) >= 3 else np.zeros(3)
-        far = np.abs(b - median) > np.maximum(BIAS_DISAGREE, BIAS_SPREADS * spread)
-        flagged = [e.name for e, f in zip(group, far.any(axis=1), strict=True) if f]
+        spread, flagged = None, []
+        if len(b) >= BIAS_SPREAD_MIN_RECORDINGS:
+            spread = 1.4826 * np.median(np.abs(b - median), axis=0)
+            far = np.abs(b - median) > np.maximum(BIAS_DISAGREE, BIAS_SPREADS * spread)
+            flagged = [e.name for e, f in zip(group, far.any(axis=1), strict=True) if f]
         out[device] = DeviceBias(
             recordings=len(group),
             median=[round(float(x), 6) for x in median],
-            spread=[round(float(x), 6) for x in spread],
-            disagreeing=flagged if len(b) >= 3 else [],
+            spread=None if spread is None else [round(float(x), 6) for x in spread],
+            disagreeing=flagged,
         )
     return out
 
@@ -142,6 +145,21 @@ def _table(title: str, rows: dict[str, Totals]) -> list[str]:
     return lines
 
 
+def bias_text(device: str, db: DeviceBias) -> str:
+    """One device's accelerometer biases in words; a spread not computed says so (a measured
+    zero would claim the recordings agree)."""
+    spread = (
+        f"spread ({', '.join(f'{x:.3f}' for x in db.spread)})"
+        if db.spread is not None
+        else f"spread not computed (needs {BIAS_SPREAD_MIN_RECORDINGS} recordings)"
+    )
+    return (
+        f"accelerometer bias {device}: median ({', '.join(f'{x:+.3f}' for x in db.median)})"
+        f" m/s^2, {spread} over {db.recordings} recording(s)"
+        + (f"; disagreeing: {', '.join(db.disagreeing)}" if db.disagreeing else "")
+    )
+
+
 def summary_text(index: DatasetIndex, dataset_dir: Path | None = None) -> str:
     c = index.counts
     where = f" {dataset_dir}" if dataset_dir is not None else ""
@@ -156,13 +174,7 @@ def summary_text(index: DatasetIndex, dataset_dir: Path | None = None) -> str:
     lines += _table("split", {f"{k} ({LIST_FILES[k]})": v for k, v in s.splits.items()})
     lines += _table("device", s.devices)
     lines += _table("layout", s.layouts)
-    for device, db in s.acce_bias.items():
-        lines.append(
-            f"  accelerometer bias {device}: median ({', '.join(f'{x:+.3f}' for x in db.median)})"
-            f" m/s^2, spread ({', '.join(f'{x:.3f}' for x in db.spread)}) over "
-            f"{db.recordings} recording(s)"
-            + (f"; disagreeing: {', '.join(db.disagreeing)}" if db.disagreeing else "")
-        )
+    lines += [f"  {bias_text(device, db)}" for device, db in s.acce_bias.items()]
     empty = [k for k, v in s.splits.items() if v.recordings == 0 and index.split.fractions[k] > 0]
     if empty and s.total.recordings:
         lines.append(

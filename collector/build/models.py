@@ -110,13 +110,18 @@ class Totals(Strict):
     hours: float = 0.0
 
 
+#: Recordings of a device from which the spread of their biases is computed.
+BIAS_SPREAD_MIN_RECORDINGS = 3
+
+
 class DeviceBias(Strict):
     """Accelerometer biases of one device's recordings (fitted ones only)."""
 
     recordings: int
     median: list[float] = Field(description="m/s^2, per axis")
-    spread: list[float] = Field(
-        description="m/s^2, per axis: 1.4826 * median absolute deviation (0 below 3 recordings)"
+    spread: list[float] | None = Field(
+        description="m/s^2, per axis: 1.4826 * median absolute deviation; null below "
+        f"{BIAS_SPREAD_MIN_RECORDINGS} recordings (not computed: never a measured zero)"
     )
     disagreeing: list[str] = Field(
         default_factory=list,

@@ -255,9 +255,14 @@ def unjudged_datasets(
     """The datasets of ``arrays`` that hold none of the source ``streams`` (the gyro that
     recorders do not write but RoNIN's loader reads, the poses without a manifest naming their
     stream, RoNIN's EKF orientation): each is judged as a stream of its own, under its name,
-    since a consumer reads it. A hard link (``synced/gravity``) is its target's dataset."""
+    since a consumer reads it. A hard link (``synced/gravity`` of ours, read once) is its
+    target's dataset; RoNIN's files may hold two datasets under the two names."""
     judged = {name for s in streams if s.dataset for name in s.dataset.split(", ")}
-    judged |= {link for link, target in HARD_LINKS.items() if target in arrays}
+    judged |= {
+        link
+        for link, target in HARD_LINKS.items()
+        if link in arrays and target in arrays and arrays[link] is arrays[target]
+    }
     return [name for name in arrays if name not in judged]
 
 

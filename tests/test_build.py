@@ -387,6 +387,112 @@ def test_every_partial_state_is_repaired(raw_root, clean, tmp_path, damage) -> N
     assert {n: (ds / n).read_text() for n in LIST_FILES.values()} == listed_before
 
 
+# --- the stamp describes the bytes that were compiled --------------------------------------------
+
+
+def _plan(raw: Path, ds: Path):  # type: ignore[no-untyped-def]
+    """The build's plan of ``raw``: every input hashed, a task per recording to build."""
+    from collector.build.plan import make_plan
+    from collector.build.sources import gather_sources
+    from collector.inputs.base import names as layouts
+    from collector.progress import Progress
+
+    options = JobOptions(formats=("ronin",), validation=False)
+    sources, _ = gather_sources(raw, ds, None)
+    ds.mkdir(exist_ok=True)
+    recipes = {n: options.effective_recipe(n) for n in layouts()}
+    return make_plan(sources, ds, recipes, options, 1, Progress())
+
+
+def _truncate_acce(dump: Path) -> str:
+    with (dump / "acce.txt").open("r+b") as fh:
+        fh.truncate(fh.seek(0, os.SEEK_END) // 2)
+    return "acce.txt"
+
+
+def _append_to_gyro(dump: Path) -> str:
+    lines = (dump / "gyro.txt").read_text().splitlines(keepends=True)
+    with (dump / "gyro.txt").open("a") as fh:
+        fh.write(lines[-1])
+    return "gyro.txt"
+
+
+def _remove_magnet(dump: Path) -> str:
+    (dump / "magnet.txt").unlink()
+    return "magnet.txt"
+
+
+def _same_size_other_bytes_same_mtime(dump: Path) -> str:
+    path = dump / "android_sensor_pose.txt"
+    st = path.stat()
+    text = path.read_text()
+    path.write_text(text[: len(text) // 2] + text[len(text) // 2 :].replace("1", "2", 1))
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+    return "android_sensor_pose.txt"
+
+
+def _add_a_file(dump: Path) -> str:
+    (dump / "notes.txt").write_text("written during the build\n")
+    return "notes.txt"
+
+
+@pytest.mark.parametrize(
+    "change",
+    [_truncate_acce, _append_to_gyro, _remove_magnet, _same_size_other_bytes_same_mtime,
+     _add_a_file],
+    ids=["truncated", "appended", "removed", "same-size-and-mtime", "new-file"],
+)  # fmt: skip
+def test_an_input_changed_after_its_hash_is_not_stamped(tmp_path: Path, change) -> None:
+    """The fingerprint is of the hashed bytes: a recording whose input changed between the hash
+    and the compile's read fails, named, with nothing placed, and the next build compiles it."""
+    raw = tmp_path / "raw"
+    simulate(raw / "walk", minutes=0.3, seed=51)
+    saved = tmp_path / "saved"
+    shutil.copytree(raw / "walk", saved, copy_function=shutil.copy2)
+    ds = tmp_path / "ds"
+    plan = _plan(raw, ds)
+    (task,) = plan.tasks
+    name = change(raw / "walk")  # after the hash, before the worker reads the dump
+    outcome = build_recording(task)
+    assert outcome.entry.status == "failed" and outcome.traceback is None
+    assert outcome.entry.reason == (
+        f"{raw / 'walk' / name}: changed while it was compiled; run again once the dump is complete"
+    )
+    assert sorted(p.name for p in ds.iterdir()) == [], "a folder was placed or left behind"
+
+    shutil.rmtree(raw / "walk")  # the dump restored, its times too: the next build compiles it
+    shutil.copytree(saved, raw / "walk", copy_function=shutil.copy2)
+    rebuilt = build_dataset_quietly(raw, ds)
+    assert [e.status for e in rebuilt.entries] == ["ok"]
+
+
+def build_dataset_quietly(raw: Path, ds: Path):  # type: ignore[no-untyped-def]
+    from collector.build import build_dataset
+
+    return build_dataset(raw, ds, JobOptions(formats=("ronin",), validation=False), workers=1)
+
+
+@pytest.mark.unit
+def test_changed_input_sees_a_file_changed_and_restored(tmp_path: Path) -> None:
+    """Same bytes and mtime again: the change time still shows that it was written meanwhile
+    (whoever read it in between may have read other bytes)."""
+    from collector.build.fingerprint import changed_input
+    from collector.inputs.base import detect
+
+    dump = make_dump(tmp_path / "d")
+    backend = detect(dump)
+    time.sleep(0.05)  # past the kernel's timestamp tick of the files' creation
+    hashed = input_digest(dump, backend)
+    assert changed_input(dump, backend, hashed) is None
+    path = dump / "acce.txt"
+    st, content = path.stat(), path.read_bytes()
+    path.write_bytes(content[:100])
+    path.write_bytes(content)
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert input_digest(dump, backend) == hashed  # the content is as it was
+    assert changed_input(dump, backend, hashed) == path
+
+
 # --- failure isolation -------------------------------------------------------------------------
 
 
@@ -403,7 +509,7 @@ def test_a_bug_in_one_recording_is_recorded_with_its_traceback(tmp_path, monkeyp
     base = RecordingEntry(name="rec", path="rec", source=str(dump), status="pending",
                           fingerprint="f" * 64)  # fmt: skip
     options = JobOptions(layout="arcore-android", formats=("ronin",), validation=False)
-    task = Task(Source("rec", "rec", dump), str(ds), options, base)
+    task = Task(Source("rec", "rec", dump), str(ds), options, base, input_digest(dump))
     outcome = build_recording(task)
     assert outcome.entry.status == "failed"
     assert outcome.entry.error_type == "RuntimeError"

@@ -14,7 +14,10 @@ Resume: a recording is skipped when each of its folders holds a ``build.json`` w
 (sha256 over the input files' names, sizes and contents, the effective recipe, the formats and
 the tool version) matches, whose segment list names exactly the folders present, and whose
 recorded output files are all there. ``build.json`` is written only after the folders are in
-place and validated, so a stamp implies complete outputs.
+place and validated, so a stamp implies complete outputs. The stamp is of the bytes compiled:
+after the compile, before anything is placed, the worker hashes the inputs again and compares
+each file's content, size, times and identity with the plan's; on a difference the recording
+fails ("changed while it was compiled; run again") and nothing is placed.
 
 Crash safety: a recording is compiled into a private staging folder (``fsutil.TMP_PREFIX``)
 inside DATASET_DIR, each complete folder is renamed into place, validated, stamped; stale folders

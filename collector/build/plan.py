@@ -112,7 +112,7 @@ def make_plan(
             continue
         plan.entries[s.path] = base
         task_options = options.model_copy(update={"layout": layout, "recipe": recipe})
-        plan.tasks.append(Task(s, str(dataset_dir), task_options, base))
+        plan.tasks.append(Task(s, str(dataset_dir), task_options, base, digest))
     return plan
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from collector import forked
+from collector.build.fingerprint import InputDigest, changed_input
 from collector.build.index import now
 from collector.build.lock import alive
 from collector.build.models import BuildStamp, RecordingEntry, SegmentEntry
@@ -22,7 +23,7 @@ from collector.build.resume import listing, owner, remove_stale
 from collector.build.sources import Source
 from collector.errors import BuildError, CollectorError, SyncError
 from collector.fsutil import TMP_PREFIX, replace_dir, shown, temporary_folder
-from collector.inputs.base import looks_like_dump
+from collector.inputs.base import get_backend, looks_like_dump
 from collector.options import JobOptions
 
 
@@ -32,6 +33,7 @@ class Task:
     dataset_dir: str
     options: JobOptions  # the build's, with the recording's layout and effective recipe
     base: RecordingEntry  # the pending entry: name, paths, input digest, fingerprint, settings
+    inputs: InputDigest  # what the fingerprint was computed from, file by file
 
 
 @dataclass(frozen=True)
@@ -115,9 +117,13 @@ def build_recording(task: Task) -> Outcome:
         with temporary_folder(dataset_dir, f"{TMP_PREFIX}build-{task.source.name}-") as staging:
             entry = _compile_into_place(task, staging)
         return Outcome(entry.model_copy(update={"seconds": round(time.perf_counter() - t0, 3)}))
-    except CollectorError as exc:
+    except InputChanged as exc:
         return Outcome(failed(task.base, exc.one_line()))
+    except CollectorError as exc:  # bad data, or data that changed while it was read
+        return Outcome(failed(task.base, (_changed(task) or exc).one_line()))
     except OSError as exc:  # the dataset folder cannot be written (disk full, permissions)
+        if changed := _changed(task):  # or an input went away while it was read
+            return Outcome(failed(task.base, changed.one_line()))
         where = shown(exc.filename or dataset_dir)
         return Outcome(failed(task.base, f"{where}: cannot be written ({exc.strerror or exc})"))
     except Exception as exc:  # a bug: keep the traceback for stderr, go on with the others
@@ -142,6 +148,9 @@ def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
 
     def place(result: PipelineResult) -> list[Path]:
         """Move the staged folders into the dataset (validation then runs on them there)."""
+        changed = _changed(task)  # the inputs are read: the stamp must describe those bytes
+        if changed is not None:
+            raise changed
         if result.alignment_unconfirmed and not result.time_offset_reliable:
             why = next((w for w in result.warnings if w.startswith("clock offset not")), "")
             raise SyncError(
@@ -225,6 +234,22 @@ def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
         stamp.save(dataset_dir / n)
     remove_stale(dataset_dir, name, names)
     return entry
+
+
+class InputChanged(BuildError):
+    """An input file that changed between its hash (the fingerprint) and the end of the read."""
+
+
+def _changed(task: Task) -> InputChanged | None:
+    """Why the recording's compiled outputs would not be those of its fingerprint: an input
+    file not as it was hashed (its reader saw other bytes, or may have)."""
+    backend = get_backend(task.options.layout, task.source.dump)
+    path = changed_input(task.source.dump, backend, task.inputs)
+    if path is None:
+        return None
+    return InputChanged(
+        "changed while it was compiled", path=path, hint="run again once the dump is complete"
+    )
 
 
 def failed(base: RecordingEntry, reason: str, *, error_type: str | None = None) -> RecordingEntry:

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from collector import __version__
 from collector.build import (
     LIST_FILES,
     LOCK_NAME,
@@ -266,6 +267,69 @@ def test_force_and_changes_rebuild_exactly_what_changed(tmp_path: Path) -> None:
     assert turned_on.exit_code == 0 and (ds / "one" / "report.json").is_file()
 
 
+# --- the caller's working folder ---------------------------------------------------------------
+
+#: The installed console script (``[project.scripts]``), beside this interpreter.
+SCRIPT = shutil.which("collector", path=str(Path(sys.executable).parent))
+
+
+def _namespace_folder(cwd: Path) -> None:  # a clone's parent: collector/ without __init__.py
+    (cwd / "collector" / "collector").mkdir(parents=True)
+    (cwd / "collector" / "README.md").write_text("a clone\n")
+
+
+def _older_checkout(cwd: Path) -> None:  # a package of that name, which says when it is imported
+    (cwd / "collector").mkdir()
+    (cwd / "collector" / "__init__.py").write_text(
+        "import pathlib\n"
+        "pathlib.Path(__file__).with_name('imported').write_text('yes')\n"
+        "__version__ = '0.0.old'\n"
+    )
+
+
+@pytest.mark.skipif(SCRIPT is None, reason="the collector console script is not installed")
+@pytest.mark.parametrize("stray", [_namespace_folder, _older_checkout], ids=["clone", "checkout"])
+def test_build_from_a_folder_holding_a_collector_folder_runs_the_installed_code(
+    tmp_path: Path, stray
+) -> None:
+    """Neither the build nor its workers (nor their forkserver, started by ``python -c``)
+    import a ``collector/`` of the working folder."""
+    cwd = tmp_path / "work"
+    cwd.mkdir()
+    stray(cwd)
+    simulate(cwd / "raw" / "walk", minutes=0.3, seed=61)
+    assert SCRIPT is not None
+    version = subprocess.run([SCRIPT, "--version"], cwd=cwd, capture_output=True, text=True)
+    assert version.returncode == 0 and version.stdout.strip() == f"collector {__version__}"
+    done = subprocess.run(
+        [SCRIPT, "build", "raw", "-o", "ds", "--workers", "1", "--no-validate", "-q"],
+        cwd=cwd, capture_output=True, text=True, timeout=DEADLINE_S,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    (entry,) = load(cwd / "ds").recordings
+    assert entry.status == "ok" and entry.tool_version == __version__
+    assert not (cwd / "collector" / "imported").exists(), "the stray package was imported"
+
+
+def test_python_m_collector_under_a_shadowing_folder_is_one_line(tmp_path: Path) -> None:
+    """``python -m`` puts the working folder first: a folder named collector/ there without an
+    __init__.py (a clone's parent) becomes the package; that is said in one line, exit 2."""
+    _namespace_folder(tmp_path)
+    done = subprocess.run(
+        [sys.executable, "-m", "collector", "--version"], cwd=tmp_path, capture_output=True,
+        text=True,
+    )  # fmt: skip
+    assert done.returncode == 2 and done.stdout == "", done
+    (line,) = done.stderr.splitlines()
+    assert line.startswith("collector: error: ") and str(tmp_path / "collector") in line
+    (tmp_path / "elsewhere").mkdir()
+    elsewhere = subprocess.run(
+        [sys.executable, "-m", "collector", "--version"], cwd=tmp_path / "elsewhere",
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert elsewhere.returncode == 0 and elsewhere.stdout.strip() == f"collector {__version__}"
+
+
 # --- crash safety ------------------------------------------------------------------------------
 
 
@@ -470,6 +534,15 @@ def build_dataset_quietly(raw: Path, ds: Path):  # type: ignore[no-untyped-def]
     from collector.build import build_dataset
 
     return build_dataset(raw, ds, JobOptions(formats=("ronin",), validation=False), workers=1)
+
+
+@pytest.mark.unit
+def test_workers_drop_the_working_folder_from_sys_path(tmp_path: Path, monkeypatch) -> None:
+    from collector.build.worker import without_working_folder
+
+    monkeypatch.chdir(tmp_path)
+    path = ["", str(tmp_path), f"{tmp_path}/.", "/usr/lib/python3", str(tmp_path / "sub")]
+    assert without_working_folder(path) == ["/usr/lib/python3", str(tmp_path / "sub")]
 
 
 @pytest.mark.unit

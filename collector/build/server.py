@@ -18,6 +18,14 @@ Inside the server, this module is the preload's last import, and sets the server
   garbage collector walk them, which would copy the pages they live on (about 0.09 s of a core
   per worker at its start, measured).
 
+The server imports the build's own ``collector``, never one in the caller's working folder: it
+starts as ``python -c``, which would put that folder first on ``sys.path`` (and Python 3.11's
+forkserver does not apply the caller's ``sys.path`` before it preloads), so a ``collector/``
+folder there (a clone's parent, an older checkout) would shadow the package. It starts with
+``PYTHONSAFEPATH`` set, and with the folder holding the running package on ``PYTHONPATH``
+(:func:`_server_environment`); its workers drop the caller's folder from ``sys.path`` too
+(:func:`~collector.build.worker.init_worker`).
+
 Imported anywhere else, the module sets nothing up.
 """
 
@@ -28,9 +36,11 @@ import gc
 import multiprocessing
 import os
 import signal
+import site
 import sys
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from multiprocessing import forkserver
 from multiprocessing.context import BaseContext
 from pathlib import Path
@@ -91,14 +101,46 @@ def start_worker_server(formats: Sequence[str], validation: bool) -> None:
     """
     if worker_context(formats, validation).get_start_method() != "forkserver":
         return  # pragma: no cover - Windows
-    if threading.current_thread() is not threading.main_thread():
-        forkserver.ensure_running()
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with _server_environment():
+        if threading.current_thread() is not threading.main_thread():
+            forkserver.ensure_running()
+            return
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            forkserver.ensure_running()
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+
+def package_root() -> str:
+    """The folder holding the ``collector`` package that runs (site-packages, or a checkout)."""
+    return str(Path(__file__).resolve().parents[2])
+
+
+@contextmanager
+def _server_environment() -> Iterator[None]:
+    """``os.environ`` for the server's start: ``PYTHONSAFEPATH`` (no working folder on its
+    ``sys.path``), and the running package's folder first on ``PYTHONPATH`` unless it is a
+    site-packages folder (already on the path, and which must not come before the standard
+    library). Restored afterwards."""
+    saved = {k: os.environ.get(k) for k in ("PYTHONSAFEPATH", "PYTHONPATH")}
+    root = package_root()
+    os.environ["PYTHONSAFEPATH"] = "1"
+    if root not in _site_folders():
+        os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [root, saved["PYTHONPATH"]]))
     try:
-        forkserver.ensure_running()
+        yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def _site_folders() -> set[str]:
+    folders = [*site.getsitepackages(), site.getusersitepackages()]
+    return {str(Path(f).resolve()) for f in folders}
 
 
 def start_for_new_folder(

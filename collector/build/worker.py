@@ -52,6 +52,7 @@ def init_worker(lock: object, threads: int, build_pid: int) -> None:
     SharedLock`): it stays open, so the dataset folder stays locked, until this worker ends."""
     signal.signal(signal.SIGINT, _on_worker_interrupt)
     sys.unraisablehook = _interrupt_again_if_swallowed
+    sys.path[:] = without_working_folder(sys.path)
     _exit_with(build_pid)
     # a worker given one core of a full pool gains nothing from a child process beside it
     forked.ENABLED = forked.ENABLED and threads > 1
@@ -61,6 +62,15 @@ def init_worker(lock: object, threads: int, build_pid: int) -> None:
         pyarrow.set_cpu_count(threads)
     except ImportError:  # pragma: no cover - pyarrow is a dependency
         pass
+
+
+def without_working_folder(path: list[str]) -> list[str]:
+    """``sys.path`` without the caller's working folder (``''``, or it by name: ``python -m``
+    puts it first), where a stray ``collector/`` or ``numpy/`` would shadow the installed one.
+    The worker's cwd is the build's, and the package itself is imported already (by the
+    server, from the folder it runs from)."""
+    cwd = os.getcwd()
+    return [p for p in path if p and os.path.abspath(p) != cwd]
 
 
 def _on_worker_interrupt(signum: int, frame: object) -> None:

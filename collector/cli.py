@@ -654,6 +654,12 @@ def build(
         )
         raise typer.Exit(130) from None
     typer.echo(result.summary())
+    if result.no_dataset:
+        typer.echo(
+            f"collector: error: none of the {len(result.entries)} recording(s) compiled, so "
+            f"{out} holds no dataset; {out / 'dataset.json'} records why each failed",
+            err=True,
+        )
     if result.exit_code:
         raise typer.Exit(result.exit_code)
 

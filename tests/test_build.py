@@ -644,6 +644,30 @@ def test_clashing_names_duplicates_and_foreign_folders_fail_alone(tmp_path: Path
     assert_lists_honest(ds)
 
 
+def test_a_build_where_every_recording_failed_is_no_dataset(tmp_path: Path) -> None:
+    """Said on stdout and in one error line, exit 1; no page (an earlier build's is removed),
+    nothing listed; dataset.json records why each failed."""
+    raw = tmp_path / "raw"
+    simulate(raw / "walk", minutes=0.3, seed=71)
+    ds = tmp_path / "ds"
+    assert cli(raw, "-o", ds, "--workers", 1, "-q").exit_code == 0
+    assert (ds / "index.html").is_file()
+    make_broken(raw / "walk")  # its accelerometer now holds no rows
+    make_broken(raw / "second")
+    (raw / "second" / "gyro.txt").write_text("# other\n")
+    result = cli(raw, "-o", ds, "--workers", 1, "-q")
+    assert result.exit_code == 1
+    errors = [ln for ln in result.stderr.splitlines() if ln.startswith("collector")]
+    assert errors == [
+        f"collector: error: none of the 2 recording(s) compiled, so {ds} holds no dataset; "
+        f"{ds / DATASET_JSON} records why each failed"
+    ]
+    assert "none of 2 recording(s) compiled: no dataset" in result.stdout
+    assert "dataset page" not in result.stdout and not (ds / "index.html").exists()
+    assert all(read_list(ds / name) == [] for name in LIST_FILES.values())
+    assert {e.status for e in load(ds).recordings} == {"failed"}
+
+
 def test_an_unreadable_dump_fails_alone(tmp_path: Path, monkeypatch) -> None:
     import collector.build as build_module
     import collector.build.plan as plan_module

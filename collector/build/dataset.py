@@ -34,6 +34,7 @@ from collector.options import JobOptions
 from collector.progress import Progress
 
 PAGE_MODULE = "collector.validate.dataset_page"
+PAGE_NAME = "index.html"
 
 
 @dataclass
@@ -63,14 +64,20 @@ class BuildResult:
         return [e for e in self.compiled if e.validation == "fail"]
 
     @property
+    def no_dataset(self) -> bool:
+        """Whether every recording failed: the folder holds no dataset (no folder is listed, no
+        page is written; ``dataset.json`` records why each failed)."""
+        return not self.compiled
+
+    @property
     def exit_code(self) -> int:
         """1 when a recording failed to build or its outputs failed validation, else 0."""
         return 1 if self.failed or self.validation_failed else 0
 
     def summary(self) -> str:
-        page = self.dataset_dir / "index.html"
+        page = self.dataset_dir / PAGE_NAME
         return summary_text(self.index, self.dataset_dir) + (
-            f"\ndataset page: {page}" if page.is_file() else ""
+            f"\ndataset page: {page}" if page.is_file() and not self.no_dataset else ""
         )
 
 
@@ -177,6 +184,9 @@ def build_dataset(
             """The complete index, then the page, its figures partly drawn by the pool's idle
             workers, which have matplotlib loaded when the build validates."""
             finished.append(save(True))
+            if not any(e.compiled for e in finished[0].recordings):  # no dataset: no page
+                (dataset_dir / PAGE_NAME).unlink(missing_ok=True)  # (nor an earlier build's)
+                return
             page_imports.join()
             helpers = pool if options.validation else None
             _write_page(dataset_dir, finished[0], progress, helpers, idle_workers)

@@ -146,6 +146,16 @@ def summary_text(index: DatasetIndex, dataset_dir: Path | None = None) -> str:
     c = index.counts
     where = f" {dataset_dir}" if dataset_dir is not None else ""
     s = index.summary
+    failed = [e for e in index.recordings if e.status == "failed"]
+    if failed and not any(e.compiled for e in index.recordings):
+        return "\n".join(
+            [
+                f"dataset{where}: none of {len(index.recordings)} recording(s) compiled: no "
+                "dataset (no folder listed, no page)",
+                "failed:",
+                *(f"  {e.path}: {e.reason}" for e in failed),
+            ]
+        )
     lines = [
         f"dataset{where}: {len(index.recordings)} recording(s): {c.get('ok', 0)} built, "
         f"{c.get('skipped', 0)} up to date, {c.get('failed', 0)} failed"
@@ -169,7 +179,6 @@ def summary_text(index: DatasetIndex, dataset_dir: Path | None = None) -> str:
             f"note: no recording fell into {', '.join(empty)} (splits are drawn per "
             "recording; small datasets can leave a split empty)"
         )
-    failed = [e for e in index.recordings if e.status == "failed"]
     if failed:
         lines.append("failed:")
         lines += [f"  {e.path}: {e.reason}" for e in failed]

@@ -626,13 +626,15 @@ def build(
     Examples: collector build raw/ -o dataset --workers 4 ;
     collector build raw/ -o dataset --list lists/all.txt --split 0.7,0.15,0.15 --seed 1
     """
-    from collector.build.server import start_for_new_folder
-
-    start_for_new_folder(raw_root, out, formats, validation=not no_validate)  # before the imports
-    from collector.build import build_dataset, parse_split
-    from collector.progress import make_progress
+    from collector.build.stop import Stopped, stopping_on_signals
 
     def run() -> Any:
+        from collector.build.server import start_for_new_folder
+
+        start_for_new_folder(raw_root, out, formats, validation=not no_validate)  # first
+        from collector.build import build_dataset, parse_split
+        from collector.progress import make_progress
+
         options = _job_options(
             layout=layout, recipe=recipe, hz=hz, time_offset_s=time_offset,
             skip_front_s=skip_front, skip_end_s=skip_end, formats=formats,
@@ -645,14 +647,17 @@ def build(
         )  # fmt: skip
 
     try:
-        result = _guard(run)
-    except KeyboardInterrupt:
-        typer.echo(
-            f"collector build: interrupted; {out / 'dataset.json'} records what finished, the "
-            "same command resumes",
-            err=True,
-        )
-        raise typer.Exit(130) from None
+        with stopping_on_signals():
+            result = _guard(run)
+    except KeyboardInterrupt as exc:
+        what = f"stopped by {exc.signal_name}" if isinstance(exc, Stopped) else "interrupted"
+        index = out / "dataset.json"  # (its name: the build's modules may not be imported yet)
+        if index.is_file():  # this build's, or an earlier one's that it had not replaced yet
+            told = f"{index} records what finished, the same command resumes"
+        else:
+            told = f"nothing was written to {out}"
+        typer.echo(f"collector build: {what}; {told}", err=True)
+        raise typer.Exit(exc.exit_code if isinstance(exc, Stopped) else EXIT_INTERRUPTED) from None
     typer.echo(result.summary())
     if result.no_dataset:
         typer.echo(

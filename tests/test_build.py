@@ -364,7 +364,15 @@ def _first_recording_visible(ds: Path) -> bool:
         return False
 
 
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
+def _our_lines(stderr: str) -> list[str]:
+    """The lines of stderr that are not progress (``--quiet`` prints one per event)."""
+    progress = ("checking ", "build: ", "[")
+    return [ln for ln in stderr.splitlines() if ln.strip() and not ln.startswith(progress)]
+
+
+@pytest.mark.parametrize(
+    "sig", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM], ids=["SIGKILL", "SIGINT", "SIGTERM"]
+)
 def test_killed_build_resumes_to_the_clean_result(raw_root, clean, tmp_path, sig) -> None:
     ds = tmp_path / "ds"
     proc = _start_build(raw_root, ds, "--workers", "1")
@@ -372,8 +380,13 @@ def test_killed_build_resumes_to_the_clean_result(raw_root, clean, tmp_path, sig
     time.sleep(0.3)  # into the second recording
     os.killpg(proc.pid, sig)
     _out, err = proc.communicate(timeout=DEADLINE_S)
-    if sig == signal.SIGINT:
-        assert proc.returncode == 130 and "interrupted" in err, err
+    if sig != signal.SIGKILL:  # one line of ours, workers and semaphores cleaned up
+        what = "interrupted" if sig == signal.SIGINT else "stopped by SIGTERM"
+        assert proc.returncode == 128 + sig, err
+        assert _our_lines(err) == [
+            f"collector build: {what}; {ds / DATASET_JSON} records what finished, the same "
+            "command resumes"
+        ], err
         assert not [p for p in ds.iterdir() if p.name.startswith(TMP_PREFIX)], "not cleaned up"
     interrupted = load(ds)
     assert not interrupted.complete and interrupted.counts["pending"] >= 1
@@ -391,6 +404,117 @@ def test_killed_build_resumes_to_the_clean_result(raw_root, clean, tmp_path, sig
     for name in LIST_FILES.values():
         assert (ds / name).read_text() == (clean_ds / name).read_text()
     assert not [p for p in ds.iterdir() if p.name.startswith(TMP_PREFIX)]
+
+
+@pytest.mark.parametrize(
+    ("sig", "to_group"), [(signal.SIGTERM, False), (signal.SIGHUP, True)],
+    ids=["SIGTERM-to-the-build", "SIGHUP-to-the-group"],
+)  # fmt: skip
+def test_a_stop_signal_stops_the_workers_and_says_one_line(
+    tmp_path: Path, sig: int, to_group: bool
+) -> None:
+    """SIGTERM (a service manager) or SIGHUP (a closed terminal), to the build alone or to its
+    process group: one line of ours, exit 128 + signum, no warning of leaked semaphores, no
+    temporary folder, and no process of the build left running."""
+    psutil = pytest.importorskip("psutil")
+    raw = tmp_path / "raw"
+    for i in range(3):
+        simulate(raw / f"w{i}", minutes=0.3, seed=80 + i)
+    ds = tmp_path / "ds"
+    proc = _start_build(raw, ds, "--workers", "2", "--no-validate")
+
+    def a_worker_is_busy() -> bool:
+        try:
+            return any(p.name.startswith(f"{TMP_PREFIX}build-") for p in ds.iterdir())
+        except OSError:
+            return False
+
+    _wait_for(a_worker_is_busy, proc)
+    spawned = psutil.Process(proc.pid).children(recursive=True)  # forkserver, workers, tracker
+    (os.killpg if to_group else os.kill)(proc.pid, sig)
+    _out, err = proc.communicate(timeout=DEADLINE_S)
+    try:
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and any(
+            p.is_running() and p.status() != psutil.STATUS_ZOMBIE for p in spawned
+        ):
+            time.sleep(0.1)
+        alive = [p for p in spawned if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+    finally:
+        for p in spawned:  # only when the test fails: never leave them running
+            if p.is_running():
+                p.kill()
+    assert proc.returncode == 128 + sig, err
+    name = signal.Signals(sig).name
+    assert _our_lines(err) == [
+        f"collector build: stopped by {name}; {ds / DATASET_JSON} records what finished, the "
+        "same command resumes"
+    ], err
+    assert not alive, f"processes of the stopped build still running: {alive}"
+    assert not [p for p in ds.iterdir() if p.name.startswith(TMP_PREFIX)], "not cleaned up"
+    index = load(ds)
+    assert not index.complete
+    assert_lists_honest(ds, interrupted=True)
+
+
+def _stop_in(monkeypatch: pytest.MonkeyPatch, where: str, exc: BaseException) -> None:
+    import collector.build.dataset as dataset_module
+
+    def stop(*args: object, **kwargs: object) -> None:
+        raise exc
+
+    monkeypatch.setattr(dataset_module, where, stop)
+
+
+def test_stopped_before_anything_was_written_says_so_and_leaves_no_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The line is true at every instant: before the index is written, nothing is, and the
+    folders the build created (the lock file in them) are removed again."""
+    from collector.build.stop import Stopped
+
+    raw = tmp_path / "raw"
+    make_dump(raw / "rec")
+    out = tmp_path / "new" / "deeper" / "ds"
+    _stop_in(monkeypatch, "make_plan", KeyboardInterrupt())  # after the folder and its lock
+    result = cli(raw, "-o", out, "-q")
+    assert result.exit_code == 130
+    assert _our_lines(result.stderr) == [
+        f"collector build: interrupted; nothing was written to {out}"
+    ]
+    assert not (tmp_path / "new").exists()
+
+    existing = tmp_path / "empty"  # a folder that was there stays, as it was: empty
+    existing.mkdir()
+    _stop_in(monkeypatch, "make_plan", Stopped(signal.SIGTERM))
+    result = cli(raw, "-o", existing, "-q")
+    assert result.exit_code == 143
+    assert _our_lines(result.stderr) == [
+        f"collector build: stopped by SIGTERM; nothing was written to {existing}"
+    ]
+    assert list(existing.iterdir()) == []
+
+    _stop_in(monkeypatch, "gather_sources", Stopped(signal.SIGHUP))  # before the folder
+    result = cli(raw, "-o", out, "-q")
+    assert result.exit_code == 129 and not (tmp_path / "new").exists()
+    assert "nothing was written" in result.stderr
+
+
+def test_stopped_once_the_index_is_written_says_it_records_what_finished(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    raw = tmp_path / "raw"
+    make_dump(raw / "rec")
+    ds = tmp_path / "ds"
+    _stop_in(monkeypatch, "run_tasks", KeyboardInterrupt())  # the index says: pending
+    result = cli(raw, "-o", ds, "-q")
+    assert result.exit_code == 130
+    assert _our_lines(result.stderr) == [
+        f"collector build: interrupted; {ds / DATASET_JSON} records what finished, the same "
+        "command resumes"
+    ]
+    index = load(ds)
+    assert not index.complete and index.counts["pending"] == 1
 
 
 def _copy_dataset(src: Path, dst: Path) -> Path:

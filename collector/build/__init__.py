@@ -24,7 +24,10 @@ inside DATASET_DIR, each complete folder is renamed into place, validated, stamp
 of the recording are removed last. A kill leaves only complete folders (possibly an unstamped or
 partial set, which the next run rebuilds) and temporary folders, which the next run removes.
 ``dataset.json`` and the lists are rewritten atomically after every recording. An advisory lock
-(``.collector-build.lock``, held by the build and its workers) keeps two builds apart.
+(``.collector-build.lock``, held by the build and its workers) keeps two builds apart. Ctrl-C,
+SIGTERM and SIGHUP (:mod:`~collector.build.stop`) stop it cleanly: the workers clean up and end,
+``dataset.json`` records what finished; stopped before its first ``dataset.json``, the build
+removes the folders it created, so that nothing was written.
 
 Failure isolation: a recording that fails is recorded with its reason and the rest go on; a
 worker process that dies (out of memory, a crash in native code) is replaced, and the recordings
@@ -33,7 +36,8 @@ it may have taken down are retried one at a time, so only the culprit is marked 
 The package, by concern: ``sources`` (finding recordings, their names), ``fingerprint`` (input
 digest and fingerprint), ``resume`` (what the folder holds, up to date or to repair),
 ``splits``, ``plan`` (inspecting the sources into entries and tasks), ``worker`` (one
-recording), ``scheduler`` (the process pool and its supervision), ``lock``, ``index``
+recording), ``scheduler`` (the process pool and its supervision), ``stop`` (the signals that
+stop a build), ``lock``, ``index``
 (``dataset.json``, lists, summary) and ``dataset`` (:func:`build_dataset`).
 """
 

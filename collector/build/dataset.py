@@ -99,8 +99,10 @@ def build_dataset(
     (default: the usable cores). Recordings already built with the same input, settings and
     tool version are skipped unless ``options.force``.
     Bad recordings are recorded as failed and never stop the others; bad arguments (a missing
-    RAW_ROOT, an unreadable list file, a bad split) raise before any work. Ctrl-C stops the
-    build cleanly (``dataset.json`` says ``complete: false``) and re-raises KeyboardInterrupt.
+    RAW_ROOT, an unreadable list file, a bad split) raise before any work. Ctrl-C (or a
+    :class:`~collector.build.stop.Stopped` signal) stops the build cleanly and re-raises it:
+    ``dataset.json`` says ``complete: false``, or, when the build was stopped before it wrote
+    one, the folders it created are removed again (nothing was written).
     """
     progress = progress or Progress()
     options = options or JobOptions()
@@ -138,6 +140,9 @@ def build_dataset(
     )
 
     lock = DatasetLock(dataset_dir)
+    created = _missing_folders(dataset_dir)  # removed again when nothing is written into them
+    new_lock = not lock.path.exists()
+    indexed = False
     try:
         dataset_dir.mkdir(parents=True, exist_ok=True)
         lock.acquire()
@@ -163,8 +168,10 @@ def build_dataset(
         }
 
         def save(complete: bool) -> DatasetIndex:
+            nonlocal indexed
             index = make_index(plan, fractions, seed, complete, index_args)
             write_index(dataset_dir, index)
+            indexed = True
             return index
 
         # The dataset page's modules (~1 s of imports) load now, on the core the worker server
@@ -204,8 +211,31 @@ def build_dataset(
         index = finished[0]
         progress.end()
     finally:
+        if not indexed and new_lock:  # stopped (or failed) before its first write: no trace
+            lock.path.unlink(missing_ok=True)  # (while locked: no build takes it meanwhile)
         lock.release()
+        if not indexed:
+            _remove_empty(created)
     return BuildResult(dataset_dir, index)
+
+
+def _missing_folders(folder: Path) -> list[Path]:
+    """``folder`` and those of its parents that do not exist yet, deepest first."""
+    missing = []
+    for f in [folder, *folder.parents]:
+        if f.exists():
+            break
+        missing.append(f)
+    return missing
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Remove the folders, deepest first, as long as they are empty."""
+    for f in folders:
+        try:
+            f.rmdir()
+        except OSError:  # not empty (another process wrote into it), or gone
+            return
 
 
 def _write_page(

@@ -11,19 +11,18 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
-import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
 from pathlib import Path
 
 from collector.build.lock import DatasetLock
 from collector.build.models import RecordingEntry
 from collector.build.resume import remove_leftovers
 from collector.build.server import start_worker_server, worker_context
+from collector.build.stop import deferred
 from collector.build.worker import Outcome, Task, build_recording, failed, init_worker
 from collector.forked import usable_cores
 from collector.options import JobOptions
@@ -67,12 +66,12 @@ def run_tasks(
 
     def submit(task: Task, alone: bool) -> bool:
         assert pool is not None
-        try:
-            with _ctrl_c_deferred():  # a worker it starts is then known to _interrupt
+        with deferred():  # a task it hands to a worker is in ``running`` for _interrupt
+            try:
                 fut = pool.submit(build_recording, task)
-        except BrokenProcessPool:  # a worker died since the last wait
-            return False
-        running[fut] = (task, time.monotonic(), alone)
+            except BrokenProcessPool:  # a worker died since the last wait
+                return False
+            running[fut] = (task, time.monotonic(), alone)
         progress.started(task.source.name)
         return True
 
@@ -169,25 +168,6 @@ def _interrupt(pool: ProcessPoolExecutor, running: dict) -> None:
         for p in processes:
             p.join(timeout=max(0.0, min(1.0, deadline - time.monotonic())))
         _signal_all([p for p in processes if p.is_alive()], signal.SIGINT)
-
-
-@contextmanager
-def _ctrl_c_deferred() -> Iterator[None]:
-    """Hold a Ctrl-C back until the block is done, then raise it.
-
-    (Blocking the signal would not do: the kernel hands it to another thread of ours.)
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt
 
 
 def _signal_all(processes: list, signum: int) -> None:

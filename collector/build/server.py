@@ -46,6 +46,7 @@ from multiprocessing.context import BaseContext
 from pathlib import Path
 from types import FrameType
 
+from collector.build.stop import STOP_SIGNALS
 from collector.writers import BUILTIN, format_names
 
 #: Modules the server imports once, so that no worker pays for them (the library imports them
@@ -95,9 +96,14 @@ def start_worker_server(formats: Sequence[str], validation: bool) -> None:
     """Start the forkserver now, so that its imports (~1.5 s) overlap the build's own work; a
     no-op when it runs.
 
-    It starts with Ctrl-C ignored (inherited through exec): the server never handles it, and
-    its workers take their own handler in :func:`~collector.build.worker.init_worker`, so a
-    Ctrl-C while they start prints no traceback.
+    It starts with Ctrl-C and the stop signals (SIGTERM, SIGHUP) ignored, inherited through
+    exec, as does multiprocessing's resource tracker that it starts first: the two never handle
+    them (they end when the build closes their pipes), and so neither dies while the build,
+    told by the same signal to its process group, still stops its workers and releases its
+    semaphores. The workers take their own handlers in
+    :func:`~collector.build.worker.init_worker`, so a signal while they start prints no
+    traceback. (The signals are blocked meanwhile, so one sent to the build then is delivered
+    to it afterwards, not lost.)
     """
     if worker_context(formats, validation).get_start_method() != "forkserver":
         return  # pragma: no cover - Windows
@@ -105,11 +111,15 @@ def start_worker_server(formats: Sequence[str], validation: bool) -> None:
         if threading.current_thread() is not threading.main_thread():
             forkserver.ensure_running()
             return
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signals = {signal.SIGINT, *STOP_SIGNALS}
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+        previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in signals}
         try:
             forkserver.ensure_running()
         finally:
-            signal.signal(signal.SIGINT, previous)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 def package_root() -> str:

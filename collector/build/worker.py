@@ -21,6 +21,7 @@ from collector.build.lock import alive
 from collector.build.models import BuildStamp, RecordingEntry, SegmentEntry
 from collector.build.resume import listing, owner, remove_stale
 from collector.build.sources import Source
+from collector.build.stop import STOP_SIGNALS
 from collector.errors import BuildError, CollectorError, SyncError
 from collector.fsutil import TMP_PREFIX, replace_dir, shown, temporary_folder
 from collector.inputs.base import get_backend, looks_like_dump
@@ -47,10 +48,14 @@ _worker_busy = False
 
 
 def init_worker(lock: object, threads: int, build_pid: int) -> None:
-    """Size the thread pools, exit with the build process, and make Ctrl-C between recordings
-    a quiet exit. ``lock`` is the build's locked descriptor (:class:`~collector.build.lock.
-    SharedLock`): it stays open, so the dataset folder stays locked, until this worker ends."""
-    signal.signal(signal.SIGINT, _on_worker_interrupt)
+    """Size the thread pools, exit with the build process, and make Ctrl-C (or SIGTERM, SIGHUP)
+    between recordings a quiet exit. ``lock`` is the build's locked descriptor
+    (:class:`~collector.build.lock.SharedLock`): it stays open, so the dataset folder stays
+    locked, until this worker ends."""
+    signals = {signal.SIGINT, *STOP_SIGNALS}  # the build's process group gets them all
+    for signum in signals:
+        signal.signal(signum, _on_worker_interrupt)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, signals)  # (the server may have them blocked)
     sys.unraisablehook = _interrupt_again_if_swallowed
     sys.path[:] = without_working_folder(sys.path)
     _exit_with(build_pid)

@@ -1,0 +1,90 @@
+"""How a build is asked to stop: Ctrl-C (SIGINT), and SIGTERM or SIGHUP (a service manager, a
+closed terminal), which :func:`stopping_on_signals` turns into :class:`Stopped`.
+
+:class:`Stopped` is a :class:`KeyboardInterrupt`, so every path that cleans up after Ctrl-C
+(the workers interrupted and reaped, their staging folders removed, the pool's semaphores
+released, ``dataset.json`` saved as incomplete) cleans up after it too; the command line then
+says which signal stopped the build and exits ``128 + signum`` (143 for SIGTERM).
+
+This module imports nothing heavy: the command line takes the signals before its other imports.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from types import FrameType
+
+#: Signals that stop a build like Ctrl-C does (the worker processes take them too).
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+class Stopped(KeyboardInterrupt):
+    """The build was stopped by ``signum`` (one of :data:`STOP_SIGNALS`)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+    @property
+    def signal_name(self) -> str:
+        return signal.Signals(self.signum).name
+
+    @property
+    def exit_code(self) -> int:
+        """What a shell shows for a process its signal ended: ``128 + signum``."""
+        return 128 + self.signum
+
+
+def interrupt_for(signum: int) -> KeyboardInterrupt:
+    """What arriving ``signum`` raises: KeyboardInterrupt for SIGINT, else :class:`Stopped`."""
+    return KeyboardInterrupt() if signum == signal.SIGINT else Stopped(signum)
+
+
+@contextmanager
+def stopping_on_signals() -> Iterator[None]:
+    """Within the block, the first of :data:`STOP_SIGNALS` raises :class:`Stopped` in the main
+    thread; later ones are ignored, so that the clean-up it starts (bounded) is not cut short.
+    The previous handlers are restored afterwards. Outside the main thread: a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum: int, frame: FrameType | None) -> None:
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
+        raise Stopped(signum)
+
+    previous = {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+@contextmanager
+def deferred() -> Iterator[None]:
+    """Hold Ctrl-C and the stop signals back until the block is done, then raise the first.
+
+    (Blocking them would not do: the kernel hands them to another thread of ours.) Signals
+    whose handler is not Python's (ignored, default) are left alone. Outside the main thread:
+    a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {}
+    for sig in (signal.SIGINT, *STOP_SIGNALS):
+        handler = signal.getsignal(sig)
+        if callable(handler):
+            previous[sig] = signal.signal(sig, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if caught:
+        raise interrupt_for(caught[0])

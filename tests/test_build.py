@@ -457,6 +457,23 @@ def test_a_stop_signal_stops_the_workers_and_says_one_line(
     assert_lists_honest(ds, interrupted=True)
 
 
+@pytest.mark.unit
+def test_a_stop_signal_held_back_is_raised_after_the_block_and_only_once() -> None:
+    from collector.build.stop import Stopped, deferred, stopping_on_signals
+
+    with stopping_on_signals():
+        with pytest.raises(Stopped) as stopped:
+            with deferred():
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)  # (the handler would run here)
+                reached = True
+        assert reached and stopped.value.signum == signal.SIGTERM
+        assert stopped.value.exit_code == 143 and stopped.value.signal_name == "SIGTERM"
+        os.kill(os.getpid(), signal.SIGTERM)  # a second one, while the build cleans up: ignored
+        time.sleep(0.05)
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+
+
 def _stop_in(monkeypatch: pytest.MonkeyPatch, where: str, exc: BaseException) -> None:
     import collector.build.dataset as dataset_module
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from types import FrameType
 
@@ -36,11 +36,6 @@ class Stopped(KeyboardInterrupt):
     def exit_code(self) -> int:
         """What a shell shows for a process its signal ended: ``128 + signum``."""
         return 128 + self.signum
-
-
-def interrupt_for(signum: int) -> KeyboardInterrupt:
-    """What arriving ``signum`` raises: KeyboardInterrupt for SIGINT, else :class:`Stopped`."""
-    return KeyboardInterrupt() if signum == signal.SIGINT else Stopped(signum)
 
 
 @contextmanager
@@ -76,15 +71,16 @@ def deferred() -> Iterator[None]:
         yield
         return
     caught: list[int] = []
-    previous = {}
+    previous: dict[int, Callable[[int, FrameType | None], object]] = {}
     for sig in (signal.SIGINT, *STOP_SIGNALS):
         handler = signal.getsignal(sig)
         if callable(handler):
-            previous[sig] = signal.signal(sig, lambda signum, frame: caught.append(signum))
+            previous[sig] = handler
+            signal.signal(sig, lambda signum, frame: caught.append(signum))
     try:
         yield
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    if caught:
-        raise interrupt_for(caught[0])
+        for signum, held in previous.items():
+            signal.signal(signum, held)
+    if caught:  # the handler it was held back from runs now (it raises)
+        previous[caught[0]](caught[0], None)

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from collector import __version__
 from collector.build import (
     LIST_FILES,
     LOCK_NAME,
@@ -266,6 +267,69 @@ def test_force_and_changes_rebuild_exactly_what_changed(tmp_path: Path) -> None:
     assert turned_on.exit_code == 0 and (ds / "one" / "report.json").is_file()
 
 
+# --- the caller's working folder ---------------------------------------------------------------
+
+#: The installed console script (``[project.scripts]``), beside this interpreter.
+SCRIPT = shutil.which("collector", path=str(Path(sys.executable).parent))
+
+
+def _namespace_folder(cwd: Path) -> None:  # a clone's parent: collector/ without __init__.py
+    (cwd / "collector" / "collector").mkdir(parents=True)
+    (cwd / "collector" / "README.md").write_text("a clone\n")
+
+
+def _older_checkout(cwd: Path) -> None:  # a package of that name, which says when it is imported
+    (cwd / "collector").mkdir()
+    (cwd / "collector" / "__init__.py").write_text(
+        "import pathlib\n"
+        "pathlib.Path(__file__).with_name('imported').write_text('yes')\n"
+        "__version__ = '0.0.old'\n"
+    )
+
+
+@pytest.mark.skipif(SCRIPT is None, reason="the collector console script is not installed")
+@pytest.mark.parametrize("stray", [_namespace_folder, _older_checkout], ids=["clone", "checkout"])
+def test_build_from_a_folder_holding_a_collector_folder_runs_the_installed_code(
+    tmp_path: Path, stray
+) -> None:
+    """Neither the build nor its workers (nor their forkserver, started by ``python -c``)
+    import a ``collector/`` of the working folder."""
+    cwd = tmp_path / "work"
+    cwd.mkdir()
+    stray(cwd)
+    simulate(cwd / "raw" / "walk", minutes=0.3, seed=61)
+    assert SCRIPT is not None
+    version = subprocess.run([SCRIPT, "--version"], cwd=cwd, capture_output=True, text=True)
+    assert version.returncode == 0 and version.stdout.strip() == f"collector {__version__}"
+    done = subprocess.run(
+        [SCRIPT, "build", "raw", "-o", "ds", "--workers", "1", "--no-validate", "-q"],
+        cwd=cwd, capture_output=True, text=True, timeout=DEADLINE_S,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    (entry,) = load(cwd / "ds").recordings
+    assert entry.status == "ok" and entry.tool_version == __version__
+    assert not (cwd / "collector" / "imported").exists(), "the stray package was imported"
+
+
+def test_python_m_collector_under_a_shadowing_folder_is_one_line(tmp_path: Path) -> None:
+    """``python -m`` puts the working folder first: a folder named collector/ there without an
+    __init__.py (a clone's parent) becomes the package; that is said in one line, exit 2."""
+    _namespace_folder(tmp_path)
+    done = subprocess.run(
+        [sys.executable, "-m", "collector", "--version"], cwd=tmp_path, capture_output=True,
+        text=True,
+    )  # fmt: skip
+    assert done.returncode == 2 and done.stdout == "", done
+    (line,) = done.stderr.splitlines()
+    assert line.startswith("collector: error: ") and str(tmp_path / "collector") in line
+    (tmp_path / "elsewhere").mkdir()
+    elsewhere = subprocess.run(
+        [sys.executable, "-m", "collector", "--version"], cwd=tmp_path / "elsewhere",
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert elsewhere.returncode == 0 and elsewhere.stdout.strip() == f"collector {__version__}"
+
+
 # --- crash safety ------------------------------------------------------------------------------
 
 
@@ -300,7 +364,15 @@ def _first_recording_visible(ds: Path) -> bool:
         return False
 
 
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["SIGKILL", "SIGINT"])
+def _our_lines(stderr: str) -> list[str]:
+    """The lines of stderr that are not progress (``--quiet`` prints one per event)."""
+    progress = ("checking ", "build: ", "[")
+    return [ln for ln in stderr.splitlines() if ln.strip() and not ln.startswith(progress)]
+
+
+@pytest.mark.parametrize(
+    "sig", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM], ids=["SIGKILL", "SIGINT", "SIGTERM"]
+)
 def test_killed_build_resumes_to_the_clean_result(raw_root, clean, tmp_path, sig) -> None:
     ds = tmp_path / "ds"
     proc = _start_build(raw_root, ds, "--workers", "1")
@@ -308,8 +380,13 @@ def test_killed_build_resumes_to_the_clean_result(raw_root, clean, tmp_path, sig
     time.sleep(0.3)  # into the second recording
     os.killpg(proc.pid, sig)
     _out, err = proc.communicate(timeout=DEADLINE_S)
-    if sig == signal.SIGINT:
-        assert proc.returncode == 130 and "interrupted" in err, err
+    if sig != signal.SIGKILL:  # one line of ours, workers and semaphores cleaned up
+        what = "interrupted" if sig == signal.SIGINT else "stopped by SIGTERM"
+        assert proc.returncode == 128 + sig, err
+        assert _our_lines(err) == [
+            f"collector build: {what}; {ds / DATASET_JSON} records what finished, the same "
+            "command resumes"
+        ], err
         assert not [p for p in ds.iterdir() if p.name.startswith(TMP_PREFIX)], "not cleaned up"
     interrupted = load(ds)
     assert not interrupted.complete and interrupted.counts["pending"] >= 1
@@ -327,6 +404,134 @@ def test_killed_build_resumes_to_the_clean_result(raw_root, clean, tmp_path, sig
     for name in LIST_FILES.values():
         assert (ds / name).read_text() == (clean_ds / name).read_text()
     assert not [p for p in ds.iterdir() if p.name.startswith(TMP_PREFIX)]
+
+
+@pytest.mark.parametrize(
+    ("sig", "to_group"), [(signal.SIGTERM, False), (signal.SIGHUP, True)],
+    ids=["SIGTERM-to-the-build", "SIGHUP-to-the-group"],
+)  # fmt: skip
+def test_a_stop_signal_stops_the_workers_and_says_one_line(
+    tmp_path: Path, sig: int, to_group: bool
+) -> None:
+    """SIGTERM (a service manager) or SIGHUP (a closed terminal), to the build alone or to its
+    process group: one line of ours, exit 128 + signum, no warning of leaked semaphores, no
+    temporary folder, and no process of the build left running."""
+    psutil = pytest.importorskip("psutil")
+    raw = tmp_path / "raw"
+    for i in range(3):
+        simulate(raw / f"w{i}", minutes=0.3, seed=80 + i)
+    ds = tmp_path / "ds"
+    proc = _start_build(raw, ds, "--workers", "2", "--no-validate")
+
+    def a_worker_is_busy() -> bool:
+        try:
+            return any(p.name.startswith(f"{TMP_PREFIX}build-") for p in ds.iterdir())
+        except OSError:
+            return False
+
+    _wait_for(a_worker_is_busy, proc)
+    spawned = psutil.Process(proc.pid).children(recursive=True)  # forkserver, workers, tracker
+    (os.killpg if to_group else os.kill)(proc.pid, sig)
+    _out, err = proc.communicate(timeout=DEADLINE_S)
+    try:
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and any(
+            p.is_running() and p.status() != psutil.STATUS_ZOMBIE for p in spawned
+        ):
+            time.sleep(0.1)
+        alive = [p for p in spawned if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+    finally:
+        for p in spawned:  # only when the test fails: never leave them running
+            if p.is_running():
+                p.kill()
+    assert proc.returncode == 128 + sig, err
+    name = signal.Signals(sig).name
+    assert _our_lines(err) == [
+        f"collector build: stopped by {name}; {ds / DATASET_JSON} records what finished, the "
+        "same command resumes"
+    ], err
+    assert not alive, f"processes of the stopped build still running: {alive}"
+    assert not [p for p in ds.iterdir() if p.name.startswith(TMP_PREFIX)], "not cleaned up"
+    index = load(ds)
+    assert not index.complete
+    assert_lists_honest(ds, interrupted=True)
+
+
+@pytest.mark.unit
+def test_a_stop_signal_held_back_is_raised_after_the_block_and_only_once() -> None:
+    from collector.build.stop import Stopped, deferred, stopping_on_signals
+
+    with stopping_on_signals():
+        with pytest.raises(Stopped) as stopped:
+            with deferred():
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)  # (the handler would run here)
+                reached = True
+        assert reached and stopped.value.signum == signal.SIGTERM
+        assert stopped.value.exit_code == 143 and stopped.value.signal_name == "SIGTERM"
+        os.kill(os.getpid(), signal.SIGTERM)  # a second one, while the build cleans up: ignored
+        time.sleep(0.05)
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+
+
+def _stop_in(monkeypatch: pytest.MonkeyPatch, where: str, exc: BaseException) -> None:
+    import collector.build.dataset as dataset_module
+
+    def stop(*args: object, **kwargs: object) -> None:
+        raise exc
+
+    monkeypatch.setattr(dataset_module, where, stop)
+
+
+def test_stopped_before_anything_was_written_says_so_and_leaves_no_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The line is true at every instant: before the index is written, nothing is, and the
+    folders the build created (the lock file in them) are removed again."""
+    from collector.build.stop import Stopped
+
+    raw = tmp_path / "raw"
+    make_dump(raw / "rec")
+    out = tmp_path / "new" / "deeper" / "ds"
+    _stop_in(monkeypatch, "make_plan", KeyboardInterrupt())  # after the folder and its lock
+    result = cli(raw, "-o", out, "-q")
+    assert result.exit_code == 130
+    assert _our_lines(result.stderr) == [
+        f"collector build: interrupted; nothing was written to {out}"
+    ]
+    assert not (tmp_path / "new").exists()
+
+    existing = tmp_path / "empty"  # a folder that was there stays, as it was: empty
+    existing.mkdir()
+    _stop_in(monkeypatch, "make_plan", Stopped(signal.SIGTERM))
+    result = cli(raw, "-o", existing, "-q")
+    assert result.exit_code == 143
+    assert _our_lines(result.stderr) == [
+        f"collector build: stopped by SIGTERM; nothing was written to {existing}"
+    ]
+    assert list(existing.iterdir()) == []
+
+    _stop_in(monkeypatch, "gather_sources", Stopped(signal.SIGHUP))  # before the folder
+    result = cli(raw, "-o", out, "-q")
+    assert result.exit_code == 129 and not (tmp_path / "new").exists()
+    assert "nothing was written" in result.stderr
+
+
+def test_stopped_once_the_index_is_written_says_it_records_what_finished(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    raw = tmp_path / "raw"
+    make_dump(raw / "rec")
+    ds = tmp_path / "ds"
+    _stop_in(monkeypatch, "run_tasks", KeyboardInterrupt())  # the index says: pending
+    result = cli(raw, "-o", ds, "-q")
+    assert result.exit_code == 130
+    assert _our_lines(result.stderr) == [
+        f"collector build: interrupted; {ds / DATASET_JSON} records what finished, the same "
+        "command resumes"
+    ]
+    index = load(ds)
+    assert not index.complete and index.counts["pending"] == 1
 
 
 def _copy_dataset(src: Path, dst: Path) -> Path:
@@ -387,6 +592,121 @@ def test_every_partial_state_is_repaired(raw_root, clean, tmp_path, damage) -> N
     assert {n: (ds / n).read_text() for n in LIST_FILES.values()} == listed_before
 
 
+# --- the stamp describes the bytes that were compiled --------------------------------------------
+
+
+def _plan(raw: Path, ds: Path):  # type: ignore[no-untyped-def]
+    """The build's plan of ``raw``: every input hashed, a task per recording to build."""
+    from collector.build.plan import make_plan
+    from collector.build.sources import gather_sources
+    from collector.inputs.base import names as layouts
+    from collector.progress import Progress
+
+    options = JobOptions(formats=("ronin",), validation=False)
+    sources, _ = gather_sources(raw, ds, None)
+    ds.mkdir(exist_ok=True)
+    recipes = {n: options.effective_recipe(n) for n in layouts()}
+    return make_plan(sources, ds, recipes, options, 1, Progress())
+
+
+def _truncate_acce(dump: Path) -> str:
+    with (dump / "acce.txt").open("r+b") as fh:
+        fh.truncate(fh.seek(0, os.SEEK_END) // 2)
+    return "acce.txt"
+
+
+def _append_to_gyro(dump: Path) -> str:
+    lines = (dump / "gyro.txt").read_text().splitlines(keepends=True)
+    with (dump / "gyro.txt").open("a") as fh:
+        fh.write(lines[-1])
+    return "gyro.txt"
+
+
+def _remove_magnet(dump: Path) -> str:
+    (dump / "magnet.txt").unlink()
+    return "magnet.txt"
+
+
+def _same_size_other_bytes_same_mtime(dump: Path) -> str:
+    path = dump / "android_sensor_pose.txt"
+    st = path.stat()
+    text = path.read_text()
+    path.write_text(text[: len(text) // 2] + text[len(text) // 2 :].replace("1", "2", 1))
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+    return "android_sensor_pose.txt"
+
+
+def _add_a_file(dump: Path) -> str:
+    (dump / "notes.txt").write_text("written during the build\n")
+    return "notes.txt"
+
+
+@pytest.mark.parametrize(
+    "change",
+    [_truncate_acce, _append_to_gyro, _remove_magnet, _same_size_other_bytes_same_mtime,
+     _add_a_file],
+    ids=["truncated", "appended", "removed", "same-size-and-mtime", "new-file"],
+)  # fmt: skip
+def test_an_input_changed_after_its_hash_is_not_stamped(tmp_path: Path, change) -> None:
+    """The fingerprint is of the hashed bytes: a recording whose input changed between the hash
+    and the compile's read fails, named, with nothing placed, and the next build compiles it."""
+    raw = tmp_path / "raw"
+    simulate(raw / "walk", minutes=0.3, seed=51)
+    saved = tmp_path / "saved"
+    shutil.copytree(raw / "walk", saved, copy_function=shutil.copy2)
+    ds = tmp_path / "ds"
+    plan = _plan(raw, ds)
+    (task,) = plan.tasks
+    name = change(raw / "walk")  # after the hash, before the worker reads the dump
+    outcome = build_recording(task)
+    assert outcome.entry.status == "failed" and outcome.traceback is None
+    assert outcome.entry.reason == (
+        f"{raw / 'walk' / name}: changed while it was compiled; run again once the dump is complete"
+    )
+    assert sorted(p.name for p in ds.iterdir()) == [], "a folder was placed or left behind"
+
+    shutil.rmtree(raw / "walk")  # the dump restored, its times too: the next build compiles it
+    shutil.copytree(saved, raw / "walk", copy_function=shutil.copy2)
+    rebuilt = build_dataset_quietly(raw, ds)
+    assert [e.status for e in rebuilt.entries] == ["ok"]
+
+
+def build_dataset_quietly(raw: Path, ds: Path):  # type: ignore[no-untyped-def]
+    from collector.build import build_dataset
+
+    return build_dataset(raw, ds, JobOptions(formats=("ronin",), validation=False), workers=1)
+
+
+@pytest.mark.unit
+def test_workers_drop_the_working_folder_from_sys_path(tmp_path: Path, monkeypatch) -> None:
+    from collector.build.worker import without_working_folder
+
+    monkeypatch.chdir(tmp_path)
+    path = ["", str(tmp_path), f"{tmp_path}/.", "/usr/lib/python3", str(tmp_path / "sub")]
+    assert without_working_folder(path) == ["/usr/lib/python3", str(tmp_path / "sub")]
+
+
+@pytest.mark.unit
+def test_changed_input_sees_a_file_changed_and_restored(tmp_path: Path) -> None:
+    """Same bytes and mtime again: the change time still shows that it was written meanwhile
+    (whoever read it in between may have read other bytes)."""
+    from collector.build.fingerprint import changed_input
+    from collector.inputs.base import detect
+
+    dump = make_dump(tmp_path / "d")
+    backend = detect(dump)
+    time.sleep(0.05)  # past the kernel's timestamp tick of the files' creation
+    hashed = input_digest(dump, backend)
+    assert changed_input(dump, backend, hashed) is None
+    path = dump / "acce.txt"
+    st, content = path.stat(), path.read_bytes()
+    path.write_bytes(content[:100])
+    path.write_bytes(content)
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert input_digest(dump, backend) == hashed  # the content is as it was
+    assert changed_input(dump, backend, hashed) == path
+
+
 # --- failure isolation -------------------------------------------------------------------------
 
 
@@ -403,7 +723,7 @@ def test_a_bug_in_one_recording_is_recorded_with_its_traceback(tmp_path, monkeyp
     base = RecordingEntry(name="rec", path="rec", source=str(dump), status="pending",
                           fingerprint="f" * 64)  # fmt: skip
     options = JobOptions(layout="arcore-android", formats=("ronin",), validation=False)
-    task = Task(Source("rec", "rec", dump), str(ds), options, base)
+    task = Task(Source("rec", "rec", dump), str(ds), options, base, input_digest(dump))
     outcome = build_recording(task)
     assert outcome.entry.status == "failed"
     assert outcome.entry.error_type == "RuntimeError"
@@ -463,6 +783,30 @@ def test_clashing_names_duplicates_and_foreign_folders_fail_alone(tmp_path: Path
     assert (ds / "mine" / "my_notes.txt").read_text() == "keep me"
     assert not (ds / "twin").exists() and not (ds / "good_copy").exists()
     assert_lists_honest(ds)
+
+
+def test_a_build_where_every_recording_failed_is_no_dataset(tmp_path: Path) -> None:
+    """Said on stdout and in one error line, exit 1; no page (an earlier build's is removed),
+    nothing listed; dataset.json records why each failed."""
+    raw = tmp_path / "raw"
+    simulate(raw / "walk", minutes=0.3, seed=71)
+    ds = tmp_path / "ds"
+    assert cli(raw, "-o", ds, "--workers", 1, "-q").exit_code == 0
+    assert (ds / "index.html").is_file()
+    make_broken(raw / "walk")  # its accelerometer now holds no rows
+    make_broken(raw / "second")
+    (raw / "second" / "gyro.txt").write_text("# other\n")
+    result = cli(raw, "-o", ds, "--workers", 1, "-q")
+    assert result.exit_code == 1
+    errors = [ln for ln in result.stderr.splitlines() if ln.startswith("collector")]
+    assert errors == [
+        f"collector: error: none of the 2 recording(s) compiled, so {ds} holds no dataset; "
+        f"{ds / DATASET_JSON} records why each failed"
+    ]
+    assert "none of 2 recording(s) compiled: no dataset" in result.stdout
+    assert "dataset page" not in result.stdout and not (ds / "index.html").exists()
+    assert all(read_list(ds / name) == [] for name in LIST_FILES.values())
+    assert {e.status for e in load(ds).recordings} == {"failed"}
 
 
 def test_an_unreadable_dump_fails_alone(tmp_path: Path, monkeypatch) -> None:

@@ -15,14 +15,16 @@ from pathlib import Path
 from typing import Any
 
 from collector import forked
+from collector.build.fingerprint import InputDigest, changed_input
 from collector.build.index import now
 from collector.build.lock import alive
 from collector.build.models import BuildStamp, RecordingEntry, SegmentEntry
 from collector.build.resume import listing, owner, remove_stale
 from collector.build.sources import Source
+from collector.build.stop import STOP_SIGNALS
 from collector.errors import BuildError, CollectorError, SyncError
 from collector.fsutil import TMP_PREFIX, replace_dir, shown, temporary_folder
-from collector.inputs.base import looks_like_dump
+from collector.inputs.base import get_backend, looks_like_dump
 from collector.options import JobOptions
 
 
@@ -32,6 +34,7 @@ class Task:
     dataset_dir: str
     options: JobOptions  # the build's, with the recording's layout and effective recipe
     base: RecordingEntry  # the pending entry: name, paths, input digest, fingerprint, settings
+    inputs: InputDigest  # what the fingerprint was computed from, file by file
 
 
 @dataclass(frozen=True)
@@ -45,11 +48,16 @@ _worker_busy = False
 
 
 def init_worker(lock: object, threads: int, build_pid: int) -> None:
-    """Size the thread pools, exit with the build process, and make Ctrl-C between recordings
-    a quiet exit. ``lock`` is the build's locked descriptor (:class:`~collector.build.lock.
-    SharedLock`): it stays open, so the dataset folder stays locked, until this worker ends."""
-    signal.signal(signal.SIGINT, _on_worker_interrupt)
+    """Size the thread pools, exit with the build process, and make Ctrl-C (or SIGTERM, SIGHUP)
+    between recordings a quiet exit. ``lock`` is the build's locked descriptor
+    (:class:`~collector.build.lock.SharedLock`): it stays open, so the dataset folder stays
+    locked, until this worker ends."""
+    signals = {signal.SIGINT, *STOP_SIGNALS}  # the build's process group gets them all
+    for signum in signals:
+        signal.signal(signum, _on_worker_interrupt)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, signals)  # (the server may have them blocked)
     sys.unraisablehook = _interrupt_again_if_swallowed
+    sys.path[:] = without_working_folder(sys.path)
     _exit_with(build_pid)
     # a worker given one core of a full pool gains nothing from a child process beside it
     forked.ENABLED = forked.ENABLED and threads > 1
@@ -59,6 +67,15 @@ def init_worker(lock: object, threads: int, build_pid: int) -> None:
         pyarrow.set_cpu_count(threads)
     except ImportError:  # pragma: no cover - pyarrow is a dependency
         pass
+
+
+def without_working_folder(path: list[str]) -> list[str]:
+    """``sys.path`` without the caller's working folder (``''``, or it by name: ``python -m``
+    puts it first), where a stray ``collector/`` or ``numpy/`` would shadow the installed one.
+    The worker's cwd is the build's, and the package itself is imported already (by the
+    server, from the folder it runs from)."""
+    cwd = os.getcwd()
+    return [p for p in path if p and os.path.abspath(p) != cwd]
 
 
 def _on_worker_interrupt(signum: int, frame: object) -> None:
@@ -115,9 +132,13 @@ def build_recording(task: Task) -> Outcome:
         with temporary_folder(dataset_dir, f"{TMP_PREFIX}build-{task.source.name}-") as staging:
             entry = _compile_into_place(task, staging)
         return Outcome(entry.model_copy(update={"seconds": round(time.perf_counter() - t0, 3)}))
-    except CollectorError as exc:
+    except InputChanged as exc:
         return Outcome(failed(task.base, exc.one_line()))
+    except CollectorError as exc:  # bad data, or data that changed while it was read
+        return Outcome(failed(task.base, (_changed(task) or exc).one_line()))
     except OSError as exc:  # the dataset folder cannot be written (disk full, permissions)
+        if changed := _changed(task):  # or an input went away while it was read
+            return Outcome(failed(task.base, changed.one_line()))
         where = shown(exc.filename or dataset_dir)
         return Outcome(failed(task.base, f"{where}: cannot be written ({exc.strerror or exc})"))
     except Exception as exc:  # a bug: keep the traceback for stderr, go on with the others
@@ -142,6 +163,9 @@ def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
 
     def place(result: PipelineResult) -> list[Path]:
         """Move the staged folders into the dataset (validation then runs on them there)."""
+        changed = _changed(task)  # the inputs are read: the stamp must describe those bytes
+        if changed is not None:
+            raise changed
         if result.alignment_unconfirmed and not result.time_offset_reliable:
             why = next((w for w in result.warnings if w.startswith("clock offset not")), "")
             raise SyncError(
@@ -225,6 +249,22 @@ def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
         stamp.save(dataset_dir / n)
     remove_stale(dataset_dir, name, names)
     return entry
+
+
+class InputChanged(BuildError):
+    """An input file that changed between its hash (the fingerprint) and the end of the read."""
+
+
+def _changed(task: Task) -> InputChanged | None:
+    """Why the recording's compiled outputs would not be those of its fingerprint: an input
+    file not as it was hashed (its reader saw other bytes, or may have)."""
+    backend = get_backend(task.options.layout, task.source.dump)
+    path = changed_input(task.source.dump, backend, task.inputs)
+    if path is None:
+        return None
+    return InputChanged(
+        "changed while it was compiled", path=path, hint="run again once the dump is complete"
+    )
 
 
 def failed(base: RecordingEntry, reason: str, *, error_type: str | None = None) -> RecordingEntry:

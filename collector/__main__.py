@@ -1,6 +1,34 @@
-"""``python -m collector``: the same command line as the ``collector`` script."""
+"""``python -m collector`` and the ``collector`` script: the same command line.
 
-from collector.cli import main
+Ctrl-C before the command line is loaded (importing it takes ~0.1 s) ends the process with exit
+code 130 and no output, as later: the handler is installed before any heavy import, and
+:func:`collector.cli.main` hands SIGINT back to Python's ``KeyboardInterrupt`` once its own
+handling is in place. (A signal that comes before the interpreter runs any of our code ends the
+process by the signal, which a shell shows as 130 too.)
+"""
+
+import os
+import signal
+
+#: Exit status of a command interrupted by Ctrl-C (the shell convention, 128 + SIGINT).
+EXIT_INTERRUPTED = 130
+
+
+def _interrupted_while_loading(signum: int, frame: object) -> None:
+    os._exit(EXIT_INTERRUPTED)  # nothing is written yet: nothing to clean up or flush
+
+
+def main() -> None:
+    """Console-script entry point: the early Ctrl-C handling, then :func:`collector.cli.main`.
+
+    A SIGINT the process was started ignoring (a background job of a script) stays ignored.
+    """
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _interrupted_while_loading)
+    from collector.cli import main as cli_main
+
+    cli_main()
+
 
 if __name__ == "__main__":
     main()

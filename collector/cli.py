@@ -665,6 +665,9 @@ def main() -> None:
     non-finite values explicitly, and stderr carries one line per problem. The variable also
     reaches the worker processes of ``collector build``.
 
+    Ctrl-C is ``KeyboardInterrupt`` from here on, exit code 130 (the entry point of
+    :mod:`collector.__main__` ends the process with 130 before this point).
+
     The process leaves through :func:`_leave`, not the interpreter's teardown.
     """
     os.environ["PYTHONWARNINGS"] = "ignore::RuntimeWarning"
@@ -672,6 +675,7 @@ def main() -> None:
 
     warnings.simplefilter("ignore", RuntimeWarning)
     try:
+        _interrupt_as_keyboard_interrupt()
         app()
         code = EXIT_OK
     except SystemExit as exc:
@@ -684,6 +688,15 @@ def main() -> None:
         traceback.print_exc()
         code = EXIT_CHECK_FAILED
     _leave(code)
+
+
+def _interrupt_as_keyboard_interrupt() -> None:
+    """SIGINT from here on is Python's ``KeyboardInterrupt`` (which the commands catch to clean
+    up), instead of the entry point's early handler; a SIGINT that is ignored stays ignored."""
+    import signal
+
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _exit_status(code: object) -> int:

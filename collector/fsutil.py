@@ -4,12 +4,13 @@
 
 from __future__ import annotations
 
+import ctypes
 import errno
 import os
 import shutil
 import tempfile
-from collections.abc import Callable, Iterable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 from collector.errors import UsageError, printable
@@ -112,26 +113,124 @@ def output_error(exc: OSError, out: Path) -> UsageError:
 def atomic_dir(
     out: Path, *, force: bool, ours: Callable[[Path], bool] | None = None
 ) -> Iterator[Path]:
-    """Yield a temporary folder next to ``out``; on success it replaces ``out`` in one rename.
+    """Yield a temporary folder next to ``out``; on success it becomes ``out`` in one rename.
 
-    On any error the temporary folder is removed and an existing ``out`` is left untouched; an
-    operating-system error while writing becomes a one-line :class:`UsageError`. Temporaries
-    left beside ``out`` by killed processes are removed first.
+    See :func:`atomic_dirs` (of which this is the one-folder case).
     """
-    check_output(out, force=force, ours=ours)
-    created = [p for p in [out.parent, *out.parent.parents] if not os.path.lexists(p)]
+    with atomic_dirs([out], force=force, ours=ours) as (tmp,):
+        yield tmp
+
+
+@contextmanager
+def atomic_dirs(
+    outs: Sequence[Path],
+    *,
+    force: bool,
+    ours: Callable[[Path], bool] | None = None,
+    before_placing: Callable[[], None] | None = None,
+    after_placing: Callable[[], None] | None = None,
+) -> Iterator[list[Path]]:
+    """Yield a temporary folder next to each of ``outs``; on success they are placed together.
+
+    Placing is atomic against another process writing the same output: without ``force`` a
+    folder is renamed into place only if nothing is there (an output that appeared meanwhile is
+    refused, exit 2, as if it had been there at the start); with ``force`` only a folder for
+    which ``ours`` is true is replaced, checked again at the instant it is swapped out. If one
+    folder cannot be placed, those already placed are taken back. ``before_placing`` and
+    ``after_placing`` run under :func:`placement_lock` of the parent folders, just before and
+    after (for checks and clean-ups that must not interleave with another writer's).
+
+    On any error the temporary folders are removed and existing outputs are left untouched; an
+    operating-system error while writing becomes a one-line :class:`UsageError`. Temporaries
+    left beside the outputs by killed processes are removed first.
+    """
+    for out in outs:
+        check_output(out, force=force, ours=ours)
+    parents = list(dict.fromkeys(out.parent for out in outs))
+    created = [p for parent in parents for p in [parent, *parent.parents] if not os.path.lexists(p)]
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        sweep_temporaries(out.parent)
-        with temporary_folder(out.parent, TMP_PREFIX + out.name + "-") as tmp:
-            os.chmod(tmp, OUTPUT_DIR_MODE)  # mkdtemp makes it private; outputs are shared
-            yield tmp
-            replace_dir(tmp, out)
+        with ExitStack() as stack:
+            tmps = []
+            for parent in parents:
+                parent.mkdir(parents=True, exist_ok=True)
+                sweep_temporaries(parent)
+            for out in outs:
+                tmp = stack.enter_context(temporary_folder(out.parent, TMP_PREFIX + out.name + "-"))
+                os.chmod(tmp, OUTPUT_DIR_MODE)  # mkdtemp makes it private; outputs are shared
+                tmps.append(tmp)
+            yield tmps
+            with ExitStack() as locks:
+                for parent in parents:
+                    locks.enter_context(placement_lock(parent))
+                if before_placing is not None:
+                    before_placing()
+                place_dirs(list(zip(tmps, outs, strict=True)), force=force, ours=ours)
+                if after_placing is not None:
+                    after_placing()
     except BaseException as exc:
         _remove_empty(created)
         if isinstance(exc, OSError):
-            raise output_error(exc, out) from None
+            raise output_error(exc, outs[0]) from None
         raise
+
+
+@contextmanager
+def placement_lock(folder: Path) -> Iterator[None]:
+    """Hold the placement lock of ``folder`` (an exclusive advisory lock on the folder itself):
+    collector's processes check and place their outputs in it one at a time. A temporary
+    folder of ours is private to its process and needs none."""
+    held = None if folder.name.startswith(TMP_PREFIX) else _hold(folder)
+    try:
+        yield
+    finally:
+        _release(held)
+
+
+def place_dirs(
+    pairs: Sequence[tuple[Path, Path]], *, force: bool, ours: Callable[[Path], bool] | None
+) -> None:
+    """Rename each staged folder ``src`` to its ``dst``, all or none (see :func:`atomic_dirs`).
+
+    A replaced folder ends up under its staged name (the caller removes it with the staging).
+    """
+    placed: list[tuple[Path, Path, bool]] = []
+    try:
+        for src, dst in pairs:
+            placed.append((src, dst, _place(src, dst, force=force, ours=ours)))
+    except BaseException:
+        for src, dst, swapped in reversed(placed):  # take back what was placed
+            if swapped:
+                exchange(src, dst)
+            else:
+                rename_no_replace(dst, src)
+        raise
+    for src, _, swapped in placed:
+        if swapped:
+            shutil.rmtree(src, ignore_errors=True)
+
+
+def _place(src: Path, dst: Path, *, force: bool, ours: Callable[[Path], bool] | None) -> bool:
+    """Place ``src`` at ``dst``; whether an existing ``dst`` was swapped out (now at ``src``)."""
+    try:
+        rename_no_replace(src, dst)
+        return False
+    except FileExistsError:
+        if not force:
+            raise UsageError(
+                "output already exists (written by another process while this one ran)",
+                path=dst,
+                hint="choose another -o, or pass --force to replace it",
+            ) from None
+    check_output(dst, force=True, ours=ours)
+    held = _hold(dst, wait=False)  # the old folder, once swapped out, is not swept by others
+    try:
+        exchange(src, dst)
+        if src.is_symlink() or not src.is_dir() or (ours is not None and not ours(src)):
+            exchange(src, dst)  # swapped in meanwhile by someone else: never replaced
+            check_output(dst, force=True, ours=lambda _: False)
+    finally:
+        _release(held)
+    return True
 
 
 @contextmanager
@@ -158,16 +257,84 @@ def _remove_empty(folders: list[Path]) -> None:
 def replace_dir(src: Path, dst: Path) -> None:
     """Move folder ``src`` to ``dst``, replacing ``dst`` if it exists.
 
-    The old ``dst`` is first renamed aside, so ``dst`` is never a half-written folder: it is the
-    old complete one or the new complete one (or, for an instant, absent).
+    ``dst`` is never a half-written folder: it is the old complete one or the new complete one;
+    the old one is swapped out in one step and removed.
     """
-    if dst.exists():
-        trash = Path(tempfile.mkdtemp(prefix=f"{TMP_PREFIX}old-{dst.name}-", dir=dst.parent))
-        os.replace(dst, trash / dst.name)
-        os.replace(src, dst)
-        shutil.rmtree(trash, ignore_errors=True)
+    try:
+        rename_no_replace(src, dst)
+        return
+    except FileExistsError:
+        pass
+    exchange(src, dst)
+    shutil.rmtree(src, ignore_errors=True)
+
+
+# --- atomic renames ----------------------------------------------------------------------------
+
+#: ``renameat2`` flags (linux/fs.h).
+RENAME_NOREPLACE, RENAME_EXCHANGE = 1, 2
+_AT_FDCWD = -100
+
+
+def _libc_renameat2() -> Callable[..., int] | None:
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):  # not glibc >= 2.28, not Linux
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+_RENAMEAT2 = _libc_renameat2()
+#: errno values of a ``renameat2`` that the system or the file system does not support.
+_UNSUPPORTED = {errno.ENOSYS, errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP}
+
+
+def _renameat2(src: Path, dst: Path, flags: int) -> bool:
+    """``renameat2(src, dst, flags)``; False if not supported here (the caller falls back)."""
+    if _RENAMEAT2 is None:
+        return False
+    if _RENAMEAT2(_AT_FDCWD, os.fsencode(src), _AT_FDCWD, os.fsencode(dst), flags) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in _UNSUPPORTED:
+        return False
+    raise OSError(err, os.strerror(err), str(src), None, str(dst))
+
+
+def rename_no_replace(src: Path, dst: Path) -> None:
+    """Rename ``src`` to ``dst`` in one step, only if ``dst`` does not exist: else
+    :class:`FileExistsError`, and nothing changed.
+
+    ``renameat2(RENAME_NOREPLACE)`` on Linux (ext4, xfs, btrfs, tmpfs); elsewhere a folder first
+    claims its name with ``mkdir`` (which only one process can do) and then replaces that empty
+    folder, and a file is hard-linked to its name (likewise) and unlinked from the old one.
+    """
+    if _renameat2(src, dst, RENAME_NOREPLACE):
+        return
+    if src.is_dir() and not src.is_symlink():
+        os.mkdir(dst)  # FileExistsError if taken
+        try:
+            os.rename(src, dst)
+        except BaseException:
+            os.rmdir(dst)
+            raise
     else:
-        os.replace(src, dst)
+        os.link(src, dst, follow_symlinks=False)  # FileExistsError if taken
+        os.unlink(src)
+
+
+def exchange(a: Path, b: Path) -> None:
+    """Swap ``a`` and ``b`` (both exist): ``renameat2(RENAME_EXCHANGE)``, in one step; else by
+    three renames (one of the two names is briefly absent)."""
+    if _renameat2(a, b, RENAME_EXCHANGE):
+        return
+    with temporary_folder(b.parent, f"{TMP_PREFIX}swap-") as aside:
+        os.rename(b, aside / "x")
+        os.rename(a, b)
+        os.rename(aside / "x", a)
 
 
 def write_text_atomic(path: Path, text: str, *, mode: int = 0o644) -> None:
@@ -181,6 +348,59 @@ def write_text_atomic(path: Path, text: str, *, mode: int = 0o644) -> None:
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_files_together(
+    files: Sequence[tuple[Path, str]],
+    *,
+    before_placing: Callable[[], None] | None = None,
+    mode: int = 0o644,
+) -> None:
+    """Write text files that belong together (a report's JSON and its page): all are written
+    under temporary names first, then renamed into place in the order given, all or none.
+
+    Nothing is placed when one cannot be written (a full disk: the temporaries are removed); a
+    file that cannot be placed takes back those placed before it (the old files return).
+    ``before_placing`` runs under :func:`placement_lock` of the folders, just before.
+    """
+    temps: list[Path] = []
+    try:
+        for path, text in files:
+            temps.append(write_text_temporary(path, text, mode=mode))
+        with ExitStack() as locks:
+            for parent in dict.fromkeys(path.parent for path, _ in files):
+                locks.enter_context(placement_lock(parent))
+            if before_placing is not None:
+                before_placing()
+            place_files(list(zip(temps, [path for path, _ in files], strict=True)))
+    finally:
+        for tmp in temps:  # a temporary not placed, or the old file it replaced
+            tmp.unlink(missing_ok=True)
+
+
+def place_files(pairs: Sequence[tuple[Path, Path]]) -> None:
+    """Rename each temporary file ``src`` to ``dst``, all or none; a replaced ``dst`` ends up
+    under the name ``src`` (for the caller to remove)."""
+    placed: list[tuple[Path, Path, bool]] = []
+    try:
+        for src, dst in pairs:
+            try:
+                rename_no_replace(src, dst)
+                placed.append((src, dst, False))
+                continue
+            except FileExistsError:
+                pass
+            if dst.is_dir() and not dst.is_symlink():
+                raise IsADirectoryError(errno.EISDIR, "a folder is in the way", str(dst))
+            exchange(src, dst)
+            placed.append((src, dst, True))
+    except BaseException:
+        for src, dst, swapped in reversed(placed):
+            if swapped:
+                exchange(src, dst)
+            else:
+                rename_no_replace(dst, src)
         raise
 
 

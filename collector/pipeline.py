@@ -25,7 +25,6 @@ import shutil
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from contextlib import ExitStack
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -34,7 +33,7 @@ import pyarrow as pa
 
 from collector.compiled import CompiledRecording, CompiledSegment
 from collector.errors import ClockOffsetError, UsageError
-from collector.fsutil import atomic_dir, check_not_input
+from collector.fsutil import atomic_dirs, check_not_input
 from collector.models import Manifest
 from collector.options import MAX_UPSAMPLE, JobOptions
 from collector.recipe import Recipe
@@ -331,14 +330,25 @@ def write_compiled(
     outputs = [dataset_dir / seg.name for seg in compiled.segments]
     if protect is not None:
         _check_not_input(dataset_dir, outputs, protect)
-    stale = _existing_outputs(dataset_dir, compiled.name)
-    if stale and not force:
-        _refuse(stale)
-    with ExitStack() as stack:  # every folder is renamed into place only if all succeed
-        for seg, out in zip(compiled.segments, outputs, strict=True):
-            tmp = stack.enter_context(
-                atomic_dir(out, force=force, ours=lambda p: _compiled_by_us(p, compiled.name))
-            )
+    stale = _check_outputs(dataset_dir, compiled.name, force=force)
+
+    def check_again() -> None:  # under the placement lock: what another writer placed meanwhile
+        stale[:] = _check_outputs(dataset_dir, compiled.name, force=force)
+
+    def remove_stale() -> None:  # earlier segments of the recording that are not replaced
+        for old in stale:
+            if old not in outputs:
+                shutil.rmtree(old, ignore_errors=True)
+
+    staging = atomic_dirs(
+        outputs,
+        force=force,
+        ours=lambda p: _compiled_by_us(p, compiled.name),
+        before_placing=check_again,
+        after_placing=remove_stale,
+    )
+    with staging as tmps:  # every folder is placed only if all succeed
+        for seg, tmp, out in zip(compiled.segments, tmps, outputs, strict=True):
             write_info(seg, tmp)
             seg.sync.save(tmp)
             seg.manifest.save(tmp)
@@ -358,9 +368,6 @@ def write_compiled(
             if while_writing is not None and RONIN not in jobs:
                 while_writing(tmp, out, written)
             del written
-    for old in stale:
-        if old not in outputs:
-            shutil.rmtree(old, ignore_errors=True)
     return outputs
 
 
@@ -472,12 +479,25 @@ def _write_unaligned_report(
     assert isinstance(exc.sync, SyncDiagnostics)
     name = rec.manifest.name
     out = Path(dataset_dir) / name
-    stale = _existing_outputs(Path(dataset_dir), name)
-    with atomic_dir(out, force=force, ours=lambda p: _compiled_by_us(p, name)) as tmp:
+    stale = _check_outputs(Path(dataset_dir), name, force=force)
+
+    def check_again() -> None:
+        stale[:] = _check_outputs(Path(dataset_dir), name, force=force)
+
+    def remove_stale() -> None:
+        for old in stale:
+            if old != out:
+                shutil.rmtree(old, ignore_errors=True)
+
+    staging = atomic_dirs(
+        [out],
+        force=force,
+        ours=lambda p: _compiled_by_us(p, name),
+        before_placing=check_again,
+        after_placing=remove_stale,
+    )
+    with staging as (tmp,):
         validate_unaligned(rec, recipe, exc.sync, "recording" if ingested else "raw_dump", tmp)
-    for old in stale:
-        if old != out:
-            shutil.rmtree(old, ignore_errors=True)
     return out / REPORT_HTML
 
 
@@ -585,10 +605,12 @@ def _check_not_input(dataset_dir: Path, outputs: list[Path], source: Path) -> No
     check_not_input(source, replaced=outputs, written_into=[dataset_dir])
 
 
-def _check_outputs(dataset_dir: Path, name: str, *, force: bool) -> None:
+def _check_outputs(dataset_dir: Path, name: str, *, force: bool) -> list[Path]:
+    """The outputs of recording ``name`` in ``dataset_dir`` (refused unless ``force``)."""
     existing = _existing_outputs(dataset_dir, name)
     if existing and not force:
         _refuse(existing)
+    return existing
 
 
 def _refuse(existing: list[Path]) -> None:

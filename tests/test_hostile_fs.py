@@ -7,6 +7,7 @@ leaves its inputs byte-identical and places nothing half-written.
 
 from __future__ import annotations
 
+import json
 import shutil
 import signal
 import subprocess
@@ -17,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from collector.simulate import simulate
-from tests.test_hostile import DEADLINE_S
+from tests.test_hostile import DEADLINE_S, assert_refused, cli
 
 
 @pytest.fixture(scope="module")
@@ -71,3 +72,158 @@ def test_ctrl_c_while_loading_is_130_without_a_traceback(
         # output; a shell shows 130), from then on it is exit code 130
         assert rc == 130 or (rc == -signal.SIGINT and not stderr), (delay, rc, stderr)
     assert sum(rc == 130 for _, rc, _ in ours) >= len(EARLY_INSTANTS_S) // 2, outcomes
+
+
+# --- two processes writing one new output at once --------------------------------------------
+
+#: The CLI in a fresh interpreter.
+COLLECTOR = [sys.executable, "-m", "collector"]
+
+
+def race(*commands: list[object]) -> list[subprocess.CompletedProcess]:
+    """Start every command at once (each in its own process), wait for all."""
+    procs = [
+        subprocess.Popen(
+            [*COLLECTOR, *map(str, c)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
+        for c in commands
+    ]
+    done = []
+    for proc in procs:
+        out, err = proc.communicate(timeout=DEADLINE_S)
+        done.append(subprocess.CompletedProcess(proc.args, proc.returncode, out, err))
+    return done
+
+
+@pytest.fixture
+def two_walks(sim_dump: Path, tmp_path: Path) -> tuple[Path, Path]:
+    """Two different dumps, both named ``walk``."""
+    a = Path(shutil.copytree(sim_dump, tmp_path / "a" / "walk"))
+    b = Path(shutil.copytree(sim_dump, tmp_path / "b" / "walk"))
+    (b / "notes.txt").write_text("the other walk\n")
+    return a, b
+
+
+def _source(manifest: Path) -> str:
+    return json.loads(manifest.read_text())["source"]
+
+
+def one_wins(results: list[subprocess.CompletedProcess], *needles: str) -> int:
+    """Exactly one exited 0, the other was refused (exit 2, one line); the winner's index."""
+    codes = [r.returncode for r in results]
+    assert sorted(codes) == [0, 2], [(r.returncode, r.stderr) for r in results]
+    assert_refused(results[codes.index(2)], *needles)
+    return codes.index(0)
+
+
+@pytest.mark.parametrize("validated", [False, True], ids=["no-validate", "validated"])
+def test_two_runs_into_one_new_output_one_wins(
+    two_walks: tuple[Path, Path], tmp_path: Path, validated: bool
+) -> None:
+    ds = tmp_path / "ds"
+    extra = [] if validated else ["--no-validate"]
+    results = race(*(["run", dump, "-o", ds, *extra] for dump in two_walks))
+    winner = one_wins(results, str(ds), "already exists")
+    out = ds / "walk"
+    assert _source(out / "manifest.json") == str(two_walks[winner].resolve())
+    assert json.loads((out / "info.json").read_text())["recording"] == "walk"
+    expected = {"data.hdf5", "info.json", "sync.json", "manifest.json", "data.parquet"}
+    assert expected <= {p.name for p in out.iterdir()}
+    assert ((out / "report.json").is_file() and (out / "report.html").is_file()) == validated
+    assert sorted(p.name for p in ds.iterdir()) == ["walk"]  # no temporaries left
+    h5py = pytest.importorskip("h5py")
+    with h5py.File(out / "data.hdf5") as f:
+        assert len(f["synced/gyro"]) > 0
+
+
+def test_two_forced_runs_into_one_output_both_replace_only_ours(
+    two_walks: tuple[Path, Path], tmp_path: Path
+) -> None:
+    ds = tmp_path / "ds"
+    assert cli("run", two_walks[0], "-o", ds, "--no-validate").exit_code == 0
+    results = race(*(["run", d, "-o", ds, "--no-validate", "--force"] for d in two_walks))
+    assert [r.returncode for r in results] == [0, 0], [r.stderr for r in results]
+    assert _source(ds / "walk" / "manifest.json") in {str(d.resolve()) for d in two_walks}
+    assert sorted(p.name for p in ds.iterdir()) == ["walk"]
+
+
+def test_two_ingests_resamples_converts_and_reports_into_one_output_one_wins(
+    two_walks: tuple[Path, Path], tmp_path: Path
+) -> None:
+    rec = tmp_path / "rec"
+    winner = one_wins(race(*(["ingest", d, "-o", rec] for d in two_walks)), str(rec), "exists")
+    assert _source(rec / "manifest.json") == str(two_walks[winner].resolve())
+    assert sorted(p.name for p in rec.parent.iterdir()) == ["a", "b", "rec"]
+
+    recs = [tmp_path / "r" / side / "walk" for side in "ab"]
+    for dump, out in zip(two_walks, recs, strict=True):
+        assert cli("ingest", dump, "-o", out).exit_code == 0
+    ds = tmp_path / "ds"
+    args = [["resample", r, "-o", ds, "--no-validate"] for r in recs]
+    winner = one_wins(race(*args), str(ds), "already exists")
+    assert _source(ds / "walk" / "manifest.json") == str(two_walks[winner].resolve())
+
+    compiled = [tmp_path / "c" / side for side in "ab"]
+    for dump, out in zip(two_walks, compiled, strict=True):
+        assert cli("run", dump, "-o", out, "--no-validate").exit_code == 0
+    conv = tmp_path / "conv"
+    args = [["convert", c, "-o", conv, "--formats", "tum"] for c in compiled]
+    winner = one_wins(race(*args), str(conv), "already exists")
+    index = json.loads((conv / "convert.json").read_text())
+    assert index["source"] == str(compiled[winner].resolve())
+    assert (conv / "walk" / "groundtruth.tum").is_file()
+
+    reports = tmp_path / "reports"
+    winner = one_wins(race(*(["validate", d, "-o", reports] for d in two_walks)), "another input")
+    report = json.loads((reports / "report.json").read_text())
+    assert report["input_path"] == str(two_walks[winner].resolve())
+    assert sorted(p.name for p in reports.iterdir()) == ["report.html", "report.json"]
+
+
+@pytest.mark.parametrize("renameat2", [True, False], ids=["renameat2", "fallback"])
+def test_placing_never_replaces_what_appeared_meanwhile(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, renameat2: bool
+) -> None:
+    from collector import fsutil
+    from collector.errors import UsageError
+
+    if not renameat2:  # a system or file system without renameat2
+        monkeypatch.setattr(fsutil, "_RENAMEAT2", None)
+    ours = lambda p: (p / "mine").is_file()  # noqa: E731
+    out = tmp_path / "out"
+    with pytest.raises(UsageError, match="written by another process"):
+        with fsutil.atomic_dir(out, force=False, ours=ours) as tmp:
+            (tmp / "mine").write_text("second\n")
+            out.mkdir()  # another process placed its output meanwhile
+            (out / "mine").write_text("first\n")
+    assert (out / "mine").read_text() == "first\n"
+    foreign = tmp_path / "foreign"
+    with pytest.raises(UsageError, match="not written by collector"):
+        with fsutil.atomic_dir(foreign, force=True, ours=ours) as tmp:
+            (tmp / "mine").write_text("ours\n")
+            foreign.mkdir()  # not ours: --force never replaces it
+            (foreign / "thesis.tex").write_text("months of work\n")
+    assert [p.name for p in foreign.iterdir()] == ["thesis.tex"]
+    with fsutil.atomic_dir(out, force=True, ours=ours) as tmp:
+        (tmp / "mine").write_text("replaced\n")
+    assert (out / "mine").read_text() == "replaced\n"
+    # several folders: all or none (the first placed is taken back when the second cannot be)
+    a, b = tmp_path / "walk_s0", tmp_path / "walk_s1"
+    with pytest.raises(UsageError, match="already exists"):
+        with fsutil.atomic_dirs([a, b], force=False) as tmps:
+            for t in tmps:
+                (t / "mine").write_text("new\n")
+            b.mkdir()
+    assert not a.exists() and list(b.iterdir()) == []
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(fsutil.TMP_PREFIX)]
+    # files that belong together replace the old ones together, or none of them
+    old = {tmp_path / n: f"old {n}\n" for n in ("report.html", "report.json")}
+    for path, text in old.items():
+        path.write_text(text)
+    fsutil.write_files_together([(p, "new\n") for p in old])
+    assert all(p.read_text() == "new\n" for p in old)
+    (tmp_path / "page").mkdir()
+    with pytest.raises(IsADirectoryError):
+        fsutil.write_files_together([(tmp_path / "report.html", "x"), (tmp_path / "page", "y")])
+    assert all(p.read_text() == "new\n" for p in old)
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(fsutil.TMP_PREFIX)]

@@ -21,7 +21,7 @@ from collector.build.models import BuildStamp, RecordingEntry, SegmentEntry
 from collector.build.resume import listing, owner, remove_stale
 from collector.build.sources import Source
 from collector.errors import BuildError, CollectorError, SyncError
-from collector.fsutil import TMP_PREFIX, replace_dir, shown, temporary_folder
+from collector.fsutil import TMP_PREFIX, place_dirs, placement_lock, shown, temporary_folder
 from collector.inputs.base import looks_like_dump
 from collector.options import JobOptions
 
@@ -160,26 +160,29 @@ def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
                 hint="check that acce.txt's axes match the gyroscope's and that the pose files "
                 "belong to this IMU",
             )
-        for n in result.names:
-            target = dataset_dir / n
-            if not target.exists():
-                continue
-            if looks_like_dump(target):
-                raise BuildError(
-                    "output folder would replace a raw dump",
-                    path=target,
-                    hint="choose another -o; inputs are never overwritten",
-                )
-            if owner(target) != name:  # --force replaces only our own outputs
-                raise BuildError(
-                    f"output folder exists and is not a compiled recording of {name}",
-                    path=target,
-                    hint="move it away, or choose another -o",
-                )
-        infos.extend(RoninInfo.load(staging / n) for n in result.names)
-        files.update({n: listing(staging / n) for n in result.names})
-        for n in result.names:
-            replace_dir(staging / n, dataset_dir / n)
+        with placement_lock(dataset_dir):  # checked and placed as one step
+            for n in result.names:
+                target = dataset_dir / n
+                if not target.exists():
+                    continue
+                if looks_like_dump(target):
+                    raise BuildError(
+                        "output folder would replace a raw dump",
+                        path=target,
+                        hint="choose another -o; inputs are never overwritten",
+                    )
+                if owner(target) != name:  # --force replaces only our own outputs
+                    raise BuildError(
+                        f"output folder exists and is not a compiled recording of {name}",
+                        path=target,
+                        hint="move it away, or choose another -o",
+                    )
+            infos.extend(RoninInfo.load(staging / n) for n in result.names)
+            files.update({n: listing(staging / n) for n in result.names})
+            pairs = [(staging / n, dataset_dir / n) for n in result.names]
+            place_dirs(
+                pairs, force=True, ours=lambda p: owner(p) == name and not looks_like_dump(p)
+            )
         return [dataset_dir / n for n in result.names]
 
     job = run_job(task.source.dump, staging, task.options, place=place)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Literal
 
 from collector import __version__
 from collector.errors import CollectorError, ValidationError
-from collector.fsutil import write_text_atomic
+from collector.fsutil import write_files_together
 from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
 from collector.inputs.ronin_dataset import is_compiled_folder as is_compiled
@@ -155,12 +155,18 @@ def validate_path(
         )
     if write:
         _check_report_of(out, path, force=force)
+
+    def check_again() -> None:  # under the placement lock: another input's report meanwhile
+        _check_report_of(out, path, force=force)
+
     if kind == "dataset":
-        return validate_dataset(path, report_dir=out, recipe=recipe, write=write)
+        return validate_dataset(
+            path, report_dir=out, recipe=recipe, write=write, before_placing=check_again
+        )
     ev = evaluate(path, kind, recipe)
     report = build_report(ev, _provenance(recipe, ev.layout))
     if write:
-        write_report(report, ev.series, out)
+        write_report(report, ev.series, out, before_placing=check_again)
     return report
 
 
@@ -217,7 +223,11 @@ def validate_dataset(
     recipe: Recipe | Path | str | None = None,
     *,
     write: bool = True,
+    before_placing: Callable[[], None] | None = None,
 ) -> DatasetReport:
+    """Validate every compiled folder of the dataset ``path``; the reports of the recordings,
+    then the dataset's ``report.json`` and ``index.html`` (together; ``before_placing`` runs
+    just before, see :func:`~collector.fsutil.write_files_together`)."""
     path = Path(path)
     out = Path(report_dir) if report_dir is not None else path
     folders = [p for p in _children(path) if is_compiled(p)]
@@ -272,7 +282,6 @@ def validate_dataset(
         from collector.validate.dataset_page import load_index, write_dataset_page
 
         with _report_folder(out):
-            ds.save(out)
             write_dataset_page(
                 path,
                 load_index(path),
@@ -281,6 +290,8 @@ def validate_dataset(
                 out_dir=out,
                 generated_at=ds.generated_at,
                 tool_version=__version__,
+                together=[(out / REPORT_JSON, ds.json_text())],
+                before_placing=before_placing,
             )
     return ds
 
@@ -418,8 +429,16 @@ def unreadable_report(folder: Path, exc: CollectorError) -> Report:
     )
 
 
-def write_report(report: Report, series: ck.Series, out: Path) -> tuple[Path, Path]:
-    """Render the figures and write ``report.json`` and ``report.html`` into ``out``."""
+def write_report(
+    report: Report,
+    series: ck.Series,
+    out: Path,
+    *,
+    before_placing: Callable[[], None] | None = None,
+) -> tuple[Path, Path]:
+    """Render the figures and write ``report.json`` and ``report.html`` into ``out``, placed
+    together or not at all (the page first: a ``report.json`` never stands without it);
+    ``before_placing`` see :func:`~collector.fsutil.write_files_together`."""
     from collector.validate.plots import render_figures
     from collector.validate.report import render_html
 
@@ -427,10 +446,11 @@ def write_report(report: Report, series: ck.Series, out: Path) -> tuple[Path, Pa
     figures = render_figures(series, report)
     report.figures = [f.id for f in figures]
     html = render_html(report, figures, elapsed_s=time.perf_counter() - t)
-    path_html = out / REPORT_HTML
+    path_html, path_json = out / REPORT_HTML, out / REPORT_JSON
     with _report_folder(out):
-        path_json = report.save(out)
-        write_text_atomic(path_html, html)
+        write_files_together(
+            [(path_html, html), (path_json, report.json_text())], before_placing=before_placing
+        )
     return path_json, path_html
 
 

@@ -9,7 +9,7 @@ data read are the ground-truth positions of each ``data.hdf5``, decimated, for t
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass
 from html import escape
@@ -27,7 +27,7 @@ from collector.build.models import (
     Totals,
 )
 from collector.errors import RecordingError
-from collector.fsutil import write_text_atomic
+from collector.fsutil import write_files_together
 from collector.streams import plausible
 from collector.validate.models import (
     INDEX_HTML,
@@ -521,9 +521,13 @@ def write_dataset_page(
     tool_version: str,
     helpers: Executor | None = None,
     n_helpers: int = 0,
+    together: Sequence[tuple[Path, str]] = (),
+    before_placing: Callable[[], None] | None = None,
 ) -> Path:
     """Write ``index.html`` into ``out_dir`` (default: the dataset folder), atomically; the
-    figures partly in ``helpers`` (see :func:`draw_figures`)."""
+    figures partly in ``helpers`` (see :func:`draw_figures`). The files ``together`` (path,
+    text) are placed with it, all or none, after it (see
+    :func:`~collector.fsutil.write_files_together`, whose ``before_placing`` this is)."""
     dataset_dir = Path(dataset_dir)
     out_dir = Path(out_dir or dataset_dir)
     rows = gather_rows(dataset_dir, index, reports, report_dirs, out_dir)
@@ -538,5 +542,5 @@ def write_dataset_page(
     )
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / INDEX_HTML
-    write_text_atomic(path, html)
+    write_files_together([(path, html), *together], before_placing=before_placing)
     return path

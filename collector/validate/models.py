@@ -39,8 +39,12 @@ class ReportFile(Strict):
 
     def save(self, folder: Path) -> Path:
         path = folder / REPORT_JSON
-        write_text_atomic(path, self.model_dump_json(indent=2) + "\n")
+        write_text_atomic(path, self.json_text())
         return path
+
+    def json_text(self) -> str:
+        """The text of ``report.json``."""
+        return self.model_dump_json(indent=2) + "\n"
 
     @classmethod
     def load(cls, path: Path) -> Self:

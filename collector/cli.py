@@ -246,10 +246,11 @@ def simulate(
     Example: collector simulate sim_walk --minutes 3 --layout arcore-android --seed 1
     """
     from collector import simulate as sim
-    from collector.fsutil import check_output
+    from collector.fsutil import check_output, check_path
     from collector.recipe import default_recipe
 
     def run() -> Any:
+        check_path(out, "OUT")
         check_output(out, force=force, ours=lambda p: (p / sim.TRUTH_DIR / "truth.json").is_file())
         if out.exists():
             shutil.rmtree(out)

@@ -24,7 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from collector import __version__
 from collector.errors import RecordingError
-from collector.fsutil import atomic_dir, check_not_input, check_output, shown
+from collector.fsutil import atomic_dir, check_not_input, check_output, check_path, shown
 from collector.models import MANIFEST_NAME, JsonFile
 from collector.sync.models import SYNC_NAME
 
@@ -126,6 +126,8 @@ def convert(src: Path, out: Path, formats: Sequence[str], *, force: bool = False
     names = JobOptions(formats=tuple(formats)).formats  # any registered writer; else exit 2
     writers = [get_writer(n) for n in names]
     src, out = Path(src), Path(out)
+    check_path(src, "SRC")
+    check_path(out, "-o")
     folders = compiled_folders(src)
     check_not_input(src, replaced=[out])
     check_output(out, force=force, ours=is_converted)

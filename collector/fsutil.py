@@ -43,6 +43,38 @@ def require_utf8(path: Path, what: str) -> None:
         ) from None
 
 
+#: The problems of a path that cannot be resolved (``os.stat`` fails on the way to it).
+PATH_PROBLEMS = {
+    errno.ELOOP: "a symbolic link loop on the path (a link that leads back to itself)",
+    errno.ENAMETOOLONG: "the path is too long (at most 255 bytes a name, 4096 the whole path)",
+    errno.EACCES: "a folder on the path cannot be entered (permission denied)",
+    errno.ENOTDIR: "a file stands where a folder is expected on the path",
+}
+
+
+def check_path(path: Path | str | None, flag: str) -> None:
+    """Refuse, in one line, a path that cannot be resolved: a symbolic link loop, a name too
+    long, a folder on the way without permission, a file where a folder should be.
+
+    ``flag`` names the argument or option the path came from (``DUMP``, ``-o``, ...). A path
+    that merely does not exist (yet) passes: the caller says what it expected there.
+    """
+    if path is None:
+        return
+    try:
+        os.stat(path)
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        problem = PATH_PROBLEMS.get(exc.errno or 0)
+        if problem is None:
+            raise
+        fix = "check the permissions" if exc.errno == errno.EACCES else "fix the path"
+        raise UsageError(problem, path=path, hint=f"{fix}, or pass another {flag}") from None
+    except ValueError as exc:  # an embedded NUL byte
+        raise UsageError(f"not a usable path ({exc})", path=path, hint=f"check {flag}") from None
+
+
 def check_not_input(
     source: Path, *, replaced: Iterable[Path] = (), written_into: Iterable[Path] = ()
 ) -> None:

@@ -16,7 +16,14 @@ import numpy as np
 
 from collector import __version__, quat
 from collector.errors import IngestError
-from collector.fsutil import atomic_dir, check_not_input, check_output, require_utf8, shown
+from collector.fsutil import (
+    atomic_dir,
+    check_not_input,
+    check_output,
+    check_path,
+    require_utf8,
+    shown,
+)
 from collector.inputs.base import detect, get_backend, looks_like_dump
 from collector.models import MANIFEST_NAME, Manifest, StreamManifest
 from collector.recording import Recording, Stream, write_stream
@@ -166,6 +173,8 @@ def ingest(dump: Path, out: Path, *, layout: str = "auto", force: bool = False) 
     recording (checked before any work).
     """
     dump, out = Path(dump), Path(out)
+    check_path(dump, "DUMP")
+    check_path(out, "-o")
     check_dump(dump)
     check_not_input(dump, replaced=[out])
     check_output(out, force=force, ours=is_ingested_recording)

@@ -33,7 +33,7 @@ import pyarrow as pa
 
 from collector.compiled import CompiledRecording, CompiledSegment
 from collector.errors import ClockOffsetError, UsageError
-from collector.fsutil import atomic_dirs, check_not_input
+from collector.fsutil import atomic_dirs, check_not_input, check_path
 from collector.models import Manifest
 from collector.options import MAX_UPSAMPLE, JobOptions
 from collector.recipe import Recipe
@@ -148,6 +148,8 @@ def run_pipeline(
 
     options = options or JobOptions()
     dump = Path(dump)
+    check_path(dump, "DUMP")
+    check_path(dataset_dir, "-o")
     check_dump(dump)
     dataset_dir = Path(dataset_dir)
     name = recording_name(dump)
@@ -174,6 +176,8 @@ def resample_recording(
 
     options = options or JobOptions()
     recording_dir = Path(recording_dir)
+    check_path(recording_dir, "REC")
+    check_path(dataset_dir, "-o")
     manifest = load_recording(recording_dir, streams=()).manifest  # validates the folder
     dataset_dir = Path(dataset_dir)
     _check_not_input(dataset_dir, [dataset_dir / manifest.name], recording_dir)

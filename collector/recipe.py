@@ -20,6 +20,7 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from collector.errors import UsageError
+from collector.fsutil import check_path
 from collector.streams import IMU_REQUIRED, STREAMS
 
 #: The package holding the shipped recipes (the repository's ``pipelines/`` folder).
@@ -178,6 +179,7 @@ class Recipe(Strict):
 def load_recipe(path: Path) -> Recipe:
     """A recipe TOML file; anything wrong with it is a one-line :class:`UsageError`."""
     path = Path(path)
+    check_path(path, "--recipe")
     try:
         text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:

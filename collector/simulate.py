@@ -46,6 +46,7 @@ from scipy.interpolate import BSpline
 
 from collector import quat
 from collector.errors import UsageError
+from collector.fsutil import check_path
 from collector.streams import STANDARD_GRAVITY
 from collector.sync.resample import grid
 from collector.timing import NS_PER_MS, NS_PER_S
@@ -241,6 +242,7 @@ def simulate(
     ACCE_BIAS_RANGE). Deterministic for a given ``seed``.
     """
     out_dir = Path(out_dir)
+    check_path(out_dir, "OUT")
     _check_args(out_dir, minutes, layout, seed, pose_hz, time_offset_ms, gap_s, imu_hz)
     if motion not in MOTIONS:
         raise UsageError(

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from collector.simulate import simulate
-from tests.test_hostile import DEADLINE_S, assert_refused, cli
+from tests.test_hostile import DEADLINE_S, assert_refused, cli, unprivileged
 
 
 @pytest.fixture(scope="module")
@@ -227,3 +227,79 @@ def test_placing_never_replaces_what_appeared_meanwhile(
         fsutil.write_files_together([(tmp_path / "report.html", "x"), (tmp_path / "page", "y")])
     assert all(p.read_text() == "new\n" for p in old)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(fsutil.TMP_PREFIX)]
+
+
+# --- paths that cannot be resolved -----------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def made(sim_dump: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """A dump, its ingested recording and compiled dataset, and paths that cannot be resolved."""
+    base = tmp_path_factory.mktemp("paths")
+    walk = Path(shutil.copytree(sim_dump, base / "walk"))
+    assert cli("ingest", walk, "-o", base / "rec").exit_code == 0
+    assert cli("run", walk, "-o", base / "ds", "--no-validate").exit_code == 0
+    (base / "a_file").write_text("not a folder\n")
+    (base / "loop").symlink_to("loop")
+    (base / "ping").symlink_to("pong")
+    (base / "pong").symlink_to("ping")
+    (base / "list.txt").write_text("walk\n")
+    return {"base": base, "walk": walk, "rec": base / "rec", "ds": base / "ds"}
+
+
+#: Paths that cannot be resolved -> what the line says.
+UNRESOLVABLE = {
+    "loop": ("loop", "symbolic link loop"),
+    "inside-a-loop": ("loop/x", "symbolic link loop"),
+    "two-link-loop": ("ping/x", "symbolic link loop"),
+    "name-too-long": ("n" * 300, "too long"),
+    "file-as-folder": ("a_file/x", "a file stands where a folder"),
+}
+#: Every command and path option; BAD is the path that cannot be resolved.
+PATH_ARGS = {
+    "run DUMP": ["run", "BAD", "-o", "{base}/o"],
+    "run -o": ["run", "{walk}", "-o", "BAD"],
+    "run --recipe": ["run", "{walk}", "-o", "{base}/o", "--recipe", "BAD"],
+    "ingest DUMP": ["ingest", "BAD", "-o", "{base}/o"],
+    "ingest -o": ["ingest", "{walk}", "-o", "BAD"],
+    "resample REC": ["resample", "BAD", "-o", "{base}/o"],
+    "resample -o": ["resample", "{rec}", "-o", "BAD"],
+    "validate PATH": ["validate", "BAD"],
+    "validate -o": ["validate", "{ds}/walk", "-o", "BAD"],
+    "validate --recipe": ["validate", "{walk}", "-o", "{base}/r", "--recipe", "BAD"],
+    "convert SRC": ["convert", "BAD", "-o", "{base}/o", "--formats", "tum"],
+    "convert -o": ["convert", "{ds}", "-o", "BAD", "--formats", "tum"],
+    "build RAW_ROOT": ["build", "BAD", "-o", "{base}/o", "-q"],
+    "build -o": ["build", "{base}", "-o", "BAD", "-q", "--list", "{base}/list.txt"],
+    "build --list": ["build", "{base}", "-o", "{base}/o", "-q", "--list", "BAD"],
+    "simulate OUT": ["simulate", "BAD"],
+}
+
+
+@pytest.mark.parametrize("problem", UNRESOLVABLE)
+@pytest.mark.parametrize("where", PATH_ARGS)
+def test_a_path_that_cannot_be_resolved_is_one_line(
+    made: dict[str, Path], where: str, problem: str
+) -> None:
+    relative, needle = UNRESOLVABLE[problem]
+    bad = str(made["base"] / relative)
+    args = [bad if a == "BAD" else a.format(**made) for a in PATH_ARGS[where]]
+    flag = where.split()[1]
+    assert_refused(cli(*args), bad, needle, f"another {flag}")
+    assert not (made["base"] / "o").exists()
+
+
+def test_a_folder_without_search_permission_on_the_path_is_one_line(
+    made: dict[str, Path], tmp_path: Path
+) -> None:
+    closed = tmp_path / "closed"
+    (closed / "inner").mkdir(parents=True)
+    closed.chmod(0o600)  # readable, but cannot be entered
+    bad = str(closed / "inner" / "x")
+    try:
+        for where in ("run DUMP", "run -o", "validate PATH", "convert -o", "build --list"):
+            args = [bad if a == "BAD" else a.format(**made) for a in PATH_ARGS[where]]
+            done = unprivileged(*args)
+            assert_refused(done, bad, "permission denied", f"another {where.split()[1]}")
+    finally:
+        closed.chmod(0o755)

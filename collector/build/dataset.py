@@ -27,7 +27,7 @@ from collector.build.server import start_worker_server
 from collector.build.sources import gather_sources
 from collector.build.splits import DEFAULT_SPLIT, SPLIT_METHOD, assign_splits, check_split
 from collector.errors import BuildError, UsageError
-from collector.fsutil import output_error, require_utf8, shown
+from collector.fsutil import check_path, output_error, require_utf8, shown
 from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
 from collector.options import JobOptions
@@ -98,6 +98,8 @@ def build_dataset(
     progress = progress or Progress()
     options = options or JobOptions()
     raw_root, dataset_dir = Path(raw_root), Path(dataset_dir)
+    for path, flag in ((raw_root, "RAW_ROOT"), (dataset_dir, "-o"), (list_file, "--list")):
+        check_path(path, flag)
     fractions = check_split(split)
     options.check_validation_possible()
     if workers is not None and workers < 1:

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Literal
 
 from collector import __version__
 from collector.errors import CollectorError, ValidationError
-from collector.fsutil import write_files_together
+from collector.fsutil import check_path, write_files_together
 from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
 from collector.inputs.ronin_dataset import is_compiled_folder as is_compiled
@@ -71,6 +71,7 @@ class Evaluation:
 
 def detect_kind(path: Path) -> PathKind:
     path = Path(path)
+    check_path(path, "PATH")
     if not path.exists():
         raise ValidationError(
             "no such file or folder",
@@ -144,6 +145,10 @@ def validate_path(
     another input already in the report folder is replaced only with ``force``.
     """
     path = Path(path)
+    check_path(path, "PATH")
+    check_path(report_dir, "-o")
+    if not isinstance(recipe, Recipe):
+        check_path(recipe, "--recipe")
     kind = detect_kind(path)
     out = Path(report_dir) if report_dir is not None else default_report_dir(path, kind)
     if kind == "raw_dump" and _inside(out, path):

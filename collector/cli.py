@@ -655,6 +655,9 @@ def build(
         )
         raise typer.Exit(130) from None
     typer.echo(result.summary())
+    full = result.no_space
+    if full is not None:  # the environment's problem, not the recording's: one line, exit 2
+        typer.echo(f"collector: error: {full.reason}", err=True)
     if result.exit_code:
         raise typer.Exit(result.exit_code)
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import ctypes
 import errno
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -125,15 +126,51 @@ def check_output(out: Path, *, force: bool, ours: Callable[[Path], bool] | None 
         )
 
 
+#: What a full disk is called in every line that reports one (the build finds it in a reason).
+NO_SPACE = "no space left on device"
+#: errno -> (the problem, the fix) of an output that cannot be written for want of a place.
+_WRITE_PROBLEMS = {
+    errno.ENOSPC: (NO_SPACE, "free space and run again"),
+    errno.EDQUOT: (f"{NO_SPACE} (disk quota exceeded)", "free space and run again"),
+    errno.EFBIG: ("file too large for the file-size limit", "raise the limit or choose another -o"),
+    errno.EIO: ("input/output error", "check the disk, then run again"),
+    errno.EROFS: ("read-only file system", "choose an -o on a writable file system"),
+}
+#: The errno values of a write that fails for want of a (writable) place.
+WRITE_FAILURES = frozenset(_WRITE_PROBLEMS)
+#: errno in the text of an error that carries none as a number (HDF5's, through h5py).
+_ERRNO_IN_TEXT = re.compile(r"errno = (\d+)")
+#: A write the file system took only part of, as numpy reports it (no errno).
+_SHORT_WRITE = re.compile(r"\d+ requested and \d+ written")
+
+
+def write_errno(exc: BaseException) -> int | None:
+    """The errno of a failed write: the exception's, or the one HDF5 names in its message."""
+    if isinstance(exc, OSError) and exc.errno:
+        return exc.errno
+    found = _ERRNO_IN_TEXT.search(str(exc))
+    if found:
+        return int(found.group(1))
+    if _SHORT_WRITE.search(str(exc)):  # numpy's tofile / save: the disk took part of it
+        return errno.ENOSPC
+    return None
+
+
 def output_error(exc: OSError, out: Path) -> UsageError:
-    """One line for an output that cannot be written (read-only folder, disk full, ...)."""
+    """One line for an output that cannot be written (disk full, read-only folder, ...).
+
+    A full disk (or quota, a file-size limit, an I/O error, a read-only file system) names the
+    output being written, not the temporary file that is already removed.
+    """
+    code = write_errno(exc) or 0
+    if code in _WRITE_PROBLEMS:
+        problem, fix = _WRITE_PROBLEMS[code]
+        final = Path(*(part for part in Path(out).parts if not part.startswith(TMP_PREFIX)))
+        return UsageError(f"{problem} writing {shown(final)}", hint=fix)
     hint = {
-        errno.ENOSPC: "free some space or choose another -o",
-        errno.EDQUOT: "free some space or choose another -o",
         errno.EACCES: "check the permissions, or choose another -o",
         errno.EPERM: "check the permissions, or choose another -o",
-        errno.EROFS: "choose an -o on a writable file system",
-    }.get(exc.errno or 0, "choose another -o")
+    }.get(code, "choose another -o")
     return UsageError(
         f"cannot write the output ({exc.strerror or exc})",
         path=exc.filename or out,

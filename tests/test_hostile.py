@@ -245,13 +245,14 @@ def test_disk_full_during_build_force_keeps_the_index_consistent(
     result = cli("build", raw, "-o", ds, "--workers", 1, "--quiet", "--no-validate", "--force")
     assert "Traceback" not in result.stderr
     index = _index_consistent(ds)
+    # a full disk is the environment's problem: one line, exit 2, naming the dataset folder
     if full:  # the index itself cannot be written: left as it was
         assert_refused(result, "cannot write", str(ds))
         assert {f: (ds / f).read_bytes() for f in before} == before
     else:  # the recording failed for want of space, recorded as such
-        assert result.exit_code == 1, result.output
+        assert_refused(result, f"no space left on device writing {ds / 'w1'}", "free space")
         (entry,) = index.recordings
-        assert entry.status == "failed" and "space" in (entry.reason or ""), entry.reason
+        assert entry.status == "failed" and "no space left" in (entry.reason or ""), entry.reason
     assert not [p for p in ds.iterdir() if p.name.startswith(TMP_PREFIX)]
     assert tree_digest(raw) == raw_before
     json.loads((ds / DATASET_JSON).read_text())
@@ -344,7 +345,8 @@ def test_a_full_disk_is_one_line_and_leaves_nothing(walk: Path, small_disk: Path
     _fill(small_disk)
     before = tree_digest(walk)
     for command in ("ingest", "run"):
-        assert_refused(cli(command, walk, "-o", small_disk / command), "No space left")
+        out = small_disk / command
+        assert_refused(cli(command, walk, "-o", out), f"no space left on device writing {out}")
     assert [p.name for p in small_disk.iterdir()] == ["filler.bin"]
     assert tree_digest(walk) == before
 

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from collector.fsutil import TMP_PREFIX
 from collector.simulate import simulate
 from tests.test_hostile import DEADLINE_S, assert_refused, cli, unprivileged
 
@@ -303,3 +304,79 @@ def test_a_folder_without_search_permission_on_the_path_is_one_line(
             assert_refused(done, bad, "permission denied", f"another {where.split()[1]}")
     finally:
         closed.chmod(0o755)
+
+
+# --- a full disk -----------------------------------------------------------------------------
+
+
+@pytest.fixture
+def tiny_disk(tmp_path: Path):
+    """A 3 MiB file system (tmpfs, mounted as root), unmounted afterwards."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=3m", "tmpfs", str(mnt)], capture_output=True
+    )
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+#: Bytes left free on the tiny disk: none, a little (a file or two fits), most of an output.
+FREE_BYTES = (0, 200_000, 1_000_000)
+
+
+@pytest.mark.parametrize("free", FREE_BYTES)
+def test_a_full_disk_is_one_line_for_every_command_and_places_nothing(
+    made: dict[str, Path], tiny_disk: Path, free: int
+) -> None:
+    from tests.conftest import tree_digest
+
+    raw = tiny_disk.parent / "raw"
+    raw.mkdir()
+    (raw / "walk").symlink_to(made["walk"], target_is_directory=True)
+    commands = {
+        "run": ["run", made["walk"], "-o", "{out}"],
+        "resample": ["resample", made["rec"], "-o", "{out}"],
+        "ingest": ["ingest", made["walk"], "-o", "{out}"],
+        "convert": ["convert", made["ds"], "-o", "{out}", "--formats", "tlio,ronin,tum"],
+        "validate": ["validate", made["ds"] / "walk", "-o", "{out}"],
+        "build": ["build", raw, "-o", "{out}", "-q", "--workers", "1"],
+    }
+    before = tree_digest(made["base"])
+    filler = tiny_disk / "filler.bin"
+    for name, args in commands.items():
+        filler.unlink(missing_ok=True)
+        with open(filler, "wb") as fh:
+            fh.write(b"\0" * max(0, shutil.disk_usage(tiny_disk).free - free))
+        out = tiny_disk / name
+        result = cli(*(str(a).format(out=out) for a in args))
+        if result.exit_code in (0, 1):  # it fitted: then it is whole
+            assert name in ("validate", "ingest") and free, (name, result.output)
+            continue
+        line = assert_refused(result, "no space left on device writing", "free space")
+        assert str(out) in line and TMP_PREFIX not in line, line
+        left = sorted(p.name for p in tiny_disk.iterdir())
+        if name == "build":  # the dataset folder holds its index, never a half-placed recording
+            assert not [p for p in out.iterdir() if p.name.startswith(TMP_PREFIX)]
+            assert not (out / "walk").exists()
+        else:
+            assert left == ["filler.bin"], (name, left)
+    assert tree_digest(made["base"]) == before
+
+
+def test_a_report_is_placed_whole_or_not_at_all(made: dict[str, Path], tiny_disk: Path) -> None:
+    """With room for report.json but not for its page, neither is placed (and an earlier
+    report in the folder stays whole)."""
+    out = tiny_disk / "rep"
+    assert cli("validate", made["ds"] / "walk", "-o", out).exit_code in (0, 1)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    html = len(before["report.html"])
+    with open(tiny_disk / "filler.bin", "wb") as fh:  # the JSON fits, the page does not
+        fh.write(b"\0" * max(0, shutil.disk_usage(tiny_disk).free - html // 2))
+    result = cli("validate", made["ds"] / "walk", "-o", out)
+    assert_refused(result, f"no space left on device writing {out}")
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before

@@ -27,7 +27,7 @@ from collector.build.server import start_worker_server
 from collector.build.sources import gather_sources
 from collector.build.splits import DEFAULT_SPLIT, SPLIT_METHOD, assign_splits, check_split
 from collector.errors import BuildError, UsageError
-from collector.fsutil import check_path, output_error, require_utf8, shown
+from collector.fsutil import NO_SPACE, check_path, output_error, require_utf8, shown
 from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
 from collector.options import JobOptions
@@ -63,8 +63,17 @@ class BuildResult:
         return [e for e in self.compiled if e.validation == "fail"]
 
     @property
+    def no_space(self) -> RecordingEntry | None:
+        """The first recording that failed for want of space (the disk is full: the build's
+        answer is then that one line, exit 2, not a recording's failure)."""
+        return next((e for e in self.failed if NO_SPACE in (e.reason or "")), None)
+
+    @property
     def exit_code(self) -> int:
-        """1 when a recording failed to build or its outputs failed validation, else 0."""
+        """2 when the disk filled up; 1 when a recording failed to build or its outputs failed
+        validation; else 0."""
+        if self.no_space is not None:
+            return 2
         return 1 if self.failed or self.validation_failed else 0
 
     def summary(self) -> str:

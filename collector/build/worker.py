@@ -21,7 +21,13 @@ from collector.build.models import BuildStamp, RecordingEntry, SegmentEntry
 from collector.build.resume import listing, owner, remove_stale
 from collector.build.sources import Source
 from collector.errors import BuildError, CollectorError, SyncError
-from collector.fsutil import TMP_PREFIX, place_dirs, placement_lock, shown, temporary_folder
+from collector.fsutil import (
+    TMP_PREFIX,
+    output_error,
+    place_dirs,
+    placement_lock,
+    temporary_folder,
+)
 from collector.inputs.base import looks_like_dump
 from collector.options import JobOptions
 
@@ -118,8 +124,7 @@ def build_recording(task: Task) -> Outcome:
     except CollectorError as exc:
         return Outcome(failed(task.base, exc.one_line()))
     except OSError as exc:  # the dataset folder cannot be written (disk full, permissions)
-        where = shown(exc.filename or dataset_dir)
-        return Outcome(failed(task.base, f"{where}: cannot be written ({exc.strerror or exc})"))
+        return Outcome(failed(task.base, output_error(exc, dataset_dir).one_line()))
     except Exception as exc:  # a bug: keep the traceback for stderr, go on with the others
         reason = f"{type(exc).__name__}: {exc}".replace("\n", " ")
         return Outcome(

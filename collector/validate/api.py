@@ -14,6 +14,7 @@ modified and raw dumps often sit on read-only or shared storage.
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -24,7 +25,13 @@ from typing import TYPE_CHECKING, Literal
 
 from collector import __version__
 from collector.errors import CollectorError, ValidationError
-from collector.fsutil import check_path, write_files_together
+from collector.fsutil import (
+    WRITE_FAILURES,
+    check_path,
+    output_error,
+    write_errno,
+    write_files_together,
+)
 from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
 from collector.inputs.ronin_dataset import is_compiled_folder as is_compiled
@@ -461,11 +468,22 @@ def write_report(
 
 @contextmanager
 def _report_folder(out: Path) -> Iterator[None]:
-    """``out`` created for a report; failing to write into it is bad output (one line, exit 2)."""
+    """``out`` created for a report; failing to write into it is bad output (one line, exit 2),
+    and the folders created for it are removed again."""
+    created = [p for p in [out, *out.parents] if not os.path.lexists(p)]
     try:
         out.mkdir(parents=True, exist_ok=True)
         yield
-    except OSError as exc:
+    except BaseException as exc:
+        for folder in created:  # deepest first; only those left empty
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+        if not isinstance(exc, OSError):
+            raise
+        if write_errno(exc) in WRITE_FAILURES:
+            raise output_error(exc, out) from None
         raise ValidationError(
             f"cannot write the report: {exc.strerror or exc}",
             path=out,

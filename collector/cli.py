@@ -246,10 +246,11 @@ def simulate(
     Example: collector simulate sim_walk --minutes 3 --layout arcore-android --seed 1
     """
     from collector import simulate as sim
-    from collector.fsutil import check_output
+    from collector.fsutil import check_output, check_path
     from collector.recipe import default_recipe
 
     def run() -> Any:
+        check_path(out, "OUT")
         check_output(out, force=force, ours=lambda p: (p / sim.TRUTH_DIR / "truth.json").is_file())
         if out.exists():
             shutil.rmtree(out)
@@ -659,7 +660,10 @@ def build(
         typer.echo(f"collector build: {what}; {told}", err=True)
         raise typer.Exit(exc.exit_code if isinstance(exc, Stopped) else EXIT_INTERRUPTED) from None
     typer.echo(result.summary())
-    if result.no_dataset:
+    full = result.no_space
+    if full is not None:  # the environment's problem, not the recording's: one line, exit 2
+        typer.echo(f"collector: error: {full.reason}", err=True)
+    elif result.no_dataset:
         typer.echo(
             f"collector: error: none of the {len(result.entries)} recording(s) compiled, so "
             f"{out} holds no dataset; {out / 'dataset.json'} records why each failed",
@@ -676,6 +680,9 @@ def main() -> None:
     non-finite values explicitly, and stderr carries one line per problem. The variable also
     reaches the worker processes of ``collector build``.
 
+    Ctrl-C is ``KeyboardInterrupt`` from here on, exit code 130 (the entry point of
+    :mod:`collector.__main__` ends the process with 130 before this point).
+
     The process leaves through :func:`_leave`, not the interpreter's teardown.
     """
     os.environ["PYTHONWARNINGS"] = "ignore::RuntimeWarning"
@@ -683,6 +690,7 @@ def main() -> None:
 
     warnings.simplefilter("ignore", RuntimeWarning)
     try:
+        _interrupt_as_keyboard_interrupt()
         app()
         code = EXIT_OK
     except SystemExit as exc:
@@ -695,6 +703,15 @@ def main() -> None:
         traceback.print_exc()
         code = EXIT_CHECK_FAILED
     _leave(code)
+
+
+def _interrupt_as_keyboard_interrupt() -> None:
+    """SIGINT from here on is Python's ``KeyboardInterrupt`` (which the commands catch to clean
+    up), instead of the entry point's early handler; a SIGINT that is ignored stays ignored."""
+    import signal
+
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _exit_status(code: object) -> int:

@@ -14,8 +14,9 @@ modified and raw dumps often sit on read-only or shared storage.
 from __future__ import annotations
 
 import json
+import os
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
@@ -24,7 +25,13 @@ from typing import TYPE_CHECKING, Literal
 
 from collector import __version__
 from collector.errors import CollectorError, SyncError, ValidationError
-from collector.fsutil import write_text_atomic
+from collector.fsutil import (
+    WRITE_FAILURES,
+    check_path,
+    output_error,
+    write_errno,
+    write_files_together,
+)
 from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
 from collector.inputs.ronin_dataset import is_compiled_folder as is_compiled
@@ -71,6 +78,7 @@ class Evaluation:
 
 def detect_kind(path: Path) -> PathKind:
     path = Path(path)
+    check_path(path, "PATH")
     if not path.exists():
         raise ValidationError(
             "no such file or folder",
@@ -144,6 +152,10 @@ def validate_path(
     another input already in the report folder is replaced only with ``force``.
     """
     path = Path(path)
+    check_path(path, "PATH")
+    check_path(report_dir, "-o")
+    if not isinstance(recipe, Recipe):
+        check_path(recipe, "--recipe")
     kind = detect_kind(path)
     out = Path(report_dir) if report_dir is not None else default_report_dir(path, kind)
     if kind == "raw_dump" and _inside(out, path):
@@ -155,12 +167,18 @@ def validate_path(
         )
     if write:
         _check_report_of(out, path, force=force)
+
+    def check_again() -> None:  # under the placement lock: another input's report meanwhile
+        _check_report_of(out, path, force=force)
+
     if kind == "dataset":
-        return validate_dataset(path, report_dir=out, recipe=recipe, write=write)
+        return validate_dataset(
+            path, report_dir=out, recipe=recipe, write=write, before_placing=check_again
+        )
     ev = evaluate(path, kind, recipe)
     report = build_report(ev, _provenance(recipe, ev.layout))
     if write:
-        write_report(report, ev.series, out)
+        write_report(report, ev.series, out, before_placing=check_again)
     return report
 
 
@@ -217,7 +235,11 @@ def validate_dataset(
     recipe: Recipe | Path | str | None = None,
     *,
     write: bool = True,
+    before_placing: Callable[[], None] | None = None,
 ) -> DatasetReport:
+    """Validate every compiled folder of the dataset ``path``; the reports of the recordings,
+    then the dataset's ``report.json`` and ``index.html`` (together; ``before_placing`` runs
+    just before, see :func:`~collector.fsutil.write_files_together`)."""
     path = Path(path)
     out = Path(report_dir) if report_dir is not None else path
     folders = [p for p in _children(path) if is_compiled(p)]
@@ -272,7 +294,6 @@ def validate_dataset(
         from collector.validate.dataset_page import load_index, write_dataset_page
 
         with _report_folder(out):
-            ds.save(out)
             write_dataset_page(
                 path,
                 load_index(path),
@@ -281,6 +302,8 @@ def validate_dataset(
                 out_dir=out,
                 generated_at=ds.generated_at,
                 tool_version=__version__,
+                together=[(out / REPORT_JSON, ds.json_text())],
+                before_placing=before_placing,
             )
     return ds
 
@@ -421,8 +444,16 @@ def unreadable_report(folder: Path, exc: CollectorError) -> Report:
     )
 
 
-def write_report(report: Report, series: ck.Series, out: Path) -> tuple[Path, Path]:
-    """Render the figures and write ``report.json`` and ``report.html`` into ``out``."""
+def write_report(
+    report: Report,
+    series: ck.Series,
+    out: Path,
+    *,
+    before_placing: Callable[[], None] | None = None,
+) -> tuple[Path, Path]:
+    """Render the figures and write ``report.json`` and ``report.html`` into ``out``, placed
+    together or not at all (the page first: a ``report.json`` never stands without it);
+    ``before_placing`` see :func:`~collector.fsutil.write_files_together`."""
     from collector.validate.plots import render_figures
     from collector.validate.report import render_html
 
@@ -430,20 +461,32 @@ def write_report(report: Report, series: ck.Series, out: Path) -> tuple[Path, Pa
     figures = render_figures(series, report)
     report.figures = [f.id for f in figures]
     html = render_html(report, figures, elapsed_s=time.perf_counter() - t)
-    path_html = out / REPORT_HTML
+    path_html, path_json = out / REPORT_HTML, out / REPORT_JSON
     with _report_folder(out):
-        path_json = report.save(out)
-        write_text_atomic(path_html, html)
+        write_files_together(
+            [(path_html, html), (path_json, report.json_text())], before_placing=before_placing
+        )
     return path_json, path_html
 
 
 @contextmanager
 def _report_folder(out: Path) -> Iterator[None]:
-    """``out`` created for a report; failing to write into it is bad output (one line, exit 2)."""
+    """``out`` created for a report; failing to write into it is bad output (one line, exit 2),
+    and the folders created for it are removed again."""
+    created = [p for p in [out, *out.parents] if not os.path.lexists(p)]
     try:
         out.mkdir(parents=True, exist_ok=True)
         yield
-    except OSError as exc:
+    except BaseException as exc:
+        for folder in created:  # deepest first; only those left empty
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+        if not isinstance(exc, OSError):
+            raise
+        if write_errno(exc) in WRITE_FAILURES:
+            raise output_error(exc, out) from None
         raise ValidationError(
             f"cannot write the report: {exc.strerror or exc}",
             path=out,

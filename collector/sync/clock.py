@@ -19,40 +19,35 @@ a main lobe wider than the search range. The refinement minimises the vector mis
 rates as a *continuous* function of ``d`` (bounded Brent) around the coarse peak, so the estimate
 is not tied to any sample grid.
 
-Confidence comes from the data, not from the curve's shape. The same estimate is made on
-independent chunks of the recording (:data:`MIN_CHUNK_S`-:data:`MAX_CHUNK_S` s, refined on
-:data:`REFINE_WINDOW_S` windows; chunks too still or too short are skipped). A robust line
-``offset(t) = d0 + drift * (t - t_ref)`` is fitted through the chunk estimates; the drift is
-applied only when significant (over :data:`MIN_DRIFT` and :data:`DRIFT_SIGMAS` standard errors,
-and explaining the chunks' spread, :data:`DRIFT_SCATTER_RATIO`), else a constant, the mean of
-the agreeing chunks (the whole recording's estimate gives the rotation and bias they hold, and
-the coarse peak). Its standard error is the spread of the agreeing chunks. The estimate is
-reliable when at least :data:`MIN_AGREEING_CHUNKS` chunks, and :data:`MIN_AGREE_FRACTION` of
-those estimated, agree within :data:`AGREE_S`, and the truth is within
-:data:`MAX_MODEL_ERROR_S` of the applied model
-all along the walk at :data:`BOUND_SIGMAS` (:func:`_model_error_bound`). That bound takes the
-truth to be a line with a drift prior of :data:`DRIFT_PRIOR_SIGMA` (1 ms/min): the IMU and the
-camera of one phone share an oscillator, and two devices or a slewed delivery clock drift by a
-few ms/min at most (3 ms/min, the simulator's drifting walks, is three sigma), which a walk of a
-few minutes measures from its own data. A short walk is thus not refused for a drift it is too
-short to suffer from, and a constant applied to a slow walk whose chunks cannot rule out a drift
-is refused.
+The verdict comes from the data's own uncertainty, not from a vote. After the whole recording's
+peak and refinement, everything is chosen on the IMU clock at its offset: the windows that
+overlap the gyro once aligned, the chunks' bounds (:data:`MIN_CHUNK_S`-:data:`MAX_CHUNK_S` s)
+and their searches, centred on it. A pose clock shifted by any amount inside the search gives
+the same windows, chunks and verdict, and an offset moved by exactly the shift. Each chunk is
+refined on :data:`REFINE_WINDOW_S` windows, from its own correlation peak and from the whole
+recording's offset (the lower misfit wins), and carries a standard error from its own misfit
+curve (:func:`_offset_stderr`); chunks too still or too short are skipped. Two clock models are
+fitted to the chunks by weighted least squares (:func:`_clock_model`): a constant, and a line
+``offset(t) = d0 + drift * (t - t_ref)`` whose drift is kept only when the data support it. The
+chunks must be consistent with the model chosen (a chi-square test against their errors): a
+tight chunk far off it refuses the walk, named, while an uninformative one moves nothing. The
+applied model's standard error along the walk (a constant's against a truth that may drift,
+:data:`DRIFT_PRIOR_SIGMA`; the stamps' resolution as a uniform error) must stay within the
+recipe's ``resample.clock_tolerance_ms`` at :data:`BOUND_SIGMAS`.
 
-Nothing is made up when the model is not reliable. When the correlation and the refinement ran,
-the data's own estimate is the model (method ``xcorr_unreliable``, ``reliable`` False, its
-standard error and drift under the same rules as a reliable model): the files are aligned at
-what the data say and the ``clock_offset`` check fails. Too little rotation or data, constant
-signals, a peak at the edge of (or beyond) the search range, or chunks that do not back the
-whole walk's number (none, or fewer than :data:`MIN_AGREE_FRACTION` of those estimated, agree:
-an offset beyond the search correlates at some lag inside it) give no estimate at all (method
+Nothing is made up when the model is not reliable. A model consistent with the chunks but not
+pinned within the tolerance is the data's own estimate (method ``xcorr_unreliable``,
+``reliable`` False): the files are aligned at what the data say and the ``clock_offset`` check
+fails. Too little rotation or data, constant signals, a peak at the edge of (or beyond) the
+search range, fewer than :data:`MIN_CHUNKS` chunk estimates, chunks that no one clock explains,
+or a model that pins nothing (:data:`NO_ESTIMATE_TOLERANCES`) give no estimate at all (method
 ``none``, ``estimate_ns`` None): the sync stage then writes no dataset
 (:class:`~collector.errors.ClockOffsetError`) unless ``--time-offset`` gives the offset.
 
 Two cores. On a walk of :data:`PARALLEL_MIN_S` or longer a forked child process
-(:mod:`collector.forked`) computes the whole recording's curve and refinement while the chunks'
-curves, which need nothing of it, are computed here; then a second child refines half the
-chunks (in the whole recording's fit) beside the other half here. The figures are the same to
-the bit wherever they are computed; a child that fails is replaced by the same work done here.
+(:mod:`collector.forked`) estimates half the chunks beside the other half here. The figures are
+the same to the bit wherever they are computed; a child that fails is replaced by the same work
+done here.
 
 Sign convention against Kalibr: Kalibr's ``timeshift_cam_imu`` satisfies
 ``t_imu = t_cam + shift``; here ``t_imu = t_pose - d``, so Kalibr's shift is ``-d``.
@@ -732,6 +727,9 @@ class _Chunking:
             for d in starts
         ]
         best = min(tries, key=lambda r: r.misfit)
+        if not math.isfinite(best.stderr_s):  # a misfit flat in the offset: no information
+            chunk.status = "too_still"
+            return chunk
         chunk.offset_s, chunk.stderr_s = best.offset_s, best.stderr_s
         chunk.status = "disagrees"  # until the clock model says otherwise
         return chunk
@@ -784,15 +782,7 @@ def _clock_model(
     drift_fit = _weighted_fit(t, d, sigma, "drift") if np.ptp(t) > 0 else None
     if drift_fit is not None:
         fits.append(drift_fit)
-        significant = abs(drift_fit.drift) > DRIFT_SIGMAS * drift_fit.drift_stderr * _birge(
-            drift_fit
-        )
-        needed = (
-            _chi2_sf(fits[0].chi2, fits[0].dof)
-            < CONSISTENCY_P
-            <= _chi2_sf(drift_fit.chi2, drift_fit.dof)
-        )
-        if significant or needed:
+        if _prefers_drift(fits[0], drift_fit):
             fits.reverse()
     chosen = fits[0]
     resid = d - chosen.at(t)
@@ -857,6 +847,15 @@ def _weighted_fit(
     k = len(cols)
     drift, drift_se = (float(beta[1]), float(math.sqrt(cov[1, 1]))) if k == 2 else (0.0, 0.0)
     return ClockFit(name, float(beta[0]), float(math.sqrt(cov[0, 0])), drift, drift_se, chi2, n - k)
+
+
+def _prefers_drift(constant: ClockFit, line: ClockFit) -> bool:
+    """Whether the chunks support a drift: it is :data:`DRIFT_SIGMAS` standard errors from 0
+    (widened by the line's own excess scatter), or the line explains chunks that a constant
+    cannot (:data:`CONSISTENCY_P`)."""
+    significant = abs(line.drift) > DRIFT_SIGMAS * line.drift_stderr * _birge(line)
+    needed = _chi2_sf(constant.chi2, constant.dof) < CONSISTENCY_P <= _chi2_sf(line.chi2, line.dof)
+    return significant or needed
 
 
 def _birge(fit: ClockFit) -> float:
@@ -1113,9 +1112,11 @@ def _offset_stderr(resid: np.ndarray, slope: np.ndarray, spacing_s: float) -> fl
     The Gauss-Newton sandwich ``sum(s_i s_j) / (sum J_i . J_i)^2`` of the windows' scores
     ``s_i = J_i . r_i`` (``J``: the residuals' slope in the offset), with the score's
     autocovariance summed over :data:`HAC_SPAN_S` under Bartlett weights (Newey-West): windows
-    overlap, and the hand's errors last longer than a window. A chunk with little turning has a
-    flat misfit curve (a small ``sum J . J``) and so a wide error: it widens nothing and vetoes
-    nothing in the clock model.
+    overlap, and the hand's errors last longer than a window; the overlap's negative
+    correlations (a pose shared by the end of one window and the start of another) count too. On
+    simulated walks the chunks' errors against the truth are then 0.96-0.99 of these (RMS),
+    brisk or slow. A chunk with little turning has a flat misfit curve (a small ``sum J . J``)
+    and so a wide error: it widens nothing and vetoes nothing in the clock model.
     """
     score = np.sum(slope * resid, axis=1)
     info = float(np.sum(slope * slope))

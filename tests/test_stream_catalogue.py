@@ -105,12 +105,16 @@ def test_written_files_and_reports_name_catalogue_streams_with_its_units(compile
     _assert_columns_in_catalogue(pq.read_schema(compiled / "data.parquet").names, "data.parquet")
     header = (compiled / "processed" / "data.csv").open().readline().strip().split(",")
     _assert_columns_in_catalogue(header, "processed/data.csv")
-    # the checks judge catalogue streams (a pose's position or orientation part: pose_pos)
+    # the checks judge catalogue streams (a pose's position or orientation part: pose_pos), and
+    # a dataset that no stream covers (synced/gyro beside the raw gyro's synced/gyro_uncalib)
+    # by its path in data.hdf5
     parts = {short_name(n) for n in GROUND_TRUTH}
     report = json.loads((compiled / "report.json").read_text())
+    with h5py.File(compiled / "data.hdf5", "r") as f:
+        datasets = {f"{g}/{k}" for g in ("synced", "pose") for k in f[g]}
     for check in report["checks"]:
         stream = check["stream"]
-        if stream is None or stream in STREAMS:
+        if stream is None or stream in STREAMS or stream in datasets:
             continue
         head, _, part = stream.rpartition("_")
         assert head in POSE_STREAMS and part in parts, f"{check['id']} names stream {stream}"

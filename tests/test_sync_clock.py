@@ -150,15 +150,16 @@ def test_offset_beyond_the_search_range_is_not_trusted(motion: Motion) -> None:
 
 def test_offset_beyond_the_evaluated_lags_gives_no_estimate() -> None:
     # 1.5 s is beyond even the outer lags (2 x 0.5 s): the whole walk correlates best at some lag
-    # inside the search, which no two chunks share (once a NaN model and a traceback); that
-    # number must not be written
+    # inside the search, where the chunks settle on noise tens of ms wide (once a NaN model and
+    # a traceback); that number must not be written
     motion = Motion(seed=1)
     rng = np.random.default_rng(8)
     gt, gw = motion.gyro(rng)
     pt, pq = motion.poses(rng, 30.0, 1.5)
     est = estimate(gt, gw, pt, pq, search_s=0.5)
     assert est.method == "none" and not est.reliable and est.estimate_ns is None
-    assert "no consistent clock offset" in est.note and "--time-offset" in est.note
+    assert "no clock offset within several tolerances" in est.note, est.note
+    assert "beyond the +-0.5 s search" in est.note and "--time-offset" in est.note
     assert est.chunks  # the chunk estimates stay for the report
 
 

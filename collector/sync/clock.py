@@ -518,23 +518,27 @@ def estimate_offset(
     )
     pinned_nothing = not BOUND_SIGMAS * model.error_s <= NO_ESTIMATE_TOLERANCES * tolerance_s
     if model.chosen is None or not model.consistent or pinned_nothing:
-        # too few chunks to cross-check, or chunks that no one clock explains: the whole
-        # recording's number stays a suggestion (an offset beyond the search correlates at some
-        # lag inside it, which the chunks do not share)
+        # too few chunks to cross-check, chunks that no one clock explains, or a model that pins
+        # nothing: the whole recording's number stays a suggestion (an offset beyond the search
+        # correlates at some lag inside it, which the chunks do not share)
         suggested = shown.pop("estimate_ns") / NS_PER_MS
-        fix = (
-            "record a walk that turns the phone"
-            if model.chosen is None
-            else f"the offset may lie beyond the +-{search_s:g} s search (raise "
-            "resample.time_offset_search_s in the recipe), the clocks may jump, or the ground "
-            "truth may not belong to this IMU"
+        beyond = (
+            f"the offset may lie beyond the +-{search_s:g} s search (raise "
+            "resample.time_offset_search_s in the recipe)"
         )
+        if model.chosen is None:
+            what, fix = "no confirmed clock offset", "record a walk that turns the phone"
+        elif not model.consistent:
+            what = "no consistent clock offset"
+            fix = f"{beyond}, the clocks may jump, or the ground truth may not belong to this IMU"
+        else:
+            what = "no clock offset within several tolerances"
+            fix = f"the walk turns the phone too little to pin the clocks, or {beyond}"
         if model.chosen is not None:
             shown.update(model=model.chosen.name, fits=model.fits, consistency_p=model.p)
         return no_estimate(
-            f"the data give no consistent clock offset: {model.why} (the whole walk alone "
-            f"suggests {suggested:+.1f} ms); {fix}; pass --time-offset S when the clocks are "
-            "known",
+            f"the data give {what}: {model.why} (the whole walk alone suggests "
+            f"{suggested:+.1f} ms); {fix}; pass --time-offset S when the clocks are known",
             **shown,
         )
     chosen = model.chosen

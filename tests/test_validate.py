@@ -20,7 +20,7 @@ from collector.cli import app
 from collector.errors import ValidationError
 from collector.recipe import CheckSettings, default_recipe, load_recipe
 from collector.schemas import packaged, render
-from collector.simulate import simulate
+from collector.simulate import DEFAULT_TIME_OFFSET_MS, simulate
 from collector.validate import CHECKS, DatasetReport, Report, detect_kind, validate_path
 from collector.validate import checks as ck
 from collector.validate.api import default_report_dir, validate_outputs
@@ -138,8 +138,12 @@ def test_clean_simulated_dump_passes(clean_report: Report) -> None:
     assert _by(clean_report, "gravity_at_rest").value == pytest.approx(9.81, abs=0.2)
     assert _by(clean_report, "world_gravity").status == "pass"
     assert _by(clean_report, "gt_source").value == "pose_sensor"
-    # sync checks need a compiled recording
-    assert _by(clean_report, "clock_offset").status == "skip"
+    # the clock is judged as collector run judges it; the other sync checks need a compiled
+    # recording
+    clock = _by(clean_report, "clock_offset")
+    assert clock.status == "pass", clock.message
+    assert clock.details["offset_s"] == pytest.approx(DEFAULT_TIME_OFFSET_MS / 1e3, abs=1e-3)
+    assert _by(clean_report, "camera_to_imu").status == "skip"
 
 
 def test_clean_compiled_recording_passes(compiled: Path) -> None:

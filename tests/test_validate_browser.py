@@ -143,4 +143,10 @@ def test_run_report_draws_every_figure_in_chromium(tmp_path: Path) -> None:
     assert narrow["overflow_px"] <= 0, "the report does not reflow at 700 px"
     html = (folder / REPORT_HTML).read_text()
     assert "passed</summary>" in html  # passes folded away
-    assert "m/s^2" not in html and "synced/" not in html.split('id="all"')[1]
+    # streams by their catalogue names; a dataset no stream covers (synced/gyro, the calibrated
+    # gyro beside the raw one) is judged under its own path, and is the only path shown
+    listed = html.split('id="all"')[1]
+    for check in report.checks:
+        if check.stream and "/" in check.stream:
+            listed = listed.replace(check.stream, "")
+    assert "m/s^2" not in html and "synced/" not in listed

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import hashlib
 import os
-from collections.abc import Iterable, Sequence
+import subprocess
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -135,3 +136,19 @@ def _quaternion_backend_imported() -> None:
     from collector import quat
 
     quat.multiply(quat.IDENTITY, quat.IDENTITY)
+
+
+def mounted_tmpfs(tmp_path: Path, size: str) -> Iterator[Path]:
+    """A file system of ``size`` (tmpfs, mounted as root) in ``tmp_path/disk``, unmounted
+    afterwards; the test is skipped with the reason where mounting is not permitted."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)], capture_output=True
+    )
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)

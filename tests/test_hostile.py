@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -26,7 +27,7 @@ from collector.build.models import DATASET_JSON, DatasetIndex
 from collector.cli import app
 from collector.fsutil import TMP_PREFIX
 from collector.simulate import simulate
-from tests.conftest import make_dump, tree_digest
+from tests.conftest import make_dump, mounted_tmpfs, tree_digest
 
 runner = CliRunner()
 #: The CLI in a fresh interpreter (for signals and dropped privileges).
@@ -197,19 +198,9 @@ def test_sigkill_of_the_build_process_alone_does_not_lock_the_folder(
 
 
 @pytest.fixture
-def small_disk(tmp_path: Path):
-    """A 5 MiB file system (tmpfs), unmounted afterwards."""
-    mnt = tmp_path / "disk"
-    mnt.mkdir()
-    done = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=5m", "tmpfs", str(mnt)], capture_output=True
-    )
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
-    try:
-        yield mnt
-    finally:
-        subprocess.run(["umount", "-l", str(mnt)], check=False)
+def small_disk(tmp_path: Path) -> Iterator[Path]:
+    """A 5 MiB file system (tmpfs) (see mounted_tmpfs)."""
+    yield from mounted_tmpfs(tmp_path, "5m")
 
 
 def _index_consistent(ds: Path) -> DatasetIndex:

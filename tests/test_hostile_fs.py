@@ -13,12 +13,14 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from collector.fsutil import TMP_PREFIX
 from collector.simulate import simulate
+from tests.conftest import mounted_tmpfs
 from tests.test_hostile import DEADLINE_S, assert_refused, cli, unprivileged
 
 
@@ -310,19 +312,9 @@ def test_a_folder_without_search_permission_on_the_path_is_one_line(
 
 
 @pytest.fixture
-def tiny_disk(tmp_path: Path):
-    """A 3 MiB file system (tmpfs, mounted as root), unmounted afterwards."""
-    mnt = tmp_path / "disk"
-    mnt.mkdir()
-    done = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=3m", "tmpfs", str(mnt)], capture_output=True
-    )
-    if done.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
-    try:
-        yield mnt
-    finally:
-        subprocess.run(["umount", "-l", str(mnt)], check=False)
+def tiny_disk(tmp_path: Path) -> Iterator[Path]:
+    """A 3 MiB file system (see mounted_tmpfs)."""
+    yield from mounted_tmpfs(tmp_path, "3m")
 
 
 #: Bytes left free on the tiny disk: none, a little (a file or two fits), most of an output.

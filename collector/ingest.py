@@ -211,6 +211,7 @@ def _read_stream(
     n_keep = len(kind.columns)
     parsed = parse_stream_text(path, kind.value_counts, n_keep, _usable_rows(name, kind))
     warnings = [] if parsed.binary_at is None else [_binary_warning(path, dump, parsed)]
+    binary_at = parsed.binary_at
     dropped = Counter(parsed.dropped)
     input_rows = parsed.rows + sum(v for k, v in dropped.items() if k != "truncated_line")
     t_int, t_frac, values = parsed.t_int, parsed.t_frac_e9, parsed.values
@@ -269,6 +270,7 @@ def _read_stream(
         rate_hz=stats.rate_hz,
         jitter_ms=stats.jitter_ms,
         longest_gap_s=stats.longest_gap_s,
+        binary_from_byte=binary_at,
     )
     return (stream, info), warnings
 

@@ -69,6 +69,11 @@ class StreamManifest(BaseModel):
     rate_hz: float = Field(description="Measured rate: 1 / median sampling interval")
     jitter_ms: float = Field(description="Robust std of the sampling interval, milliseconds")
     longest_gap_s: float
+    binary_from_byte: int | None = Field(
+        None,
+        description="Byte where the file's text gave way to binary bytes (NUL, no text): reading "
+        "stopped there; null when the file is text to its end",
+    )
 
 
 class Manifest(JsonFile):

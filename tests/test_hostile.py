@@ -978,8 +978,26 @@ def test_a_tail_of_nul_bytes_stops_the_stream_with_a_warning(
     warning = [w for w in manifest["warnings"] if w.startswith("magnet.txt: binary bytes")]
     assert len(warning) == 1 and f"from byte {text_bytes} on, {tail} bytes" in warning[0]
     assert warning[0] in result.output
-    assert manifest["streams"]["magnet"] == clean["streams"]["magnet"]
+    magnet = manifest["streams"]["magnet"]
+    assert magnet.pop("binary_from_byte") == text_bytes
+    assert clean["streams"]["magnet"].pop("binary_from_byte") is None
+    assert magnet == clean["streams"]["magnet"]
     assert tree_digest(walk) == before
+
+
+def test_a_tail_of_nul_bytes_is_a_warning_of_the_report_not_a_pass(
+    walk: Path, tmp_path: Path
+) -> None:
+    """The run printed the binary-tail warning and then 'PASS 0 warnings': the report judges
+    the stream that stopped early."""
+    with (walk / "magnet.txt").open("ab") as fh:
+        fh.write(bytes(1 << 20))
+    result = cli("run", walk, "-o", tmp_path / "ds")
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "ds" / walk.name / "report.json").read_text())
+    (check,) = [c for c in report["checks"] if c["id"] == "dropped" and c["stream"] == "magnet"]
+    assert check["status"] == "warn" and "binary bytes at byte" in check["message"]
+    assert report["status"] == "warn"
 
 
 def test_binary_bytes_inside_a_stream_are_one_line(walk: Path, tmp_path: Path) -> None:

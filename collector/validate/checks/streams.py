@@ -12,7 +12,8 @@
 ``duplicates``         repeated rows dropped at ingest: > ``duplicate_warn_fraction`` warns,
                        > ``duplicate_fail_fraction`` fails
 ``backwards``          backward time steps > ``backwards_warn_fraction`` warns
-``dropped``            unusable rows (by reason) > ``dropped_warn_fraction`` warns; rows of
+``dropped``            unusable rows (by reason) > ``dropped_warn_fraction`` warns, and so
+                       does a file whose text gives way to binary bytes; rows of
                        other streams interleaved in a file are reported, not judged
 ``non_finite``         NaN/inf in the data fails; non-finite rows dropped at ingest warn
 ``saturation``         ``saturation_min_run`` samples in a row stuck at the extreme: warns,
@@ -266,6 +267,12 @@ def dropped_check(name: str, info: StreamManifest, cs: CheckSettings) -> Check:
         if n_lost
         else "no unusable rows"
     )
+    if info.binary_from_byte is not None:  # whatever followed is unknown: never a pass
+        status = "warn"
+        msg += (
+            f"; {info.file} turns to binary bytes at byte {info.binary_from_byte} and was read "
+            "up to there (the recorder was cut off or the file overwritten: check the copy)"
+        )
     if foreign:
         msg += (
             f"; {foreign} rows of another width in {info.file} skipped (rows of other streams "

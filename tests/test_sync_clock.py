@@ -426,15 +426,18 @@ def test_clock_model_fits_are_weighted_least_squares_with_scipys_chi_square():
         n = int(rng.integers(3, 40))
         t = np.sort(rng.uniform(0, 600, n))
         sigma = rng.uniform(0.1e-3, 3e-3, n)
-        d = 0.02 + rng.normal(0, 1, n) * sigma + (trial % 3) * 5e-5 * t
+        d = 0.02 + rng.normal(0, 1 + trial % 2, n) * sigma + (trial % 3) * 5e-5 * t
         constant = clock._weighted_fit(t, d, sigma, "constant")
         line = clock._weighted_fit(t, d, sigma, "drift")
         w = sigma**-2
         assert constant.offset_s == pytest.approx(np.sum(w * d) / np.sum(w), rel=1e-12)
-        assert constant.offset_stderr_s == pytest.approx(np.sum(w) ** -0.5, rel=1e-12)
+        # standard errors widened by the excess scatter: sqrt(chi2 / dof) when over 1
+        widen = max(1.0, math.sqrt(constant.chi2 / constant.dof))
+        assert constant.offset_stderr_s == pytest.approx(widen * np.sum(w) ** -0.5, rel=1e-12)
         (slope, intercept), cov = np.polyfit(t, d, 1, w=1 / sigma, cov="unscaled")
         assert (line.drift, line.offset_s) == pytest.approx((slope, intercept), rel=1e-9)
-        assert line.drift_stderr == pytest.approx(math.sqrt(cov[0, 0]), rel=1e-9)
+        widen = max(1.0, math.sqrt(line.chi2 / line.dof))
+        assert line.drift_stderr == pytest.approx(widen * math.sqrt(cov[0, 0]), rel=1e-9)
         assert line.chi2 == pytest.approx(np.sum(w * (d - intercept - slope * t) ** 2), rel=1e-9)
         assert (constant.dof, line.dof) == (n - 1, n - 2)
         for fit in (constant, line):

@@ -791,7 +791,7 @@ def _clock_model(
     chosen = fits[0]
     resid = d - chosen.at(t)
     p = _chi2_sf(chosen.chi2, chosen.dof)
-    scale = _birge(chosen)
+    scale = _birge(chosen.chi2, chosen.dof)
     z = resid / (sigma * scale)
     agree = np.abs(z) <= BOUND_SIGMAS
     for c, ok in zip(est, agree, strict=True):
@@ -840,7 +840,8 @@ def _clock_model(
 def _weighted_fit(
     t: np.ndarray, d: np.ndarray, sigma: np.ndarray, name: ClockModelName
 ) -> ClockFit:
-    """Weighted least squares of ``d`` (errors ``sigma``) by a constant or a line in ``t``."""
+    """Weighted least squares of ``d`` (errors ``sigma``) by a constant or a line in ``t``; its
+    standard errors widened by the chunks' excess scatter about it (:func:`_birge`)."""
     n = len(t)
     cols = [np.ones(n)] if name == "constant" else [np.ones(n), t]
     x = np.column_stack(cols) / sigma[:, None]
@@ -849,22 +850,24 @@ def _weighted_fit(
     beta = cov @ (x.T @ y)
     chi2 = float(np.sum((y - x @ beta) ** 2))
     k = len(cols)
+    widen = _birge(chi2, n - k)
     drift, drift_se = (float(beta[1]), float(math.sqrt(cov[1, 1]))) if k == 2 else (0.0, 0.0)
-    return ClockFit(name, float(beta[0]), float(math.sqrt(cov[0, 0])), drift, drift_se, chi2, n - k)
+    return ClockFit(
+        name, float(beta[0]), widen * math.sqrt(cov[0, 0]), drift, widen * drift_se, chi2, n - k
+    )
 
 
 def _prefers_drift(constant: ClockFit, line: ClockFit) -> bool:
-    """Whether the chunks support a drift: it is :data:`DRIFT_SIGMAS` standard errors from 0
-    (widened by the line's own excess scatter), or the line explains chunks that a constant
-    cannot (:data:`CONSISTENCY_P`)."""
-    significant = abs(line.drift) > DRIFT_SIGMAS * line.drift_stderr * _birge(line)
+    """Whether the chunks support a drift: it is :data:`DRIFT_SIGMAS` of its standard errors
+    from 0, or the line explains chunks that a constant cannot (:data:`CONSISTENCY_P`)."""
+    significant = abs(line.drift) > DRIFT_SIGMAS * line.drift_stderr
     needed = _chi2_sf(constant.chi2, constant.dof) < CONSISTENCY_P <= _chi2_sf(line.chi2, line.dof)
     return significant or needed
 
 
-def _birge(fit: ClockFit) -> float:
-    """How much the chunks scatter beyond their stated errors about ``fit`` (at least 1)."""
-    return max(1.0, math.sqrt(fit.chi2 / fit.dof)) if fit.dof > 0 else 1.0
+def _birge(chi2: float, dof: int) -> float:
+    """How much the chunks scatter beyond their stated errors about a fit (at least 1)."""
+    return max(1.0, math.sqrt(chi2 / dof)) if dof > 0 else 1.0
 
 
 def _chi2_sf(chi2: float, dof: int) -> float:

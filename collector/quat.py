@@ -97,7 +97,8 @@ def from_rotvec(rotvec: np.ndarray) -> np.ndarray:
 
 
 def to_rotvec(q: np.ndarray) -> np.ndarray:
-    return _npq().as_rotation_vector(_as_q(make_positive_w(q)))
+    with np.errstate(invalid="ignore"):  # a NaN (or zero) quaternion has a NaN vector, silently
+        return _npq().as_rotation_vector(_as_q(make_positive_w(q)))
 
 
 def from_axis_angle(axis: np.ndarray | list[float], angle_rad: float) -> np.ndarray:

@@ -232,3 +232,20 @@ def test_validate_of_the_raw_folder_and_run_give_the_same_clock_verdict(tmp_path
     report = json.loads((tmp_path / "rep2" / "report.json").read_text())
     (check,) = [c for c in report["checks"] if c["id"] == "clock_offset"]
     assert check["status"] == "pass", check["message"]
+
+
+def test_validate_of_a_raw_folder_fails_the_clock_run_refuses(tmp_path: Path) -> None:
+    """Pose files of another recording never overlap the IMU: run refuses them (exit 2), and
+    validate of the raw folder fails clock_offset with run's reason instead of skipping it."""
+    simulate(tmp_path / "other", minutes=1, seed=7)
+    dump = tmp_path / "raw" / "walk"
+    simulate(dump, minutes=1, seed=8)
+    for name in ("pose.txt", "android_sensor_pose.txt", "display_oriented_pose.txt"):
+        (dump / name).write_bytes((tmp_path / "other" / name).read_bytes())
+    ran = runner.invoke(app, ["run", str(dump), "-o", str(tmp_path / "ds")])
+    assert ran.exit_code == 2 and "never overlaps the IMU" in ran.stderr
+    checked = runner.invoke(app, ["validate", str(dump), "-o", str(tmp_path / "rep")])
+    assert checked.exit_code == 1, checked.output
+    report = json.loads((tmp_path / "rep" / "report.json").read_text())
+    (check,) = [c for c in report["checks"] if c["id"] == "clock_offset"]
+    assert check["status"] == "fail" and "never overlaps the IMU" in check["message"]

@@ -108,7 +108,9 @@ def ground_truth_source(rec: Recording) -> str | None:
 def clock_diagnostics(rec: Recording, recipe: Recipe) -> SyncDiagnostics | None:
     """What the sync stage finds of the clocks of ``rec``, without compiling it: the verdict
     ``collector run`` gives (``validate`` of a raw folder judges the same walk the same way);
-    None without a gyro or a ground truth."""
+    None without a gyro or a ground truth. Where ``run`` refuses the clocks (a ground truth that
+    never overlaps the IMU, stamps that cannot define rates), no offset is estimated and the
+    note is ``run``'s line."""
     gyro, source = rec.get("gyro"), ground_truth_source(rec)
     if gyro is None or len(gyro) < 2 or source is None:
         return None
@@ -117,6 +119,9 @@ def clock_diagnostics(rec: Recording, recipe: Recipe) -> SyncDiagnostics | None:
         _synchronise(rec, source, gyro, recipe, diag, diag.notices)
     except ClockOffsetError:
         pass  # diag holds what the stage found
+    except SyncError as e:
+        diag = _new_diagnostics(rec, source, period_ns(recipe.resample.hz))
+        diag.time_offset_note = e.one_line()
     return diag
 
 

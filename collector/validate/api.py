@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
 from collector import __version__
-from collector.errors import CollectorError, SyncError, ValidationError
+from collector.errors import CollectorError, ValidationError
 from collector.fsutil import (
     WRITE_FAILURES,
     check_path,
@@ -316,10 +316,7 @@ def evaluate(path: Path, kind: PathKind, recipe: Recipe | Path | str | None = No
 
         rec = read_dump(path) if kind == "raw_dump" else load_recording(path)
         rcp = _recipe_for(recipe, rec.manifest.layout)
-        try:  # the clock verdict collector run gives this walk
-            sync = clock_diagnostics(rec, rcp)
-        except SyncError:  # stamps the stream checks report on
-            sync = None
+        sync = clock_diagnostics(rec, rcp)  # the clock verdict collector run gives this walk
         return evaluate_recording(rec, rcp, kind, sync)
     if kind == "compiled":
         comp = load_compiled(path)

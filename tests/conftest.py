@@ -152,3 +152,7 @@ def mounted_tmpfs(tmp_path: Path, size: str) -> Iterator[Path]:
         yield mnt
     finally:
         subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+#: The bundled one-minute simulated walk (never modified: tests copy it).
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "walk_arcore"

@@ -27,7 +27,7 @@ from collector.build.models import DATASET_JSON, DatasetIndex
 from collector.cli import app
 from collector.fsutil import TMP_PREFIX
 from collector.simulate import simulate
-from tests.conftest import make_dump, mounted_tmpfs, tree_digest
+from tests.conftest import SAMPLE, make_dump, mounted_tmpfs, tree_digest
 
 runner = CliRunner()
 #: The CLI in a fresh interpreter (for signals and dropped privileges).
@@ -1030,3 +1030,30 @@ def test_a_bias_spread_of_fewer_than_three_recordings_is_not_shown_as_zero() -> 
     three = device_biases([entry(n, [0.01 * k, 0.1, 0.0]) for k, n in enumerate("abc")])
     assert three["Pixel 7"].spread is not None
     assert "spread (0.015, 0.000, 0.000) over 3" in bias_text("Pixel 7", three["Pixel 7"])
+
+
+@pytest.mark.parametrize("name", ["gyro.txt", "acce.txt"])
+def test_an_imu_file_cut_short_is_a_warning_not_a_pass(tmp_path: Path, name: str) -> None:
+    """gyro.txt of the sample walk cut in half gave an output of half the walk and PASS: the
+    poses and the other streams of the second half were lost without a word. The ground-truth
+    check says how much of the walk the IMU covers, in the run's report and in validate's of the
+    raw folder."""
+    walk = tmp_path / "walk"
+    shutil.copytree(SAMPLE, walk, ignore=shutil.ignore_patterns("truth"))
+    path = walk / name
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    result = cli("run", walk, "-o", tmp_path / "ds")
+    assert result.exit_code == 0, result.output
+    checked = cli("validate", walk, "-o", tmp_path / "rep")
+    for report_file in (
+        tmp_path / "ds" / walk.name / "report.json",
+        tmp_path / "rep" / "report.json",
+    ):
+        report = json.loads(report_file.read_text())
+        (check,) = [c for c in report["checks"] if c["id"] == "gt_tracking_gaps"]
+        assert (
+            check["status"] == "warn" and "the IMU (acce, gyro) covers only 5" in check["message"]
+        )
+        assert report["status"] == "warn"
+    assert checked.exit_code == 0

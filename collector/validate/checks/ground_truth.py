@@ -149,6 +149,13 @@ def gt_tracking_gaps(s: RecordingSubject | CompiledSubject) -> Outcome:
             f"{max(p.gap_s for p in tr.split_gaps):.2f} s split out of the segments"
         )
     msg += f"; ground truth covers {pct(coverage)} of the IMU span"
+    imu_share = _imu_share_of_track(s, tr.name)
+    if imu_share is not None and imu_share < cs.gt_coverage_warn:  # the walk outlasts the IMU
+        status = "warn"
+        msg += (
+            f"; the IMU (acce, gyro) covers only {pct(imu_share)} of the ground truth's span: the "
+            "rest of the walk has no IMU data and is in no output (a file cut short?)"
+        )
     return outcome(
         make_check(
             "gt_tracking_gaps",
@@ -163,6 +170,18 @@ def gt_tracking_gaps(s: RecordingSubject | CompiledSubject) -> Outcome:
             where=gaps[:GAP_DETAIL_LIMIT],
         )
     )
+
+
+def _imu_share_of_track(s: RecordingSubject | CompiledSubject, track: str) -> float | None:
+    """The fraction of the ground truth's span (its source stream, from the manifest) that the
+    source accelerometer and gyroscope both cover; None without those manifest entries."""
+    streams = s.source_streams
+    if track not in streams or not all(n in streams for n in ("acce", "gyro")):
+        return None
+    gt = streams[track]
+    start = max(streams["acce"].start_ns, streams["gyro"].start_ns, gt.start_ns)
+    end = min(streams["acce"].end_ns, streams["gyro"].end_ns, gt.end_ns)
+    return max(0, end - start) / max(gt.end_ns - gt.start_ns, 1)
 
 
 def gt_jumps(s: RecordingSubject | CompiledSubject) -> Outcome:

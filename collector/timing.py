@@ -163,6 +163,10 @@ def find_unit_change(t: np.ndarray, nominal_hz: float) -> UnitChange | None:
     below = np.count_nonzero(blk < typical / _UNIT_MIDPOINT, axis=1) - (block - count)
     above = np.count_nonzero(blk > typical * _UNIT_MIDPOINT, axis=1)
     side = np.where(2 * below > count, -1, 0) + np.where(2 * above > count, 1, 0)
+    if repeats:  # a coarser unit's tick can read like the rest's step: told by its mean step
+        coarser = _coarser_unit(t, s, steps, blk, count, nominal_hz)
+        if coarser is not None:
+            return coarser
     candidates = np.flatnonzero(side)
     if len(candidates) == 0:
         return None
@@ -179,14 +183,80 @@ def find_unit_change(t: np.ndarray, nominal_hz: float) -> UnitChange | None:
     f = int(np.argmax(other))
     stretch = other & (side == side[f])
     g = f + (int(np.argmin(stretch[f:])) if not stretch[f:].all() else nb - f)
-    # The stretch's ends, to the row: the largest step about each of its block boundaries.
-    lo = 0 if f == 0 else _largest_step(steps, (f - 1) * block, (f + 1) * block) + 1
-    hi = len(s) if g == nb else _largest_step(steps, (g - 1) * block, (g + 1) * block) + 1
-    inside = (t >= s[lo]) & (t <= s[max(hi, lo + 1) - 1])
     block_med = np.zeros(nb)
     block_med[candidates] = med
     stretch_step = float(np.median(block_med[f:g]))
     rest_step = float(np.median(rest_med)) if len(sample) else typical
+    return _change(t, s, steps, block, f, g, stretch_step, rest_step, nominal_hz)
+
+
+#: Fewest blocks in a row, and distinct stamps among them, that make a stretch of a coarser
+#: unit (see :func:`_coarser_unit`): a batch of rows delivered at one stamp is shorter, and
+#: has no ticks of its own.
+COARSER_UNIT_MIN_BLOCKS = 4
+COARSER_UNIT_MIN_TICKS = 2
+
+
+def _coarser_unit(
+    t: np.ndarray,
+    s: np.ndarray,
+    steps: np.ndarray,
+    blk: np.ndarray,
+    count: np.ndarray,
+    nominal_hz: float,
+) -> UnitChange | None:
+    """A stretch whose stamps are in a unit 1000 times coarser than the rest's and repeat
+    (epoch seconds after epoch milliseconds: many rows a second). Its few positive steps are
+    its clock's tick, which can read like the rest's step; what gives it away is its mean step
+    (span over rows), a power of 1000 below that of the stretches whose steps mostly advance.
+    A file of one coarse unit throughout has no such stretches to compare with; a batch of rows
+    at one stamp is caught up by the step after it, and does not tick.
+    """
+    block = blk.shape[1]
+    mean = blk.sum(axis=1) / block
+    advancing = 2 * count > block
+    if not advancing.any() or advancing.all():
+        return None
+    rest_step = float(np.median(mean[advancing]))
+    low = ~advancing & (mean < rest_step / _UNIT_MIDPOINT)
+    # Runs of low blocks: [starts, ends) over block indices.
+    edges = np.diff(np.concatenate([[0], low.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    cum = np.concatenate([[0], np.cumsum(count)])
+    ticks = cum[ends] - cum[starts]
+    span = s[ends * block] - s[starts * block]
+    rows = (ends - starts) * block
+    ok = (
+        (ends - starts >= COARSER_UNIT_MIN_BLOCKS)
+        & (ticks >= COARSER_UNIT_MIN_TICKS)
+        & (span < rows * rest_step / _UNIT_MIDPOINT)
+    )
+    if not ok.any():
+        return None
+    k = int(np.argmax(ok))
+    f, g = int(starts[k]), int(ends[k])
+    stretch_step = float(span[k] / rows[k])
+    return _change(t, s, steps, block, f, g, stretch_step, rest_step, nominal_hz)
+
+
+def _change(
+    t: np.ndarray,
+    s: np.ndarray,
+    steps: np.ndarray,
+    block: int,
+    f: int,
+    g: int,
+    stretch_step: float,
+    rest_step: float,
+    nominal_hz: float,
+) -> UnitChange:
+    """The change for the stretch of blocks ``f`` to ``g`` (of sorted stamps ``s``) whose
+    median step is ``stretch_step`` against the rest's ``rest_step``."""
+    nb = len(steps) // block
+    # The stretch's ends, to the row: the largest step about each of its block boundaries.
+    lo = 0 if f == 0 else _largest_step(steps, (f - 1) * block, (f + 1) * block) + 1
+    hi = len(s) if g == nb else _largest_step(steps, (g - 1) * block, (g + 1) * block) + 1
+    inside = (t >= s[lo]) & (t <= s[max(hi, lo + 1) - 1])
     if inside[0]:  # the file begins in the stretch's unit: the change is to the rest's
         inside = ~inside
         stretch_step, rest_step = rest_step, stretch_step

@@ -27,7 +27,7 @@ from collector.build.models import DATASET_JSON, DatasetIndex
 from collector.cli import app
 from collector.fsutil import TMP_PREFIX
 from collector.simulate import simulate
-from tests.conftest import make_dump, mounted_tmpfs, tree_digest
+from tests.conftest import REAL_MS, make_dump, mounted_tmpfs, real_recording, tree_digest
 
 runner = CliRunner()
 #: The CLI in a fresh interpreter (for signals and dropped privileges).
@@ -899,6 +899,27 @@ def test_stamps_that_change_unit_are_one_line_naming_the_file(
                           units, "one timestamp unit")  # fmt: skip
     assert "at row " in line and "(stamp " in line
     assert tree_digest(walk) == before and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("source", ["real-ms", "simulated-ms"])
+def test_epoch_ms_stamps_that_change_unit_to_seconds_are_one_line_naming_the_file(
+    tmp_path: Path, source: str
+) -> None:
+    """The second half of an epoch-millisecond acce.txt in epoch seconds: many rows share each
+    second, the run took them for a coarse clock, spread them over the gap to the
+    milliseconds and died allocating tens of GiB (a traceback, exit 1)."""
+    dump = tmp_path / "dump"
+    if source == "real-ms":
+        shutil.copytree(real_recording(REAL_MS), dump)
+    else:
+        simulate(dump, minutes=1, seed=1, clock="epoch-ms")
+    path = dump / "acce.txt"
+    _rewrite_stamps(path, lambda t: t // 1000, _second_half(path))
+    before = tree_digest(dump)
+    line = assert_refused(cli("run", dump, "-o", tmp_path / "out"), str(path), "change unit",
+                          "s after ms", "one timestamp unit")  # fmt: skip
+    assert f"at row {_second_half(path).start + 1} " in line and "(stamp " in line
+    assert tree_digest(dump) == before and not (tmp_path / "out").exists()
 
 
 def test_pose_rows_conflicting_at_one_stamp_are_refused_not_reconstructed(

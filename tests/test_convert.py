@@ -342,3 +342,27 @@ def test_a_null_key_is_an_absent_one(built: dict[str, Path], tmp_path: Path) -> 
     assert result.exit_code == 0, result.output
     [entry] = ConvertIndex.load(tmp_path / "out").folders
     assert {"start_calibration", "grid_hz"} <= set(entry.absent)
+
+
+def test_a_start_frame_at_or_past_the_row_count_is_refused(
+    built: dict[str, Path], tmp_path: Path
+) -> None:
+    """RoNIN's loader slices [start_frame:]: at the row count or past it, it reads no row."""
+    one = _edited(built, tmp_path)
+    with h5py.File(one / "data.hdf5", "r") as f:
+        rows = len(f["synced/time"])
+    for start in (rows, 999999):
+        text = json.loads((one / "info.json").read_text())
+        text["start_frame"] = start
+        (one / "info.json").write_text(json.dumps(text))
+        before = tree_digest(one)
+        out = tmp_path / f"out{start}"
+        assert_one_line_error(
+            cli("convert", one, "-o", out, "--formats", "tlio"),
+            f"{one / 'info.json'}: start_frame is {start}: not below the {rows} rows",
+            f"expected an integer of at least 0 and below {rows}",
+        )
+        assert not out.exists() and tree_digest(one) == before
+    text["start_frame"] = rows - 1  # one row left: read as before
+    (one / "info.json").write_text(json.dumps(text))
+    assert cli("convert", one, "-o", tmp_path / "last", "--formats", "tlio").exit_code == 0

@@ -670,3 +670,58 @@ def test_a_time_axis_that_places_no_sample_is_refused_in_one_line(
     assert result.exit_code == 2, result.output
     (line,) = result.stderr.strip().splitlines()
     assert line.startswith(f"collector: error: {folder / 'data.hdf5'}: {needle}"), line
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("imu_init_gyro_bias", [0.1, None, 0.2]),
+        ("imu_init_gyro_bias", [0.1, "x", 0.2]),
+        ("imu_init_gyro_bias", [[0.1], [0.0], [0.2]]),
+        ("imu_acce_bias", ["0", 0, 0]),
+        ("imu_acce_scale", [1, True, 1]),
+        ("start_calibration", [[1], [0], [0], [0]]),
+        ("imu_time_offset", "25 ms"),
+    ],
+)
+def test_an_info_key_of_a_wrong_type_is_absent_to_the_other_checks(
+    compiled: Path, tmp_path: Path, key: str, value: object
+) -> None:
+    """A badly typed item (None, a string) in imu_init_gyro_bias used to raise in gyro_bias: the
+    key compiled_contract fails is read by no other check, and the report is still written."""
+    folder = _hostile_copy(compiled, tmp_path)
+    info = json.loads((folder / "info.json").read_text())
+    info[key] = value
+    (folder / "info.json").write_text(json.dumps(info))
+    out = tmp_path / "report"
+    result = runner.invoke(app, ["validate", str(folder), "-o", str(out)])
+    assert result.exit_code == 1, result.output
+    assert "Traceback" not in result.output
+    assert isinstance(result.exception, SystemExit), result.exception
+    report = Report.model_validate_json((out / REPORT_JSON).read_text())
+    contract = _by(report, "compiled_contract")
+    assert contract.status == "fail" and f"info.json {key} is " in contract.message
+    assert [c.label for c in report.failed()] == ["compiled_contract"], _bad(report)
+    if key == "imu_init_gyro_bias":
+        assert "info.json" not in _by(report, "gyro_bias").message
+
+
+@pytest.mark.parametrize("past", [0, 1, 999999])
+def test_a_start_frame_at_or_past_the_last_row_breaks_the_contract(
+    compiled: Path, tmp_path: Path, past: int
+) -> None:
+    """RoNIN's loader slices [start_frame:]: at or past the row count it reads no row."""
+    folder = _hostile_copy(compiled, tmp_path)
+    with h5py.File(folder / "data.hdf5", "r") as f:
+        rows = len(f["synced/time"])
+    start = rows + past if past < 999999 else past
+    info = json.loads((folder / "info.json").read_text())
+    info["start_frame"] = start
+    (folder / "info.json").write_text(json.dumps(info))
+    report = validate_path(folder)
+    assert isinstance(report, Report)
+    contract = _by(report, "compiled_contract")
+    assert contract.status == "fail", contract.message
+    assert f"info.json start_frame is {start}: not below the {rows} rows of synced/time" in (
+        contract.message
+    )

@@ -38,7 +38,12 @@ from collector.sync.models import CLOCK_METHODS, SYNC_NAME, SyncDiagnostics
 from collector.timing import NS_PER_S
 from collector.writers.ronin import SYNCED_NAME
 from collector.writers.ronin.hdf5 import CANONICAL, DATA_NAME, read_arrays
-from collector.writers.ronin.info import INFO_NAME, info_problems
+from collector.writers.ronin.info import (
+    INFO_NAME,
+    InfoProblem,
+    info_problems,
+    start_frame_problem,
+)
 
 #: Canonical stream of each ``synced/`` dataset; ``gravity`` is the name RoNIN's own writer
 #: sometimes used for ``grav``.
@@ -112,6 +117,9 @@ class RoninDataset:
                 path=folder / DATA_NAME,
                 expected="a RoNIN compiled recording on one uniform grid",
             )
+        late = start_frame_problem(info, len(time_s))
+        if late is not None:
+            raise _refused(late, folder / INFO_NAME)
         position, tango_ori = arrays.pop("position", None), arrays.pop("orientation", None)
         start_cal = [float(x) for x in given("start_calibration", IDENTITY)]
         orientation = tango_ori
@@ -281,15 +289,19 @@ def _load_info(folder: Path) -> dict[str, Any]:
     if not isinstance(info, dict):
         raise RecordingError(f"{INFO_NAME} is not a JSON object", path=path)
     for problem in info_problems(info):
-        raise RecordingError(
-            problem.line(),
-            path=path,
-            expected=problem.expected,
-            hint=f"correct {problem.key}, or remove it to convert without it (convert.json "
-            "then states what its absence means)",
-        )
+        raise _refused(problem, path)
     # a null is an absent key: what the folder does not say is never invented
     return {key: value for key, value in info.items() if value is not None}
+
+
+def _refused(problem: InfoProblem, path: Path) -> RecordingError:
+    return RecordingError(
+        problem.line(),
+        path=path,
+        expected=problem.expected,
+        hint=f"correct {problem.key}, or remove it to convert without it (convert.json "
+        "then states what its absence means)",
+    )
 
 
 def _load_model(path: Path, model: Any) -> Any:

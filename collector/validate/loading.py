@@ -58,6 +58,8 @@ class Compiled:
     path: Path
     time_s: np.ndarray
     arrays: dict[str, np.ndarray]
+    #: info.json's keys that are of their type and shape (``problems`` names the others),
+    #: without its nulls
     info: dict[str, Any]
     sync: SyncDiagnostics | None
     manifest: Manifest | None
@@ -102,9 +104,12 @@ def load_compiled(folder: Path, written: CompiledSegment | None = None) -> Compi
     if not isinstance(info, dict):
         raise ValidationError(f"{INFO_NAME} is not a JSON object", path=folder / INFO_NAME)
     problems += [f"info.json key {k} missing" for k in REQUIRED_INFO if k not in info]
-    problems += [
-        f"info.json {p.line()} (expected {p.expected})" for p in info_problems(info, REQUIRED_INFO)
-    ]
+    unreadable = info_problems(info, REQUIRED_INFO, rows=len(time_s))
+    problems += [f"info.json {p.line()} (expected {p.expected})" for p in unreadable]
+    # What compiled_contract fails is absent to every other check: none reads a value of the
+    # wrong type or shape (a null too is what the folder does not say, as convert reads it).
+    bad_keys = {p.key for p in unreadable}
+    info = {k: v for k, v in info.items() if k not in bad_keys and v is not None}
     # A folder without sync.json or manifest.json (RoNIN's own) is validated without their
     # checks; a damaged one is refused, as skipping its checks would pass the folder unseen.
     sync = None

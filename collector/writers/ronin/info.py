@@ -270,11 +270,14 @@ class InfoProblem:
         return f"{self.key} is {self.value}: {self.problem}"
 
 
-def info_problems(info: Mapping[str, Any], required: Collection[str] = ()) -> list[InfoProblem]:
+def info_problems(
+    info: Mapping[str, Any], required: Collection[str] = (), rows: int | None = None
+) -> list[InfoProblem]:
     """Every key of ``info`` (an info.json's object) whose value is not what
     :class:`RoninInfo` (with :data:`READ_TYPES`) declares, in the model's order; a key of
     ``required`` that is null where the model allows no null is one too (an absent one is the
-    caller's to report)."""
+    caller's to report). ``rows``: the rows of ``synced/time``, when known, which
+    ``start_frame`` must stay below (:func:`start_frame_problem`)."""
     problems: dict[str, InfoProblem] = {}
     try:
         RoninInfoRead.model_validate(dict(info))
@@ -293,8 +296,28 @@ def info_problems(info: Mapping[str, Any], required: Collection[str] = ()) -> li
             field = RoninInfo.model_fields.get(key)
             if field is not None and not _nullable(field.annotation):
                 problems[key] = InfoProblem(key, "null", "RoNIN's loader reads it", _expected(key))
+    if rows is not None and "start_frame" not in problems:
+        late = start_frame_problem(info, rows)
+        if late is not None:
+            problems[late.key] = late
     order = list(RoninInfo.model_fields)
     return sorted(problems.values(), key=lambda p: order.index(p.key))
+
+
+def start_frame_problem(info: Mapping[str, Any], rows: int) -> InfoProblem | None:
+    """``start_frame`` at or past the ``rows`` rows of ``synced/time``: RoNIN's loader slices
+    ``[start_frame:]`` and reads no row at all. ``None`` when it is below, absent, or not an
+    integer (which :func:`info_problems` reports as such)."""
+    value = info.get("start_frame")
+    if isinstance(value, bool) or not isinstance(value, int) or value < rows:
+        return None
+    return InfoProblem(
+        "start_frame",
+        _shown(value),
+        f"not below the {rows} rows of synced/time (RoNIN's loader reads rows [start_frame:], "
+        "so none)",
+        f"an integer of at least 0 and below {rows}",
+    )
 
 
 def _shown(value: Any, width: int = 60) -> str:

@@ -127,6 +127,10 @@ def package_root() -> str:
     return str(Path(__file__).resolve().parents[2])
 
 
+#: The -W option the resource tracker starts with (see :func:`_server_environment`).
+TRACKER_WARNINGS = "ignore::UserWarning:multiprocessing.resource_tracker"
+
+
 @contextmanager
 def _server_environment() -> Iterator[None]:
     """``os.environ`` for the server's start: ``PYTHONSAFEPATH`` (no working folder on its
@@ -138,9 +142,16 @@ def _server_environment() -> Iterator[None]:
     os.environ["PYTHONSAFEPATH"] = "1"
     if root not in _site_folders():
         os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [root, saved["PYTHONPATH"]]))
+    # The resource tracker (started here, with the server) takes the interpreter's -W options.
+    # A build stopped by a signal while a worker's pool queue is torn down can leave the
+    # tracker a registration of a semaphore its owner already unlinked; at exit the tracker
+    # then prints "leaked semaphore objects" and "No such file" for what is gone: not ours to
+    # print, the stop line says what happened.
+    sys.warnoptions.append(TRACKER_WARNINGS)
     try:
         yield
     finally:
+        sys.warnoptions.remove(TRACKER_WARNINGS)
         for key, value in saved.items():
             if value is None:
                 os.environ.pop(key, None)

@@ -152,7 +152,7 @@ PARALLEL_MIN_S = 600.0
 #: A child that has not answered by then is given up and its work done here (s).
 FORK_TIMEOUT_S = 120.0
 
-ChunkStatus = Literal["agrees", "disagrees", "too_still", "too_short", "edge"]
+ChunkStatus = Literal["agrees", "disagrees", "too_still", "too_short"]
 
 
 @dataclass
@@ -216,7 +216,6 @@ class OffsetEstimate:
     fits: list[ClockFit] = field(default_factory=list)  # both candidates, the chosen one first
     #: the applied model's standard error along the walk: (s after the reference, s)
     band: list[tuple[float, float]] = field(default_factory=list)
-    model_error_s: float = float("nan")  # the band's largest value
     tolerance_s: float = float("nan")
     consistency_p: float = float("nan")
     chunks: list[ChunkEstimate] = field(default_factory=list)
@@ -237,6 +236,16 @@ class OffsetEstimate:
     @property
     def applied_drift(self) -> float:
         return self.drift if self.drift_applied else 0.0
+
+    @property
+    def model_error_s(self) -> float:
+        """The applied model's worst standard error along the walk."""
+        return band_max(self.band)
+
+
+def band_max(band: list[tuple[float, float]]) -> float:
+    """The largest standard error of a clock model's band (NaN for no band)."""
+    return max((sigma for _, sigma in band), default=math.nan)
 
 
 @dataclass
@@ -542,15 +551,15 @@ def estimate_offset(
             **shown,
         )
     chosen = model.chosen
+    line = next((f for f in model.fits if f.name == "drift"), None)
     shown.update(
         stderr_s=chosen.offset_stderr_s,
-        drift=model.drift_fit.drift if model.drift_fit else 0.0,
-        drift_stderr=model.drift_fit.drift_stderr if model.drift_fit else math.nan,
+        drift=line.drift if line else 0.0,
+        drift_stderr=line.drift_stderr if line else math.nan,
         drift_applied=chosen.name == "drift",
         model=chosen.name,
         fits=model.fits,
         band=model.band,
-        model_error_s=model.error_s,
         consistency_p=model.p,
         estimate_ns=round(chosen.offset_s * NS_PER_S),
     )
@@ -585,14 +594,17 @@ class _Model:
     chosen: ClockFit | None  # None: too few chunks to cross-check
     consistent: bool  # the chunks' chi-square against it passes
     fits: list[ClockFit]
-    drift_fit: ClockFit | None
     band: list[tuple[float, float]]
-    error_s: float  # largest standard error of the applied model along the walk
     p: float  # consistency of the chunks with the chosen model
     used: int
     agreeing: int
     reliable: bool
     why: str
+
+    @property
+    def error_s(self) -> float:
+        """The applied model's worst standard error along the walk."""
+        return band_max(self.band)
 
 
 @dataclass
@@ -778,7 +790,7 @@ def _clock_model(
             if chunks
             else "no chunk to estimate"
         )
-        return _Model(None, False, [], None, [], math.nan, math.nan, used, 0, False, why)
+        return _Model(None, False, [], [], math.nan, used, 0, False, why)
     t = np.array([c.t_ns for c in est], float) / NS_PER_S
     d = np.array([c.offset_s for c in est], float)
     sigma = np.hypot(np.array([c.stderr_s for c in est], float), CHUNK_SYSTEMATIC_S)
@@ -834,7 +846,7 @@ def _clock_model(
             f"{used} chunks over {(span[1] - span[0]) / 60:.1f} min)"
         )
     consistent = not p < CONSISTENCY_P
-    return _Model(chosen, consistent, fits, drift_fit, band, error, p, used, n, not why, why)
+    return _Model(chosen, consistent, fits, band, p, used, n, not why, why)
 
 
 def _weighted_fit(

@@ -10,7 +10,6 @@ derive their files from it.
 
 from __future__ import annotations
 
-import math
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -278,7 +277,7 @@ def _synchronise(
             span_s=round(c.span_s, 4),
             status=c.status,
             offset_s=c.offset_s,
-            stderr_s=_finite_or_none(c.stderr_s) if c.stderr_s is not None else None,
+            stderr_s=_finite_or_none(c.stderr_s),
             peak=_finite_or_none(c.peak),
         )
         for c in est.chunks
@@ -430,11 +429,11 @@ def _check_segment_clocks(diag: SyncDiagnostics, notices: list[str]) -> None:
         if not inside or diag.time_offset_method not in ("xcorr", "xcorr_unreliable"):
             continue
         seg.chunk_residual_s = float(np.median(inside))
-        if abs(seg.chunk_residual_s) > (diag.time_offset_tolerance_s or math.inf):
-            notices.append(
-                f"segment {seg.name}: its chunks sit {seg.chunk_residual_s * 1e3:+.2f} ms from "
-                "the recording's clock model"
-            )
+    for seg, residual in diag.segments_off_model():
+        notices.append(
+            f"segment {seg.name}: its chunks sit {residual * 1e3:+.2f} ms from "
+            "the recording's clock model"
+        )
 
 
 def _pose_to_imu(t_pose: np.ndarray, offset_ns: int, drift: float, ref_ns: int) -> np.ndarray:

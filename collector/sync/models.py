@@ -5,6 +5,7 @@ The validation report reads it (offset curve, frame estimates, segments); RoNIN'
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, ClassVar, Literal, get_args
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
@@ -51,7 +52,9 @@ class SegmentSpan(Strict):
 class ChunkOffset(Strict):
     t_ns: int = Field(description="Chunk centre, IMU clock")
     span_s: float = Field(description="Chunk length")
-    status: Literal["agrees", "disagrees", "too_still", "too_short", "edge"]
+    status: Literal["agrees", "disagrees", "too_still", "too_short", "edge"] = Field(
+        description="edge: a chunk whose peak lay at the search's edge (files of older versions)"
+    )
     offset_s: float | None = Field(None, description="The chunk's own estimate of t_pose - t_imu")
     stderr_s: float | None = Field(
         None, description="Its standard error, from the chunk's own misfit curve"
@@ -214,3 +217,13 @@ class SyncDiagnostics(Strict, JsonFile):
         default_factory=list, description="Optional streams left out (too short, see notices)"
     )
     notices: list[str] = Field(default_factory=list)
+
+    def segments_off_model(self) -> list[tuple[SegmentSpan, float]]:
+        """(segment, its chunks' residual) for the segments whose chunks sit further from the
+        clock model than the tolerance."""
+        tolerance = self.time_offset_tolerance_s or math.inf
+        return [
+            (s, r)
+            for s in self.segments
+            if (r := s.chunk_residual_s) is not None and abs(r) > tolerance
+        ]

@@ -22,7 +22,6 @@ the world frame, as a consumer's loader computes its features (one result each p
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -118,10 +117,8 @@ def _clock_offset_problems(sync: SyncDiagnostics, cs: CheckSettings) -> tuple[li
     low = sync.time_offset_confidence < cs.offset_confidence_warn
     if sync.time_offset_method == "xcorr" and low:
         problems.append(f"low confidence (< {cs.offset_confidence_warn:g})")
-    for seg in sync.segments:
-        r = seg.chunk_residual_s
-        if r is not None and abs(r) > (sync.time_offset_tolerance_s or math.inf):
-            problems.append(f"segment {seg.name} sits {r * 1e3:+.2f} ms off the clock model")
+    for seg, residual in sync.segments_off_model():
+        problems.append(f"segment {seg.name} sits {residual * 1e3:+.2f} ms off the clock model")
     return problems, "warn" if problems else "pass"
 
 

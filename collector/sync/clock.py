@@ -542,7 +542,10 @@ def estimate_offset(
             fix = f"{beyond}, the clocks may jump, or the ground truth may not belong to this IMU"
         else:
             what = "no clock offset within several tolerances"
-            fix = f"the walk turns the phone too little to pin the clocks, or {beyond}"
+            fix = (
+                "the walk turns the phone too little to pin the clocks within "
+                f"resample.clock_tolerance_ms ({tolerance_s * 1e3:g} ms), or {beyond}"
+            )
         if model.chosen is not None:
             shown.update(model=model.chosen.name, fits=model.fits, consistency_p=model.p)
         return no_estimate(

@@ -249,3 +249,19 @@ def test_validate_of_a_raw_folder_fails_the_clock_run_refuses(tmp_path: Path) ->
     report = json.loads((tmp_path / "rep" / "report.json").read_text())
     (check,) = [c for c in report["checks"] if c["id"] == "clock_offset"]
     assert check["status"] == "fail" and "never overlaps the IMU" in check["message"]
+
+
+def test_a_sync_json_of_an_older_version_is_judged_by_the_default_tolerance() -> None:
+    """Files written before the tolerance was recorded still warn of a segment whose chunks sit
+    off the clock model (they fell back to no limit at all)."""
+    from collector.sync.models import SegmentSpan
+
+    seg = SegmentSpan(name="w_s1", start_ns=0, end_ns=10**10, rows=2000, chunk_residual_s=4e-3)
+    sync = SyncDiagnostics(
+        recording="w", grid_hz=200.0, time_offset_s=0.02, time_offset_method="xcorr",
+        time_offset_confidence=0.9, time_offset_reliable=True, ground_truth_source="pose",
+        segments=[seg],
+    )  # fmt: skip
+    assert sync.time_offset_tolerance_s is None
+    assert sync.clock_tolerance_s == TOLERANCE_S
+    assert sync.segments_off_model() == [(seg, 4e-3)]

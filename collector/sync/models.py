@@ -5,12 +5,12 @@ The validation report reads it (offset curve, frame estimates, segments); RoNIN'
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, ClassVar, Literal, get_args
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
 from collector.models import JsonFile
+from collector.recipe import ResampleSettings
 
 SYNC_NAME = "sync.json"
 
@@ -218,10 +218,18 @@ class SyncDiagnostics(Strict, JsonFile):
     )
     notices: list[str] = Field(default_factory=list)
 
+    @property
+    def clock_tolerance_s(self) -> float:
+        """The clock tolerance the file was judged by; files of older versions record none and
+        are judged by the recipes' default."""
+        if self.time_offset_tolerance_s is not None:
+            return self.time_offset_tolerance_s
+        return ResampleSettings().clock_tolerance_ms * 1e-3
+
     def segments_off_model(self) -> list[tuple[SegmentSpan, float]]:
         """(segment, its chunks' residual) for the segments whose chunks sit further from the
         clock model than the tolerance."""
-        tolerance = self.time_offset_tolerance_s or math.inf
+        tolerance = self.clock_tolerance_s
         return [
             (s, r)
             for s in self.segments

@@ -87,7 +87,7 @@ def clock_model_series(sync: SyncDiagnostics) -> dict[str, Any]:
         "model": sync.time_offset_model,
         "offset_stderr_ms": (sync.time_offset_stderr_s or float("nan")) * 1e3,
         "drift_ms_per_min": sync.time_drift * 6e4,
-        "tolerance_ms": (sync.time_offset_tolerance_s or float("nan")) * 1e3,
+        "tolerance_ms": sync.clock_tolerance_s * 1e3,
         "method": sync.time_offset_method,
         "reliable": sync.time_offset_reliable,
         "segments_s": [

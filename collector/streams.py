@@ -164,6 +164,13 @@ def limit_kind(stream: str) -> str:
     return "position" if known is not None and known.kind is Kind.POSE else stream
 
 
+def limit_key(stream: str) -> str:
+    """The :data:`PLAUSIBLE_LIMIT` key of a stream or a compiled dataset (``synced/grav``,
+    ``pose/tango_pos``); a dataset of no catalogue stream is judged finite only."""
+    name = stream.rsplit("/", 1)[-1]
+    return limit_kind("pose" if name == "tango_pos" else by_short_name(name))
+
+
 def plausible_rows(values: np.ndarray, kind: str) -> np.ndarray:
     """Rows fit to use: finite, and within the limit of ``kind`` (a :data:`PLAUSIBLE_LIMIT`
     key); a ``position`` limit applies to the first three columns (a pose's position)."""

@@ -130,12 +130,18 @@ def check_finite(
     )
 
 
+def off_unit_norm(norm: np.ndarray | float) -> np.ndarray:
+    """Where a quaternion's ``norm`` is off 1 by more than :data:`UNIT_NORM_TOLERANCE` (NaN
+    included): what no consumer can use as a rotation."""
+    return ~(np.abs(np.asarray(norm) - 1.0) <= UNIT_NORM_TOLERANCE)
+
+
 def check_unit(segment: CompiledSegment, file: str, q_wxyz: np.ndarray, name: str) -> None:
     """Refuse to write the quaternions ``q_wxyz`` (one a row, w x y z, stored as ``name`` of
     ``file``) unless every one is of unit norm within :data:`UNIT_NORM_TOLERANCE`: a zero or
     scaled quaternion rotates every vector a consumer computes into a wrong one."""
     norm = row_norm(q_wxyz)
-    bad = ~(np.abs(norm - 1.0) <= UNIT_NORM_TOLERANCE)
+    bad = off_unit_norm(norm)
     if not bad.any():
         return
     row = int(np.argmax(bad))

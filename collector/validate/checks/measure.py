@@ -6,7 +6,7 @@ import numpy as np
 
 from collector.quat import row_norm
 from collector.recipe import CheckSettings
-from collector.streams import POSE_STREAMS, by_short_name, limit_kind
+from collector.streams import POSE_STREAMS, limit_key
 from collector.streams import plausible_rows as plausible_kind_rows
 
 
@@ -26,12 +26,6 @@ def plausible_rows(values: np.ndarray, stream: str) -> np.ndarray:
     """Rows of a stream (or a compiled dataset such as ``synced/acce``) fit to use: finite, and
     within the stream's :data:`~collector.streams.PLAUSIBLE_LIMIT`."""
     return plausible_kind_rows(values, limit_key(stream))
-
-
-def limit_key(stream: str) -> str:
-    """The limit key of a stream or a compiled dataset (``synced/grav``, ``pose/tango_pos``)."""
-    name = stream.rsplit("/", 1)[-1]
-    return limit_kind("pose" if name == "tango_pos" else by_short_name(name))
 
 
 def masked(values: np.ndarray, stream: str) -> np.ndarray:

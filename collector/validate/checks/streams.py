@@ -33,12 +33,11 @@ from collector.models import StreamManifest
 from collector.quat import row_norm
 from collector.recipe import CheckSettings
 from collector.stillness import runs
-from collector.streams import PLAUSIBLE_LIMIT, POSE_STREAMS, STREAMS, Kind
+from collector.streams import PLAUSIBLE_LIMIT, POSE_STREAMS, STREAMS, Kind, limit_key
 from collector.timing import NS_PER_MS, NS_PER_S
 from collector.validate.checks.measure import (
     gap_threshold,
     is_pose,
-    limit_key,
     pct,
     plausible_rows,
 )

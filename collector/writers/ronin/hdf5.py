@@ -13,16 +13,22 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, ClassVar, NoReturn
 
 import numpy as np
 
 from collector.compiled import CompiledSegment
 from collector.errors import CollectorError, RecordingError
 from collector.quat import row_norm
-from collector.streams import GROUND_TRUTH, PLAUSIBLE_LIMIT, STREAMS, limit_kind, plausible_rows
+from collector.streams import GROUND_TRUTH, PLAUSIBLE_LIMIT, STREAMS, limit_key, plausible_rows
 from collector.timing import NS_PER_S
-from collector.writers.base import UNIT_NORM_TOLERANCE, Arrays, check_finite, check_unit
+from collector.writers.base import (
+    UNIT_NORM_TOLERANCE,
+    Arrays,
+    check_finite,
+    check_unit,
+    off_unit_norm,
+)
 from collector.writers.ronin import SYNCED_NAME, in_file_order
 from collector.writers.ronin.info import INFO_NAME
 
@@ -255,44 +261,33 @@ def read_arrays(folder: Path) -> Arrays:
 
 def _judge(path: Path, name: str, values: np.ndarray) -> None:
     """Refuse a dataset read from ``path`` that a consumer cannot use (see :func:`read_arrays`)."""
-    hint = (
-        "'collector validate' on the folder shows where; compile the recording again from its "
-        "raw dump"
-    )
+
+    def refuse(bad: np.ndarray, what: str, detail: str, expected: str) -> NoReturn:
+        raise RecordingError(
+            f"{name} has {int(bad.sum())} {what} (the first is row {int(np.argmax(bad))}{detail})",
+            path=path,
+            expected=expected,
+            hint="'collector validate' on the folder shows where; compile the recording again "
+            "from its raw dump",
+        )
+
     v = values.reshape(len(values), -1)
-    bad = ~np.isfinite(v).all(axis=1)
-    if bad.any():
-        raise RecordingError(
-            f"{name} has {int(bad.sum())} rows that are not finite numbers (the first is "
-            f"row {int(np.argmax(bad))})",
-            path=path,
-            expected="finite values in every row",
-            hint=hint,
-        )
-    group, key = name.split("/")
-    kind = limit_kind(CANONICAL[key]) if group == "synced" and key in CANONICAL else "finite"
-    kind = "position" if name == "pose/tango_pos" else kind
-    wild = ~plausible_rows(v, kind)
-    if wild.any():
-        row = int(np.argmax(wild))
-        raise RecordingError(
-            f"{name} has {int(wild.sum())} rows with values no sensor produces (the first is "
-            f"row {row}, |value| up to {np.abs(v[row]).max():.3g})",
-            path=path,
-            expected=f"|values| up to {PLAUSIBLE_LIMIT[kind]:g}",
-            hint=hint,
-        )
+    kind = limit_key(name)
+    ok = plausible_rows(v, kind)  # finite, and within the stream's limit
+    if not ok.all():
+        infinite = ~np.isfinite(v).all(axis=1)
+        if infinite.any():
+            refuse(infinite, "rows that are not finite numbers", "", "finite values in every row")
+        largest = f", |value| up to {np.abs(v[int(np.argmax(~ok))]).max():.3g}"
+        limit = f"|values| up to {PLAUSIBLE_LIMIT[kind]:g}"
+        refuse(~ok, "rows with values no sensor produces", largest, limit)
     if name in QUATERNION_DATASETS:
         norm = row_norm(v)
-        off = ~(np.abs(norm - 1.0) <= UNIT_NORM_TOLERANCE)
+        off = off_unit_norm(norm)
         if off.any():
-            row = int(np.argmax(off))
-            raise RecordingError(
-                f"{name} has {int(off.sum())} quaternions off unit norm (the first is row {row}, "
-                f"norm {norm[row]:.6g})",
-                path=path,
-                expected=f"unit w x y z quaternions (|norm - 1| <= {UNIT_NORM_TOLERANCE:g})",
-                hint=hint,
+            unit = f"unit w x y z quaternions (|norm - 1| <= {UNIT_NORM_TOLERANCE:g})"
+            refuse(
+                off, "quaternions off unit norm", f", norm {norm[int(np.argmax(off))]:.6g}", unit
             )
 
 

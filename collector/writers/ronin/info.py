@@ -20,7 +20,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationErr
 from collector.compiled import CompiledSegment
 from collector.models import JsonFile
 from collector.sync.models import ClockMethod
-from collector.writers.base import UNIT_NORM_TOLERANCE
+from collector.writers.base import UNIT_NORM_TOLERANCE, off_unit_norm
 from collector.writers.ronin import SYNCED_NAME, in_file_order
 
 INFO_NAME = "info.json"
@@ -209,7 +209,7 @@ def write_info(segment: CompiledSegment, folder: Path) -> Path:
 
 def _unit_quaternion(q: list[float]) -> list[float]:
     norm = math.hypot(*q)
-    if not abs(norm - 1.0) <= UNIT_NORM_TOLERANCE:
+    if off_unit_norm(norm):
         raise ValueError(f"norm {norm:.6g}, not a unit quaternion")
     return q
 

@@ -23,6 +23,7 @@ from collector.blocks import row_blocks
 from collector.quat import row_norm
 from collector.recipe import CheckSettings
 from collector.stillness import runs
+from collector.streams import IMU_REQUIRED
 from collector.sync.models import SplitPoint
 from collector.timing import find_gaps
 from collector.validate.checks.measure import column_ranges, pct
@@ -175,12 +176,12 @@ def gt_tracking_gaps(s: RecordingSubject | CompiledSubject) -> Outcome:
 def _imu_share_of_track(s: RecordingSubject | CompiledSubject, track: str) -> float | None:
     """The fraction of the ground truth's span (its source stream, from the manifest) that the
     source accelerometer and gyroscope both cover; None without those manifest entries."""
-    streams = s.source_streams
-    if track not in streams or not all(n in streams for n in ("acce", "gyro")):
+    streams = s.mstreams
+    if track not in streams or not all(n in streams for n in IMU_REQUIRED):
         return None
     gt = streams[track]
-    start = max(streams["acce"].start_ns, streams["gyro"].start_ns, gt.start_ns)
-    end = min(streams["acce"].end_ns, streams["gyro"].end_ns, gt.end_ns)
+    start = max(gt.start_ns, *(streams[n].start_ns for n in IMU_REQUIRED))
+    end = min(gt.end_ns, *(streams[n].end_ns for n in IMU_REQUIRED))
     return max(0, end - start) / max(gt.end_ns - gt.start_ns, 1)
 
 

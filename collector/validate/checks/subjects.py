@@ -122,7 +122,7 @@ class RecordingSubject:
         #: what the sync stage found when it could not align the clocks (nothing was compiled)
         self.sync = sync
         #: the manifest entry of each source stream
-        self.source_streams: dict[str, StreamManifest] = rec.manifest.streams
+        self.mstreams: dict[str, StreamManifest] = rec.manifest.streams
         self.layout: str | None = rec.manifest.layout
         streams = rec.streams
         self.t0 = min(int(streams[n].t_ns[0]) for n in IMU_REQUIRED if n in streams)
@@ -291,8 +291,6 @@ class CompiledSubject:
         self.seg = seg = segment_of(comp)
         self.splits = splits = comp.sync.splits if comp.sync is not None else []
         self.mstreams: dict[str, StreamManifest] = comp.manifest.streams if comp.manifest else {}
-        #: the manifest entry of each source stream (none for a folder without manifest.json)
-        self.source_streams = self.mstreams
         gt_stream = comp.sync.ground_truth_source if comp.sync is not None else None
         if gt_stream is None and self.mstreams:
             gt_stream = next((p for p in POSE_STREAMS if p in self.mstreams), None)

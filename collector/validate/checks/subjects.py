@@ -299,10 +299,10 @@ class CompiledSubject:
         ]
         clocks = shared_pose_clocks(self.mstreams)
         self.stream_subjects = []
+        # a dataset named for one of the streams is that stream's, never another's
+        owner = {f"synced/{SYNCED_NAME[n]}": n for n in names if n in SYNCED_NAME}
         for name in in_stream_order(names):
-            # a dataset named for another of the streams is that stream's
-            own = {f"synced/{SYNCED_NAME[n]}" for n in names if n != name and n in SYNCED_NAME}
-            candidates = [d for d in STREAM_DATASETS.get(name, ()) if d not in own]
+            candidates = [d for d in STREAM_DATASETS.get(name, ()) if owner.get(d, name) == name]
             ds = next((d for d in candidates if d in comp.arrays), None)
             parts: tuple[np.ndarray, ...] = (comp.arrays[ds],) if ds else ()
             if name in POSE_STREAMS and name == gt_stream and "pose/tango_ori" in comp.arrays:

@@ -47,6 +47,9 @@ BINARY_RUN_BYTES = 64
 _READ_BYTES = 1 << 20
 #: Bytes looked at a time for binary ones, past a first look at the extremes.
 _SCAN_BYTES = 1 << 16
+#: Bytes within which a line of text in an encoding other than UTF-8 ends (a comment line in
+#: Latin-1, CP1251, GBK): bytes above ASCII without a newline for longer are binary ones.
+_LINE_BYTES = 1 << 12
 _SNIFF_LINES = 200
 _UTF8_BOM = b"\xef\xbb\xbf"
 #: Byte-order marks of UTF-16 text (little and big endian), which no recorder writes but an
@@ -267,7 +270,7 @@ def _parse_blocks(
         n = min(len(buffer), end - pos)
         if os.preadv(fd, [memoryview(buffer)[:n]], pos) != n:
             return None  # the file shrank while it was read
-        run = binary_start(memoryview(buffer)[:n])
+        run, _ = _binary_scan(memoryview(buffer)[:n], more=pos + n < end)
         if run is not None:  # the text ends at its last newline before the binary bytes
             binary_at = pos + run
             n = buffer.rfind(b"\n", 0, run) + 1
@@ -402,15 +405,19 @@ def _read_text(path: Path, fh: BinaryIO) -> tuple[bytearray, int | None]:
     fd = fh.fileno()
     data = bytearray()
     binary_at = None
+    look = 0  # the text before is judged
     try:
-        while chunk := os.pread(fd, _READ_BYTES, len(data)):
-            look = max(0, len(data) - BINARY_RUN_BYTES)  # a run may begin in the last chunk
+        while True:
+            chunk = os.pread(fd, _READ_BYTES, len(data))
             data += chunk
-            run = binary_start(memoryview(data)[look:])
+            run, done = _binary_scan(memoryview(data)[look:], more=bool(chunk))
             if run is not None:
                 binary_at = look + run
                 del data[binary_at:]
                 break
+            if not chunk:
+                break
+            look += done
     except OSError as exc:
         raise _unreadable(path, exc) from None
     if data.startswith(_UTF8_BOM):
@@ -429,7 +436,7 @@ def _refuse_text_after(path: Path, fh: BinaryIO, size: int, binary_at: int) -> N
         raise _unreadable(path, exc) from None
     raw = np.frombuffer(last, dtype=np.uint8)
     bad = _BINARY_BYTE[raw]
-    if bad.any() and not _utf8_text(raw, int(np.argmax(bad)), len(raw)):
+    if bad.any() and _judge_stretch(raw, int(np.argmax(bad)), more=False) is None:
         return  # the file ends in binary bytes: a tail, nothing after the text
     raise IngestError(
         f"binary bytes (NUL or no text) from byte {binary_at} with text again after them "
@@ -448,7 +455,7 @@ def _text_size(path: Path, fh: BinaryIO, size: int) -> int:
     pos = 0
     try:
         while chunk := os.pread(fh.fileno(), _READ_BYTES + BINARY_RUN_BYTES, pos):
-            run = binary_start(chunk)
+            run, _ = _binary_scan(chunk, more=pos + len(chunk) < size)
             if run is not None:
                 return pos + run
             pos += _READ_BYTES  # the chunks overlap: a run across two is seen whole
@@ -464,12 +471,20 @@ _BINARY_BYTE[:9] = _BINARY_BYTE[127:] = True
 def binary_start(data: bytes | bytearray | memoryview) -> int | None:
     """Offset of the first binary byte of the first stretch of :data:`BINARY_RUN_BYTES` bytes
     of which at least half are binary (below TAB, DEL, above ASCII), unless the stretch is
-    UTF-8 text without control bytes (a comment in another script); ``None`` when there is
-    none. One look at the extremes clears plain ASCII text; the rest is looked at a piece of
-    :data:`_SCAN_BYTES` at a time, so the temporaries stay small whatever ``data`` holds."""
+    text in some encoding (see :func:`_judge_stretch`); ``None`` when there is none."""
+    return _binary_scan(data, more=False)[0]
+
+
+def _binary_scan(data: bytes | bytearray | memoryview, *, more: bool) -> tuple[int | None, int]:
+    """What :func:`binary_start` finds, and the offset from which ``data`` is not judged yet
+    (stretches starting there are looked at again when more data follows: ``more``, a chunk
+    of a file, leaves a stretch that runs to the end of ``data`` undecided). One look at the
+    extremes clears plain ASCII text; the rest is looked at a piece of :data:`_SCAN_BYTES` at a
+    time, so the temporaries stay small whatever ``data`` holds."""
     raw = np.frombuffer(data, dtype=np.uint8)
+    done = max(0, len(raw) - BINARY_RUN_BYTES + 1)  # a later stretch is not whole in ``data``
     if len(raw) < BINARY_RUN_BYTES or (raw.min() >= 9 and raw.max() < 127):
-        return None
+        return None, done
     pos = 0
     while pos <= len(raw) - BINARY_RUN_BYTES:  # over pieces, and lines of non-ASCII text
         hit = _dense_start(raw[pos : pos + _SCAN_BYTES + BINARY_RUN_BYTES - 1])
@@ -477,11 +492,13 @@ def binary_start(data: bytes | bytearray | memoryview) -> int | None:
             pos += _SCAN_BYTES
             continue
         first = pos + hit
-        end = _line_end(raw, first)
-        if not _utf8_text(raw, first, end):
-            return first
+        end = _judge_stretch(raw, first, more)
+        if end is None:
+            return first, first
+        if end < 0:
+            return None, pos  # undecided: looked at again from ``pos``, found again the same
         pos = end + 1
-    return None
+    return None, min(pos, done)
 
 
 def _dense_start(part: np.ndarray) -> int | None:
@@ -499,30 +516,31 @@ def _dense_start(part: np.ndarray) -> int | None:
     return first + int(np.argmax(bad[first : first + BINARY_RUN_BYTES]))
 
 
-def _line_end(raw: np.ndarray, pos: int) -> int:
-    """Index of the first newline in the :data:`_SCAN_BYTES` from ``pos`` (or that piece's
-    end)."""
-    piece = raw[pos : pos + _SCAN_BYTES]
+def _judge_stretch(raw: np.ndarray, start: int, more: bool) -> int | None:
+    """Whether the dense stretch from the non-ASCII byte ``raw[start]`` is text: the index of
+    its line's end when it is, ``None`` when it is binary bytes, -1 when ``more`` data would
+    tell. Text has no control byte below TAB nor DEL (up to its line's end, and in the
+    stretch's :data:`BINARY_RUN_BYTES`) and reaches a newline within :data:`_LINE_BYTES`,
+    whatever its encoding (a comment in Latin-1, CP1251, GBK, ...), or is valid UTF-8 up to
+    the end of ``raw`` (whose last character may be cut off) or a newline within
+    :data:`_SCAN_BYTES`. NUL bytes, erased flash (0xFF, no newline) and random bytes are not."""
+    piece = raw[start : start + _SCAN_BYTES]
     nl = np.flatnonzero(piece == 10)
-    return pos + (int(nl[0]) if len(nl) else len(piece))
-
-
-def _utf8_text(raw: np.ndarray, start: int, end: int) -> bool:
-    """Whether ``raw[start:end]``, from a non-ASCII byte to a line's end (or the data's), is
-    UTF-8 text: no control byte, valid UTF-8 from the start of the character holding
-    ``start`` (up to 3 bytes back) to the end (whose last character may be cut off)."""
-    part = raw[max(start - 3, 0) : end]
+    end = start + (int(nl[0]) if len(nl) else len(piece))
+    part = raw[max(start - 3, 0) : max(end, start + BINARY_RUN_BYTES)]
     if np.any(part < 9) or np.any(part == 127):
-        return False
-    text = part.tobytes()
+        return None
+    if len(nl) and nl[0] < _LINE_BYTES:
+        return end
+    text = raw[max(start - 3, 0) : end].tobytes()
     leads = [i for i in range(min(4, len(text))) if text[i] < 0x80 or text[i] >= 0xC0]
-    if not leads:
-        return False
     try:
-        codecs.getincrementaldecoder("utf-8")().decode(text[leads[0] :], final=False)
+        if leads:
+            codecs.getincrementaldecoder("utf-8")().decode(text[leads[0] :], final=False)
+            return end
     except UnicodeDecodeError:
-        return False
-    return True
+        pass
+    return -1 if more and not len(nl) and len(raw) - start < _LINE_BYTES else None
 
 
 def _unreadable(path: Path, exc: OSError) -> IngestError:

@@ -396,3 +396,43 @@ def test_text_in_another_script_is_not_binary(tmp_path: Path) -> None:
     assert len(comment.encode()) > 64
     parsed = parse_stream_text(path, (3,), 3)
     assert parsed.binary_at is None and parsed.rows == 500
+
+
+@pytest.mark.parametrize(
+    "encoding, comment",
+    [
+        ("latin-1", "# capteur " + "é" * 40),
+        ("cp1251", "# датчик ускорения, запись при ходьбе по коридору второго этажа"),
+        ("gbk", "# 这是一个很长的中文注释行，用来说明这个文件里面的数据是加速度计记录的"),
+    ],
+    ids=["latin-1", "cp1251", "gbk"],
+)
+def test_a_comment_in_another_encoding_is_not_binary(
+    tmp_path: Path, encoding: str, comment: str
+) -> None:
+    """A comment line in Latin-1, CP1251 or GBK (no UTF-8, most bytes above ASCII) at the start
+    and in the middle of the rows is a comment line, not binary bytes that end the text."""
+    text, _ = _stream_file(8, n=500, **dict.fromkeys(HAZARDS, False))
+    line = (comment + "\n").encode(encoding)
+    half = text.index(b"\n", len(text) // 2) + 1
+    path = tmp_path / "acce.txt"
+    path.write_bytes(line + text[:half] + line + text[half:])
+    alone = tmp_path / "alone.txt"
+    alone.write_bytes(text)
+    parsed = parse_stream_text(path, (3,), 3)
+    assert parsed.binary_at is None and parsed.rows == 500
+    want = parse_stream_text(alone, (3,), 3)
+    want.comment_lines += 2
+    _same(parsed, want)
+
+
+def test_a_comment_in_another_encoding_across_a_read_is_not_binary(tmp_path: Path) -> None:
+    """A Latin-1 comment line that a read of the file cuts in two is still a comment line."""
+    text, _ = _stream_file(9, n=30_000, **dict.fromkeys(HAZARDS, False))
+    line = ("# capteur " + "é" * 200 + "\n").encode("latin-1")
+    cut = text.rindex(b"\n", 0, (1 << 20) - 100) + 1  # the line spans byte 1 MiB
+    path = tmp_path / "acce.txt"
+    path.write_bytes(text[:cut] + line + text[cut:])
+    assert cut < 1 << 20 < cut + len(line)
+    parsed = parse_stream_text(path, (3,), 3)
+    assert parsed.binary_at is None and parsed.rows == 30_000 and parsed.comment_lines == 2

@@ -88,8 +88,8 @@ def plan_segments(
         piece_b = np.array([end], dtype=np.int64)
 
     # A gap across an end of the common span (a stream resuming after the others began, or
-    # pausing before they end) leaves no piece there, not one running backwards.
-    piece_a, piece_b = np.maximum(piece_a, start), np.minimum(piece_b, end)
+    # pausing before they end) leaves no piece there, not one running backwards. (Every piece
+    # already lies within the span: the gaps kept end after its start and begin before its end.)
     forward = piece_b > piece_a
     piece_a, piece_b = piece_a[forward], piece_b[forward]
     lo = piece_a + margin_ns + skip_front_ns

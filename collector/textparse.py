@@ -20,7 +20,7 @@ import re
 from collections import Counter
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import BinaryIO
 
@@ -178,15 +178,7 @@ RowFilter = Callable[
 def _filtered(parsed: ParsedText, rows: RowFilter) -> ParsedText:
     t_int, t_frac, values, dropped = rows(parsed.t_int, parsed.t_frac_e9, parsed.values)
     parsed.dropped.update(dropped)
-    return ParsedText(
-        t_int,
-        t_frac,
-        values,
-        parsed.dropped,
-        parsed.comment_lines,
-        parsed.binary_at,
-        parsed.binary_bytes,
-    )
+    return replace(parsed, t_int=t_int, t_frac_e9=t_frac, values=values)
 
 
 def _parse_whole(data: bytes | bytearray, value_counts: tuple[int, ...], n_keep: int) -> ParsedText:

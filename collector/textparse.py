@@ -143,15 +143,18 @@ def parse_stream_text(
             if binary_at is not None:
                 _refuse_text_after(path, fh, size, binary_at)
         if blocked is not None:
-            return blocked
-        truncated = 0
-        if binary_at is not None:  # the text ends at its last newline before the binary bytes
-            end = data.rfind(b"\n") + 1
-            truncated = int(bool(data[end:].strip()))
-            del data[end:]
-        parsed = _parse_whole(data, value_counts, n_keep)
-        parsed.dropped["truncated_line"] += truncated
-        parsed.dropped = +parsed.dropped
+            parsed = blocked
+        else:
+            truncated = 0
+            if binary_at is not None:  # the text ends at its last newline before the binary
+                end = data.rfind(b"\n") + 1
+                truncated = int(bool(data[end:].strip()))
+                del data[end:]
+            parsed = _parse_whole(data, value_counts, n_keep)
+            parsed.dropped["truncated_line"] += truncated
+            parsed.dropped = +parsed.dropped
+            if rows is not None:
+                parsed = _filtered(parsed, rows)
         if binary_at is not None:
             parsed.binary_at, parsed.binary_bytes = binary_at, size - binary_at
     except _DecimalComma as exc:
@@ -162,8 +165,6 @@ def parse_stream_text(
             hint="the app formatted them in the phone's language; convert the file "
             "(sed 's/,/./g') or record with the phone set to English",
         ) from None
-    if rows is not None:
-        parsed = _filtered(parsed, rows)
     return parsed
 
 
@@ -302,10 +303,7 @@ def _parse_blocks(
         del kept, block
         pos += cut
     t_int, values = out.result()
-    parsed = ParsedText(t_int, None, values, +dropped, comments)
-    if binary_at is not None:
-        parsed.binary_at, parsed.binary_bytes = binary_at, size - binary_at
-    return parsed
+    return ParsedText(t_int, None, values, +dropped, comments, binary_at)
 
 
 class _Rows:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 from collections import Counter
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -144,8 +145,8 @@ def read_text_dump(dump: Path, name: str, layout: TextLayout) -> Recording:
                 expected=f"{file} with rows 't x y z'",
                 hint="this dump cannot be used for inertial navigation without it",
             )
-    warnings += _implausible_warnings(infos)
-    warnings += _conflicting_stamp_warnings(infos)
+    warnings += _dropped_warnings(infos, "implausible", _implausible)
+    warnings += _dropped_warnings(infos, "duplicate_timestamp", _conflicting_stamps)
     warnings += _unit_warnings(infos)
     warnings += _clock_warnings(infos)
     used = {p.name for p in files.values()}
@@ -210,10 +211,10 @@ def _read_stream(
     warnings about its file."""
     n_keep = len(kind.columns)
     parsed = parse_stream_text(path, kind.value_counts, n_keep, _usable_rows(name, kind))
-    warnings = [] if parsed.binary_at is None else [_binary_warning(path, dump, parsed)]
     binary_at = parsed.binary_at
     dropped = Counter(parsed.dropped)
     input_rows = parsed.rows + sum(v for k, v in dropped.items() if k != "truncated_line")
+    warnings = [] if binary_at is None else [_binary_warning(path, dump, parsed, input_rows)]
     t_int, t_frac, values = parsed.t_int, parsed.t_frac_e9, parsed.values
     if len(t_int) == 0:
         return None, warnings
@@ -275,8 +276,7 @@ def _read_stream(
     return (stream, info), warnings
 
 
-def _binary_warning(path: Path, dump: Path, parsed: ParsedText) -> str:
-    rows = parsed.rows + sum(v for k, v in parsed.dropped.items() if k != "truncated_line")
+def _binary_warning(path: Path, dump: Path, parsed: ParsedText, rows: int) -> str:
     return (
         f"{path.relative_to(dump)}: binary bytes (NUL or no text) from byte {parsed.binary_at} "
         f"on, {parsed.binary_bytes} bytes to the end of the file: reading stopped there and "
@@ -367,33 +367,35 @@ def _reorder_quaternion(kind: Kind, values: np.ndarray) -> tuple[np.ndarray, np.
     return values, ok
 
 
-def _implausible_warnings(infos: dict[str, StreamManifest]) -> list[str]:
-    out = []
-    for name, info in infos.items():
-        n = info.dropped.get("implausible", 0)
-        if n:
-            kind = limit_kind(name)
-            what = "position" if kind == "position" else "value"
-            unit = "m" if kind == "position" else info.unit
-            out.append(
-                f"{info.file}: {n} row{'s' if n > 1 else ''} with a {what} no phone produces "
-                f"(|{what}| over {PLAUSIBLE_LIMIT[kind]:g} {unit}) dropped as implausible; "
-                "check the recorder"
-            )
-    return out
+def _dropped_warnings(
+    infos: dict[str, StreamManifest], reason: str, say: Callable[[str, StreamManifest, int], str]
+) -> list[str]:
+    """One warning for each stream that dropped rows for ``reason``: its file, then what
+    ``say`` tells of its stream name, manifest entry and count."""
+    return [
+        f"{info.file}: {say(name, info, n)}"
+        for name, info in infos.items()
+        if (n := info.dropped.get(reason, 0))
+    ]
 
 
-def _conflicting_stamp_warnings(infos: dict[str, StreamManifest]) -> list[str]:
-    out = []
-    for info in infos.values():
-        n = info.dropped.get("duplicate_timestamp", 0)
-        if n:
-            out.append(
-                f"{info.file}: {n} row{'s' if n > 1 else ''} repeat{'' if n > 1 else 's'} the "
-                "timestamp of an earlier row with other values; the first row of each stamp "
-                "kept, the others dropped"
-            )
-    return out
+def _implausible(name: str, info: StreamManifest, n: int) -> str:
+    kind = limit_kind(name)
+    what = "position" if kind == "position" else "value"
+    unit = "m" if kind == "position" else info.unit
+    return (
+        f"{n} row{'s' if n > 1 else ''} with a {what} no phone produces "
+        f"(|{what}| over {PLAUSIBLE_LIMIT[kind]:g} {unit}) dropped as implausible; "
+        "check the recorder"
+    )
+
+
+def _conflicting_stamps(name: str, info: StreamManifest, n: int) -> str:
+    return (
+        f"{n} row{'s' if n > 1 else ''} repeat{'' if n > 1 else 's'} the "
+        "timestamp of an earlier row with other values; the first row of each stamp "
+        "kept, the others dropped"
+    )
 
 
 def _unit_warnings(infos: dict[str, StreamManifest]) -> list[str]:

@@ -220,13 +220,15 @@ def recording_from_arrays(
         kind = STREAMS[name]
         t_ns = np.asarray(t, dtype=np.int64)
         values = np.asarray(v, dtype=np.float64).reshape(len(t_ns), len(kind.columns))
-        if len(t_ns) < 2 or np.any(np.diff(t_ns) <= 0):
+        steps = np.diff(t_ns)
+        if len(t_ns) < 2 or np.any(steps <= 0):
             raise IngestError(
                 f"stream {name}: stamps are not strictly increasing (or fewer than 2 rows)",
                 path=file,
                 hint="the input backend must sort and deduplicate its rows",
             )
-        stats = timing_stats(t_ns)
+        median_step = exact_median(steps)
+        stats = timing_stats(t_ns, median_step, steps=steps)
         kept[name] = Stream(name, t_ns, values, kind.columns)
         infos[name] = StreamManifest(
             file=Path(file).relative_to(root).as_posix(),
@@ -238,7 +240,7 @@ def recording_from_arrays(
             input_rows=len(t_ns),
             time_unit="ns",
             reordered=0,
-            clock_resolution_ns=clock_resolution(t_ns, exact_median(np.diff(t_ns)), 1),
+            clock_resolution_ns=clock_resolution(t_ns, median_step, 1, steps=steps),
             coarse_clock=False,
             timestamps_reconstructed=0,
             **vars(stats),

@@ -388,7 +388,6 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
 
     # Repeated stamps with other values (or fewer than two stamps).
     same = np.concatenate([[False], t[1:] == t[:-1]]) if len(t) > 1 else np.zeros(len(t), bool)
-    interval = median_interval(t)
     n_same = int(np.count_nonzero(same))
     # Whether the clock is coarse is told by its tick against the step between distinct stamps,
     # never by how many stamps repeat: rows repeated at one instant would halve the run-aware
@@ -397,12 +396,14 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
     step = exact_median(distinct) if len(distinct) else float("nan")
     resolution = clock_resolution(t, step, unit_ns, steps=distinct)
     coarse = bool(np.isfinite(step) and resolution >= COARSE_CLOCK_FRACTION * step)
-    if not n_same:
+    median_step = None
+    if not n_same:  # fewer than two stamps
         t_out = t
         dup_ts = 0
         reconstructed = 0
+        median_step = median_interval(t)  # t_out is t, every step positive
     elif coarse:
-        t_out = _spread_repeats(t, interval)
+        t_out = _spread_repeats(t, median_interval(t))
         dup_ts = 0
         reconstructed = n_same
     else:
@@ -419,7 +420,7 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
         clock_resolution_ns=resolution,
         coarse_clock=coarse,
         reconstructed=reconstructed,
-        median_step_ns=interval if not n_same else None,  # t_out is t, every step positive
+        median_step_ns=median_step,
     )
 
 

@@ -148,15 +148,25 @@ def find_unit_change(t: np.ndarray, nominal_hz: float) -> UnitChange | None:
     if block < UNIT_BLOCK_MIN_ROWS:
         return None
     steps = np.diff(t)
-    in_order = steps.min() >= 0
+    low = steps.min()
+    in_order = low >= 0
     s = t if in_order else np.sort(t)
     if not in_order:
         steps = np.diff(s)
-    repeats = steps.min() == 0  # sorted: no step is negative
+        low = steps.min()
+    repeats = low == 0  # sorted: no step is negative
+    # Without repeats, no stretch is in another unit when no step lies beyond the midpoints
+    # about the typical step: told before the median when the steps span less than the
+    # midpoints' ratio (the margin, far above rounding, keeps the result the same).
+    high = steps.max()
+    if not repeats and high < 0.999 * _UNIT_MIDPOINT * low:
+        return None
     positive = steps[steps > 0] if repeats else steps
     if len(positive) < 2:
         return None
     typical = exact_median(positive, overwrite=repeats)  # (a copy of its own, if any)
+    if not repeats and typical / _UNIT_MIDPOINT <= low and high <= typical * _UNIT_MIDPOINT:
+        return None
     nb = len(steps) // block
     blk = steps[: nb * block].reshape(nb, block)
     count = np.count_nonzero(blk, axis=1) if repeats else np.full(nb, block)

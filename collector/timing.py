@@ -148,15 +148,25 @@ def find_unit_change(t: np.ndarray, nominal_hz: float) -> UnitChange | None:
     if block < UNIT_BLOCK_MIN_ROWS:
         return None
     steps = np.diff(t)
-    in_order = steps.min() >= 0
+    low = steps.min()
+    in_order = low >= 0
     s = t if in_order else np.sort(t)
     if not in_order:
         steps = np.diff(s)
-    repeats = steps.min() == 0  # sorted: no step is negative
+        low = steps.min()
+    repeats = low == 0  # sorted: no step is negative
+    # Without repeats, no stretch is in another unit when no step lies beyond the midpoints
+    # about the typical step: told before the median when the steps span less than the
+    # midpoints' ratio (the margin, far above rounding, keeps the result the same).
+    high = steps.max()
+    if not repeats and high < 0.999 * _UNIT_MIDPOINT * low:
+        return None
     positive = steps[steps > 0] if repeats else steps
     if len(positive) < 2:
         return None
     typical = exact_median(positive, overwrite=repeats)  # (a copy of its own, if any)
+    if not repeats and typical / _UNIT_MIDPOINT <= low and high <= typical * _UNIT_MIDPOINT:
+        return None
     nb = len(steps) // block
     blk = steps[: nb * block].reshape(nb, block)
     count = np.count_nonzero(blk, axis=1) if repeats else np.full(nb, block)
@@ -388,7 +398,6 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
 
     # Repeated stamps with other values (or fewer than two stamps).
     same = np.concatenate([[False], t[1:] == t[:-1]]) if len(t) > 1 else np.zeros(len(t), bool)
-    interval = median_interval(t)
     n_same = int(np.count_nonzero(same))
     # Whether the clock is coarse is told by its tick against the step between distinct stamps,
     # never by how many stamps repeat: rows repeated at one instant would halve the run-aware
@@ -397,12 +406,14 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
     step = exact_median(distinct) if len(distinct) else float("nan")
     resolution = clock_resolution(t, step, unit_ns, steps=distinct)
     coarse = bool(np.isfinite(step) and resolution >= COARSE_CLOCK_FRACTION * step)
-    if not n_same:
+    median_step = None
+    if not n_same:  # fewer than two stamps
         t_out = t
         dup_ts = 0
         reconstructed = 0
+        median_step = median_interval(t)  # t_out is t, every step positive
     elif coarse:
-        t_out = _spread_repeats(t, interval)
+        t_out = _spread_repeats(t, median_interval(t))
         dup_ts = 0
         reconstructed = n_same
     else:
@@ -419,7 +430,7 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
         clock_resolution_ns=resolution,
         coarse_clock=coarse,
         reconstructed=reconstructed,
-        median_step_ns=interval if not n_same else None,  # t_out is t, every step positive
+        median_step_ns=median_step,
     )
 
 

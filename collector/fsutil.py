@@ -323,21 +323,6 @@ def _remove_empty(folders: list[Path]) -> None:
             return
 
 
-def replace_dir(src: Path, dst: Path) -> None:
-    """Move folder ``src`` to ``dst``, replacing ``dst`` if it exists.
-
-    ``dst`` is never a half-written folder: it is the old complete one or the new complete one;
-    the old one is swapped out in one step and removed.
-    """
-    try:
-        rename_no_replace(src, dst)
-        return
-    except FileExistsError:
-        pass
-    exchange(src, dst)
-    shutil.rmtree(src, ignore_errors=True)
-
-
 # --- atomic renames ----------------------------------------------------------------------------
 
 #: ``renameat2`` flags (linux/fs.h).

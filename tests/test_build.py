@@ -556,7 +556,7 @@ def _truncate_an_output(ds: Path) -> str:  # a damaged output file
     return "walk_a"
 
 
-def _leave_temporaries(ds: Path) -> str:  # killed inside run_pipeline and inside replace_dir
+def _leave_temporaries(ds: Path) -> str:  # killed inside run_pipeline and inside place_dirs
     (ds / f"{TMP_PREFIX}build-walk_c-x" / "walk_c").mkdir(parents=True)
     (ds / f"{TMP_PREFIX}old-walk_a-1").mkdir()
     (ds / f"{TMP_PREFIX}abc").write_text("half a dataset.json")

@@ -14,8 +14,6 @@ from typing import Literal, Self
 
 from pydantic import BaseModel, ConfigDict, Field, JsonValue, PrivateAttr, field_validator
 
-from collector.fsutil import write_text_atomic
-
 REPORT_JSON = "report.json"
 REPORT_HTML = "report.html"
 #: The dataset page (collector build, collector validate DATASET).
@@ -36,11 +34,6 @@ class Strict(BaseModel):
 
 class ReportFile(Strict):
     """A report saved as ``report.json`` in its folder."""
-
-    def save(self, folder: Path) -> Path:
-        path = folder / REPORT_JSON
-        write_text_atomic(path, self.json_text())
-        return path
 
     def json_text(self) -> str:
         """The text of ``report.json``."""

@@ -260,29 +260,41 @@ def place_dirs(
 ) -> None:
     """Rename each staged folder ``src`` to its ``dst``, all or none (see :func:`atomic_dirs`).
 
-    A replaced folder ends up under its staged name (the caller removes it with the staging).
+    A replaced folder ends up under its staged name (the caller removes it with the staging);
+    it stays locked until it is removed or taken back, so no :func:`sweep_temporaries` of
+    another process removes it meanwhile.
     """
     placed: list[tuple[Path, Path, bool]] = []
+    held: list[int | None] = []
     try:
-        for src, dst in pairs:
-            placed.append((src, dst, _place(src, dst, force=force, ours=ours)))
-    except BaseException:
-        for src, dst, swapped in reversed(placed):  # take back what was placed
+        try:
+            for src, dst in pairs:
+                swapped, lock = _place(src, dst, force=force, ours=ours)
+                held.append(lock)
+                placed.append((src, dst, swapped))
+        except BaseException:
+            for src, dst, swapped in reversed(placed):  # take back what was placed
+                if swapped:
+                    exchange(src, dst)
+                else:
+                    rename_no_replace(dst, src)
+            raise
+        for src, _, swapped in placed:
             if swapped:
-                exchange(src, dst)
-            else:
-                rename_no_replace(dst, src)
-        raise
-    for src, _, swapped in placed:
-        if swapped:
-            shutil.rmtree(src, ignore_errors=True)
+                shutil.rmtree(src, ignore_errors=True)
+    finally:
+        for lock in held:
+            _release(lock)
 
 
-def _place(src: Path, dst: Path, *, force: bool, ours: Callable[[Path], bool] | None) -> bool:
-    """Place ``src`` at ``dst``; whether an existing ``dst`` was swapped out (now at ``src``)."""
+def _place(
+    src: Path, dst: Path, *, force: bool, ours: Callable[[Path], bool] | None
+) -> tuple[bool, int | None]:
+    """Place ``src`` at ``dst``: whether an existing ``dst`` was swapped out (now at ``src``),
+    and the lock held on that old folder (for the caller to release once it is done with it)."""
     try:
         rename_no_replace(src, dst)
-        return False
+        return False, None
     except FileExistsError:
         if not force:
             raise UsageError(
@@ -297,9 +309,10 @@ def _place(src: Path, dst: Path, *, force: bool, ours: Callable[[Path], bool] | 
         if src.is_symlink() or not src.is_dir() or (ours is not None and not ours(src)):
             exchange(src, dst)  # swapped in meanwhile by someone else: never replaced
             check_output(dst, force=True, ours=lambda _: False)
-    finally:
+    except BaseException:
         _release(held)
-    return True
+        raise
+    return True, held
 
 
 @contextmanager

@@ -232,6 +232,36 @@ def test_placing_never_replaces_what_appeared_meanwhile(
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(fsutil.TMP_PREFIX)]
 
 
+@pytest.mark.parametrize("renameat2", [True, False], ids=["renameat2", "fallback"])
+def test_a_swapped_out_folder_is_not_swept_before_placing_ends(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, renameat2: bool
+) -> None:
+    """Another process sweeping temporaries while a later folder fails to be placed: the old
+    folder swapped out for the first is still there to be taken back."""
+    from collector import fsutil
+    from collector.errors import UsageError
+
+    if not renameat2:
+        monkeypatch.setattr(fsutil, "_RENAMEAT2", None)
+    a, b = tmp_path / "walk_s0", tmp_path / "walk_s1"
+    a.mkdir()
+    (a / "mine").write_text("old\n")
+
+    def ours(path: Path) -> bool:
+        if path == b:  # checked after walk_s0 is swapped: another process sweeps meanwhile
+            fsutil.sweep_temporaries(tmp_path)
+        return (path / "mine").is_file()
+
+    with pytest.raises(UsageError, match="not written by collector"):
+        with fsutil.atomic_dirs([a, b], force=True, ours=ours) as tmps:
+            for t in tmps:
+                (t / "mine").write_text("new\n")
+            b.mkdir()  # not ours: walk_s1 cannot be placed, walk_s0 is taken back
+    assert (a / "mine").read_text() == "old\n"
+    assert list(b.iterdir()) == []
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(fsutil.TMP_PREFIX)]
+
+
 # --- paths that cannot be resolved -----------------------------------------------------------
 
 

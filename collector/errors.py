@@ -61,6 +61,11 @@ class UsageError(CollectorError):
     """Bad command-line usage: an option value out of range, an output that exists, ..."""
 
 
+class NoSpaceError(UsageError):
+    """An output that cannot be written for want of space (a full disk, or a quota): the
+    environment's problem, not the input's (:func:`collector.fsutil.output_error`)."""
+
+
 class IngestError(CollectorError):
     """A raw dump that cannot be ingested."""
 

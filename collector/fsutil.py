@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
-from collector.errors import UsageError, printable
+from collector.errors import NoSpaceError, UsageError, printable
 
 #: Prefix of the temporary folders that outputs are built in, beside their final place.
 TMP_PREFIX = ".collector-tmp-"
@@ -126,7 +126,7 @@ def check_output(out: Path, *, force: bool, ours: Callable[[Path], bool] | None 
         )
 
 
-#: What a full disk is called in every line that reports one (the build finds it in a reason).
+#: What a full disk is called in every line that reports one (a :class:`NoSpaceError`).
 NO_SPACE = "no space left on device"
 #: errno -> (the problem, the fix) of an output that cannot be written for want of a place.
 _WRITE_PROBLEMS = {
@@ -160,13 +160,15 @@ def output_error(exc: OSError, out: Path) -> UsageError:
     """One line for an output that cannot be written (disk full, read-only folder, ...).
 
     A full disk (or quota, a file-size limit, an I/O error, a read-only file system) names the
-    output being written, not the temporary file that is already removed.
+    output being written, not the temporary file that is already removed; a full disk or quota
+    is a :class:`NoSpaceError`.
     """
     code = write_errno(exc) or 0
     if code in _WRITE_PROBLEMS:
         problem, fix = _WRITE_PROBLEMS[code]
         final = Path(*(part for part in Path(out).parts if not part.startswith(TMP_PREFIX)))
-        return UsageError(f"{problem} writing {shown(final)}", hint=fix)
+        error = NoSpaceError if code in (errno.ENOSPC, errno.EDQUOT) else UsageError
+        return error(f"{problem} writing {shown(final)}", hint=fix)
     hint = {
         errno.EACCES: "check the permissions, or choose another -o",
         errno.EPERM: "check the permissions, or choose another -o",

@@ -208,6 +208,17 @@ def test_scenario_builds_good_recordings_and_names_the_broken_one(raw_root, clea
     assert not [p for p in ds.iterdir() if p.name.startswith(TMP_PREFIX)]
 
 
+def test_a_reason_that_mentions_a_full_disk_is_not_a_full_disk(tmp_path: Path) -> None:
+    """Only a write that failed for want of space makes the build's answer exit 2: a broken
+    dump whose name reads like that message is an ordinary failed recording (exit 1)."""
+    raw = tmp_path / "raw"
+    make_broken(raw / "no space left on device")
+    result = cli(raw, "-o", tmp_path / "ds", "--workers", 1, "--quiet", "--no-validate")
+    (entry,) = load(tmp_path / "ds").recordings
+    assert entry.status == "failed" and "no space left on device" in (entry.reason or "")
+    assert result.exit_code == 1, result.output
+
+
 def test_rerun_skips_everything_without_rewriting(clean, raw_root) -> None:
     ds, _ = clean
     before = file_states(ds)

@@ -7,7 +7,7 @@ import threading
 from collections import Counter
 from collections.abc import Sequence
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from collector import __version__
@@ -27,7 +27,7 @@ from collector.build.server import start_worker_server
 from collector.build.sources import gather_sources
 from collector.build.splits import DEFAULT_SPLIT, SPLIT_METHOD, assign_splits, check_split
 from collector.errors import BuildError, UsageError
-from collector.fsutil import NO_SPACE, check_path, output_error, require_utf8, shown
+from collector.fsutil import check_path, output_error, require_utf8, shown
 from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
 from collector.options import JobOptions
@@ -43,6 +43,8 @@ class BuildResult:
 
     dataset_dir: Path
     index: DatasetIndex
+    #: The recordings (by source path) that failed for want of space in this build.
+    no_space_paths: frozenset[str] = field(default_factory=frozenset)
 
     @property
     def entries(self) -> list[RecordingEntry]:
@@ -73,7 +75,7 @@ class BuildResult:
     def no_space(self) -> RecordingEntry | None:
         """The first recording that failed for want of space (the disk is full: the build's
         answer is then that one line, exit 2, not a recording's failure)."""
-        return next((e for e in self.failed if NO_SPACE in (e.reason or "")), None)
+        return next((e for e in self.failed if e.path in self.no_space_paths), None)
 
     @property
     def exit_code(self) -> int:
@@ -197,6 +199,7 @@ def build_dataset(
                 progress.finished(entry)
         save(False)
         finished: list[DatasetIndex] = []
+        no_space: set[str] = set()
 
         def finish(pool: Executor | None, idle_workers: int) -> None:
             """The complete index, then the page, its figures partly drawn by the pool's idle
@@ -212,7 +215,7 @@ def build_dataset(
         try:
             run_tasks(
                 plan.tasks, plan.entries, dataset_dir, n_workers, lock, progress,
-                lambda: save(False), finish,
+                lambda: save(False), finish, no_space,
             )  # fmt: skip
         except KeyboardInterrupt:
             if not finished:  # (after the recordings, the index stays complete)
@@ -227,7 +230,7 @@ def build_dataset(
         lock.release()
         if not indexed:
             _remove_empty(created)
-    return BuildResult(dataset_dir, index)
+    return BuildResult(dataset_dir, index, frozenset(no_space))
 
 
 def _missing_folders(folder: Path) -> list[Path]:

@@ -41,10 +41,12 @@ def run_tasks(
     progress: Progress,
     checkpoint: Callable[[], object],
     then: Callable[[Executor | None, int], object],
+    no_space: set[str],
 ) -> None:
     """Run the tasks in a process pool, at most ``n_workers`` in flight, biggest first.
 
-    Each outcome goes into ``entries`` (by source path), then ``checkpoint`` runs. Once every
+    Each outcome goes into ``entries`` (by source path), then ``checkpoint`` runs; the path of
+    a recording that failed for want of space also goes into ``no_space``. Once every
     task has its outcome, ``then`` runs with the pool and its number of (now idle) workers, for
     the build's last work, or with ``(None, 0)`` when there is no healthy pool.
     """
@@ -116,6 +118,8 @@ def run_tasks(
                     continue
                 if outcome.traceback:
                     progress.message(outcome.traceback)
+                if outcome.no_space:
+                    no_space.add(outcome.entry.path)
                 finish(outcome.entry)
             progress.tick({t.source.name: start for t, start, _ in running.values()})
         if broken:

@@ -22,7 +22,7 @@ from collector.build.models import BuildStamp, RecordingEntry, SegmentEntry
 from collector.build.resume import listing, owner, remove_stale
 from collector.build.sources import Source
 from collector.build.stop import STOP_SIGNALS
-from collector.errors import BuildError, CollectorError, SyncError
+from collector.errors import BuildError, CollectorError, NoSpaceError, SyncError
 from collector.fsutil import (
     TMP_PREFIX,
     output_error,
@@ -47,6 +47,8 @@ class Task:
 class Outcome:
     entry: RecordingEntry
     traceback: str | None = None
+    #: Whether it failed for want of space (a full disk: the build's answer, not the recording's)
+    no_space: bool = False
 
 
 #: In a worker: whether it is building a recording (Ctrl-C then interrupts the build of it).
@@ -141,11 +143,10 @@ def build_recording(task: Task) -> Outcome:
     except InputChanged as exc:
         return Outcome(failed(task.base, exc.one_line()))
     except CollectorError as exc:  # bad data, or data that changed while it was read
-        return Outcome(failed(task.base, (_changed(task) or exc).one_line()))
+        return _failed(task, _changed(task) or exc)
     except OSError as exc:  # the dataset folder cannot be written (disk full, permissions)
-        if changed := _changed(task):  # or an input went away while it was read
-            return Outcome(failed(task.base, changed.one_line()))
-        return Outcome(failed(task.base, output_error(exc, dataset_dir).one_line()))
+        # (or an input went away while it was read)
+        return _failed(task, _changed(task) or output_error(exc, dataset_dir))
     except Exception as exc:  # a bug: keep the traceback for stderr, go on with the others
         reason = f"{type(exc).__name__}: {exc}".replace("\n", " ")
         return Outcome(
@@ -273,6 +274,10 @@ def _changed(task: Task) -> InputChanged | None:
     return InputChanged(
         "changed while it was compiled", path=path, hint="run again once the dump is complete"
     )
+
+
+def _failed(task: Task, error: CollectorError) -> Outcome:
+    return Outcome(failed(task.base, error.one_line()), no_space=isinstance(error, NoSpaceError))
 
 
 def failed(base: RecordingEntry, reason: str, *, error_type: str | None = None) -> RecordingEntry:

@@ -5,7 +5,6 @@ All of them are written together and atomically (:func:`write_index`), after eve
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterable, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
@@ -22,7 +21,7 @@ from collector.build.models import (
     Totals,
 )
 from collector.errors import BuildError
-from collector.fsutil import write_text_temporary
+from collector.fsutil import write_files_together
 
 LIST_FILES: dict[SplitName, str] = {
     "train": "list_train.txt",
@@ -121,15 +120,9 @@ def write_index(dataset_dir: Path, index: DatasetIndex) -> None:
     }
     texts[SUMMARY_TXT] = summary_text(index, dataset_dir) + "\n"
     texts[DATASET_JSON] = index.text()  # renamed last
-    written: dict[str, Path] = {}
     try:
-        for filename, text in texts.items():
-            written[filename] = write_text_temporary(dataset_dir / filename, text)
-        for filename, tmp in written.items():
-            os.replace(tmp, dataset_dir / filename)
+        write_files_together([(dataset_dir / filename, text) for filename, text in texts.items()])
     except OSError as exc:
-        for tmp in written.values():
-            tmp.unlink(missing_ok=True)
         raise BuildError(
             f"cannot write the dataset index ({exc.strerror or exc}); the previous "
             f"{DATASET_JSON} and lists are left as they were",

@@ -218,7 +218,7 @@ def atomic_dirs(
     for out in outs:
         check_output(out, force=force, ours=ours)
     parents = list(dict.fromkeys(out.parent for out in outs))
-    created = [p for parent in parents for p in [parent, *parent.parents] if not os.path.lexists(p)]
+    created = [p for parent in parents for p in missing_folders(parent)]
     try:
         with ExitStack() as stack:
             tmps = []
@@ -239,7 +239,7 @@ def atomic_dirs(
                 if after_placing is not None:
                     after_placing()
     except BaseException as exc:
-        _remove_empty(created)
+        remove_empty(created)
         if isinstance(exc, OSError):
             raise output_error(exc, outs[0]) from None
         raise
@@ -329,12 +329,19 @@ def temporary_folder(parent: Path, prefix: str) -> Iterator[Path]:
         _release(held)
 
 
-def _remove_empty(folders: list[Path]) -> None:
-    """Remove the folders we created for an output that failed (deepest first, if empty)."""
+def missing_folders(path: Path) -> list[Path]:
+    """``path`` and those of its parents that do not exist yet, deepest first: the folders an
+    output creates (for :func:`remove_empty` when nothing is written into them)."""
+    return [p for p in [path, *path.parents] if not os.path.lexists(p)]
+
+
+def remove_empty(folders: Sequence[Path]) -> None:
+    """Remove the folders we created for an output that failed, deepest first, as long as they
+    are empty (another process may have written into one meanwhile)."""
     for folder in folders:
         try:
             folder.rmdir()
-        except OSError:
+        except OSError:  # not empty, or gone
             return
 
 

@@ -27,7 +27,14 @@ from collector.build.server import start_worker_server
 from collector.build.sources import gather_sources
 from collector.build.splits import DEFAULT_SPLIT, SPLIT_METHOD, assign_splits, check_split
 from collector.errors import BuildError, UsageError
-from collector.fsutil import check_path, output_error, require_utf8, shown
+from collector.fsutil import (
+    check_path,
+    missing_folders,
+    output_error,
+    remove_empty,
+    require_utf8,
+    shown,
+)
 from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
 from collector.options import JobOptions
@@ -153,7 +160,7 @@ def build_dataset(
     )
 
     lock = DatasetLock(dataset_dir)
-    created = _missing_folders(dataset_dir)  # removed again when nothing is written into them
+    created = missing_folders(dataset_dir)  # removed again when nothing is written into them
     new_lock = not lock.path.exists()
     indexed = False
     try:
@@ -229,27 +236,8 @@ def build_dataset(
             lock.path.unlink(missing_ok=True)  # (while locked: no build takes it meanwhile)
         lock.release()
         if not indexed:
-            _remove_empty(created)
+            remove_empty(created)
     return BuildResult(dataset_dir, index, frozenset(no_space))
-
-
-def _missing_folders(folder: Path) -> list[Path]:
-    """``folder`` and those of its parents that do not exist yet, deepest first."""
-    missing = []
-    for f in [folder, *folder.parents]:
-        if f.exists():
-            break
-        missing.append(f)
-    return missing
-
-
-def _remove_empty(folders: list[Path]) -> None:
-    """Remove the folders, deepest first, as long as they are empty."""
-    for f in folders:
-        try:
-            f.rmdir()
-        except OSError:  # not empty (another process wrote into it), or gone
-            return
 
 
 def _write_page(

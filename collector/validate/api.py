@@ -14,7 +14,6 @@ modified and raw dumps often sit on read-only or shared storage.
 from __future__ import annotations
 
 import json
-import os
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -28,7 +27,9 @@ from collector.errors import CollectorError, ValidationError
 from collector.fsutil import (
     WRITE_FAILURES,
     check_path,
+    missing_folders,
     output_error,
+    remove_empty,
     write_errno,
     write_files_together,
 )
@@ -470,16 +471,12 @@ def write_report(
 def _report_folder(out: Path) -> Iterator[None]:
     """``out`` created for a report; failing to write into it is bad output (one line, exit 2),
     and the folders created for it are removed again."""
-    created = [p for p in [out, *out.parents] if not os.path.lexists(p)]
+    created = missing_folders(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
         yield
     except BaseException as exc:
-        for folder in created:  # deepest first; only those left empty
-            try:
-                folder.rmdir()
-            except OSError:
-                break
+        remove_empty(created)
         if not isinstance(exc, OSError):
             raise
         if write_errno(exc) in WRITE_FAILURES:

@@ -136,17 +136,22 @@ def build_recording(task: Task) -> Outcome:
     _worker_busy = True
     t0 = time.perf_counter()
     dataset_dir = Path(task.dataset_dir)
+    checked: list[bool] = []  # once the inputs are found as hashed, a failure is not theirs
+
+    def changed() -> InputChanged | None:
+        return None if checked else _changed(task)
+
     try:
         with temporary_folder(dataset_dir, f"{TMP_PREFIX}build-{task.source.name}-") as staging:
-            entry = _compile_into_place(task, staging)
+            entry = _compile_into_place(task, staging, checked)
         return Outcome(entry.model_copy(update={"seconds": round(time.perf_counter() - t0, 3)}))
     except InputChanged as exc:
         return Outcome(failed(task.base, exc.one_line()))
     except CollectorError as exc:  # bad data, or data that changed while it was read
-        return _failed(task, _changed(task) or exc)
+        return _failed(task, changed() or exc)
     except OSError as exc:  # the dataset folder cannot be written (disk full, permissions)
         # (or an input went away while it was read)
-        return _failed(task, _changed(task) or output_error(exc, dataset_dir))
+        return _failed(task, changed() or output_error(exc, dataset_dir))
     except Exception as exc:  # a bug: keep the traceback for stderr, go on with the others
         reason = f"{type(exc).__name__}: {exc}".replace("\n", " ")
         return Outcome(
@@ -158,7 +163,9 @@ def build_recording(task: Task) -> Outcome:
         _worker_busy = False
 
 
-def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
+def _compile_into_place(task: Task, staging: Path, checked: list[bool]) -> RecordingEntry:
+    """Compile into ``staging`` and place; ``checked`` gets ``True`` once the inputs are found
+    to be as they were hashed (they are not hashed again when a later step fails)."""
     from collector.pipeline import PipelineResult, run_job
     from collector.writers.ronin.info import RoninInfo
 
@@ -172,6 +179,7 @@ def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
         changed = _changed(task)  # the inputs are read: the stamp must describe those bytes
         if changed is not None:
             raise changed
+        checked.append(True)
         if result.alignment_unconfirmed and not result.time_offset_reliable:
             why = next((w for w in result.warnings if w.startswith("clock offset not")), "")
             raise SyncError(

@@ -39,9 +39,9 @@ from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
 from collector.options import JobOptions
 from collector.progress import Progress
+from collector.validate.models import INDEX_HTML
 
 PAGE_MODULE = "collector.validate.dataset_page"
-PAGE_NAME = "index.html"
 
 
 @dataclass
@@ -93,7 +93,7 @@ class BuildResult:
         return 1 if self.failed or self.validation_failed else 0
 
     def summary(self) -> str:
-        page = self.dataset_dir / PAGE_NAME
+        page = self.dataset_dir / INDEX_HTML
         return summary_text(self.index, self.dataset_dir) + (
             f"\ndataset page: {page}" if page.is_file() and not self.no_dataset else ""
         )
@@ -213,7 +213,7 @@ def build_dataset(
             workers, which have matplotlib loaded when the build validates."""
             finished.append(save(True))
             if not any(e.compiled for e in finished[0].recordings):  # no dataset: no page
-                (dataset_dir / PAGE_NAME).unlink(missing_ok=True)  # (nor an earlier build's)
+                (dataset_dir / INDEX_HTML).unlink(missing_ok=True)  # (nor an earlier build's)
                 return
             page_imports.join()
             helpers = pool if options.validation else None

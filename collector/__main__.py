@@ -12,9 +12,7 @@ import signal
 import sys
 
 import collector
-
-#: Exit status of a command interrupted by Ctrl-C (the shell convention, 128 + SIGINT).
-EXIT_INTERRUPTED = 130
+from collector.errors import EXIT_INTERRUPTED
 
 
 def _interrupted_while_loading(signum: int, frame: object) -> None:

@@ -18,10 +18,11 @@ from typing import Annotated, Any, TypeVar
 import typer
 from typer.core import TyperGroup
 
+from collector.errors import EXIT_INTERRUPTED
 from collector.inputs.base import names as layout_names
 from collector.writers import DEFAULT_FORMATS
 
-EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 class OneLineErrors(TyperGroup):

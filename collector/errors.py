@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+#: Exit status of a command interrupted by Ctrl-C (the shell convention, 128 + SIGINT).
+EXIT_INTERRUPTED = 130
+
 
 def printable(text: str) -> str:
     """``text`` safe to print: bytes of a name that is not UTF-8 are shown as ``\\xNN``."""

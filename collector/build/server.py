@@ -46,7 +46,7 @@ from multiprocessing.context import BaseContext
 from pathlib import Path
 from types import FrameType
 
-from collector.build.stop import STOP_SIGNALS
+from collector.build.stop import INTERRUPT_SIGNALS
 from collector.writers import BUILTIN, format_names
 
 #: Modules the server imports once, so that no worker pays for them (the library imports them
@@ -111,7 +111,7 @@ def start_worker_server(formats: Sequence[str], validation: bool) -> None:
         if threading.current_thread() is not threading.main_thread():
             forkserver.ensure_running()
             return
-        signals = {signal.SIGINT, *STOP_SIGNALS}
+        signals = INTERRUPT_SIGNALS
         mask = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
         previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in signals}
         try:

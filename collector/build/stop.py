@@ -19,6 +19,8 @@ from types import FrameType
 
 #: Signals that stop a build like Ctrl-C does (the worker processes take them too).
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+#: Ctrl-C and the stop signals: all that interrupt a build (its process group gets them all).
+INTERRUPT_SIGNALS = frozenset({signal.SIGINT, *STOP_SIGNALS})
 
 
 class Stopped(KeyboardInterrupt):
@@ -72,7 +74,7 @@ def deferred() -> Iterator[None]:
         return
     caught: list[int] = []
     previous: dict[int, Callable[[int, FrameType | None], object]] = {}
-    for sig in (signal.SIGINT, *STOP_SIGNALS):
+    for sig in INTERRUPT_SIGNALS:
         handler = signal.getsignal(sig)
         if callable(handler):
             previous[sig] = handler

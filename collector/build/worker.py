@@ -21,7 +21,7 @@ from collector.build.lock import alive
 from collector.build.models import BuildStamp, RecordingEntry, SegmentEntry
 from collector.build.resume import listing, owner, remove_stale
 from collector.build.sources import Source
-from collector.build.stop import STOP_SIGNALS
+from collector.build.stop import INTERRUPT_SIGNALS
 from collector.errors import BuildError, CollectorError, NoSpaceError, SyncError
 from collector.fsutil import (
     TMP_PREFIX,
@@ -60,10 +60,9 @@ def init_worker(lock: object, threads: int, build_pid: int) -> None:
     between recordings a quiet exit. ``lock`` is the build's locked descriptor
     (:class:`~collector.build.lock.SharedLock`): it stays open, so the dataset folder stays
     locked, until this worker ends."""
-    signals = {signal.SIGINT, *STOP_SIGNALS}  # the build's process group gets them all
-    for signum in signals:
+    for signum in INTERRUPT_SIGNALS:  # the build's process group gets them all
         signal.signal(signum, _on_worker_interrupt)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, signals)  # (the server may have them blocked)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, INTERRUPT_SIGNALS)  # (the server may block them)
     sys.unraisablehook = _interrupt_again_if_swallowed
     sys.path[:] = without_working_folder(sys.path)
     _exit_with(build_pid)

@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+#: Exit status of a command interrupted by Ctrl-C (the shell convention, 128 + SIGINT).
+EXIT_INTERRUPTED = 130
+
 
 def printable(text: str) -> str:
     """``text`` safe to print: bytes of a name that is not UTF-8 are shown as ``\\xNN``."""
@@ -59,6 +62,11 @@ class CollectorError(Exception):
 
 class UsageError(CollectorError):
     """Bad command-line usage: an option value out of range, an output that exists, ..."""
+
+
+class NoSpaceError(UsageError):
+    """An output that cannot be written for want of space (a full disk, or a quota): the
+    environment's problem, not the input's (:func:`collector.fsutil.output_error`)."""
 
 
 class IngestError(CollectorError):

@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
-from collector.errors import UsageError, printable
+from collector.errors import NoSpaceError, UsageError, printable
 
 #: Prefix of the temporary folders that outputs are built in, beside their final place.
 TMP_PREFIX = ".collector-tmp-"
@@ -126,7 +126,7 @@ def check_output(out: Path, *, force: bool, ours: Callable[[Path], bool] | None 
         )
 
 
-#: What a full disk is called in every line that reports one (the build finds it in a reason).
+#: What a full disk is called in every line that reports one (a :class:`NoSpaceError`).
 NO_SPACE = "no space left on device"
 #: errno -> (the problem, the fix) of an output that cannot be written for want of a place.
 _WRITE_PROBLEMS = {
@@ -160,13 +160,15 @@ def output_error(exc: OSError, out: Path) -> UsageError:
     """One line for an output that cannot be written (disk full, read-only folder, ...).
 
     A full disk (or quota, a file-size limit, an I/O error, a read-only file system) names the
-    output being written, not the temporary file that is already removed.
+    output being written, not the temporary file that is already removed; a full disk or quota
+    is a :class:`NoSpaceError`.
     """
     code = write_errno(exc) or 0
     if code in _WRITE_PROBLEMS:
         problem, fix = _WRITE_PROBLEMS[code]
         final = Path(*(part for part in Path(out).parts if not part.startswith(TMP_PREFIX)))
-        return UsageError(f"{problem} writing {shown(final)}", hint=fix)
+        error = NoSpaceError if code in (errno.ENOSPC, errno.EDQUOT) else UsageError
+        return error(f"{problem} writing {shown(final)}", hint=fix)
     hint = {
         errno.EACCES: "check the permissions, or choose another -o",
         errno.EPERM: "check the permissions, or choose another -o",
@@ -216,7 +218,7 @@ def atomic_dirs(
     for out in outs:
         check_output(out, force=force, ours=ours)
     parents = list(dict.fromkeys(out.parent for out in outs))
-    created = [p for parent in parents for p in [parent, *parent.parents] if not os.path.lexists(p)]
+    created = [p for parent in parents for p in missing_folders(parent)]
     try:
         with ExitStack() as stack:
             tmps = []
@@ -237,7 +239,7 @@ def atomic_dirs(
                 if after_placing is not None:
                     after_placing()
     except BaseException as exc:
-        _remove_empty(created)
+        remove_empty(created)
         if isinstance(exc, OSError):
             raise output_error(exc, outs[0]) from None
         raise
@@ -260,29 +262,41 @@ def place_dirs(
 ) -> None:
     """Rename each staged folder ``src`` to its ``dst``, all or none (see :func:`atomic_dirs`).
 
-    A replaced folder ends up under its staged name (the caller removes it with the staging).
+    A replaced folder ends up under its staged name (the caller removes it with the staging);
+    it stays locked until it is removed or taken back, so no :func:`sweep_temporaries` of
+    another process removes it meanwhile.
     """
     placed: list[tuple[Path, Path, bool]] = []
+    held: list[int | None] = []
     try:
-        for src, dst in pairs:
-            placed.append((src, dst, _place(src, dst, force=force, ours=ours)))
-    except BaseException:
-        for src, dst, swapped in reversed(placed):  # take back what was placed
+        try:
+            for src, dst in pairs:
+                swapped, lock = _place(src, dst, force=force, ours=ours)
+                held.append(lock)
+                placed.append((src, dst, swapped))
+        except BaseException:
+            for src, dst, swapped in reversed(placed):  # take back what was placed
+                if swapped:
+                    exchange(src, dst)
+                else:
+                    rename_no_replace(dst, src)
+            raise
+        for src, _, swapped in placed:
             if swapped:
-                exchange(src, dst)
-            else:
-                rename_no_replace(dst, src)
-        raise
-    for src, _, swapped in placed:
-        if swapped:
-            shutil.rmtree(src, ignore_errors=True)
+                shutil.rmtree(src, ignore_errors=True)
+    finally:
+        for lock in held:
+            _release(lock)
 
 
-def _place(src: Path, dst: Path, *, force: bool, ours: Callable[[Path], bool] | None) -> bool:
-    """Place ``src`` at ``dst``; whether an existing ``dst`` was swapped out (now at ``src``)."""
+def _place(
+    src: Path, dst: Path, *, force: bool, ours: Callable[[Path], bool] | None
+) -> tuple[bool, int | None]:
+    """Place ``src`` at ``dst``: whether an existing ``dst`` was swapped out (now at ``src``),
+    and the lock held on that old folder (for the caller to release once it is done with it)."""
     try:
         rename_no_replace(src, dst)
-        return False
+        return False, None
     except FileExistsError:
         if not force:
             raise UsageError(
@@ -297,9 +311,10 @@ def _place(src: Path, dst: Path, *, force: bool, ours: Callable[[Path], bool] | 
         if src.is_symlink() or not src.is_dir() or (ours is not None and not ours(src)):
             exchange(src, dst)  # swapped in meanwhile by someone else: never replaced
             check_output(dst, force=True, ours=lambda _: False)
-    finally:
+    except BaseException:
         _release(held)
-    return True
+        raise
+    return True, held
 
 
 @contextmanager
@@ -314,28 +329,20 @@ def temporary_folder(parent: Path, prefix: str) -> Iterator[Path]:
         _release(held)
 
 
-def _remove_empty(folders: list[Path]) -> None:
-    """Remove the folders we created for an output that failed (deepest first, if empty)."""
+def missing_folders(path: Path) -> list[Path]:
+    """``path`` and those of its parents that do not exist yet, deepest first: the folders an
+    output creates (for :func:`remove_empty` when nothing is written into them)."""
+    return [p for p in [path, *path.parents] if not os.path.lexists(p)]
+
+
+def remove_empty(folders: Sequence[Path]) -> None:
+    """Remove the folders we created for an output that failed, deepest first, as long as they
+    are empty (another process may have written into one meanwhile)."""
     for folder in folders:
         try:
             folder.rmdir()
-        except OSError:
+        except OSError:  # not empty, or gone
             return
-
-
-def replace_dir(src: Path, dst: Path) -> None:
-    """Move folder ``src`` to ``dst``, replacing ``dst`` if it exists.
-
-    ``dst`` is never a half-written folder: it is the old complete one or the new complete one;
-    the old one is swapped out in one step and removed.
-    """
-    try:
-        rename_no_replace(src, dst)
-        return
-    except FileExistsError:
-        pass
-    exchange(src, dst)
-    shutil.rmtree(src, ignore_errors=True)
 
 
 # --- atomic renames ----------------------------------------------------------------------------

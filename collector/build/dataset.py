@@ -7,7 +7,7 @@ import threading
 from collections import Counter
 from collections.abc import Sequence
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from collector import __version__
@@ -27,14 +27,21 @@ from collector.build.server import start_worker_server
 from collector.build.sources import gather_sources
 from collector.build.splits import DEFAULT_SPLIT, SPLIT_METHOD, assign_splits, check_split
 from collector.errors import BuildError, UsageError
-from collector.fsutil import NO_SPACE, check_path, output_error, require_utf8, shown
+from collector.fsutil import (
+    check_path,
+    missing_folders,
+    output_error,
+    remove_empty,
+    require_utf8,
+    shown,
+)
 from collector.inputs.base import looks_like_dump
 from collector.inputs.base import names as layout_names
 from collector.options import JobOptions
 from collector.progress import Progress
+from collector.validate.models import INDEX_HTML
 
 PAGE_MODULE = "collector.validate.dataset_page"
-PAGE_NAME = "index.html"
 
 
 @dataclass
@@ -43,6 +50,8 @@ class BuildResult:
 
     dataset_dir: Path
     index: DatasetIndex
+    #: The recordings (by source path) that failed for want of space in this build.
+    no_space_paths: frozenset[str] = field(default_factory=frozenset)
 
     @property
     def entries(self) -> list[RecordingEntry]:
@@ -73,7 +82,7 @@ class BuildResult:
     def no_space(self) -> RecordingEntry | None:
         """The first recording that failed for want of space (the disk is full: the build's
         answer is then that one line, exit 2, not a recording's failure)."""
-        return next((e for e in self.failed if NO_SPACE in (e.reason or "")), None)
+        return next((e for e in self.failed if e.path in self.no_space_paths), None)
 
     @property
     def exit_code(self) -> int:
@@ -84,7 +93,7 @@ class BuildResult:
         return 1 if self.failed or self.validation_failed else 0
 
     def summary(self) -> str:
-        page = self.dataset_dir / PAGE_NAME
+        page = self.dataset_dir / INDEX_HTML
         return summary_text(self.index, self.dataset_dir) + (
             f"\ndataset page: {page}" if page.is_file() and not self.no_dataset else ""
         )
@@ -151,7 +160,7 @@ def build_dataset(
     )
 
     lock = DatasetLock(dataset_dir)
-    created = _missing_folders(dataset_dir)  # removed again when nothing is written into them
+    created = missing_folders(dataset_dir)  # removed again when nothing is written into them
     new_lock = not lock.path.exists()
     indexed = False
     try:
@@ -197,13 +206,14 @@ def build_dataset(
                 progress.finished(entry)
         save(False)
         finished: list[DatasetIndex] = []
+        no_space: set[str] = set()
 
         def finish(pool: Executor | None, idle_workers: int) -> None:
             """The complete index, then the page, its figures partly drawn by the pool's idle
             workers, which have matplotlib loaded when the build validates."""
             finished.append(save(True))
             if not any(e.compiled for e in finished[0].recordings):  # no dataset: no page
-                (dataset_dir / PAGE_NAME).unlink(missing_ok=True)  # (nor an earlier build's)
+                (dataset_dir / INDEX_HTML).unlink(missing_ok=True)  # (nor an earlier build's)
                 return
             page_imports.join()
             helpers = pool if options.validation else None
@@ -212,7 +222,7 @@ def build_dataset(
         try:
             run_tasks(
                 plan.tasks, plan.entries, dataset_dir, n_workers, lock, progress,
-                lambda: save(False), finish,
+                lambda: save(False), finish, no_space,
             )  # fmt: skip
         except KeyboardInterrupt:
             if not finished:  # (after the recordings, the index stays complete)
@@ -226,27 +236,8 @@ def build_dataset(
             lock.path.unlink(missing_ok=True)  # (while locked: no build takes it meanwhile)
         lock.release()
         if not indexed:
-            _remove_empty(created)
-    return BuildResult(dataset_dir, index)
-
-
-def _missing_folders(folder: Path) -> list[Path]:
-    """``folder`` and those of its parents that do not exist yet, deepest first."""
-    missing = []
-    for f in [folder, *folder.parents]:
-        if f.exists():
-            break
-        missing.append(f)
-    return missing
-
-
-def _remove_empty(folders: list[Path]) -> None:
-    """Remove the folders, deepest first, as long as they are empty."""
-    for f in folders:
-        try:
-            f.rmdir()
-        except OSError:  # not empty (another process wrote into it), or gone
-            return
+            remove_empty(created)
+    return BuildResult(dataset_dir, index, frozenset(no_space))
 
 
 def _write_page(

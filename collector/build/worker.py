@@ -21,8 +21,8 @@ from collector.build.lock import alive
 from collector.build.models import BuildStamp, RecordingEntry, SegmentEntry
 from collector.build.resume import listing, owner, remove_stale
 from collector.build.sources import Source
-from collector.build.stop import STOP_SIGNALS
-from collector.errors import BuildError, CollectorError, SyncError
+from collector.build.stop import INTERRUPT_SIGNALS
+from collector.errors import BuildError, CollectorError, NoSpaceError, SyncError
 from collector.fsutil import (
     TMP_PREFIX,
     output_error,
@@ -47,6 +47,8 @@ class Task:
 class Outcome:
     entry: RecordingEntry
     traceback: str | None = None
+    #: Whether it failed for want of space (a full disk: the build's answer, not the recording's)
+    no_space: bool = False
 
 
 #: In a worker: whether it is building a recording (Ctrl-C then interrupts the build of it).
@@ -58,10 +60,9 @@ def init_worker(lock: object, threads: int, build_pid: int) -> None:
     between recordings a quiet exit. ``lock`` is the build's locked descriptor
     (:class:`~collector.build.lock.SharedLock`): it stays open, so the dataset folder stays
     locked, until this worker ends."""
-    signals = {signal.SIGINT, *STOP_SIGNALS}  # the build's process group gets them all
-    for signum in signals:
+    for signum in INTERRUPT_SIGNALS:  # the build's process group gets them all
         signal.signal(signum, _on_worker_interrupt)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, signals)  # (the server may have them blocked)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, INTERRUPT_SIGNALS)  # (the server may block them)
     sys.unraisablehook = _interrupt_again_if_swallowed
     sys.path[:] = without_working_folder(sys.path)
     _exit_with(build_pid)
@@ -134,18 +135,22 @@ def build_recording(task: Task) -> Outcome:
     _worker_busy = True
     t0 = time.perf_counter()
     dataset_dir = Path(task.dataset_dir)
+    checked: list[bool] = []  # once the inputs are found as hashed, a failure is not theirs
+
+    def changed() -> InputChanged | None:
+        return None if checked else _changed(task)
+
     try:
         with temporary_folder(dataset_dir, f"{TMP_PREFIX}build-{task.source.name}-") as staging:
-            entry = _compile_into_place(task, staging)
+            entry = _compile_into_place(task, staging, checked)
         return Outcome(entry.model_copy(update={"seconds": round(time.perf_counter() - t0, 3)}))
     except InputChanged as exc:
         return Outcome(failed(task.base, exc.one_line()))
     except CollectorError as exc:  # bad data, or data that changed while it was read
-        return Outcome(failed(task.base, (_changed(task) or exc).one_line()))
+        return _failed(task, changed() or exc)
     except OSError as exc:  # the dataset folder cannot be written (disk full, permissions)
-        if changed := _changed(task):  # or an input went away while it was read
-            return Outcome(failed(task.base, changed.one_line()))
-        return Outcome(failed(task.base, output_error(exc, dataset_dir).one_line()))
+        # (or an input went away while it was read)
+        return _failed(task, changed() or output_error(exc, dataset_dir))
     except Exception as exc:  # a bug: keep the traceback for stderr, go on with the others
         reason = f"{type(exc).__name__}: {exc}".replace("\n", " ")
         return Outcome(
@@ -157,7 +162,9 @@ def build_recording(task: Task) -> Outcome:
         _worker_busy = False
 
 
-def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
+def _compile_into_place(task: Task, staging: Path, checked: list[bool]) -> RecordingEntry:
+    """Compile into ``staging`` and place; ``checked`` gets ``True`` once the inputs are found
+    to be as they were hashed (they are not hashed again when a later step fails)."""
     from collector.pipeline import PipelineResult, run_job
     from collector.writers.ronin.info import RoninInfo
 
@@ -171,6 +178,7 @@ def _compile_into_place(task: Task, staging: Path) -> RecordingEntry:
         changed = _changed(task)  # the inputs are read: the stamp must describe those bytes
         if changed is not None:
             raise changed
+        checked.append(True)
         if result.alignment_unconfirmed and not result.time_offset_reliable:
             why = next((w for w in result.warnings if w.startswith("clock offset not")), "")
             raise SyncError(
@@ -273,6 +281,10 @@ def _changed(task: Task) -> InputChanged | None:
     return InputChanged(
         "changed while it was compiled", path=path, hint="run again once the dump is complete"
     )
+
+
+def _failed(task: Task, error: CollectorError) -> Outcome:
+    return Outcome(failed(task.base, error.one_line()), no_space=isinstance(error, NoSpaceError))
 
 
 def failed(base: RecordingEntry, reason: str, *, error_type: str | None = None) -> RecordingEntry:

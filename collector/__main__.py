@@ -12,11 +12,13 @@ import signal
 import sys
 
 import collector
-from collector.errors import EXIT_INTERRUPTED
 
 
 def _interrupted_while_loading(signum: int, frame: object) -> None:
-    os._exit(EXIT_INTERRUPTED)  # nothing is written yet: nothing to clean up or flush
+    # 128 + SIGINT, collector.errors.EXIT_INTERRUPTED, which is not imported before this handler
+    # is in place (every import widens the window a Ctrl-C gives a traceback in); nothing is
+    # written yet, nothing to clean up or flush
+    os._exit(128 + signum)
 
 
 def main() -> None:

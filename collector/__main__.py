@@ -7,8 +7,8 @@ handling is in place. (A signal that comes before the interpreter runs any of ou
 process by the signal, which a shell shows as 130 too.)
 """
 
+import _signal  # the C module: `signal` builds its enums first, a window a Ctrl-C lands in
 import os
-import signal
 import sys
 
 import collector
@@ -26,8 +26,8 @@ def main() -> None:
 
     A SIGINT the process was started ignoring (a background job of a script) stays ignored.
     """
-    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-        signal.signal(signal.SIGINT, _interrupted_while_loading)
+    if _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler:
+        _signal.signal(_signal.SIGINT, _interrupted_while_loading)
     from collector.cli import main as cli_main
 
     cli_main()

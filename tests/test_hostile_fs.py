@@ -8,6 +8,7 @@ leaves its inputs byte-identical and places nothing half-written.
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import signal
 import subprocess
@@ -51,6 +52,17 @@ EARLY_INSTANTS_S = (0.0, *(i / 100 for i in range(2, 22, 2)))
 #: What the interpreter itself prints for a signal during its own start-up (``site``, before
 #: any of collector's code runs; not ours to handle).
 INTERPRETER_START_UP = "Fatal Python error: init_"
+#: A frame of a collector function in a traceback (not a module's top level being imported).
+OUR_FUNCTION = re.compile(r'File "[^"]*/collector/[^"]*", line \d+, in (?!<module>)')
+
+
+def before_our_code(stderr: str) -> bool:
+    """The signal came before collector's entry function ran: the interpreter's start-up, or a
+    KeyboardInterrupt while Python imports the entry module (runpy, importlib, the standard
+    library's enums), which no handler of ours can be in place for yet."""
+    if INTERPRETER_START_UP in stderr:
+        return True
+    return "KeyboardInterrupt" in stderr and not OUR_FUNCTION.search(stderr)
 
 
 @pytest.mark.parametrize("entry", ENTRY_POINTS)
@@ -68,7 +80,7 @@ def test_ctrl_c_while_loading_is_130_without_a_traceback(
         proc.send_signal(signal.SIGINT)
         _, stderr = proc.communicate(timeout=DEADLINE_S)
         outcomes.append((delay, proc.returncode, stderr))
-    ours = [(d, rc, err) for d, rc, err in outcomes if INTERPRETER_START_UP not in err]
+    ours = [(d, rc, err) for d, rc, err in outcomes if not before_our_code(err)]
     for delay, rc, stderr in ours:
         assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, (delay, stderr)
         # before the interpreter installs any handler the kernel ends it by the signal (no

@@ -472,6 +472,13 @@ def convert(
             "lists them).",
         ),
     ],
+    no_validate: Annotated[
+        bool,
+        typer.Option(
+            "--no-validate",
+            help="Convert folders that fail a check of 'collector validate' as they are.",
+        ),
+    ] = False,
     force: Annotated[
         bool,
         typer.Option("--force", help="Replace an earlier output of 'collector convert'."),
@@ -481,12 +488,15 @@ def convert(
 
     The arrays are taken as they are (no sync or calibration redone); every info.json key or
     file the source lacks is listed in DATASET/convert.json with what it means for the output.
+    A folder that fails a check of 'collector validate' is refused (exit code 1).
 
     Example: collector convert dataset/ -o dataset_tlio --formats tlio,parquet
     """
     from collector.convert import convert as run_convert
 
-    result = _guard(lambda: run_convert(src, out, formats.split(","), force=force))
+    result = _guard(
+        lambda: run_convert(src, out, formats.split(","), force=force, validation=not no_validate)
+    )
     typer.echo(result.summary())
 
 

@@ -9,7 +9,9 @@ same arrays as building those formats from the raw dumps. Each output folder als
 and ``manifest.json``; ``convert.json`` at the top records the source, the formats and, per
 folder, every absent key or file with what it means for the output. The split lists of a
 source dataset (``list_*.txt``) are carried over, in TLIO's names too when ``tlio`` is written.
-The output is written atomically and is never, inside, or holding the source.
+A folder that fails a check of ``collector validate`` is refused (exit code 1) unless
+validation is turned off. The output is written atomically and is never, inside, or holding the
+source.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from collector import __version__
-from collector.errors import RecordingError
+from collector.errors import CheckFailedError, RecordingError
 from collector.fsutil import atomic_dir, check_not_input, check_output, check_path, shown
 from collector.models import MANIFEST_NAME, JsonFile
 from collector.sync.models import SYNC_NAME
@@ -116,8 +118,16 @@ def compiled_folders(src: Path) -> list[Path]:
     return found
 
 
-def convert(src: Path, out: Path, formats: Sequence[str], *, force: bool = False) -> ConvertResult:
-    """Write ``formats`` for every compiled folder of ``src`` into ``out`` (see the module)."""
+def convert(
+    src: Path,
+    out: Path,
+    formats: Sequence[str],
+    *,
+    force: bool = False,
+    validation: bool = True,
+) -> ConvertResult:
+    """Write ``formats`` for every compiled folder of ``src`` into ``out`` (see the module);
+    with ``validation``, a folder that fails a check of ``collector validate`` is refused."""
     from collector.inputs.base import compiled_inputs, recognise
     from collector.options import JobOptions
     from collector.writers.base import get_writer
@@ -136,6 +146,8 @@ def convert(src: Path, out: Path, formats: Sequence[str], *, force: bool = False
     with atomic_dir(out, force=force, ours=is_converted) as tmp:
         for folder in folders:
             converted = recognise(folder, backends).read(folder)
+            if validation:
+                _refuse_failing(folder)
             seg = converted.segment
             target = tmp / folder.name
             target.mkdir()
@@ -165,6 +177,29 @@ def convert(src: Path, out: Path, formats: Sequence[str], *, force: bool = False
         )
         index.save(tmp)
     return ConvertResult(out, index)
+
+
+def _refuse_failing(folder: Path) -> None:
+    """Refuse ``folder`` when a check of ``collector validate`` fails it: converted as it is,
+    data that fail (an accelerometer of zeros, a world frame off its gravity) would reach
+    training code in the new format with nothing to say so. ``compiled_contract`` is not
+    among them: it judges the folder as RoNIN's loader would read it, where convert reads a
+    key that is absent as absent and says so in convert.json (the reader refuses a malformed
+    one)."""
+    from collector.validate.api import evaluate
+
+    checks = evaluate(folder, "compiled").checks
+    failed = [c for c in checks if c.status == "fail" and c.id != "compiled_contract"]
+    if not failed:
+        return
+    others = ", ".join(c.id for c in failed[1:])
+    more = f" (and {len(failed) - 1} more: {others})" if others else ""
+    raise CheckFailedError(
+        f"fails the check {failed[0].id}: {failed[0].message}{more}",
+        path=folder,
+        hint=f"'collector validate {shown(folder)}' reports every check; --no-validate converts "
+        "it as it is",
+    )
 
 
 def _carry_lists(src: Path, out: Path, converted: set[str], *, tlio: bool) -> None:

@@ -94,6 +94,13 @@ class ClockOffsetError(SyncError):
         self.sync = sync
 
 
+class CheckFailedError(CollectorError):
+    """Data that a quality check fails, refused by a command that would pass them on as they are
+    (``collector convert``): exit code 1, as ``collector validate`` gives for the same data."""
+
+    exit_code = 1
+
+
 class ValidationError(CollectorError):
     """A path that cannot be validated (not a recording, unreadable report inputs)."""
 

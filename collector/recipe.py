@@ -152,6 +152,9 @@ class CheckSettings(Strict):
         1.0, ge=0, le=3600, description="Static stretch at the start needed for biases, s"
     )
     gyro_bias_warn: float = Field(0.05, description="rad/s")
+    gyro_calibration_tolerance: float = Field(
+        0.05, description="rad/s; synced/gyro off synced/gyro_uncalib - imu_init_gyro_bias: fail"
+    )
     max_speed_mps: float = Field(3.0, description="Faster ground truth is a jump (walking)")
     jump_window_s: float = Field(
         0.1, ge=0.001, le=60, description="Baseline over which jumps are measured, s"

@@ -370,12 +370,13 @@ def _open_input(path: Path) -> Iterator[BinaryIO]:
             head = os.pread(fh.fileno(), _HEAD_BYTES, 0)
         except OSError as exc:
             raise _unreadable(path, exc) from None
-        if head[: len(_UTF16_BOMS[0])] in _UTF16_BOMS:
+        wide = "UTF-16" if head[: len(_UTF16_BOMS[0])] in _UTF16_BOMS else _wide_text(head)
+        if wide is not None:
             raise IngestError(
-                "holds UTF-16 text (every character two bytes)",
+                f"holds {wide} text (every character {wide[4:]} bits)",
                 path=path,
                 expected="ASCII or UTF-8 text, as the recorder apps write",
-                hint="convert it to UTF-8 (iconv -f UTF-16 -t UTF-8)",
+                hint=f"convert it to UTF-8 (iconv -f {wide} -t UTF-8)",
             )
         if b"\r" in head and b"\n" not in head:
             raise IngestError(
@@ -386,6 +387,24 @@ def _open_input(path: Path) -> Iterator[BinaryIO]:
                 hint=f"convert it: tr '\\r' '\\n' < {path.name} > fixed.txt",
             )
         yield fh
+
+
+def _wide_text(head: bytes) -> str | None:
+    """``"UTF-32"`` or ``"UTF-16"`` when ``head`` reads as ASCII text in that encoding without a
+    byte-order mark (a NUL in every byte of each character but one, the same one throughout,
+    which holds text), else ``None``; binary bytes are not text of any width."""
+    for width in (4, 2):
+        n = len(head) // width
+        if n < 2:
+            continue
+        chars = np.frombuffer(head, dtype=np.uint8, count=n * width).reshape(n, width)
+        lanes = np.flatnonzero(np.any(chars != 0, axis=0))
+        if len(lanes) != 1:
+            continue
+        text = chars[:, lanes[0]]
+        if np.all(text > 0) and not _BINARY_BYTE[text].any():
+            return f"UTF-{8 * width}"
+    return None
 
 
 def _read_text(path: Path, fh: BinaryIO) -> tuple[bytearray, int | None]:

@@ -119,9 +119,9 @@ def tree_digest(folder: Path) -> dict[str, str]:
     }
 
 
-def assert_one_line_error(result, *needles: str) -> None:
-    """A CLI result that is exit 2 with one line on stderr holding every needle."""
-    assert result.exit_code == 2, result.output
+def assert_one_line_error(result, *needles: str, code: int = 2) -> None:
+    """A CLI result that is exit ``code`` with one line on stderr holding every needle."""
+    assert result.exit_code == code, result.output
     lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith("collector: error:") and "Traceback" not in result.stderr

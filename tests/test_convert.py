@@ -27,6 +27,7 @@ from collector.options import JobOptions
 from collector.pipeline import run_pipeline
 from collector.simulate import simulate
 from collector.writers.tlio import NPY_NAME
+from collector.writers.tum import TUM_NAME
 from tests.conftest import REAL_NS, assert_one_line_error, real_recording, tree_digest
 
 runner = CliRunner()
@@ -304,6 +305,51 @@ def test_zero_or_non_unit_quaternions_and_implausible_values_are_refused(
     out = tmp_path / "out"
     assert_one_line_error(cli("convert", one, "-o", out, "--formats", "tlio,tum,imunet"), *needles)
     assert not out.exists() and tree_digest(one) == before
+
+
+@pytest.mark.parametrize(
+    ("dataset", "edit", "failed"),
+    [
+        ("synced/acce", lambda a: a * 0.0, "gravity_at_rest"),
+        ("synced/acce", lambda a: a / 9.81, "gravity_at_rest"),  # in g
+        ("synced/acce", lambda a: -a, "world_gravity"),  # Core Motion's sign
+        ("synced/gyro", lambda a: a * 0.0, "gyro_calibrated"),
+        ("synced/gyro", lambda a: -a, "gyro_calibrated"),
+    ],
+    ids=["acce-zero", "acce-in-g", "acce-negated", "gyro-zero", "gyro-negated"],
+)  # fmt: skip
+def test_data_that_validate_fails_are_refused_unless_told(
+    built: dict[str, Path], tmp_path: Path, dataset: str, edit, failed: str
+) -> None:
+    """Finite, plausible in range, and wrong: convert wrote them as they were, exit 0, while
+    validate failed the same folder. Now the same verdict, exit 1, one line naming the folder
+    and the check; --no-validate converts them as they are."""
+    one = _edited(built, tmp_path, None, {dataset: edit})
+    before = tree_digest(one)
+    report = cli("validate", one, "-o", tmp_path / "report")
+    assert report.exit_code == 1 and f"FAIL    {failed}" in report.output, report.output
+    out = tmp_path / "out"
+    result = cli("convert", one, "-o", out, "--formats", "tlio,tum,imunet")
+    assert_one_line_error(result, f"{one}: fails the check", failed, "--no-validate", code=1)
+    assert not out.exists() and tree_digest(one) == before
+    result = cli("convert", one, "-o", out, "--formats", "tum", "--no-validate")
+    assert result.exit_code == 0, result.output
+    assert (out / one.name / TUM_NAME).is_file()
+
+
+def test_a_gyro_calibrated_online_passes_gyro_calibrated(
+    built: dict[str, Path], tmp_path: Path
+) -> None:
+    """RoNIN's own writer takes the phone's calibrated gyro, whose bias estimate moves slowly
+    away from imu_init_gyro_bias: a ramp to 0.02 rad/s is good data, not a failed check."""
+    from collector.validate.api import evaluate
+
+    def ramp(a: np.ndarray) -> np.ndarray:
+        return a + np.linspace(0.0, 0.02, len(a))[:, None] * np.array([0.6, -0.8, 0.0])
+
+    one = _edited(built, tmp_path, None, {"synced/gyro": ramp})
+    [check] = [c for c in evaluate(one, "compiled").checks if c.id == "gyro_calibrated"]
+    assert check.status == "pass" and 0.019 < float(check.value or 0) < 0.021, check
 
 
 @pytest.mark.parametrize(

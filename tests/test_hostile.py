@@ -810,14 +810,25 @@ def test_a_stream_name_that_is_not_a_file_is_one_line(
 
 
 @pytest.mark.parametrize("name", ["acce.txt", "magnet.txt"])
-@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-be"])
+@pytest.mark.parametrize(
+    ("encoding", "bom", "needle"),
+    [
+        ("utf-16-le", True, "UTF-16"),
+        ("utf-16-be", True, "UTF-16"),
+        ("utf-16-le", False, "UTF-16"),
+        ("utf-16-be", False, "UTF-16"),
+        ("utf-32-le", False, "UTF-32"),
+        ("utf-32-be", False, "UTF-32"),
+    ],
+)
 def test_a_utf16_stream_file_is_one_line_naming_the_encoding(
-    walk: Path, tmp_path: Path, name: str, encoding: str
+    walk: Path, tmp_path: Path, name: str, encoding: str, bom: bool, needle: str
 ) -> None:
-    """Not 'no usable rows' for a required stream, nor an optional one silently absent."""
-    bom = "\ufeff" if encoding == "utf-16-be" else ""  # Python's utf-16 writes its own
-    (walk / name).write_bytes((bom + (walk / name).read_text()).encode(encoding))
-    assert_refused(cli("ingest", walk, "-o", tmp_path / "rec"), str(walk / name), "UTF-16", "iconv")
+    """Not 'no usable rows' for a required stream, nor an optional one silently absent, nor
+    'binary bytes' for text without a byte-order mark."""
+    text = ("\ufeff" if bom else "") + (walk / name).read_text()
+    (walk / name).write_bytes(text.encode(encoding))
+    assert_refused(cli("ingest", walk, "-o", tmp_path / "rec"), str(walk / name), needle, "iconv")
 
 
 @pytest.mark.parametrize("name", ["gyro.txt", "magnet.txt"])
@@ -906,6 +917,30 @@ def test_stamps_that_change_unit_are_one_line_naming_the_file(
                           units, "one timestamp unit")  # fmt: skip
     assert "at row " in line and "(stamp " in line
     assert tree_digest(walk) == before and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("name", "rows", "stamp", "where"),
+    [
+        ("acce.txt", slice(-40, None), lambda t: t // 1_000_000, "before"),
+        ("gyro.txt", slice(None, 20), lambda t: t // 1000, "before"),
+        ("android_sensor_pose.txt", slice(-15, None), lambda t: t + 86_400 * 10**9, "after"),
+    ],
+    ids=["acce-last-40-in-ms", "gyro-first-20-in-us", "pose-last-15-a-day-later"],
+)
+def test_a_few_rows_on_another_clock_are_left_out_with_a_notice_naming_the_file(
+    walk: Path, tmp_path: Path, name: str, rows: slice, stamp, where: str
+) -> None:
+    """Too few rows to tell a change of unit (that takes a stretch of 64): the run compiled
+    the rest, exit 0, and said nothing of the rows it left out."""
+    n = _rewrite_stamps(walk / name, stamp, rows)
+    result = cli("run", walk, "-o", tmp_path / "out", "--no-validate")
+    assert result.exit_code == 0, result.output
+    notices = json.loads((tmp_path / "out" / "walk" / "sync.json").read_text())["notices"]
+    pattern = rf"{re.escape(name)}: (\d+) rows lie {where} the span every stream shares.*left out"
+    [count] = [int(m.group(1)) for x in notices if (m := re.search(pattern, x))]
+    assert n - 3 <= count <= n  # (the simulator's junk rows among them are dropped as such)
+    assert re.search(pattern, result.output)
 
 
 @pytest.mark.parametrize("source", ["real-ms", "simulated-ms"])

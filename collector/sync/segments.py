@@ -37,12 +37,35 @@ class Span:
         return (self.end_ns - self.start_ns) / NS_PER_S
 
 
+@dataclass(frozen=True)
+class Stranded:
+    """Rows of a stream cut off from the span every stream shares by a gap of their own: a
+    recorder that paused before the others started (or after they stopped), or rows stamped on
+    another clock or in another unit. They are left out of every segment."""
+
+    stream: str
+    rows: int
+    gap: Gap  # the gap between them and the shared span
+    before: bool  # before the shared span, else after it
+
+    def notice(self, file: str) -> str:
+        """One line naming the stream's ``file``."""
+        where = "before" if self.before else "after"
+        return (
+            f"{file}: {self.rows} rows lie {where} the span every stream shares, "
+            f"beyond a gap of {self.gap.gap_s:.6g} s of their own ([{self.gap.start_ns}, "
+            f"{self.gap.end_ns}] ns, IMU clock), and are left out: a recorder that paused, or "
+            "stamps on another clock or in another unit"
+        )
+
+
 @dataclass
 class Plan:
     common: Span | None  # the span shared by every stream, before gaps and trims
     kept: list[Span] = field(default_factory=list)
     dropped: list[tuple[Span, str]] = field(default_factory=list)
     splits: list[Gap] = field(default_factory=list)
+    stranded: list[Stranded] = field(default_factory=list)
 
 
 def plan_segments(
@@ -68,9 +91,10 @@ def plan_segments(
         for name, t in streams.items()
         for a, length in find_gaps(t, max_gap_ns[name])
     ]
+    stranded = _stranded(streams, gaps, start, end)
     gaps = [g for g in gaps if g.end_ns > start and g.start_ns < end]
     gaps.sort(key=lambda g: (g.start_ns, g.end_ns))
-    plan = Plan(common, splits=gaps)
+    plan = Plan(common, splits=gaps, stranded=stranded)
 
     # merge overlapping gaps (vectorised running maximum of the ends)
     if gaps:
@@ -107,3 +131,23 @@ def plan_segments(
             )
             plan.dropped.append((Span(int(p0), int(p1)), reason))
     return plan
+
+
+def _stranded(
+    streams: dict[str, np.ndarray], gaps: list[Gap], start: int, end: int
+) -> list[Stranded]:
+    """The rows of each stream beyond its own gap that begins before the shared span
+    ``[start, end]`` (or ends after it): none of them lies in the span."""
+    out = []
+    for name, t in streams.items():
+        own = [g for g in gaps if g.stream == name]
+        ahead = [g for g in own if g.start_ns < start]
+        if ahead:
+            g = max(ahead, key=lambda g: g.end_ns)
+            out.append(Stranded(name, int(np.searchsorted(t, g.start_ns, "right")), g, True))
+        behind = [g for g in own if g.end_ns > end]
+        if behind:
+            g = min(behind, key=lambda g: g.start_ns)
+            rows = len(t) - int(np.searchsorted(t, g.end_ns, "left"))
+            out.append(Stranded(name, rows, g, False))
+    return out

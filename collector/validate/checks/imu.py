@@ -6,6 +6,9 @@
                        note (advice, not a defect; skipped for a compiled segment that starts
                        mid-recording)
 ``gyro_bias``          |mean gyro| while still > ``gyro_bias_warn`` warns
+``gyro_calibrated``    compiled: synced/gyro, which RoNIN's heading code reads, off
+                       synced/gyro_uncalib - imu_init_gyro_bias, which its loader computes, by
+                       more than ``gyro_calibration_tolerance`` on any row fails
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import numpy as np
 from collector.stillness import Stillness
 from collector.streams import STANDARD_GRAVITY
 from collector.validate.checks.registry import Outcome, declare, graded, make_check, outcome, skip
+from collector.validate.loading import info_vec
 from collector.validate.models import Status
 
 if TYPE_CHECKING:
@@ -132,6 +136,34 @@ def gyro_bias(s: RecordingSubject | CompiledSubject) -> Outcome:
     )
 
 
+def gyro_calibrated(s: CompiledSubject) -> Outcome:
+    """The two gyros a RoNIN folder holds describe one motion: ``synced/gyro`` is
+    ``synced/gyro_uncalib - imu_init_gyro_bias``, up to the slow change of an online bias
+    estimate (RoNIN's own writer takes the phone's calibrated gyro)."""
+    calibrated, raw = s.get("synced/gyro"), s.get("synced/gyro_uncalib")
+    if calibrated is None or raw is None:
+        return outcome(skip("gyro_calibrated", "needs synced/gyro and synced/gyro_uncalib"))
+    bias = info_vec(s.comp.info, "imu_init_gyro_bias", 3, 0.0)
+    off = np.linalg.norm(raw - bias - calibrated, axis=1)
+    if not np.isfinite(off).any():
+        return outcome(skip("gyro_calibrated", "no finite row in synced/gyro"))
+    worst = int(np.nanargmax(off))
+    value = float(off[worst])
+    tol = s.cs.gyro_calibration_tolerance
+    status: Status = "pass" if value <= tol else "fail"
+    msg = (
+        f"synced/gyro is synced/gyro_uncalib - imu_init_gyro_bias within {value:.4f} rad/s"
+        if status == "pass"
+        else f"synced/gyro is {value:.3f} rad/s off synced/gyro_uncalib - imu_init_gyro_bias "
+        f"at {s.t_s[worst]:.2f} s (row {worst}): the loader's gyro and the heading code's "
+        "disagree"
+    )
+    return outcome(
+        make_check("gyro_calibrated", status, msg, value=value, threshold=tol, unit="rad/s")
+    )
+
+
 declare("gravity_at_rest", "imu", "Gravity at rest", raw=gravity_at_rest, compiled=gravity_at_rest)
 declare("static_start", "imu", "Still start", raw=static_start, compiled=static_start)
 declare("gyro_bias", "imu", "Gyro bias", raw=gyro_bias, compiled=gyro_bias)
+declare("gyro_calibrated", "imu", "Calibrated gyro", compiled=gyro_calibrated)

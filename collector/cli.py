@@ -718,11 +718,14 @@ def main() -> None:
 
 def _interrupt_as_keyboard_interrupt() -> None:
     """SIGINT from here on is Python's ``KeyboardInterrupt`` (which the commands catch to clean
-    up), instead of the entry point's early handler; a SIGINT that is ignored stays ignored."""
+    up), outside the import machinery (:func:`~collector.build.stop.outside_imports`), instead
+    of the entry point's early handler; a SIGINT that is ignored stays ignored."""
     import signal
 
+    from collector.build.stop import outside_imports
+
     if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGINT, outside_imports(signal.default_int_handler))
 
 
 def _exit_status(code: object) -> int:

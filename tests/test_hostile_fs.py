@@ -56,6 +56,10 @@ INTERPRETER_START_UP = "Fatal Python error: init_"
 OUR_FUNCTION = re.compile(r'File "[^"]*/collector/[^"]*", line \d+, in (?!<module>)')
 
 
+#: Seconds a process Ctrl-C'd at start-up gets to end (it ends within a second when quiet).
+START_UP_DEADLINE_S = 60.0
+
+
 def before_our_code(stderr: str) -> bool:
     """The signal came before collector's entry function ran: the interpreter's start-up, or a
     KeyboardInterrupt while Python imports the entry module (runpy, importlib, the standard
@@ -78,7 +82,15 @@ def test_ctrl_c_while_loading_is_130_without_a_traceback(
         if delay:
             time.sleep(delay)
         proc.send_signal(signal.SIGINT)
-        _, stderr = proc.communicate(timeout=DEADLINE_S)
+        try:
+            _, stderr = proc.communicate(timeout=START_UP_DEADLINE_S)
+        except subprocess.TimeoutExpired:
+            # CPython's own: a KeyboardInterrupt in importlib's module-lock callback, before our
+            # handler exists, leaves the lock held and the next import waits (a second Ctrl-C
+            # ends it); from our handler on, collector.build.stop.outside_imports prevents it
+            proc.kill()
+            _, stderr = proc.communicate()
+            assert before_our_code(stderr) and "_get_module_lock" in stderr, (delay, stderr)
         outcomes.append((delay, proc.returncode, stderr))
     ours = [(d, rc, err) for d, rc, err in outcomes if not before_our_code(err)]
     for delay, rc, stderr in ours:
@@ -87,6 +99,32 @@ def test_ctrl_c_while_loading_is_130_without_a_traceback(
         # output; a shell shows 130), from then on it is exit code 130
         assert rc == 130 or (rc == -signal.SIGINT and not stderr), (delay, rc, stderr)
     assert sum(rc == 130 for _, rc, _ in ours) >= len(EARLY_INSTANTS_S) // 2, outcomes
+
+
+def test_a_signal_inside_the_import_machinery_is_sent_again_after_it() -> None:
+    """Raised inside importlib (a module lock's weakref callback), a KeyboardInterrupt is printed
+    as ignored and the lock stays held: the process hung on its next import. The handler the
+    commands run under sends the signal again a moment later instead, and raises outside."""
+    from collector.build.stop import RESEND_S, outside_imports
+
+    raised: list[int] = []
+    handler = outside_imports(lambda signum, frame: raised.append(signum))
+    namespace: dict[str, object] = {"sys": sys}
+    exec(compile("frame = sys._getframe()", "<frozen importlib._bootstrap>", "exec"), namespace)
+    inside = namespace["frame"]
+    sent_again: list[int] = []
+    previous = signal.signal(signal.SIGUSR1, lambda signum, frame: sent_again.append(signum))
+    try:
+        handler(signal.SIGUSR1, inside)  # type: ignore[arg-type]
+        assert raised == []
+        deadline = time.monotonic() + 50 * RESEND_S + 5.0
+        while not sent_again and time.monotonic() < deadline:
+            time.sleep(RESEND_S)
+        assert sent_again == [signal.SIGUSR1]
+        handler(signal.SIGUSR1, sys._getframe())
+        assert raised == [signal.SIGUSR1]
+    finally:
+        signal.signal(signal.SIGUSR1, previous)
 
 
 # --- two processes writing one new output at once --------------------------------------------

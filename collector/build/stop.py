@@ -11,8 +11,11 @@ This module imports nothing heavy: the command line takes the signals before its
 
 from __future__ import annotations
 
+import _thread
+import os
 import signal
 import threading
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from types import FrameType
@@ -40,6 +43,50 @@ class Stopped(KeyboardInterrupt):
         return 128 + self.signum
 
 
+#: A signal that lands inside the import machinery is sent again this much later (s), ...
+RESEND_S = 0.02
+#: ... for at most this long; then it is raised where it lands (an import that hangs).
+RESEND_FOR_S = 2.0
+
+SignalHandler = Callable[[int, FrameType | None], None]
+
+
+def outside_imports(handler: SignalHandler) -> SignalHandler:
+    """``handler`` (one that raises) for a signal that lands outside the import machinery.
+
+    Raised inside it, the exception can land in a module lock's weakref callback, where Python
+    prints it as ignored and leaves the lock held: the next import of that module waits for
+    ever (seen with CPython 3.11 when Ctrl-C came while a command imported its modules). There
+    the signal is sent again :data:`RESEND_S` later, until the import is done.
+    """
+
+    waited = 0.0
+
+    def wrapped(signum: int, frame: FrameType | None) -> None:
+        nonlocal waited
+        if waited < RESEND_FOR_S and _importing(frame):
+            waited += RESEND_S
+            _thread.start_new_thread(_send_again, (signum,))
+            return
+        waited = 0.0
+        handler(signum, frame)
+
+    return wrapped
+
+
+def _importing(frame: FrameType | None) -> bool:
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _send_again(signum: int) -> None:
+    time.sleep(RESEND_S)
+    os.kill(os.getpid(), signum)
+
+
 @contextmanager
 def stopping_on_signals() -> Iterator[None]:
     """Within the block, the first of :data:`STOP_SIGNALS` raises :class:`Stopped` in the main
@@ -54,7 +101,7 @@ def stopping_on_signals() -> Iterator[None]:
             signal.signal(sig, signal.SIG_IGN)
         raise Stopped(signum)
 
-    previous = {sig: signal.signal(sig, stop) for sig in STOP_SIGNALS}
+    previous = {sig: signal.signal(sig, outside_imports(stop)) for sig in STOP_SIGNALS}
     try:
         yield
     finally:

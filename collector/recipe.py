@@ -153,7 +153,10 @@ class CheckSettings(Strict):
     )
     gyro_bias_warn: float = Field(0.05, description="rad/s")
     gyro_calibration_tolerance: float = Field(
-        0.05, description="rad/s; synced/gyro off synced/gyro_uncalib - imu_init_gyro_bias: fail"
+        0.05, description="rad/s RMS, synced/gyro off synced/gyro_uncalib - imu_init_gyro_bias"
+    )
+    gyro_calibration_fraction: float = Field(
+        0.5, description="The same as a fraction of the gyro's RMS; over both fails"
     )
     max_speed_mps: float = Field(3.0, description="Faster ground truth is a jump (walking)")
     jump_window_s: float = Field(

@@ -28,7 +28,7 @@ from collector.pipeline import run_pipeline
 from collector.simulate import simulate
 from collector.writers.tlio import NPY_NAME
 from collector.writers.tum import TUM_NAME
-from tests.conftest import REAL_NS, assert_one_line_error, real_recording, tree_digest
+from tests.conftest import REAL_DATA, REAL_NS, assert_one_line_error, real_recording, tree_digest
 
 runner = CliRunner()
 #: The keys of RoNIN's own info.json (FORMATS.md section 3) that a RoNIN-style folder keeps.
@@ -337,6 +337,45 @@ def test_data_that_validate_fails_are_refused_unless_told(
     assert (out / one.name / TUM_NAME).is_file()
 
 
+@pytest.mark.parametrize(
+    "edits",
+    [
+        {"synced/gyro": lambda a: np.roll(a, 1, axis=0)},  # 5 ms behind, at 200 Hz
+        {  # a still phone: two streams of sensor noise
+            "synced/gyro": lambda a: np.random.default_rng(1).normal(0, 0.005, a.shape),
+            "synced/gyro_uncalib": lambda a: np.random.default_rng(2).normal(0, 0.005, a.shape),
+        },
+    ],
+    ids=["one-row-behind", "still-noise"],
+)
+def test_two_gyro_streams_of_one_motion_pass_gyro_calibrated(
+    built: dict[str, Path], tmp_path: Path, edits
+) -> None:
+    """Recorders that log both gyros log two sensor streams: Core Motion's calibrated gyro lags
+    its raw one by a sample (the shared iPhone recording), and a still phone's two differ by
+    their noise. Good data, not a failed check."""
+    from collector.validate.api import evaluate
+
+    one = _edited(built, tmp_path, {"imu_init_gyro_bias": [0.0, 0.0, 0.0]}, edits)
+    [check] = [c for c in evaluate(one, "compiled").checks if c.id == "gyro_calibrated"]
+    assert check.status == "pass", check
+
+
+def test_the_shared_iphone_recordings_two_gyros_pass_gyro_calibrated(tmp_path: Path) -> None:
+    """Its Core Motion gyros are two streams a sample apart (7 % of the gyro's RMS): a check
+    that compared them row by row failed this real recording."""
+    from collector.validate.api import evaluate
+
+    dump = REAL_DATA / "real" / "ios-coremotion-arkit" / "20190621173834"
+    if not dump.is_dir():
+        pytest.skip(f"shared real iPhone recording not present at {dump}")
+    result = run_pipeline(dump, tmp_path / "out", JobOptions(formats="ronin", validation=False))
+    [name] = result.names
+    [check] = [c for c in evaluate(tmp_path / "out" / name, "compiled").checks
+               if c.id == "gyro_calibrated"]  # fmt: skip
+    assert check.status == "pass" and 0.02 < float(check.details["fraction"]) < 0.2, check
+
+
 def test_a_gyro_calibrated_online_passes_gyro_calibrated(
     built: dict[str, Path], tmp_path: Path
 ) -> None:
@@ -349,7 +388,7 @@ def test_a_gyro_calibrated_online_passes_gyro_calibrated(
 
     one = _edited(built, tmp_path, None, {"synced/gyro": ramp})
     [check] = [c for c in evaluate(one, "compiled").checks if c.id == "gyro_calibrated"]
-    assert check.status == "pass" and 0.019 < float(check.value or 0) < 0.021, check
+    assert check.status == "pass" and 0.011 < float(check.value or 0) < 0.012, check
 
 
 @pytest.mark.parametrize(

@@ -153,7 +153,6 @@ def validate_path(
     another input already in the report folder is replaced only with ``force``.
     """
     path = Path(path)
-    check_path(path, "PATH")
     check_path(report_dir, "-o")
     if not isinstance(recipe, Recipe):
         check_path(recipe, "--recipe")

@@ -8,11 +8,13 @@
 ``gyro_bias``          |mean gyro| while still > ``gyro_bias_warn`` warns
 ``gyro_calibrated``    compiled: synced/gyro, which RoNIN's heading code reads, off
                        synced/gyro_uncalib - imu_init_gyro_bias, which its loader computes, by
-                       more than ``gyro_calibration_tolerance`` on any row fails
+                       more than ``gyro_calibration_tolerance`` RMS and more than
+                       ``gyro_calibration_fraction`` of the gyro's RMS fails
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -138,28 +140,47 @@ def gyro_bias(s: RecordingSubject | CompiledSubject) -> Outcome:
 
 def gyro_calibrated(s: CompiledSubject) -> Outcome:
     """The two gyros a RoNIN folder holds describe one motion: ``synced/gyro`` is
-    ``synced/gyro_uncalib - imu_init_gyro_bias``, up to the slow change of an online bias
-    estimate (RoNIN's own writer takes the phone's calibrated gyro)."""
+    ``synced/gyro_uncalib - imu_init_gyro_bias`` up to the slow change of an online bias
+    estimate and the few milliseconds between two sensor streams (RoNIN's own writer, and
+    recorders that log both, take the phone's calibrated gyro: Core Motion's lags its raw gyro by
+    5 ms on the shared iPhone recording, 7 % of the gyro's RMS). It fails when the RMS
+    difference exceeds ``gyro_calibration_tolerance`` and ``gyro_calibration_fraction`` of the
+    gyro's own RMS: a zeroed gyro differs by 100 %, a negated one by 200 %; a still phone's two
+    noise streams differ by little in rad/s."""
     calibrated, raw = s.get("synced/gyro"), s.get("synced/gyro_uncalib")
     if calibrated is None or raw is None:
         return outcome(skip("gyro_calibrated", "needs synced/gyro and synced/gyro_uncalib"))
-    bias = info_vec(s.comp.info, "imu_init_gyro_bias", 3, 0.0)
-    off = np.linalg.norm(raw - bias - calibrated, axis=1)
-    if not np.isfinite(off).any():
+    loader = raw - info_vec(s.comp.info, "imu_init_gyro_bias", 3, 0.0)
+    off = np.sum((loader - calibrated) ** 2, axis=1)
+    rows = np.isfinite(off)
+    if not rows.any():
         return outcome(skip("gyro_calibrated", "no finite row in synced/gyro"))
-    worst = int(np.nanargmax(off))
-    value = float(off[worst])
-    tol = s.cs.gyro_calibration_tolerance
-    status: Status = "pass" if value <= tol else "fail"
+    rms_off = float(np.sqrt(np.mean(off[rows])))
+    rms_gyro = float(np.sqrt(np.mean(np.sum(loader[rows] ** 2, axis=1))))
+    cs = s.cs
+    fraction = rms_off / rms_gyro if rms_gyro > 0 else math.inf
+    bad = rms_off > cs.gyro_calibration_tolerance and fraction > cs.gyro_calibration_fraction
+    status: Status = "fail" if bad else "pass"
     msg = (
-        f"synced/gyro is synced/gyro_uncalib - imu_init_gyro_bias within {value:.4f} rad/s"
-        if status == "pass"
-        else f"synced/gyro is {value:.3f} rad/s off synced/gyro_uncalib - imu_init_gyro_bias "
-        f"at {s.t_s[worst]:.2f} s (row {worst}): the loader's gyro and the heading code's "
-        "disagree"
+        f"synced/gyro is {rms_off:.4f} rad/s RMS off synced/gyro_uncalib - imu_init_gyro_bias "
+        f"({fraction:.0%} of the gyro's {rms_gyro:.3f} rad/s RMS)"
     )
+    if bad:
+        msg += (
+            f", over {cs.gyro_calibration_tolerance:g} rad/s and "
+            f"{cs.gyro_calibration_fraction:.0%}: the loader's gyro and the heading code's "
+            "describe different motions"
+        )
     return outcome(
-        make_check("gyro_calibrated", status, msg, value=value, threshold=tol, unit="rad/s")
+        make_check(
+            "gyro_calibrated",
+            status,
+            msg,
+            value=rms_off,
+            threshold=cs.gyro_calibration_tolerance,
+            unit="rad/s",
+            fraction=fraction,
+        )
     )
 
 

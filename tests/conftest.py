@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import subprocess
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
@@ -58,6 +59,24 @@ def real_recording(name: str) -> Path:
             "folder holding real/arcore-android/)"
         )
     return path
+
+
+@pytest.fixture(scope="module")
+def sim_dump(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A short simulated ARCore walk (compiles in ~2 s, long enough for a reliable clock offset;
+    its outputs take 3.6 MB without reports); tests copy it (``walk``). Modules that need
+    another walk define their own."""
+    from collector.simulate import simulate
+
+    path = tmp_path_factory.mktemp("sim") / "walk"
+    simulate(path, minutes=0.35, seed=3)
+    return path
+
+
+@pytest.fixture
+def walk(sim_dump: Path, tmp_path: Path) -> Path:
+    """A copy of ``sim_dump`` the test may change."""
+    return Path(shutil.copytree(sim_dump, tmp_path / "walk"))
 
 
 @pytest.fixture(params=[REAL_NS, REAL_MS])

@@ -353,6 +353,14 @@ def _start_build(raw: Path, ds: Path, *extra: str) -> subprocess.Popen:
     )  # fmt: skip
 
 
+def a_worker_is_busy(ds: Path) -> bool:
+    """A worker is compiling into ``ds``: its staging folder is there."""
+    try:
+        return any(p.name.startswith(f"{TMP_PREFIX}build-") for p in ds.iterdir())
+    except OSError:
+        return False
+
+
 def _wait_for(cond: Callable[[], bool], proc: subprocess.Popen) -> None:
     deadline = time.monotonic() + DEADLINE_S
     try:
@@ -434,13 +442,7 @@ def test_a_stop_signal_stops_the_workers_and_says_one_line(
     ds = tmp_path / "ds"
     proc = _start_build(raw, ds, "--workers", "2", "--no-validate")
 
-    def a_worker_is_busy() -> bool:
-        try:
-            return any(p.name.startswith(f"{TMP_PREFIX}build-") for p in ds.iterdir())
-        except OSError:
-            return False
-
-    _wait_for(a_worker_is_busy, proc)
+    _wait_for(lambda: a_worker_is_busy(ds), proc)
     spawned = psutil.Process(proc.pid).children(recursive=True)  # forkserver, workers, tracker
     (os.killpg if to_group else os.kill)(proc.pid, sig)
     _out, err = proc.communicate(timeout=DEADLINE_S)
@@ -749,13 +751,7 @@ def test_a_worker_that_dies_costs_no_recording(raw_root, clean, tmp_path) -> Non
     proc = _start_build(raw_root, ds, "--workers", "2")
     parent = psutil.Process(proc.pid)
 
-    def a_worker_is_busy() -> bool:
-        try:
-            return any(p.name.startswith(f"{TMP_PREFIX}build-") for p in ds.iterdir())
-        except OSError:
-            return False
-
-    _wait_for(a_worker_is_busy, proc)
+    _wait_for(lambda: a_worker_is_busy(ds), proc)
     server = [c for c in parent.children() if "forkserver" in " ".join(c.cmdline())]
     workers = server[0].children() if server else []
     assert workers, "no worker process found"

@@ -65,20 +65,6 @@ def assert_refused(result, *needles: str, code: int = 2) -> str:
     return lines[0]
 
 
-@pytest.fixture(scope="module")
-def sim_dump(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A short simulated ARCore walk (compiles in ~2 s, long enough for a reliable clock offset;
-    its outputs take 3.6 MB without reports); tests copy it."""
-    path = tmp_path_factory.mktemp("hostile") / "walk"
-    simulate(path, minutes=0.35, seed=3)
-    return path
-
-
-@pytest.fixture
-def walk(sim_dump: Path, tmp_path: Path) -> Path:
-    return Path(shutil.copytree(sim_dump, tmp_path / "walk"))
-
-
 # --- 1-3: outputs never overlap or replace inputs -------------------------------------------
 
 

@@ -20,23 +20,8 @@ from pathlib import Path
 import pytest
 
 from collector.fsutil import TMP_PREFIX
-from collector.simulate import simulate
 from tests.conftest import mounted_tmpfs
 from tests.test_hostile import DEADLINE_S, assert_refused, cli, unprivileged
-
-
-@pytest.fixture(scope="module")
-def sim_dump(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A short simulated ARCore walk (compiles in ~2 s); tests copy it."""
-    path = tmp_path_factory.mktemp("hostile_fs") / "walk"
-    simulate(path, minutes=0.35, seed=3)
-    return path
-
-
-@pytest.fixture
-def walk(sim_dump: Path, tmp_path: Path) -> Path:
-    return Path(shutil.copytree(sim_dump, tmp_path / "walk"))
-
 
 #: The two ways a user starts the command line: the console script and ``python -m``.
 ENTRY_POINTS = {

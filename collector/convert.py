@@ -20,7 +20,7 @@ import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar, Literal
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -29,6 +29,9 @@ from collector.errors import CheckFailedError, RecordingError
 from collector.fsutil import atomic_dir, check_not_input, check_output, check_path, shown
 from collector.models import MANIFEST_NAME, JsonFile
 from collector.sync.models import SYNC_NAME
+
+if TYPE_CHECKING:
+    from collector.compiled import CompiledSegment
 
 CONVERT_JSON = "convert.json"
 
@@ -146,9 +149,9 @@ def convert(
     with atomic_dir(out, force=force, ours=is_converted) as tmp:
         for folder in folders:
             converted = recognise(folder, backends).read(folder)
-            if validation:
-                _refuse_failing(folder)
             seg = converted.segment
+            if validation:
+                _refuse_failing(folder, seg)
             target = tmp / folder.name
             target.mkdir()
             written: list[Path] = []
@@ -179,23 +182,23 @@ def convert(
     return ConvertResult(out, index)
 
 
-def _refuse_failing(folder: Path) -> None:
+def _refuse_failing(folder: Path, seg: CompiledSegment) -> None:
     """Refuse ``folder`` when a check of ``collector validate`` fails it: converted as it is,
     data that fail (an accelerometer of zeros, a world frame off its gravity) would reach
     training code in the new format with nothing to say so. ``compiled_contract`` is not
     among them: it judges the folder as RoNIN's loader would read it, where convert reads a
     key that is absent as absent and says so in convert.json (the reader refuses a malformed
-    one)."""
+    one). ``seg``: the folder as read, which the checks judge instead of reading it again."""
     from collector.validate.api import evaluate
 
-    checks = evaluate(folder, "compiled").checks
+    checks = evaluate(folder, "compiled", written=seg).checks
     failed = [c for c in checks if c.status == "fail" and c.id != "compiled_contract"]
     if not failed:
         return
-    others = ", ".join(c.id for c in failed[1:])
+    others = ", ".join(c.label for c in failed[1:])
     more = f" (and {len(failed) - 1} more: {others})" if others else ""
     raise CheckFailedError(
-        f"fails the check {failed[0].id}: {failed[0].message}{more}",
+        f"fails the check {failed[0].label}: {failed[0].message}{more}",
         path=folder,
         hint=f"'collector validate {shown(folder)}' reports every check; --no-validate converts "
         "it as it is",

@@ -308,8 +308,15 @@ def validate_dataset(
     return ds
 
 
-def evaluate(path: Path, kind: PathKind, recipe: Recipe | Path | str | None = None) -> Evaluation:
-    """Load ``path`` in memory and run every check (no files written)."""
+def evaluate(
+    path: Path,
+    kind: PathKind,
+    recipe: Recipe | Path | str | None = None,
+    written: CompiledSegment | None = None,
+) -> Evaluation:
+    """Load ``path`` in memory and run every check (no files written); ``written``: a compiled
+    segment already read from ``path``, whose arrays stand for its data.hdf5 (see
+    :func:`~collector.validate.loading.load_compiled`)."""
     if kind in ("raw_dump", "recording"):
         from collector.ingest import read_dump
         from collector.sync.compile import clock_diagnostics
@@ -319,7 +326,7 @@ def evaluate(path: Path, kind: PathKind, recipe: Recipe | Path | str | None = No
         sync = clock_diagnostics(rec, rcp)  # the clock verdict collector run gives this walk
         return evaluate_recording(rec, rcp, kind, sync)
     if kind == "compiled":
-        comp = load_compiled(path)
+        comp = load_compiled(path, written)
         layout = comp.manifest.layout if comp.manifest is not None else None
         return evaluate_compiled(comp, _recipe_for(recipe, layout))
     raise ValidationError(f"cannot evaluate a {kind} directly", path=path)

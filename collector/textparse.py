@@ -52,9 +52,10 @@ _SCAN_BYTES = 1 << 16
 _LINE_BYTES = 1 << 12
 _SNIFF_LINES = 200
 _UTF8_BOM = b"\xef\xbb\xbf"
-#: Byte-order marks of UTF-16 text (little and big endian), which no recorder writes but an
-#: editor or a shell redirection on Windows may.
+#: Byte-order marks of UTF-16 and UTF-32 text (little and big endian), which no recorder writes
+#: but an editor or a shell redirection on Windows may.
 _UTF16_BOMS = (b"\xff\xfe", b"\xfe\xff")
+_UTF32_BOMS = (b"\xff\xfe\x00\x00", b"\x00\x00\xfe\xff")
 #: The first bytes of a file looked at for its encoding and line endings.
 _HEAD_BYTES = 1 << 16
 _NUMBER_RE = r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$|^[+-]?(?:nan|inf|infinity)$"
@@ -370,7 +371,7 @@ def _open_input(path: Path) -> Iterator[BinaryIO]:
             head = os.pread(fh.fileno(), _HEAD_BYTES, 0)
         except OSError as exc:
             raise _unreadable(path, exc) from None
-        wide = "UTF-16" if head[: len(_UTF16_BOMS[0])] in _UTF16_BOMS else _wide_text(head)
+        wide = _wide_text(head)
         if wide is not None:
             raise IngestError(
                 f"holds {wide} text (every character {wide[4:]} bits)",
@@ -390,9 +391,14 @@ def _open_input(path: Path) -> Iterator[BinaryIO]:
 
 
 def _wide_text(head: bytes) -> str | None:
-    """``"UTF-32"`` or ``"UTF-16"`` when ``head`` reads as ASCII text in that encoding without a
-    byte-order mark (a NUL in every byte of each character but one, the same one throughout,
-    which holds text), else ``None``; binary bytes are not text of any width."""
+    """``"UTF-32"`` or ``"UTF-16"`` when ``head`` starts with that encoding's byte-order mark
+    (UTF-32's first: its little-endian one starts with UTF-16's), or reads as ASCII text in it
+    without one (a NUL in every byte of each character but one, the same one throughout, which
+    holds text); else ``None``. Binary bytes are not text of any width."""
+    if head.startswith(_UTF32_BOMS):
+        return "UTF-32"
+    if head.startswith(_UTF16_BOMS):
+        return "UTF-16"
     for width in (4, 2):
         n = len(head) // width
         if n < 2:
@@ -445,7 +451,8 @@ def _refuse_text_after(path: Path, fh: BinaryIO, size: int, binary_at: int) -> N
         raise _unreadable(path, exc) from None
     raw = np.frombuffer(last, dtype=np.uint8)
     bad = _BINARY_BYTE[raw]
-    if bad.any() and _judge_stretch(raw, int(np.argmax(bad)), more=False) is None:
+    first = int(np.argmax(bad))
+    if bad.any() and _judge_stretch(raw, first, more=False, utf8_only=True) is None:
         return  # the file ends in binary bytes: a tail, nothing after the text
     raise IngestError(
         f"binary bytes (NUL or no text) from byte {binary_at} with text again after them "
@@ -525,21 +532,25 @@ def _dense_start(part: np.ndarray) -> int | None:
     return first + int(np.argmax(bad[first : first + BINARY_RUN_BYTES]))
 
 
-def _judge_stretch(raw: np.ndarray, start: int, more: bool) -> int | None:
+def _judge_stretch(
+    raw: np.ndarray, start: int, more: bool, *, utf8_only: bool = False
+) -> int | None:
     """Whether the dense stretch from the non-ASCII byte ``raw[start]`` is text: the index of
     its line's end when it is, ``None`` when it is binary bytes, -1 when ``more`` data would
     tell. Text has no control byte below TAB nor DEL (up to its line's end, and in the
     stretch's :data:`BINARY_RUN_BYTES`) and reaches a newline within :data:`_LINE_BYTES`,
     whatever its encoding (a comment in Latin-1, CP1251, GBK, ...), or is valid UTF-8 up to
     the end of ``raw`` (whose last character may be cut off) or a newline within
-    :data:`_SCAN_BYTES`. NUL bytes, erased flash (0xFF, no newline) and random bytes are not."""
+    :data:`_SCAN_BYTES`. NUL bytes, erased flash (0xFF, no newline) and random bytes are not.
+    ``utf8_only``: the newline rule for other encodings is not applied (a file's last bytes,
+    where a short stretch of random bytes can pass it)."""
     piece = raw[start : start + _SCAN_BYTES]
     nl = np.flatnonzero(piece == 10)
     end = start + (int(nl[0]) if len(nl) else len(piece))
     part = raw[max(start - 3, 0) : max(end, start + BINARY_RUN_BYTES)]
     if np.any(part < 9) or np.any(part == 127):
         return None
-    if len(nl) and nl[0] < _LINE_BYTES:
+    if len(nl) and nl[0] < _LINE_BYTES and not utf8_only:
         return end
     text = raw[max(start - 3, 0) : end].tobytes()
     leads = [i for i in range(min(4, len(text))) if text[i] < 0x80 or text[i] >= 0xC0]

@@ -805,6 +805,8 @@ def test_a_stream_name_that_is_not_a_file_is_one_line(
         ("utf-16-be", False, "UTF-16"),
         ("utf-32-le", False, "UTF-32"),
         ("utf-32-be", False, "UTF-32"),
+        ("utf-32-le", True, "UTF-32"),  # its mark starts with UTF-16's
+        ("utf-32-be", True, "UTF-32"),
     ],
 )
 def test_a_utf16_stream_file_is_one_line_naming_the_encoding(

@@ -315,6 +315,19 @@ def _counting_reads(monkeypatch: pytest.MonkeyPatch) -> list[int]:
     return reads
 
 
+def test_a_tail_of_random_bytes_is_a_tail_whatever_its_last_bytes(tmp_path: Path) -> None:
+    """The file's last bytes decide whether text comes again after the binary bytes (damage
+    inside, refused). A short stretch of random bytes can pass the newline rule that lets a
+    Latin-1 comment be text: 6 of 400 random 4 KB tails were refused as damage inside."""
+    text = b"".join(b"%d 0.1 0.2 0.3\n" % (1000 + i) for i in range(200))
+    path = tmp_path / "magnet.txt"
+    for seed in range(400):
+        tail = np.random.default_rng(seed).integers(0, 256, 4096, dtype=np.uint8).tobytes()
+        path.write_bytes(text + tail)
+        parsed = parse_stream_text(path, (3,), 3)
+        assert parsed.binary_at is not None and parsed.rows >= 199, seed
+
+
 @pytest.mark.parametrize("fill", sorted(FILLS))
 @pytest.mark.parametrize("block", [BLOCK, None], ids=["blocks", "whole"])
 def test_binary_bytes_end_the_text_and_nothing_after_is_read(

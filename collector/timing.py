@@ -170,13 +170,13 @@ def find_unit_change(t: np.ndarray, nominal_hz: float) -> UnitChange | None:
     nb = len(steps) // block
     blk = steps[: nb * block].reshape(nb, block)
     count = np.count_nonzero(blk, axis=1) if repeats else np.full(nb, block)
-    below = np.count_nonzero(blk < typical / _UNIT_MIDPOINT, axis=1) - (block - count)
-    above = np.count_nonzero(blk > typical * _UNIT_MIDPOINT, axis=1)
-    side = np.where(2 * below > count, -1, 0) + np.where(2 * above > count, 1, 0)
     if repeats:  # a coarser unit's tick can read like the rest's step: told by its mean step
         coarser = _coarser_unit(t, s, steps, blk, count, nominal_hz)
         if coarser is not None:
             return coarser
+    below = np.count_nonzero(blk < typical / _UNIT_MIDPOINT, axis=1) - (block - count)
+    above = np.count_nonzero(blk > typical * _UNIT_MIDPOINT, axis=1)
+    side = np.where(2 * below > count, -1, 0) + np.where(2 * above > count, 1, 0)
     candidates = np.flatnonzero(side)
     if len(candidates) == 0:
         return None
@@ -411,7 +411,7 @@ def clean_times(t_ns: np.ndarray, values: np.ndarray, unit_ns: int = 1) -> Clean
         t_out = t
         dup_ts = 0
         reconstructed = 0
-        median_step = median_interval(t)  # t_out is t, every step positive
+        median_step = step  # NaN: no two stamps
     elif coarse:
         t_out = _spread_repeats(t, median_interval(t))
         dup_ts = 0

@@ -233,9 +233,9 @@ def compile_recording(
             f"{g.stream} gap of {g.gap_s:.2f} s ([{g.start_ns}, {g.end_ns}] ns, IMU clock) "
             "not bridged: the recording is split there"
         )
-    for cut in plan.stranded:
-        info = rec.manifest.streams.get(gt.source if cut.stream == "pose" and gt else cut.stream)
-        notices.append(cut.notice(info.file if info is not None else cut.stream))
+    for cut in plan.stranded:  # (the ground truth is planned as "pose")
+        source = gt.source if gt is not None and cut.stream == "pose" else cut.stream
+        notices.append(cut.notice(str(_input_file(rec, source))))
     for span, reason in plan.dropped:
         notices.append(
             f"dropped {span.duration_s:.2f} s at [{span.start_ns}, {span.end_ns}] ns: {reason}"

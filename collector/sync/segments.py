@@ -43,10 +43,13 @@ class Stranded:
     recorder that paused before the others started (or after they stopped), or rows stamped on
     another clock or in another unit. They are left out of every segment."""
 
-    stream: str
     rows: int
     gap: Gap  # the gap between them and the shared span
     before: bool  # before the shared span, else after it
+
+    @property
+    def stream(self) -> str:
+        return self.gap.stream
 
     def notice(self, file: str) -> str:
         """One line naming the stream's ``file``."""
@@ -86,12 +89,12 @@ def plan_segments(
     if end <= start:
         return Plan(None)
     common = Span(start, end)
-    gaps = [
-        Gap(name, int(a), int(a + length))
-        for name, t in streams.items()
-        for a, length in find_gaps(t, max_gap_ns[name])
-    ]
-    stranded = _stranded(streams, gaps, start, end)
+    gaps: list[Gap] = []
+    stranded: list[Stranded] = []
+    for name, t in streams.items():
+        found = find_gaps(t, max_gap_ns[name])
+        gaps += [Gap(name, int(a), int(a + length)) for a, length in found]
+        stranded += _stranded(name, t, found, start, end)
     gaps = [g for g in gaps if g.end_ns > start and g.start_ns < end]
     gaps.sort(key=lambda g: (g.start_ns, g.end_ns))
     plan = Plan(common, splits=gaps, stranded=stranded)
@@ -133,21 +136,19 @@ def plan_segments(
     return plan
 
 
-def _stranded(
-    streams: dict[str, np.ndarray], gaps: list[Gap], start: int, end: int
-) -> list[Stranded]:
-    """The rows of each stream beyond its own gap that begins before the shared span
-    ``[start, end]`` (or ends after it): none of them lies in the span."""
+def _stranded(name: str, t: np.ndarray, gaps: np.ndarray, start: int, end: int) -> list[Stranded]:
+    """The rows of stream ``name`` (stamps ``t``, its ``gaps`` as :func:`find_gaps` gives them,
+    in order) beyond its last gap that begins before the shared span ``[start, end]`` and its
+    first that ends after it: none of them lies in the span."""
     out = []
-    for name, t in streams.items():
-        own = [g for g in gaps if g.stream == name]
-        ahead = [g for g in own if g.start_ns < start]
-        if ahead:
-            g = max(ahead, key=lambda g: g.end_ns)
-            out.append(Stranded(name, int(np.searchsorted(t, g.start_ns, "right")), g, True))
-        behind = [g for g in own if g.end_ns > end]
-        if behind:
-            g = min(behind, key=lambda g: g.start_ns)
-            rows = len(t) - int(np.searchsorted(t, g.end_ns, "left"))
-            out.append(Stranded(name, rows, g, False))
+    a, b = gaps[:, 0], gaps[:, 0] + gaps[:, 1]
+    ahead = int(np.searchsorted(a, start))  # gaps [0, ahead) begin before the span
+    if ahead:
+        k = ahead - 1  # the latest of them ends last: the gaps of one stream do not overlap
+        rows = int(np.searchsorted(t, a[k], "right"))
+        out.append(Stranded(rows, Gap(name, int(a[k]), int(b[k])), True))
+    behind = int(np.searchsorted(b, end, "right"))  # gaps [behind, ...) end after it
+    if behind < len(b):
+        rows = len(t) - int(np.searchsorted(t, b[behind], "left"))
+        out.append(Stranded(rows, Gap(name, int(a[behind]), int(b[behind])), False))
     return out

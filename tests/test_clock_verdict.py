@@ -210,6 +210,9 @@ def test_a_tighter_recipe_tolerance_refuses_what_the_default_accepts(tmp_path: P
     sync = clock_diagnostics(rec, tight)
     assert sync is not None and sync.time_offset_method == "none"
     assert "over the 0.2 ms tolerance (resample.clock_tolerance_ms" in sync.time_offset_note
+    # a refused walk records the drift its chunks gave, as its fits do (it said 0)
+    [line] = [f for f in sync.time_offset_fits or [] if f.model == "drift"]
+    assert sync.time_drift_fitted == line.drift != 0.0
 
 
 def test_validate_of_the_raw_folder_and_run_give_the_same_clock_verdict(tmp_path: Path) -> None:

@@ -525,6 +525,9 @@ def estimate_offset(
         reference_ns=gyro.ref_ns,
         tolerance_s=tolerance_s,
     )
+    line = next((f for f in model.fits if f.name == "drift"), None)
+    if line is not None:  # the fitted drift, applied or not, refused or not
+        shown.update(drift=line.drift, drift_stderr=line.drift_stderr)
     pinned_nothing = not BOUND_SIGMAS * model.error_s <= NO_ESTIMATE_TOLERANCES * tolerance_s
     if model.chosen is None or not model.consistent or pinned_nothing:
         # too few chunks to cross-check, chunks that no one clock explains, or a model that pins
@@ -554,11 +557,8 @@ def estimate_offset(
             **shown,
         )
     chosen = model.chosen
-    line = next((f for f in model.fits if f.name == "drift"), None)
     shown.update(
         stderr_s=chosen.offset_stderr_s,
-        drift=line.drift if line else 0.0,
-        drift_stderr=line.drift_stderr if line else math.nan,
         drift_applied=chosen.name == "drift",
         model=chosen.name,
         fits=model.fits,

@@ -12,6 +12,7 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from collector import forked
@@ -21,7 +22,7 @@ from collector.build.lock import alive
 from collector.build.models import BuildStamp, RecordingEntry, SegmentEntry
 from collector.build.resume import listing, owner, remove_stale
 from collector.build.sources import Source
-from collector.build.stop import INTERRUPT_SIGNALS
+from collector.build.stop import INTERRUPT_SIGNALS, outside_imports
 from collector.errors import BuildError, CollectorError, NoSpaceError, SyncError
 from collector.fsutil import (
     TMP_PREFIX,
@@ -57,11 +58,12 @@ _worker_busy = False
 
 def init_worker(lock: object, threads: int, build_pid: int) -> None:
     """Size the thread pools, exit with the build process, and make Ctrl-C (or SIGTERM, SIGHUP)
-    between recordings a quiet exit. ``lock`` is the build's locked descriptor
+    between recordings a quiet exit (outside the import machinery, as in the build process:
+    :func:`~collector.build.stop.outside_imports`). ``lock`` is the build's locked descriptor
     (:class:`~collector.build.lock.SharedLock`): it stays open, so the dataset folder stays
     locked, until this worker ends."""
     for signum in INTERRUPT_SIGNALS:  # the build's process group gets them all
-        signal.signal(signum, _on_worker_interrupt)
+        signal.signal(signum, outside_imports(_on_worker_interrupt))
     signal.pthread_sigmask(signal.SIG_UNBLOCK, INTERRUPT_SIGNALS)  # (the server may block them)
     sys.unraisablehook = _interrupt_again_if_swallowed
     sys.path[:] = without_working_folder(sys.path)
@@ -85,7 +87,7 @@ def without_working_folder(path: list[str]) -> list[str]:
     return [p for p in path if p and os.path.abspath(p) != cwd]
 
 
-def _on_worker_interrupt(signum: int, frame: object) -> None:
+def _on_worker_interrupt(signum: int, frame: FrameType | None) -> None:
     if _worker_busy:
         raise KeyboardInterrupt  # build_recording cleans its staging folder up
     os._exit(128 + signum)  # idle or starting up: nothing to clean, no traceback to print

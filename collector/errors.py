@@ -1,7 +1,7 @@
 """One error tree for every stage.
 
 Known errors are *bad input or usage*: the CLI prints them as one line and exits with code 2
-(:class:`ClockOffsetError`, data that fail a check before anything can be written, with 1).
+(:class:`ClockOffsetError` and :class:`CheckFailedError`, data that fail a check, with 1).
 Anything else is a bug and keeps its traceback.
 """
 

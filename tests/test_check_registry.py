@@ -17,8 +17,8 @@ from collector.validate import CHECKS, Report
 from collector.validate import checks as ck
 from collector.validate.api import evaluate, unreadable_report
 from collector.validate.models import REPORT_HTML, REPORT_JSON
+from tests.conftest import SAMPLE
 
-SAMPLE = Path(__file__).resolve().parent.parent / "sample_data" / "walk_arcore"
 TOY = "toy_grid_rows"
 TOY_ELSEWHERE = "toy needs the grid of a compiled recording"
 

@@ -11,6 +11,7 @@ import typer
 from typer.testing import CliRunner
 
 from collector.cli import app
+from tests.conftest import SAMPLE
 
 runner = CliRunner()
 COMMANDS = sorted(c.name or c.callback.__name__ for c in app.registered_commands if c.callback)
@@ -107,7 +108,6 @@ def test_an_unexpected_error_keeps_its_traceback(tmp_path) -> None:
     assert "ZeroDivisionError" in done.stderr and "Traceback" in done.stderr
 
 
-SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "walk_arcore"
 #: Heavy modules (0.1-0.4 s each to import) that a command must leave alone when it does not use
 #: them: plotting only for a report, the optimiser and the quaternion library only for sync.
 NOT_FOR_LISTING = ("matplotlib", "scipy", "quaternion", "h5py")

@@ -20,10 +20,9 @@ from collector.options import MAX_UPSAMPLE, JobOptions
 from collector.recipe import MAX_HZ, default_recipe
 from collector.writers import DEFAULT_FORMATS
 from collector.writers.base import registered
-from tests.conftest import assert_one_line_error
+from tests.conftest import SAMPLE, assert_one_line_error
 
 runner = CliRunner()
-SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "walk_arcore"
 
 
 def cli(*args: object):

@@ -39,8 +39,8 @@ from collector.writers.base import get_writer
 from collector.writers.ronin import SYNCED_NAME, in_file_order
 from collector.writers.ronin.hdf5 import UNITS
 from collector.writers.ronin.info import write_info
+from tests.conftest import SAMPLE
 
-SAMPLE = Path(__file__).resolve().parent.parent / "sample_data" / "walk_arcore"
 #: Columns that are not a stream's: the grid's time and the CSV's unnamed row index.
 TIME_COLUMNS = {"t_ns", "time", ""}
 

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import errno
 import json
+import shutil
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -26,6 +29,7 @@ from collector.writers.imunet_csv import CSV_NAME, DECIMALS
 from collector.writers.parquet import CompiledParquetRow, read_info
 from collector.writers.ronin.info import RoninInfo, write_info
 from collector.writers.ronin.loader_view import ronin_loader_view
+from tests.conftest import mounted_tmpfs
 from tests.loaders import ronin_glob_speed
 
 #: The CSV rounds to DECIMALS decimals; reading back is within half a unit of the last one.
@@ -421,3 +425,28 @@ def test_a_finite_input_that_overflows_in_the_format_is_refused(
     big = replace(segment, position=np.full_like(segment.position, 1e308))
     with pytest.raises(OutputError, match=r"would hold -?inf in column (pos_x|vel_World\[0\])"):
         get_writer(name).write(big, tmp_path)
+
+
+#: Bytes left free when the sample's data.hdf5 (3.2 MB) is written: none, its superblock, part
+#: of a dataset, most of the file.
+HDF5_FREE_BYTES = (0, 2048, 4096, 500_000, 3_000_000)
+
+
+@pytest.fixture
+def small_disk(tmp_path: Path) -> Iterator[Path]:
+    """A 5 MiB file system (see mounted_tmpfs)."""
+    yield from mounted_tmpfs(tmp_path, "5m")
+
+
+@pytest.mark.parametrize("free", HDF5_FREE_BYTES)
+def test_a_full_disk_under_hdf5_is_an_errno_whatever_the_write_it_hits(
+    segment: CompiledSegment, small_disk: Path, free: int
+) -> None:
+    """Whichever write the disk fills on, the writer raises an OSError with ENOSPC, so every
+    command names the full disk in one line. (HDF5 reports a flush that fails while objects are
+    still open on close as a RuntimeError with the errno only in its text; a build worker met it.)"""
+    with open(small_disk / "filler.bin", "wb") as fh:
+        fh.write(b"\0" * max(0, shutil.disk_usage(small_disk).free - free))
+    with pytest.raises(OSError) as raised:
+        get_writer("ronin").write(segment, small_disk)
+    assert raised.value.errno == errno.ENOSPC, raised.value

@@ -10,6 +10,7 @@ above any angle so the loader never selects it.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +20,7 @@ import numpy as np
 
 from collector.compiled import CompiledSegment
 from collector.errors import CollectorError, RecordingError
+from collector.fsutil import write_errno
 from collector.quat import row_norm
 from collector.streams import GROUND_TRUTH, PLAUSIBLE_LIMIT, STREAMS, limit_key, plausible_rows
 from collector.timing import NS_PER_S
@@ -71,7 +73,18 @@ class RoninHdf5Writer:
         import h5py  # on use, like every heavy import of a writer: `collector formats` lists them
 
         path = folder / DATA_NAME
-        with h5py.File(path, "w") as f:
+        try:
+            self._write(h5py.File(path, "w"), segment)
+        except RuntimeError as exc:  # HDF5 reports a failed flush on close as one, errno in text
+            code = write_errno(exc)
+            if code is None:
+                raise
+            raise OSError(code, os.strerror(code), str(path)) from exc
+        return [path]
+
+    @staticmethod
+    def _write(file: h5py.File, segment: CompiledSegment) -> None:
+        with file as f:
             f.attrs["format"] = "collector-compiled RoNIN"
             f.attrs["recording"] = segment.meta.provenance.recording
             f.attrs["imu_reference_time_ns"] = int(segment.t_ns[0])  # info.json's
@@ -86,7 +99,6 @@ class RoninHdf5Writer:
                 _put(f.require_group(group), key, values)
                 if name == "pose/ekf_ori":
                     f[name].attrs["placeholder"] = True
-        return [path]
 
     def read(self, folder: Path) -> Arrays:
         import json

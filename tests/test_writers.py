@@ -429,7 +429,7 @@ def test_a_finite_input_that_overflows_in_the_format_is_refused(
 
 #: Bytes left free when the sample's data.hdf5 (3.2 MB) is written: none, its superblock, part
 #: of a dataset, most of the file.
-HDF5_FREE_BYTES = (0, 2048, 4096, 500_000, 3_000_000)
+HDF5_FREE_BYTES = (0, 2048, 4096, 500_000, 2_500_000)
 
 
 @pytest.fixture

@@ -427,9 +427,9 @@ def test_a_finite_input_that_overflows_in_the_format_is_refused(
         get_writer(name).write(big, tmp_path)
 
 
-#: Bytes left free when the sample's data.hdf5 (3.2 MB) is written: none, its superblock, part
-#: of a dataset, most of the file.
-HDF5_FREE_BYTES = (0, 2048, 4096, 500_000, 2_500_000)
+#: Room left when data.hdf5 is written, as a fraction of its size: none, its superblock's page,
+#: part of a dataset, most of the file.
+HDF5_ROOM = (0.0, 0.001, 0.2, 0.9)
 
 
 @pytest.fixture
@@ -438,15 +438,17 @@ def small_disk(tmp_path: Path) -> Iterator[Path]:
     yield from mounted_tmpfs(tmp_path, "5m")
 
 
-@pytest.mark.parametrize("free", HDF5_FREE_BYTES)
+@pytest.mark.parametrize("room", HDF5_ROOM)
 def test_a_full_disk_under_hdf5_is_an_errno_whatever_the_write_it_hits(
-    segment: CompiledSegment, small_disk: Path, free: int
+    segment: CompiledSegment, small_disk: Path, tmp_path: Path, room: float
 ) -> None:
     """Whichever write the disk fills on, the writer raises an OSError with ENOSPC, so every
     command names the full disk in one line. (HDF5 reports a flush that fails while objects are
     still open on close as a RuntimeError with the errno only in its text; a build worker met it.)"""
+    size = get_writer("ronin").write(segment, tmp_path)[0].stat().st_size
+    assert size < shutil.disk_usage(small_disk).free
     with open(small_disk / "filler.bin", "wb") as fh:
-        fh.write(b"\0" * max(0, shutil.disk_usage(small_disk).free - free))
+        fh.write(b"\0" * (shutil.disk_usage(small_disk).free - int(room * size)))
     with pytest.raises(OSError) as raised:
         get_writer("ronin").write(segment, small_disk)
     assert raised.value.errno == errno.ENOSPC, raised.value

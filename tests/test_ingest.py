@@ -14,7 +14,8 @@ from typer.testing import CliRunner
 
 from collector.cli import app
 from collector.errors import IngestError, UsageError
-from collector.ingest import QUATERNION_NORM_TOLERANCE, ingest, read_dump
+from collector.ingest import ingest, read_dump
+from collector.inputs.clean import QUATERNION_NORM_TOLERANCE
 from collector.recording import load_recording
 from tests.conftest import (
     HEADER,

@@ -46,13 +46,13 @@ ARCORE_BYPRODUCTS = ("estimated.txt", "acce_down.txt", "gyro_down.txt", "ori_dow
 ARCORE_POSES = ("pose.txt", "android_sensor_pose.txt", "display_oriented_pose.txt")
 
 #: A toy plug-in in one module: an EuRoC-like tree (mav0/imu0/data.csv) and the same rows as a
-#: single file (*.toylog), both built on the library's recording_from_arrays.
+#: single file (*.toylog), both cleaned by the library's one cleaning stage (clean_recording).
 TOY_MODULE = """
 from pathlib import Path
 
 import numpy as np
 
-from collector.inputs.base import recording_from_arrays
+from collector.inputs.clean import RawStream, clean_recording
 from collector.recipe import Recipe, StreamRates
 
 CSV = Path("mav0") / "imu0" / "data.csv"
@@ -62,11 +62,11 @@ def read_rows(csv: Path, path: Path, layout: str):
     t_ns = np.loadtxt(csv, delimiter=",", usecols=0, dtype=np.int64, ndmin=1)
     values = np.loadtxt(csv, delimiter=",", usecols=range(1, 11), ndmin=2)
     streams = {
-        "gyro": (csv, t_ns, values[:, :3]),
-        "acce": (csv, t_ns, values[:, 3:6]),
-        "game_rv": (csv, t_ns, values[:, 6:]),
+        "gyro": RawStream(csv, t_ns, values[:, :3], time_unit="ns"),
+        "acce": RawStream(csv, t_ns, values[:, 3:6], time_unit="ns"),
+        "game_rv": RawStream(csv, t_ns, values[:, 6:], time_unit="ns"),
     }
-    return recording_from_arrays(path, layout, streams)
+    return clean_recording(path, layout, streams)
 
 
 class ToyEuroc:

@@ -444,7 +444,8 @@ def test_a_full_disk_under_hdf5_is_an_errno_whatever_the_write_it_hits(
 ) -> None:
     """Whichever write the disk fills on, the writer raises an OSError with ENOSPC, so every
     command names the full disk in one line. (HDF5 reports a flush that fails while objects are
-    still open on close as a RuntimeError with the errno only in its text; a build worker met it.)"""
+    still open on close as a RuntimeError with the errno only in its text, as a build worker
+    met.)"""
     size = get_writer("ronin").write(segment, tmp_path)[0].stat().st_size
     assert size < shutil.disk_usage(small_disk).free
     with open(small_disk / "filler.bin", "wb") as fh:

@@ -1,7 +1,8 @@
 """The Android text recorders: one family of input backends over folders of text streams.
 
 Each recorder app writes one ``<stream>.txt`` per sensor (``t v1 v2 ...`` lines, parsed by
-:func:`collector.ingest.read_text_dump`); a :class:`TextLayout` says which file feeds which
+:func:`read_text_dump`, then cleaned by :mod:`collector.inputs.clean` like every backend's
+streams); a :class:`TextLayout` says which file feeds which
 canonical stream, which files identify the app, and which streams are its ground truth. A new
 app of this family is one more subclass of :class:`AndroidTextBackend` registered in
 :data:`collector.inputs.base.BUILTIN` (or through an entry point).
@@ -16,15 +17,20 @@ naming the missing file.
 from __future__ import annotations
 
 import stat
+from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
 from collector.errors import IngestError
-from collector.ingest import read_text_dump
+from collector.fsutil import shown
+from collector.inputs.clean import assemble, finish_stream, usable_rows
+from collector.models import StreamManifest
 from collector.recipe import Recipe, packaged_recipe
-from collector.recording import Recording
-from collector.streams import IMU_REQUIRED, POSE_STREAMS
+from collector.recording import Recording, Stream
+from collector.streams import IMU_REQUIRED, POSE_STREAMS, STREAMS
+from collector.textparse import ParsedText, parse_stream_text
 
 
 @dataclass(frozen=True)
@@ -87,6 +93,86 @@ def _not_a_file(path: Path) -> str | None:
         return None
     what = "a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else "a device"
     return f"is {what}, not a file"
+
+
+def read_text_dump(dump: Path, name: str, layout: TextLayout) -> Recording:
+    """Parse every stream file of an Android text recorder's dump folder."""
+    if not dump.is_dir():
+        raise IngestError(
+            "not a folder",
+            path=dump,
+            expected=f"a {name} dump folder holding acce.txt, gyro.txt, ...",
+        )
+    files = layout.resolve(dump)
+    warnings: list[str] = []
+    cleaned: dict[str, tuple[Stream, StreamManifest] | None] = {}
+    absent: list[str] = []
+    # Streams are independent; pyarrow and numpy release the GIL, so two threads overlap the
+    # parse of one file with the post-processing of another.
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {
+            stream: pool.submit(_read_stream, stream, path, dump) for stream, path in files.items()
+        }
+    for stream in layout.files:
+        path = files.get(stream)
+        if path is None:
+            absent.append(stream)
+            continue
+        result, stream_warnings = futures[stream].result()
+        warnings += stream_warnings
+        if result is None:
+            absent.append(stream)
+            warnings.append(f"{path.name}: no usable rows, stream {stream} treated as absent")
+            continue
+        cleaned[stream] = result
+    for stream in IMU_REQUIRED:
+        if stream not in cleaned:
+            file = layout.files[stream][0]
+            reason = "is missing" if stream not in files else "holds no usable rows"
+            raise IngestError(
+                f"required stream {stream} {reason}",
+                path=dump / file,
+                expected=f"{file} with rows 't x y z'",
+                hint="this dump cannot be used for inertial navigation without it",
+            )
+    used = {p.name for p in files.values()}
+    others = [p for p in dump.iterdir() if p.name not in used]
+    ignored = sorted(shown(p.name) + ("/" if p.is_dir() else "") for p in others)
+    unknown = sorted(
+        shown(p.name) for p in others if p.is_file() and p.name not in layout.byproducts
+    )
+    if unknown:
+        warnings.append("ignored files not part of layout " + name + ": " + ", ".join(unknown))
+    return assemble(dump, name, cleaned, absent=absent, ignored_files=ignored, warnings=warnings)
+
+
+def _read_stream(
+    name: str, path: Path, dump: Path
+) -> tuple[tuple[Stream, StreamManifest] | None, list[str]]:
+    """The stream of ``path`` and its manifest entry (``None`` without usable rows), and the
+    warnings about its file. The files write quaternions x y z w."""
+    kind = STREAMS[name]
+    usable = usable_rows(name, kind, "xyzw")
+    parsed = parse_stream_text(path, kind.value_counts, len(kind.columns), usable)
+    dropped = Counter(parsed.dropped)
+    input_rows = parsed.rows + sum(v for k, v in dropped.items() if k != "truncated_line")
+    binary_at = parsed.binary_at
+    warnings = [] if binary_at is None else [_binary_warning(path, dump, parsed, input_rows)]
+    t_int, t_frac, values = parsed.t_int, parsed.t_frac_e9, parsed.values
+    del parsed
+    result = finish_stream(
+        name, kind, path, dump, t_int, t_frac, values, "detect", dropped, input_rows, binary_at
+    )
+    return result, warnings
+
+
+def _binary_warning(path: Path, dump: Path, parsed: ParsedText, rows: int) -> str:
+    return (
+        f"{path.relative_to(dump)}: binary bytes (NUL or no text) from byte {parsed.binary_at} "
+        f"on, {parsed.binary_bytes} bytes to the end of the file: reading stopped there and "
+        f"the {rows} rows before were read; the recorder was cut off or the file was "
+        "overwritten, check the copy from the phone"
+    )
 
 
 class AndroidTextBackend:

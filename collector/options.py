@@ -99,17 +99,6 @@ class JobOptions(BaseModel):
             check_override(key, value)
         return self
 
-    def check_validation_possible(self) -> None:
-        """Raise :class:`UsageError` before any work when validation is asked for but the
-        formats do not write the RoNIN files (``data.hdf5`` + ``info.json``) it reads back."""
-        if self.validation and "ronin" not in self.formats:
-            raise UsageError(
-                f"--formats {','.join(self.formats)!r}: validation reads the RoNIN files "
-                "(data.hdf5 + info.json), which these formats do not write",
-                expected="ronin among the formats",
-                hint="add ronin to --formats, or pass --no-validate to write only these",
-            )
-
     def overrides(self) -> dict[str, float]:
         """The resample settings this job sets (by ``ResampleSettings`` field name)."""
         given = {key: getattr(self, key) for key in SYNC_FLAGS}

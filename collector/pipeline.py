@@ -260,13 +260,24 @@ def run_job(
     if not options.validation:
         result = compile_(source, dataset_dir, options)
         return JobResult(result, tuple(place(result) if place else map(Path, result.outputs)))
-    options.check_validation_possible()
-    from collector.validate.api import validate_output, validate_outputs
+    from collector.validate.api import validate_output
 
     if place is not None:
-        result = compile_(source, dataset_dir, options, inspect=keep_histograms)
+        # Validated once placed. Without RoNIN's data.hdf5 to read back, the checks take each
+        # segment as it was written (held until then).
+        kept: dict[str, CompiledSegment] = {}
+
+        def keep(folder: Path, final: Path, recipe: Recipe, seg: CompiledSegment) -> None:
+            kept[final.name] = seg
+
+        hold = None if RONIN in options.formats else keep
+        result = compile_(source, dataset_dir, options, inspect=keep_histograms,
+                          while_writing=hold)  # fmt: skip
         outputs = tuple(place(result))
-        reports = validate_outputs(outputs, result.recipe, histograms)
+        reports = [
+            validate_output(out, result.recipe, histograms, written=kept.pop(out.name, None))
+            for out in outputs
+        ]
         return JobResult(result, outputs, tuple(reports))
     # Each folder is validated while it is still staged, as soon as its RoNIN files are written:
     # the checks and figures (Python) overlap the Parquet and CSV encoders (native, no GIL). An

@@ -175,14 +175,14 @@ def test_formats_select_the_writers(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("command", ["run", "build"])
-def test_validation_without_the_ronin_files_is_refused_before_any_work(
-    tmp_path: Path, command: str
-) -> None:
+def test_formats_without_the_ronin_files_are_validated_too(tmp_path: Path, command: str) -> None:
     out = tmp_path / "ds"
     source = SAMPLE if command == "run" else SAMPLE.parent
     result = cli(command, source, "-o", out, "--formats", "tlio,tum")
-    assert_one_line_error(result, "--formats 'tlio,tum'", "validation reads the RoNIN files")
-    assert "--no-validate" in result.stderr and not out.exists()
+    assert result.exit_code == 0, result.output
+    folder = out / SAMPLE.name
+    report = json.loads((folder / "report.json").read_text())
+    assert report["status"] == "pass" and not (folder / "data.hdf5").exists()
 
 
 def test_build_takes_the_job_options(tmp_path: Path) -> None:

@@ -194,15 +194,23 @@ def test_run_validates_each_folder_before_it_is_placed(dump: Path, tmp_path: Pat
     ]
 
 
-def test_validation_without_ronin_is_refused_before_writing(dump: Path, tmp_path: Path) -> None:
-    """Validation reads the RoNIN files back: asked for without them, the job is refused
-    before anything is written (not after writing, with a verdict it cannot give)."""
-    with pytest.raises(UsageError, match="validation reads the RoNIN files"):
-        run_job(dump, tmp_path / "ds", JobOptions(formats="parquet"))
-    assert not (tmp_path / "ds").exists()
-    result = run_job(dump, tmp_path / "ds", JobOptions(formats="parquet", validation=False))
-    assert files_in(tmp_path / "ds" / "walk") == OUTPUT_FILES - {"data.hdf5", "processed/data.csv"}
-    assert result.reports == ()
+def test_validation_judges_the_compiled_recording_whatever_the_formats(
+    dump: Path, tmp_path: Path
+) -> None:
+    """Without RoNIN's files the checks judge the segment written: every check gives the
+    verdict it gives beside data.hdf5, but RoNIN's own contract, which is not judged."""
+    ronin = run_job(dump, tmp_path / "a", JobOptions())
+    parquet = run_job(dump, tmp_path / "b", JobOptions(formats="parquet"))
+    written = OUTPUT_FILES - {"data.hdf5", "processed/data.csv"} | {"report.json", "report.html"}
+    assert files_in(tmp_path / "b" / "walk") == written
+    (with_ronin,), (without,) = ronin.reports, parquet.reports
+    seen = {c.id: (c.status, c.message) for c in without.checks if c.id != "compiled_contract"}
+    assert seen == {
+        c.id: (c.status, c.message) for c in with_ronin.checks if c.id != "compiled_contract"
+    }
+    contract = next(c for c in without.checks if c.id == "compiled_contract")
+    assert contract.status == "info" and "not judged" in contract.message
+    assert without.status == with_ronin.status
 
 
 def test_resample_of_an_ingested_recording_equals_run(dump: Path, tmp_path: Path) -> None:

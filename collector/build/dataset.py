@@ -128,7 +128,6 @@ def build_dataset(
     for path, flag in ((raw_root, "RAW_ROOT"), (dataset_dir, "-o"), (list_file, "--list")):
         check_path(path, flag)
     fractions = check_split(split)
-    options.check_validation_possible()
     if workers is not None and workers < 1:
         raise UsageError(f"--workers {workers}: need at least 1", hint="check --workers")
     n_workers = workers or usable_cores()

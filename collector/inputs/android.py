@@ -180,6 +180,7 @@ class AndroidTextBackend:
 
     name: ClassVar[str]
     description: ClassVar[str]
+    pose_world_up: ClassVar[str | None] = None
     recorder: ClassVar[str]  # the app, as the refusal names it
     layout: ClassVar[TextLayout]
 
@@ -269,6 +270,7 @@ class AndroidTextBackend:
 
 class ArcoreAndroid(AndroidTextBackend):
     name = "arcore-android"
+    pose_world_up = "y"  # ARCore's world, by definition
     description = "ARCore Android recorder (IMUNet app and forks): sensor, camera and display poses"
     recorder = "ARCore recorder"
     layout = TextLayout(

@@ -53,6 +53,11 @@ class InputBackend(Protocol):
 
     name: ClassVar[str]  # what --layout takes, recorded as the manifest's layout
     description: ClassVar[str]  # one line, shown by --help
+    #: Optional: the up axis of the pose world, "y" or "z" (ARCore, ARKit: "y"); without it
+    #: the checks take the axis along which a walk's positions vary least. Which frame a pose
+    #: is of is its stream's name: ``pose_sensor`` the IMU's own, ``pose`` a camera's (whose
+    #: rotation to the IMU is estimated).
+    pose_world_up: ClassVar[str | None]
 
     def can_open(self, path: Path) -> float:
         """0 when ``path`` is not this kind of recording, else how specifically it is (0-1].

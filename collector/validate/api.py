@@ -211,7 +211,7 @@ def validate_output(
     names that place. ``written``: the segment just written there, whose arrays the checks take
     instead of reading data.hdf5 back (:func:`~collector.validate.loading.load_compiled`).
     """
-    if not is_compiled(folder):
+    if written is None and not is_compiled(folder):
         raise ValidationError(
             "not a compiled recording",
             path=final or folder,

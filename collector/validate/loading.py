@@ -1,10 +1,12 @@
 """Reading a compiled recording for the checks: data.hdf5, info.json, sync.json and
 manifest.json fully in memory, with every problem of RoNIN's contract noted, not raised.
 
-``collector run`` hands its checks the arrays it has just written instead of reading the file
-back (a second copy of the recording while the other writers still hold theirs); the file is
-checked to hold them (:func:`collector.writers.ronin.hdf5.matches_file`: names, shapes, dtypes,
-sampled rows), and read whole as before when it does not."""
+``collector run`` hands its checks the compiled segment it has just written instead of reading
+a file back (a second copy of the recording while the other writers still hold theirs). Where
+it wrote RoNIN's data.hdf5, the file is checked to hold those arrays
+(:func:`collector.writers.ronin.hdf5.matches_file`: names, shapes, dtypes, sampled rows), and
+read whole when it does not; where it wrote other formats only, the checks judge the segment
+itself, and RoNIN's loader contract, which no file of that folder is read by, is not judged."""
 
 from __future__ import annotations
 
@@ -65,6 +67,8 @@ class Compiled:
     manifest: Manifest | None
     problems: list[str]
     notes: list[str]
+    #: whether RoNIN's data.hdf5 was judged (False: the folder holds other formats only)
+    ronin_files: bool = True
 
     def get(self, *names: str) -> np.ndarray | None:
         for n in names:
@@ -80,9 +84,10 @@ def load_compiled(folder: Path, written: CompiledSegment | None = None) -> Compi
     when the file holds them (see the module's docstring)."""
     folder = Path(folder)
     found = None
+    ronin_files = written is None or (folder / DATA_NAME).is_file()
     if written is not None:
         handed = segment_datasets(written)
-        if matches_file(folder, handed) is None:
+        if not ronin_files or matches_file(folder, handed) is None:
             absent = [name for name in DATASETS if name not in handed]
             found = Datasets(dict(handed), absent, [])
     if found is None:
@@ -106,6 +111,8 @@ def load_compiled(folder: Path, written: CompiledSegment | None = None) -> Compi
     problems += [f"info.json key {k} missing" for k in REQUIRED_INFO if k not in info]
     unreadable = info_problems(info, REQUIRED_INFO, rows=len(time_s))
     problems += [f"info.json {p.line()} (expected {p.expected})" for p in unreadable]
+    if not ronin_files:  # what RoNIN's loader would miss, for no RoNIN file is written
+        problems = []
     # What compiled_contract fails is absent to every other check: none reads a value of the
     # wrong type or shape (a null too is what the folder does not say, as convert reads it).
     bad_keys = {p.key for p in unreadable}
@@ -128,7 +135,7 @@ def load_compiled(folder: Path, written: CompiledSegment | None = None) -> Compi
             raise _damaged(folder / MANIFEST_NAME, exc, "the source's stream timing") from None
     else:
         notes.append("no manifest.json: source stream timing is not checked")
-    return Compiled(folder, time_s, arrays, info, sync, manifest, problems, notes)
+    return Compiled(folder, time_s, arrays, info, sync, manifest, problems, notes, ronin_files)
 
 
 def _check_grid(time_s: np.ndarray, path: Path) -> None:

@@ -81,17 +81,19 @@ def horizontal(pos: np.ndarray, up: str) -> np.ndarray:
     return to_z_up(pos, up)[:, :2]
 
 
-def gt_source_check(source: str | None, layout: str | None) -> Check:
+def gt_source_check(source: str | None, absent: Sequence[str]) -> Check:
+    """Which pose is the ground truth. A camera pose where the recorder's layout also has the
+    IMU's own pose (``pose_sensor``), absent from this recording, is a warning: the rotation
+    between the two is estimated instead of known."""
     if source is None:
         return skip("gt_source", "no ground-truth pose stream (IMU-only recording)")
-    if source == "pose_sensor" or layout == "tango":
+    if source == "pose_sensor" or "pose_sensor" not in absent:
         return make_check("gt_source", "pass", f"ground truth from {source}", value=source)
     return make_check(
         "gt_source",
         "warn",
-        f"ground truth from {source}: the sensor-frame pose "
-        "(android_sensor_pose.txt) is missing, the camera-to-IMU rotation must be "
-        "estimated",
+        f"ground truth from {source}: the IMU's own pose (stream pose_sensor) is absent, "
+        "the camera-to-IMU rotation must be estimated",
         value=source,
     )
 
@@ -124,7 +126,7 @@ class Track:
 
 
 def gt_source(s: RecordingSubject | CompiledSubject) -> Outcome:
-    return outcome(gt_source_check(s.gt_source, s.layout))
+    return outcome(gt_source_check(s.gt_source, s.absent_streams))
 
 
 def gt_tracking_gaps(s: RecordingSubject | CompiledSubject) -> Outcome:

@@ -28,8 +28,18 @@ def readable(exc: CollectorError) -> Outcome:
 
 
 def compiled_contract(s: CompiledSubject) -> Outcome:
+    """RoNIN's loader contract, where RoNIN's files are written (its format's own verdict)."""
     comp = s.comp
     n = len(comp.time_s)
+    if not comp.ronin_files:
+        return outcome(
+            make_check(
+                "compiled_contract",
+                "info",
+                "RoNIN's data.hdf5 is not among the formats written: its loader contract is "
+                "not judged; the checks judge the compiled recording itself",
+            )
+        )
     status: Status = "fail" if comp.problems else "pass"
     msg = (
         "; ".join(comp.problems)

@@ -124,6 +124,7 @@ class RecordingSubject:
         #: the manifest entry of each source stream
         self.mstreams: dict[str, StreamManifest] = rec.manifest.streams
         self.layout: str | None = rec.manifest.layout
+        self.absent_streams: list[str] = rec.manifest.absent_streams
         streams = rec.streams
         self.t0 = min(int(streams[n].t_ns[0]) for n in IMU_REQUIRED if n in streams)
         self.t_end = max(int(streams[n].t_ns[-1]) for n in IMU_REQUIRED if n in streams)
@@ -170,14 +171,16 @@ class RecordingSubject:
 
 
 def pose_up_axis(layout: str | None, streams: Mapping[str, Stream]) -> str:
-    """The pose world's declared up axis: ARCore's is +Y by definition; for other layouts the axis
-    along which a walk's positions vary least (Z or Y), when the walk is long enough to tell.
+    """The pose world's up axis as its input backend declares it (``pose_world_up``: ARCore's
+    and ARKit's are +Y by definition); for a backend declaring none, the axis along which a
+    walk's positions vary least (Z or Y), when the walk is long enough to tell.
 
     Declared, not measured like the sync stage's :func:`collector.sync.frames.find_up`: the raw
     world-gravity check judges the pose world against it, and a measured up would pass it by
     construction (a raw camera-frame pose cannot rotate the accelerometer either)."""
-    if layout == "arcore-android":
-        return "y"
+    declared = declared_world_up(layout)
+    if declared is not None:
+        return declared
     gt = next((streams[n] for n in POSE_STREAMS if n in streams), None)
     if gt is None or len(gt) < 10:
         return "z"
@@ -185,6 +188,19 @@ def pose_up_axis(layout: str | None, streams: Mapping[str, Stream]) -> str:
     if max(spread[0], spread[1], spread[2]) < 3.0:
         return "z"
     return "y" if spread[1] < spread[2] else "z"
+
+
+def declared_world_up(layout: str | None) -> str | None:
+    """The ``pose_world_up`` the backend of ``layout`` declares, if any (and it is installed)."""
+    from collector.errors import UsageError
+    from collector.inputs.base import find_backend
+
+    try:
+        backend = find_backend(layout) if layout else None
+    except UsageError:
+        return None
+    up = getattr(backend, "pose_world_up", None)
+    return up if up in ("y", "z") else None
 
 
 def recipe_stillness(
@@ -286,6 +302,7 @@ class CompiledSubject:
         self.comp, self.recipe, self.cs = comp, recipe, recipe.checks
         self.sync = comp.sync
         self.layout: str | None = comp.manifest.layout if comp.manifest else None
+        self.absent_streams: list[str] = comp.manifest.absent_streams if comp.manifest else []
         self.t_s = t = comp.time_s - comp.time_s[0]
         n = len(t)
         self.seg = seg = segment_of(comp)

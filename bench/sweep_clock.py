@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from collector.ingest import read_dump
-from collector.recipe import default_recipe
+from collector.inputs.base import default_recipe
 from collector.simulate import SimulationTruth, simulate
 from collector.sync.compile import clock_diagnostics
 from collector.sync.models import SyncDiagnostics

@@ -248,7 +248,7 @@ def simulate(
     """
     from collector import simulate as sim
     from collector.fsutil import check_output, check_path
-    from collector.recipe import default_recipe
+    from collector.inputs.base import default_recipe
 
     def run() -> Any:
         check_path(out, "OUT")

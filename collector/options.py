@@ -18,8 +18,9 @@ import annotated_types
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
 from collector.errors import UsageError
+from collector.inputs.base import default_recipe
 from collector.inputs.base import names as layout_names
-from collector.recipe import Recipe, ResampleSettings, default_recipe, load_recipe
+from collector.recipe import Recipe, ResampleSettings, load_recipe
 from collector.writers import DEFAULT_FORMATS, format_names
 
 #: Resample settings a job may override -> the command-line flag that sets them.

@@ -247,19 +247,6 @@ def packaged_recipes() -> dict[str, str]:
     }
 
 
-def default_recipe(layout: str) -> Recipe:
-    """The recipe of ``layout``: shipped with collector, or given by a plug-in input backend;
-    a layout without one is an error, never a default."""
-    if (resources.files(RECIPES_PACKAGE) / f"{layout}.toml").is_file():
-        return packaged_recipe(layout)
-    from collector.inputs.base import find_backend
-
-    backend = find_backend(layout)
-    if backend is not None:
-        return backend.recipe()
-    return packaged_recipe(layout)
-
-
 def packaged_recipe(layout: str) -> Recipe:
     """The recipe shipped in :data:`RECIPES_PACKAGE` for ``layout``."""
     entry = resources.files(RECIPES_PACKAGE) / f"{layout}.toml"

@@ -46,7 +46,13 @@ def registry() -> dict[str, type[BaseModel]]:
 
 
 def render(model: type[BaseModel]) -> str:
-    return json.dumps(model.model_json_schema(), indent=2, sort_keys=True) + "\n"
+    schema = model.model_json_schema()
+    check = schema.get("$defs", {}).get("Check")
+    if check is not None:  # a report's check ids are the registry's
+        from collector.validate.checks import CHECKS
+
+        check["properties"]["id"]["enum"] = list(CHECKS)
+    return json.dumps(schema, indent=2, sort_keys=True) + "\n"
 
 
 def packaged() -> Traversable:

@@ -17,9 +17,9 @@ from typer.testing import CliRunner
 from collector.cli import app
 from collector.errors import UsageError
 from collector.ingest import read_dump
+from collector.inputs.base import default_recipe
 from collector.options import JobOptions
 from collector.pipeline import write_compiled
-from collector.recipe import default_recipe
 from collector.simulate import simulate
 from collector.sync.compile import compile_recording
 from collector.writers.base import BUILTIN, ENTRY_POINT_GROUP, get_writer, registered

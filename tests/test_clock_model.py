@@ -23,9 +23,9 @@ from collector.build.models import RecordingEntry
 from collector.cli import app
 from collector.errors import ClockOffsetError, SyncError
 from collector.ingest import read_dump
+from collector.inputs.base import default_recipe
 from collector.options import JobOptions
 from collector.pipeline import PipelineResult, run_job, run_pipeline
-from collector.recipe import default_recipe
 from collector.recording import Stream
 from collector.simulate import SimulationTruth, load_truth_table, simulate
 from collector.sync import clock

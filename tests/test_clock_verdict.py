@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 
 from collector.cli import app
 from collector.ingest import read_dump
-from collector.recipe import default_recipe
+from collector.inputs.base import default_recipe
 from collector.recording import Recording, Stream
 from collector.simulate import SimulationTruth, simulate
 from collector.streams import POSE_STREAMS

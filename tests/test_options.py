@@ -16,8 +16,9 @@ from collector import simulate as sim
 from collector.cli import app
 from collector.errors import UsageError
 from collector.inputs.base import BUILTIN as LAYOUTS
+from collector.inputs.base import default_recipe
 from collector.options import MAX_UPSAMPLE, JobOptions
-from collector.recipe import MAX_HZ, default_recipe
+from collector.recipe import MAX_HZ
 from collector.writers import DEFAULT_FORMATS
 from collector.writers.base import registered
 from tests.conftest import SAMPLE, assert_one_line_error

@@ -18,6 +18,7 @@ from collector import quat
 from collector.cli import app
 from collector.errors import ClockOffsetError, SyncError, UsageError
 from collector.ingest import ingest, read_dump
+from collector.inputs.base import default_recipe
 from collector.models import Manifest
 from collector.options import JobOptions
 from collector.pipeline import (
@@ -27,7 +28,6 @@ from collector.pipeline import (
     run_pipeline,
     write_compiled,
 )
-from collector.recipe import default_recipe
 from collector.simulate import simulate
 from collector.sync.compile import compile_recording
 from collector.sync.models import SyncDiagnostics

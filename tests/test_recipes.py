@@ -9,7 +9,8 @@ import pytest
 
 from collector.errors import UsageError
 from collector.inputs.base import BUILTIN as LAYOUTS
-from collector.recipe import default_recipe, load_recipe, packaged_recipes
+from collector.inputs.base import default_recipe
+from collector.recipe import load_recipe, packaged_recipes
 
 REPO_PIPELINES = Path(__file__).resolve().parents[1] / "pipelines"
 MINIMAL = 'name = "x"\nlayout = "tango"\n[rates]\nacce = 200.0\ngyro = 200.0\n'

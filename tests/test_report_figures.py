@@ -160,7 +160,7 @@ def test_speed_scale_ignores_standing_still(work: Path, sim_dump: Path) -> None:
 
 
 def test_run_report_has_interval_histograms(work: Path, sim_dump: Path) -> None:
-    from collector.recipe import default_recipe
+    from collector.inputs.base import default_recipe
 
     kept: dict[str, ck.IntervalHistogram] = {}
     rows: dict[str, int] = {}
@@ -234,7 +234,7 @@ def _pngs(figures: list[plots.Figure_]) -> list[tuple[str, str]]:
 def compiled_walk(work: Path, sim_dump: Path) -> tuple[ck.Series, Report]:
     """The series and report of a compiled walk with its source's interval histograms: every
     figure has data."""
-    from collector.recipe import default_recipe
+    from collector.inputs.base import default_recipe
 
     recipe = default_recipe("arcore-android")
     kept: dict[str, ck.IntervalHistogram] = {}

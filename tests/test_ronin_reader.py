@@ -14,8 +14,8 @@ import pytest
 from collector.compiled import CompiledSegment
 from collector.errors import RecordingError, ValidationError
 from collector.ingest import read_dump
+from collector.inputs.base import default_recipe
 from collector.pipeline import write_compiled
-from collector.recipe import default_recipe
 from collector.simulate import simulate
 from collector.sync.compile import compile_recording
 from collector.validate import dataset_page

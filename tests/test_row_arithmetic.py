@@ -11,8 +11,8 @@ from collector import blocks
 from collector.quat import normalize, row_norm
 from collector.stillness import window_stats
 from collector.streams import PLAUSIBLE_BLOCK_ROWS, PLAUSIBLE_LIMIT, plausible
+from collector.validate.checks.derived import speed_series
 from collector.validate.checks.figures import interval_histogram
-from collector.validate.checks.ground_truth import speed_series
 from collector.validate.checks.measure import column_ranges
 
 pytestmark = pytest.mark.unit

@@ -14,9 +14,9 @@ import pytest
 from collector.compiled import CompiledSegment
 from collector.ingest import read_dump
 from collector.inputs import android
-from collector.inputs.base import registered
+from collector.inputs.base import default_recipe, registered
 from collector.pipeline import run_job
-from collector.recipe import default_recipe, rate_fields_problem
+from collector.recipe import rate_fields_problem
 from collector.simulate import simulate
 from collector.streams import (
     CATALOGUE,

@@ -18,7 +18,8 @@ from typer.testing import CliRunner
 
 from collector.cli import app
 from collector.errors import ValidationError
-from collector.recipe import CheckSettings, default_recipe, load_recipe
+from collector.inputs.base import default_recipe
+from collector.recipe import CheckSettings, load_recipe
 from collector.schemas import packaged, render
 from collector.simulate import DEFAULT_TIME_OFFSET_MS, simulate
 from collector.validate import CHECKS, DatasetReport, Report, detect_kind, validate_path
@@ -425,7 +426,7 @@ def test_check_ids_are_a_closed_documented_set(clean_report: Report) -> None:
     for c in clean_report.checks:
         assert c.section == CHECKS[c.id].section
     with pytest.raises(ValueError, match="unknown check id"):
-        Check(id="no_such_check", section="input", status="pass", message="x")
+        ck.make_check("no_such_check", "pass", "x")
 
 
 def test_html_is_self_contained_and_orders_failures_first(bad_report: tuple[Report, Path]) -> None:

@@ -19,7 +19,7 @@ from collector import blocks
 from collector.compiled import CompiledSegment
 from collector.errors import UsageError
 from collector.ingest import read_dump
-from collector.recipe import default_recipe
+from collector.inputs.base import default_recipe
 from collector.recording import Recording
 from collector.schemas import registry
 from collector.simulate import simulate

@@ -201,3 +201,18 @@ def _load(
             hint=f"fix or uninstall the package that declares it in {ENTRY_POINT_GROUP}",
         )
     return cast(InputBackend, cls())
+
+
+def default_recipe(layout: str) -> Recipe:
+    """The recipe of ``layout``: shipped with collector, or given by a plug-in input backend;
+    a layout without one is an error, never a default."""
+    from importlib import resources
+
+    from collector.recipe import RECIPES_PACKAGE, packaged_recipe
+
+    if (resources.files(RECIPES_PACKAGE) / f"{layout}.toml").is_file():
+        return packaged_recipe(layout)
+    backend = find_backend(layout)
+    if backend is not None:
+        return backend.recipe()
+    return packaged_recipe(layout)

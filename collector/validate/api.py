@@ -33,10 +33,10 @@ from collector.fsutil import (
     write_errno,
     write_files_together,
 )
-from collector.inputs.base import looks_like_dump
+from collector.inputs.base import default_recipe, looks_like_dump
 from collector.inputs.base import names as layout_names
 from collector.inputs.ronin_dataset import is_compiled_folder as is_compiled
-from collector.recipe import Recipe, default_recipe, load_recipe
+from collector.recipe import Recipe, load_recipe
 from collector.recording import Recording, is_recording, load_recording
 from collector.sync.models import SyncDiagnostics
 from collector.timing import NS_PER_S

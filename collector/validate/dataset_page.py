@@ -29,6 +29,7 @@ from collector.build.models import (
 from collector.errors import RecordingError
 from collector.fsutil import write_files_together
 from collector.streams import plausible
+from collector.validate.checks.registry import load_report
 from collector.validate.models import (
     INDEX_HTML,
     REPORT_HTML,
@@ -168,7 +169,7 @@ def gather_rows(
 
 def _read_report(folder: Path) -> Report | None:
     try:
-        return Report.load(folder / REPORT_JSON)
+        return load_report(folder / REPORT_JSON)
     except (OSError, ValueError):
         return None
 

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Literal, Self
 
-from pydantic import BaseModel, ConfigDict, Field, JsonValue, PrivateAttr, field_validator
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, PrivateAttr
 
 REPORT_JSON = "report.json"
 REPORT_HTML = "report.html"
@@ -47,7 +47,7 @@ class ReportFile(Strict):
 class Check(Strict):
     """One quality check: what was measured, against what, and the verdict in one line."""
 
-    id: str = Field(json_schema_extra=lambda schema: schema.update(enum=list(_check_ids())))
+    id: str = Field(description="A registered check (collector.validate.checks.CHECKS)")
     section: Section
     stream: str | None = Field(None, description="Canonical stream name for per-stream checks")
     status: Status
@@ -59,22 +59,9 @@ class Check(Strict):
         default_factory=dict, description="Extra figures, e.g. gap locations [[start_s, len_s]]"
     )
 
-    @field_validator("id")
-    @classmethod
-    def _registered(cls, value: str) -> str:
-        if value not in _check_ids():
-            raise ValueError(f"unknown check id {value!r}")
-        return value
-
     @property
     def label(self) -> str:
         return f"{self.stream} {self.id}" if self.stream else self.id
-
-
-def _check_ids() -> tuple[str, ...]:
-    from collector.validate.checks import CHECKS  # the registry builds Checks: import it late
-
-    return tuple(CHECKS)
 
 
 class Report(ReportFile):

@@ -13,19 +13,13 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
-from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from collector.blocks import row_blocks
-from collector.quat import row_norm
-from collector.recipe import CheckSettings
 from collector.stillness import runs
 from collector.streams import IMU_REQUIRED
-from collector.sync.models import SplitPoint
-from collector.timing import find_gaps
+from collector.validate.checks.derived import Track, speed_series
 from collector.validate.checks.measure import column_ranges, pct
 from collector.validate.checks.registry import Outcome, declare, make_check, outcome, skip
 from collector.validate.checks.streams import GAP_DETAIL_LIMIT
@@ -34,51 +28,9 @@ from collector.validate.models import Check, Status
 if TYPE_CHECKING:
     from collector.validate.checks.subjects import CompiledSubject, RecordingSubject
 
-SPEED_BASELINE_S = 1.0
 #: A median ground-truth speed this many times ``max_speed_mps`` is no walk at all: the positions
 #: are not in metres (millimetres, centimetres) or the pose file holds something else.
 IMPOSSIBLE_SPEED_FACTOR = 10.0
-
-
-def speed_series(t_s: np.ndarray, pos: np.ndarray, gap_s: float, baseline_s: float) -> np.ndarray:
-    """Speed (m/s) at each sample over a centred ``baseline_s``, never across a gap.
-
-    :data:`~collector.blocks.BLOCK_ROWS` samples at a time (each one's speed reads only its
-    stretch's ends and the positions interpolated around it)."""
-    n = len(t_s)
-    if n < 2:
-        return np.full(n, np.nan)
-    breaks = np.flatnonzero(np.diff(t_s) > gap_s) + 1  # the first sample after each gap
-    firsts = np.concatenate([[0], breaks])  # each stretch's first and last sample
-    lasts = np.concatenate([breaks - 1, [n - 1]])
-    columns = [np.ascontiguousarray(pos[:, k]) for k in range(pos.shape[1])]  # read per block
-    speed = np.empty(n)
-    for rows in row_blocks(n):
-        stretch = np.searchsorted(breaks, np.arange(rows.start, rows.stop), side="right")
-        t = t_s[rows]
-        lo = np.maximum(t - baseline_s / 2, t_s[firsts[stretch]])
-        hi = np.minimum(t + baseline_s / 2, t_s[lasts[stretch]])
-        p_lo = np.column_stack([np.interp(lo, t_s, c) for c in columns])
-        p_hi = np.column_stack([np.interp(hi, t_s, c) for c in columns])
-        span = hi - lo
-        with np.errstate(invalid="ignore", divide="ignore"):
-            block = row_norm(p_hi - p_lo) / span
-        block[span < 0.5 * baseline_s] = np.nan
-        speed[rows] = block
-    return speed
-
-
-def to_z_up(v: np.ndarray, up: str) -> np.ndarray:
-    """World vectors of a pose world whose up axis is ``up`` in the Z-up world: ARCore's Y-up
-    axes turn (x, -z, y), the rotation the sync stage applies for a +Y up."""
-    if up == "y":
-        return np.column_stack([v[:, 0], -v[:, 2], v[:, 1]])
-    return v
-
-
-def horizontal(pos: np.ndarray, up: str) -> np.ndarray:
-    """Top-view coordinates: the first two of the Z-up world."""
-    return to_z_up(pos, up)[:, :2]
 
 
 def gt_source_check(source: str | None, absent: Sequence[str]) -> Check:
@@ -96,33 +48,6 @@ def gt_source_check(source: str | None, absent: Sequence[str]) -> Check:
         "the camera-to-IMU rotation must be estimated",
         value=source,
     )
-
-
-@dataclass(frozen=True)
-class Track:
-    """Ground-truth positions ``pos`` at ``t_s`` (seconds from t0) in a world whose up axis is
-    ``up``, with the IMU's span and the tracking gaps sync split out of the segments."""
-
-    name: str
-    t_s: np.ndarray
-    pos: np.ndarray
-    up: str
-    imu_span: tuple[float, float]
-    cs: CheckSettings
-    split_gaps: Sequence[SplitPoint] = ()
-
-    @cached_property
-    def gaps(self) -> np.ndarray:
-        return find_gaps(self.t_s, self.cs.pose_gap_warn_s)
-
-    @cached_property
-    def xy(self) -> np.ndarray:
-        return horizontal(self.pos, self.up)
-
-    @cached_property
-    def speed(self) -> np.ndarray:
-        """Horizontal speed over :data:`SPEED_BASELINE_S`, never across a gap."""
-        return speed_series(self.t_s, self.xy, self.cs.pose_gap_warn_s, SPEED_BASELINE_S)
 
 
 def gt_source(s: RecordingSubject | CompiledSubject) -> Outcome:

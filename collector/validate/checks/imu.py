@@ -15,13 +15,10 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from collector.stillness import Stillness
 from collector.streams import STANDARD_GRAVITY
 from collector.validate.checks.registry import Outcome, declare, graded, make_check, outcome, skip
 from collector.validate.loading import info_vec
@@ -29,18 +26,6 @@ from collector.validate.models import Status
 
 if TYPE_CHECKING:
     from collector.validate.checks.subjects import CompiledSubject, RecordingSubject
-
-
-@dataclass(frozen=True)
-class ImuData:
-    """What the IMU checks read: the stillness of acce and gyro and the arrays themselves."""
-
-    still: Stillness
-    acce: np.ndarray
-    gyro: np.ndarray
-    gyro_name: str
-    info_bias: Sequence[float] | None = None  # info.json's imu_init_gyro_bias
-    late_start: str | None = None  # why a still start cannot be expected (a later segment)
 
 
 def gravity_at_rest(s: RecordingSubject | CompiledSubject) -> Outcome:

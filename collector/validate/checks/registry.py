@@ -24,12 +24,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Literal, get_args
 
 import numpy as np
 
-from collector.validate.models import Check, Section, Status
+from collector.validate.models import Check, Report, Section, Status
 
 SubjectKind = Literal["raw_dump", "recording", "compiled", "dataset"]
 SUBJECT_KINDS: tuple[SubjectKind, ...] = get_args(SubjectKind)
@@ -157,6 +158,8 @@ def make_check(
     unit: str = "",
     **details: Any,
 ) -> Check:
+    if check_id not in _CHECKS:
+        raise ValueError(f"unknown check id {check_id!r}")
     if isinstance(value, float | np.floating):
         value = float(value) if np.isfinite(value) else None
     return Check(
@@ -198,3 +201,12 @@ def graded(value: float, warn: float | None, fail: float | None) -> tuple[Status
     if warn is not None and not value <= warn:
         return "warn", warn
     return "pass", warn if warn is not None else fail
+
+
+def load_report(path: Path) -> Report:
+    """A ``report.json``, every check of it one the registry knows (``ValueError`` if not)."""
+    report = Report.load(path)
+    unknown = [c.id for c in report.checks if c.id not in _CHECKS]
+    if unknown:
+        raise ValueError(f"unknown check id {unknown[0]!r}")
+    return report

@@ -24,7 +24,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -33,7 +33,7 @@ from collector.models import StreamManifest
 from collector.quat import row_norm
 from collector.recipe import CheckSettings
 from collector.stillness import runs
-from collector.streams import PLAUSIBLE_LIMIT, POSE_STREAMS, STREAMS, Kind, limit_key
+from collector.streams import PLAUSIBLE_LIMIT, STREAMS, Kind, limit_key
 from collector.timing import NS_PER_MS, NS_PER_S
 from collector.validate.checks.measure import (
     gap_threshold,
@@ -139,33 +139,6 @@ def jitter_check(
         clock_resolution_ms=tick_ms or None,
         shared_with=list(shared_with),
     )
-
-
-def shared_pose_clocks(streams: Mapping[str, StreamManifest]) -> dict[str, list[str]]:
-    """Pose streams written from the same tracked frames (same first and last stamp, same rate),
-    as ``{judged stream: [streams sharing its clock]}``; a stream in no group judges itself.
-
-    ARCore writes ``pose``, ``pose_sensor`` and ``pose_display`` for each camera frame: their
-    timing is one measurement, judged once on the first of :data:`POSE_STREAMS` present.
-    """
-    groups: dict[str, list[str]] = {}
-    for name in (p for p in POSE_STREAMS if p in streams):
-        s = streams[name]
-        head = next(
-            (
-                h
-                for h in groups
-                if streams[h].start_ns == s.start_ns
-                and streams[h].end_ns == s.end_ns
-                and abs(streams[h].rate_hz / max(s.rate_hz, 1e-9) - 1) < 1e-3
-            ),
-            None,
-        )
-        if head is None:
-            groups[name] = []
-        else:
-            groups[head].append(name)
-    return groups
 
 
 def gaps_check(

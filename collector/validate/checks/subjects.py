@@ -25,11 +25,9 @@ from collector.recording import Recording, Stream
 from collector.streams import IMU_REQUIRED, POSE_STREAMS, in_stream_order
 from collector.sync.models import SplitPoint, SyncDiagnostics
 from collector.timing import NS_PER_S, TimingStats, find_gaps, timing_stats
+from collector.validate.checks.derived import ImuData, Track, shared_pose_clocks
 from collector.validate.checks.figures import StreamSpan, interval_histogram
-from collector.validate.checks.ground_truth import Track
-from collector.validate.checks.imu import ImuData
 from collector.validate.checks.measure import gap_threshold, masked, no_rotation_masked
-from collector.validate.checks.streams import shared_pose_clocks
 from collector.validate.loading import Compiled, info_vec, segment_of
 from collector.writers.ronin import SYNCED_NAME
 from collector.writers.ronin.hdf5 import HARD_LINKS, QUATERNION_DATASETS

@@ -35,7 +35,7 @@ from collector.sync.clock import MIN_ROTATION_STD
 from collector.sync.frames import Z_UP, unsnapped_up_deg
 from collector.sync.models import SyncDiagnostics
 from collector.timing import NS_PER_S
-from collector.validate.checks.ground_truth import to_z_up
+from collector.validate.checks.derived import to_z_up
 from collector.validate.checks.measure import angle_between_deg, decimate_index
 from collector.validate.checks.registry import Outcome, declare, graded, make_check, outcome, skip
 from collector.validate.models import Check, Status

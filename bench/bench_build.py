@@ -40,9 +40,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import WORK
 
-from collector.build.models import STAMP_NAME
-from collector.forked import usable_cores
-from collector.fsutil import TMP_PREFIX
+from collector.core.files import TMP_PREFIX
+from collector.core.forked import usable_cores
+from collector.model.dataset import STAMP_NAME
 
 GOAL = 1.6
 

@@ -1,7 +1,7 @@
 """Benchmark: peak RSS of ``collector run`` against the length of the recording.
 
 Runs ``collector run`` (validation and report included), ``collector run --no-validate`` and the
-parse alone (``collector.ingest.read_dump`` in a process of its own, with ``run``'s allocator
+parse alone (``collector.app.ingest.read_dump`` in a process of its own, with ``run``'s allocator
 settings) on simulated walks of each length (500 Hz IMU, generated once under bench/_work) and
 prints the peak RSS of each process (``os.wait4``) with the growth per minute of recording
 between consecutive lengths. Goal (issue 13): at most 6 MB per minute between 60 and 120
@@ -25,8 +25,8 @@ from common import WORK, ensure_dump
 GOAL_MB_PER_MIN = 6.0
 PARSE_ALONE = (
     "import sys\n"
-    "from collector.ingest import read_dump\n"
-    "from collector.pipeline import _map_large_allocations\n"
+    "from collector.app.ingest import read_dump\n"
+    "from collector.app.pipeline import _map_large_allocations\n"
     "_map_large_allocations()\n"
     "read_dump(sys.argv[1])\n"
 )

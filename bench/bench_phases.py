@@ -31,9 +31,9 @@ from common import WORK, ensure_dump
 
 #: Phases, each the span of one function of the job (the first call's start to the last end).
 PHASES = {
-    "parse": ("collector.ingest", "read_dump"),
+    "parse": ("collector.app.ingest", "read_dump"),
     "compile": ("collector.sync.compile", "compile_recording"),
-    "writers": ("collector.pipeline", "write_compiled"),
+    "writers": ("collector.app.pipeline", "write_compiled"),
 }
 
 #: Runs ``collector`` with its phases timed; argv[1] is where the spans go (JSON), the rest is

@@ -10,7 +10,7 @@ three backends on the same w x y z arrays, best of ``--repeat`` in one process:
   and ``unflip_rotors``;
 - ``scipy``: ``scipy.spatial.transform.Rotation`` / ``Slerp`` (no unflip: it keeps no signs);
 
-and through the façade :mod:`collector.quat`, which must match the fastest. The import time of
+and through the façade :mod:`collector.core.quat`, which must match the fastest. The import time of
 each backend (fresh interpreter, numpy already imported) is printed too, because every command
 that touches quaternions pays it. Run: python bench/bench_quat.py [--repeat 5]
 """
@@ -132,7 +132,7 @@ def scipy_ops() -> dict[str, Callable[..., np.ndarray]]:
 
 
 def facade_ops() -> dict[str, Callable[..., np.ndarray]]:
-    from collector import quat
+    from collector.core import quat
 
     return {"slerp": quat.slerp, "multiply": quat.multiply, "rotate": quat.rotate,
             "unflip": quat.unflip, "distance": quat.angle_deg}  # fmt: skip
@@ -173,7 +173,7 @@ def main() -> None:
     inputs = {"slerp": (t_pose, q_pose, t_grid), "multiply": (a, b), "rotate": (a, v),
               "unflip": (a,), "distance": (a, b)}  # fmt: skip
     backends = {"numpy": numpy_ops(), "numpy-quaternion": npq_ops(), "scipy": scipy_ops(),
-                "collector.quat": facade_ops()}  # fmt: skip
+                "collector.core.quat": facade_ops()}  # fmt: skip
     print(f"milliseconds, best of {args.repeat} (slerp {POSE_N} -> {len(t_grid)}, others {GRID_N})")
     print(f"  {'operation':<10}" + "".join(f"{name:>18}" for name in backends))
     totals = dict.fromkeys(backends, 0.0)
@@ -193,7 +193,7 @@ def main() -> None:
         print(row)
     print(f"  {'sum':<10}" + "".join(f"{totals[n] * 1e3:18.1f}" for n in backends))
     print("import seconds beyond numpy (fresh interpreter, best of 3):")
-    for module in ("quaternion", "scipy.spatial.transform", "collector.quat"):
+    for module in ("quaternion", "scipy.spatial.transform", "collector.core.quat"):
         print(f"  {module:<26} {import_seconds(module, 3):6.3f} s")
 
 

@@ -24,8 +24,8 @@ def ensure_compiled(dump: Path) -> Path:
     dataset = WORK / "dataset_report"
     folders = sorted(p for p in dataset.glob(f"{dump.name}*") if (p / "data.hdf5").is_file())
     if not folders:
-        from collector.options import JobOptions
-        from collector.pipeline import run_pipeline
+        from collector.app.options import JobOptions
+        from collector.app.pipeline import run_pipeline
 
         result = run_pipeline(dump, dataset, JobOptions(force=True))
         folders = [Path(p) for p in result.outputs]
@@ -40,13 +40,13 @@ def main() -> None:
     compiled = ensure_compiled(ensure_dump(args.minutes))
     out = WORK / "report"
     code = (
-        "from pathlib import Path\nfrom collector.validate import validate_path\n"
-        "import collector.validate.plots, collector.validate.report, h5py\n"
+        "from pathlib import Path\nfrom collector.app.validate import validate_path\n"
+        "import collector.report.plots, collector.report.page, h5py\n"
         + timed(f"r = validate_path(Path({str(compiled)!r}), Path({str(out)!r}))")
     )
     measure(code)  # warm the file cache
     best = best_of(args.repeat, code)
-    from collector.validate import Report
+    from collector.model.report import Report
 
     report = Report.load(out / "report.json")
     mb = (compiled / "data.hdf5").stat().st_size / 1e6

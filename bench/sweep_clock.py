@@ -26,11 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from collector.ingest import read_dump
-from collector.inputs.base import default_recipe
-from collector.simulate import SimulationTruth, simulate
+from collector.app.ingest import read_dump
+from collector.io.inputs.base import default_recipe
+from collector.model.diagnostics import SyncDiagnostics
 from collector.sync.compile import clock_diagnostics
-from collector.sync.models import SyncDiagnostics
+from collector.testing.simulate import SimulationTruth, simulate
 
 MOTIONS = ("walk", "slow")
 MINUTES = (0.4, 0.75, 1.5, 3.0, 6.0, 10.0)

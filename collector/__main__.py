@@ -15,8 +15,8 @@ import collector
 
 
 def _interrupted_while_loading(signum: int, frame: object) -> None:
-    # 128 + SIGINT, collector.errors.EXIT_INTERRUPTED, which is not imported before this handler
-    # is in place (every import widens the window a Ctrl-C gives a traceback in); nothing is
+    # 128 + SIGINT, collector.core.errors.EXIT_INTERRUPTED, which is not imported before this
+    # handler is in place (every import widens the window a Ctrl-C gives a traceback in); nothing is
     # written yet, nothing to clean up or flush
     os._exit(128 + signum)
 

@@ -1,8 +1,8 @@
 """The ``collector`` command line: parse options, call the library, map errors to exit codes.
 
 Exit codes: 0 success, 1 the data failed a check, 2 bad input or usage. Known errors
-(:class:`~collector.errors.CollectorError`) print one line on stderr and exit with their code
-(2; 1 for :class:`~collector.errors.ClockOffsetError`); anything else is a bug and
+(:class:`~collector.core.errors.CollectorError`) print one line on stderr and exit with their code
+(2; 1 for :class:`~collector.core.errors.ClockOffsetError`); anything else is a bug and
 keeps its traceback. Heavy imports happen inside the commands so ``collector --help`` is instant.
 """
 
@@ -18,9 +18,9 @@ from typing import Annotated, Any, TypeVar
 import typer
 from typer.core import TyperGroup
 
-from collector.errors import EXIT_INTERRUPTED
-from collector.inputs.base import names as layout_names
-from collector.writers import DEFAULT_FORMATS
+from collector.core.errors import EXIT_INTERRUPTED
+from collector.io.formats import DEFAULT_FORMATS
+from collector.io.inputs.base import names as layout_names
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -37,7 +37,7 @@ class OneLineErrors(TyperGroup):
         standalone_mode: bool = True,
         **extra: Any,
     ) -> Any:
-        from collector.errors import printable
+        from collector.core.errors import printable
 
         try:
             rv = super().main(
@@ -122,7 +122,7 @@ def _guard(fn: Callable[[], T]) -> T:
     So does an operating-system error that escaped the library's own handling (a file or folder
     that cannot be read or written is the environment's fault, not a bug).
     """
-    from collector.errors import CollectorError, printable
+    from collector.core.errors import CollectorError, printable
 
     try:
         return fn()
@@ -150,8 +150,8 @@ def ingest(
 
     Example: collector ingest phone_dump/ -o recordings/walk1
     """
-    from collector.ingest import ingest as run_ingest
-    from collector.summary import ingest_summary
+    from collector.app.ingest import ingest as run_ingest
+    from collector.app.summary import ingest_summary
 
     rec = _guard(lambda: run_ingest(dump, out, layout=layout, force=force))
     typer.echo(ingest_summary(rec.manifest, out))
@@ -163,7 +163,7 @@ def formats() -> None:
 
     Example: collector formats
     """
-    from collector.writers.base import registered
+    from collector.io.formats.base import registered
 
     for name, writer in _guard(registered).items():
         typer.echo(f"{name:<10} {', '.join(writer.files):<28} {writer.description}")
@@ -246,9 +246,10 @@ def simulate(
 
     Example: collector simulate sim_walk --minutes 3 --layout arcore-android --seed 1
     """
-    from collector import simulate as sim
-    from collector.fsutil import check_output, check_path
-    from collector.inputs.base import default_recipe
+    from collector.core.files import check_path
+    from collector.io.fsutil import check_output
+    from collector.io.inputs.base import default_recipe
+    from collector.testing import simulate as sim
 
     def run() -> Any:
         check_path(out, "OUT")
@@ -272,7 +273,7 @@ def simulate(
         )
 
     truth = _guard(run)
-    from collector.timing import NS_PER_MS  # on use: timing imports numpy
+    from collector.core.timing import NS_PER_MS  # on use: timing imports numpy
 
     typer.echo(
         f"simulated {truth.minutes:g} min {truth.layout} walk into {out} "
@@ -280,7 +281,7 @@ def simulate(
     )
 
 
-# --- resample / run / build: the options of one job (collector.options.JobOptions) --------------
+# --- resample / run / build: the options of one job (collector.app.options.JobOptions) -------
 
 SyncHz = Annotated[
     float | None,
@@ -352,8 +353,8 @@ DEFAULT_FORMATS_TEXT = ",".join(DEFAULT_FORMATS)
 
 
 def _job_options(**values: Any) -> Any:
-    """The :class:`~collector.pipeline.JobOptions` of a command (range-checked: exit 2)."""
-    from collector.options import JobOptions
+    """The :class:`~collector.app.pipeline.JobOptions` of a command (range-checked: exit 2)."""
+    from collector.app.options import JobOptions
 
     return JobOptions(**values)
 
@@ -363,7 +364,7 @@ def _report_job(job: Any) -> None:
     validated, the clock offset is not reliable."""
     typer.echo(job.pipeline.summary())
     if job.reports:  # the checks' text only for a validated job
-        from collector.validate.report import summary_text
+        from collector.report.page import summary_text
 
         for folder, report in job.validated():
             typer.echo(summary_text(report, folder))
@@ -401,7 +402,7 @@ def resample(
             recipe=recipe, hz=hz, time_offset_s=time_offset, skip_front_s=skip_front,
             skip_end_s=skip_end, formats=formats, validation=not no_validate, force=force,
         )  # fmt: skip
-        from collector.pipeline import run_job  # once the options are checked
+        from collector.app.pipeline import run_job  # once the options are checked
 
         return run_job(recording, out, options, ingested=True)
 
@@ -437,7 +438,7 @@ def run(
             skip_front_s=skip_front, skip_end_s=skip_end, formats=formats,
             validation=not no_validate, force=force,
         )  # fmt: skip
-        from collector.pipeline import run_job  # once the options are checked
+        from collector.app.pipeline import run_job  # once the options are checked
 
         return run_job(dump, out, options)
 
@@ -492,7 +493,7 @@ def convert(
 
     Example: collector convert dataset/ -o dataset_tlio --formats tlio,parquet
     """
-    from collector.convert import convert as run_convert
+    from collector.app.convert import convert as run_convert
 
     result = _guard(
         lambda: run_convert(src, out, formats.split(","), force=force, validation=not no_validate)
@@ -541,9 +542,9 @@ def validate(
     Examples: collector validate phone_dump/ -o reports/walk1 ;
     collector validate dataset/ (one summary page linking every recording's report)
     """
-    from collector.validate.api import default_report_dir, detect_kind, validate_path
-    from collector.validate.models import DatasetReport
-    from collector.validate.report import dataset_summary_text, summary_text
+    from collector.app.validate import default_report_dir, detect_kind, validate_path
+    from collector.model.report import DatasetReport
+    from collector.report.page import dataset_summary_text, summary_text
 
     def run() -> Any:
         report_dir = out if out is not None else default_report_dir(path, detect_kind(path))
@@ -638,14 +639,14 @@ def build(
     Examples: collector build raw/ -o dataset --workers 4 ;
     collector build raw/ -o dataset --list lists/all.txt --split 0.7,0.15,0.15 --seed 1
     """
-    from collector.build.stop import Stopped, stopping_on_signals
+    from collector.app.build.stop import Stopped, stopping_on_signals
 
     def run() -> Any:
-        from collector.build.server import start_for_new_folder
+        from collector.app.build.server import start_for_new_folder
 
         start_for_new_folder(raw_root, out, formats, validation=not no_validate)  # first
-        from collector.build import build_dataset, parse_split
-        from collector.progress import make_progress
+        from collector.app.build import build_dataset, parse_split
+        from collector.app.progress import make_progress
 
         options = _job_options(
             layout=layout, recipe=recipe, hz=hz, time_offset_s=time_offset,
@@ -718,11 +719,11 @@ def main() -> None:
 
 def _interrupt_as_keyboard_interrupt() -> None:
     """SIGINT from here on is Python's ``KeyboardInterrupt`` (which the commands catch to clean
-    up), outside the import machinery (:func:`~collector.build.stop.outside_imports`), instead
+    up), outside the import machinery (:func:`~collector.app.build.stop.outside_imports`), instead
     of the entry point's early handler; a SIGINT that is ignored stays ignored."""
     import signal
 
-    from collector.build.stop import outside_imports
+    from collector.app.build.stop import outside_imports
 
     if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
         signal.signal(signal.SIGINT, outside_imports(signal.default_int_handler))

@@ -9,7 +9,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from collector.simulate import simulate
+from collector.testing.simulate import simulate
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "walk_arcore"
 

@@ -16,10 +16,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from collector import quat
-from collector.ingest import read_dump
-from collector.simulate import SimulationTruth, load_truth_table
-from collector.sync.models import SegmentSpan, SyncDiagnostics
+from collector.app.ingest import read_dump
+from collector.core import quat
+from collector.model.diagnostics import SegmentSpan, SyncDiagnostics
+from collector.testing.simulate import SimulationTruth, load_truth_table
 
 GRID_HZ = 200.0
 

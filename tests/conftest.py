@@ -66,7 +66,7 @@ def sim_dump(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A short simulated ARCore walk (compiles in ~2 s, long enough for a reliable clock offset;
     its outputs take 3.6 MB without reports); tests copy it (``walk``). Modules that need
     another walk define their own."""
-    from collector.simulate import simulate
+    from collector.testing.simulate import simulate
 
     path = tmp_path_factory.mktemp("sim") / "walk"
     simulate(path, minutes=0.35, seed=3)
@@ -150,9 +150,9 @@ def assert_one_line_error(result, *needles: str, code: int = 2) -> None:
 
 @pytest.fixture(autouse=True, scope="session")
 def _quaternion_backend_imported() -> None:
-    """collector.quat imports numpy-quaternion on first use (0.3-0.5 s): do it once before the
+    """collector.core.quat imports numpy-quaternion on first use (0.3-0.5 s): do it once before the
     property tests, whose examples each have a deadline."""
-    from collector import quat
+    from collector.core import quat
 
     quat.multiply(quat.IDENTITY, quat.IDENTITY)
 

@@ -14,20 +14,25 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from collector.app.ingest import read_dump
+from collector.app.options import JobOptions
+from collector.app.pipeline import write_compiled
 from collector.cli import app
-from collector.errors import UsageError
-from collector.ingest import read_dump
-from collector.inputs.base import default_recipe
-from collector.options import JobOptions
-from collector.pipeline import write_compiled
-from collector.simulate import simulate
+from collector.core.errors import UsageError
+from collector.io.formats.base import BUILTIN, ENTRY_POINT_GROUP, get_writer, registered
+from collector.io.inputs.base import default_recipe
 from collector.sync.compile import compile_recording
-from collector.writers.base import BUILTIN, ENTRY_POINT_GROUP, get_writer, registered
+from collector.testing.simulate import simulate
 
 runner = CliRunner()
 PACKAGE = Path(__file__).resolve().parent.parent / "collector"
-#: Modules below the writers: they must not import a writer (the writers read their output).
-BELOW_WRITERS = [*sorted((PACKAGE / "sync").glob("*.py")), PACKAGE / "compiled.py"]
+#: The layers, lowest first: a module imports only from its own layer or the ones below it
+#: (every import statement counts: top-level, in a function, under TYPE_CHECKING). ``testing``
+#: (the simulator, the contract suites) may use every layer but the commands; only the CLI
+#: imports it.
+LAYERS = ("core", "model", "io", "sync", "checks", "report", "app", "testing", "cli")
+#: Modules outside the layer folders -> their layer.
+TOP_MODULES = {"__init__": "core", "cli": "cli", "__main__": "cli"}
 
 TOY_MODULE = """
 from pathlib import Path
@@ -52,9 +57,9 @@ class NotAWriter:
 
 #: Constants with one home: the definition's module -> the literal it alone may spell.
 ONE_HOME = {
-    "NS_PER_S": ("timing.py", 1e9),
-    "STANDARD_GRAVITY": ("streams.py", 9.80665),
-    "BLOCK_ROWS": ("blocks.py", 65_536),
+    "NS_PER_S": ("core/timing.py", 1e9),
+    "STANDARD_GRAVITY": ("model/streams.py", 9.80665),
+    "BLOCK_ROWS": ("core/blocks.py", 65_536),
 }
 
 
@@ -78,21 +83,118 @@ def imported_modules(path: Path) -> set[str]:
     return modules
 
 
-@pytest.mark.unit
-@pytest.mark.parametrize("path", BELOW_WRITERS, ids=lambda p: p.name)
-def test_sync_and_the_compiled_model_import_no_writer(path: Path) -> None:
-    upward = sorted(
-        m for m in imported_modules(path) if m == "collector.writers" or
-        m.startswith(("collector.writers.", "collector.validate", "collector.pipeline"))
-    )  # fmt: skip
-    assert not upward, f"{path.name} imports {upward}"
+def module_name(path: Path) -> str:
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+    return ".".join(parts)
+
+
+def layer_of(module: str) -> str | None:
+    """The layer of a ``collector`` module (``None``: not one of ours)."""
+    parts = module.split(".")
+    if parts[0] != "collector":
+        return None
+    if len(parts) == 1:
+        return "core"  # the package itself: __version__
+    return parts[1] if parts[1] in LAYERS else TOP_MODULES.get(parts[1])
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Every module of the package -> the package's modules it imports (a name imported from a
+    package that is a module of it counts as that module)."""
+    paths = sorted(PACKAGE.rglob("*.py"))
+    known = {module_name(p) for p in paths}
+    graph = {}
+    for path in paths:
+        wanted = set()
+        for name in imported_modules(path):
+            while name not in known and "." in name:
+                name = name.rsplit(".", 1)[0]
+            if name in known:
+                wanted.add(name)
+        graph[module_name(path)] = wanted - {module_name(path)}
+    return graph
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    found = []
+    for module, imports in graph.items():
+        mine = layer_of(module)
+        for other in imports:
+            theirs = layer_of(other)
+            if mine is None or theirs is None:
+                found.append(f"{module} -> {other}: outside the layers")
+            elif LAYERS.index(theirs) > LAYERS.index(mine):
+                found.append(f"{module} ({mine}) -> {other} ({theirs})")
+    return sorted(found)
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
 
 
 @pytest.mark.unit
-def test_the_scan_sees_an_upward_import(tmp_path: Path) -> None:
+def test_every_module_imports_only_from_its_layer_and_below() -> None:
+    graph = import_graph()
+    assert all(layer_of(m) is not None for m in graph), [m for m in graph if not layer_of(m)]
+    assert upward_imports(graph) == []
+
+
+@pytest.mark.unit
+def test_the_package_has_no_import_cycle() -> None:
+    assert cycles(import_graph()) == []
+
+
+@pytest.mark.unit
+def test_the_layer_and_cycle_scans_see_a_violation(tmp_path: Path) -> None:
     bad = tmp_path / "bad.py"
-    bad.write_text("def f():\n    from collector.writers.ronin.info import RoninInfo\n")
-    assert "collector.writers.ronin.info" in imported_modules(bad)
+    bad.write_text(
+        "from typing import TYPE_CHECKING\n"
+        "if TYPE_CHECKING:\n    from collector.checks.registry import CHECKS\n"
+        "def f():\n    from collector.io.formats.ronin.info import RoninInfo\n"
+    )
+    assert {"collector.checks.registry", "collector.io.formats.ronin.info"} <= imported_modules(bad)
+    graph = {
+        "collector.sync.compile": {"collector.checks.registry"},
+        "collector.checks.registry": set(),
+    }
+    assert upward_imports(graph) == [
+        "collector.sync.compile (sync) -> collector.checks.registry (checks)"
+    ]
+    graph["collector.checks.registry"] = {"collector.checks.subjects"}
+    graph["collector.checks.subjects"] = {"collector.checks.registry"}
+    assert cycles(graph) == [["collector.checks.registry", "collector.checks.subjects"]]
 
 
 @pytest.mark.unit
@@ -186,8 +288,7 @@ def test_the_build_package_is_documented_module_by_module() -> None:
     doc = (PACKAGE.parent / "docs" / "architecture.md").read_text()
     tree = doc.split("  build/\n", 1)[1].split("  ```", 1)[0]
     documented = {line.split()[0] for line in tree.splitlines() if line.strip()}
-    assert documented == {p.name for p in (PACKAGE / "build").glob("*.py")}
-    assert not list(PACKAGE.glob("build_*.py")), "build modules belong in collector/build/"
+    assert documented == {p.name for p in (PACKAGE / "app" / "build").glob("*.py")}
 
 
 def type_checking_imports(path: Path) -> dict[str, str]:
@@ -202,7 +303,7 @@ def type_checking_imports(path: Path) -> dict[str, str]:
 
 
 @pytest.mark.unit
-@pytest.mark.parametrize("package", ["collector.build", "collector.validate"])
+@pytest.mark.parametrize("package", ["collector.app.build"])
 def test_a_package_of_names_imported_on_first_use_serves_what_it_declares(package: str) -> None:
     """The names the type checker is shown are the ones ``__getattr__`` serves (``_EXPORTS``,
     from the same module each) and ``__all__`` lists, and each resolves to its module's object."""

@@ -18,7 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 from collector import __version__
-from collector.build import (
+from collector.app.build import (
     LIST_FILES,
     LOCK_NAME,
     SUMMARY_TXT,
@@ -32,7 +32,11 @@ from collector.build import (
     list_names,
     parse_split,
 )
-from collector.build.models import (
+from collector.app.options import JobOptions
+from collector.cli import app
+from collector.core.errors import UsageError
+from collector.core.files import TMP_PREFIX
+from collector.model.dataset import (
     DATASET_JSON,
     STAMP_NAME,
     BuildStamp,
@@ -40,11 +44,7 @@ from collector.build.models import (
     RecordingEntry,
     SegmentEntry,
 )
-from collector.cli import app
-from collector.errors import UsageError
-from collector.fsutil import TMP_PREFIX
-from collector.options import JobOptions
-from collector.simulate import simulate
+from collector.testing.simulate import simulate
 from tests.conftest import REAL_NS, REAL_ROOT, assert_one_line_error, make_dump, real_recording
 from tests.loaders import tlio_memmapped
 
@@ -472,7 +472,7 @@ def test_a_stop_signal_stops_the_workers_and_says_one_line(
 
 @pytest.mark.unit
 def test_a_stop_signal_held_back_is_raised_after_the_block_and_only_once() -> None:
-    from collector.build.stop import Stopped, deferred, stopping_on_signals
+    from collector.app.build.stop import Stopped, deferred, stopping_on_signals
 
     with stopping_on_signals():
         with pytest.raises(Stopped) as stopped:
@@ -488,7 +488,7 @@ def test_a_stop_signal_held_back_is_raised_after_the_block_and_only_once() -> No
 
 
 def _stop_in(monkeypatch: pytest.MonkeyPatch, where: str, exc: BaseException) -> None:
-    import collector.build.dataset as dataset_module
+    import collector.app.build.dataset as dataset_module
 
     def stop(*args: object, **kwargs: object) -> None:
         raise exc
@@ -501,7 +501,7 @@ def test_stopped_before_anything_was_written_says_so_and_leaves_no_folder(
 ) -> None:
     """The line is true at every instant: before the index is written, nothing is, and the
     folders the build created (the lock file in them) are removed again."""
-    from collector.build.stop import Stopped
+    from collector.app.build.stop import Stopped
 
     raw = tmp_path / "raw"
     make_dump(raw / "rec")
@@ -610,10 +610,10 @@ def test_every_partial_state_is_repaired(raw_root, clean, tmp_path, damage) -> N
 
 def _plan(raw: Path, ds: Path):  # type: ignore[no-untyped-def]
     """The build's plan of ``raw``: every input hashed, a task per recording to build."""
-    from collector.build.plan import make_plan
-    from collector.build.sources import gather_sources
-    from collector.inputs.base import names as layouts
-    from collector.progress import Progress
+    from collector.app.build.plan import make_plan
+    from collector.app.build.sources import gather_sources
+    from collector.app.progress import Progress
+    from collector.io.inputs.base import names as layouts
 
     options = JobOptions(formats=("ronin",), validation=False)
     sources, _ = gather_sources(raw, ds, None)
@@ -685,14 +685,14 @@ def test_an_input_changed_after_its_hash_is_not_stamped(tmp_path: Path, change) 
 
 
 def build_dataset_quietly(raw: Path, ds: Path):  # type: ignore[no-untyped-def]
-    from collector.build import build_dataset
+    from collector.app.build import build_dataset
 
     return build_dataset(raw, ds, JobOptions(formats=("ronin",), validation=False), workers=1)
 
 
 @pytest.mark.unit
 def test_workers_drop_the_working_folder_from_sys_path(tmp_path: Path, monkeypatch) -> None:
-    from collector.build.worker import without_working_folder
+    from collector.app.build.worker import without_working_folder
 
     monkeypatch.chdir(tmp_path)
     path = ["", str(tmp_path), f"{tmp_path}/.", "/usr/lib/python3", str(tmp_path / "sub")]
@@ -703,8 +703,8 @@ def test_workers_drop_the_working_folder_from_sys_path(tmp_path: Path, monkeypat
 def test_changed_input_sees_a_file_changed_and_restored(tmp_path: Path) -> None:
     """Same bytes and mtime again: the change time still shows that it was written meanwhile
     (whoever read it in between may have read other bytes)."""
-    from collector.build.fingerprint import changed_input
-    from collector.inputs.base import detect
+    from collector.app.build.fingerprint import changed_input
+    from collector.io.inputs.base import detect
 
     dump = make_dump(tmp_path / "d")
     backend = detect(dump)
@@ -724,12 +724,12 @@ def test_changed_input_sees_a_file_changed_and_restored(tmp_path: Path) -> None:
 
 
 def test_a_bug_in_one_recording_is_recorded_with_its_traceback(tmp_path, monkeypatch) -> None:
-    import collector.pipeline
+    import collector.app.pipeline
 
     def boom(*args, **kwargs):
         raise RuntimeError("synthetic bug\nsecond line")
 
-    monkeypatch.setattr(collector.pipeline, "run_pipeline", boom)
+    monkeypatch.setattr(collector.app.pipeline, "run_pipeline", boom)
     dump = make_dump(tmp_path / "raw" / "rec")
     ds = tmp_path / "ds"
     ds.mkdir()
@@ -817,8 +817,8 @@ def test_a_build_where_every_recording_failed_is_no_dataset(tmp_path: Path) -> N
 
 
 def test_an_unreadable_dump_fails_alone(tmp_path: Path, monkeypatch) -> None:
-    import collector.build as build_module
-    import collector.build.plan as plan_module
+    import collector.app.build as build_module
+    import collector.app.build.plan as plan_module
 
     raw = tmp_path / "raw"
     simulate(raw / "fine", minutes=0.5, seed=45)
@@ -867,9 +867,9 @@ def test_the_workers_hold_the_lock_of_their_build(tmp_path: Path) -> None:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from collector.build.lock import DatasetLock
-    from collector.build.worker import init_worker
-    from collector.errors import BuildError
+    from collector.app.build.lock import DatasetLock
+    from collector.app.build.worker import init_worker
+    from collector.core.errors import BuildError
 
     build = DatasetLock(tmp_path)
     build.acquire()
@@ -900,7 +900,7 @@ def test_the_worker_server_exits_without_the_teardown(tmp_path: Path, with_serve
     (tmp_path / "exit_marker.py").write_text(
         f"import atexit, pathlib\natexit.register(pathlib.Path({str(marker)!r}).write_text, 'x')\n"
     )
-    preload = ["exit_marker"] + (["collector.build.server"] if with_server_module else [])
+    preload = ["exit_marker"] + (["collector.app.build.server"] if with_server_module else [])
     script = (
         "import multiprocessing\n"
         "from multiprocessing import forkserver\n"
@@ -914,7 +914,7 @@ def test_the_worker_server_exits_without_the_teardown(tmp_path: Path, with_serve
     )
     assert done.returncode == 0, done.stderr
     assert marker.exists() != with_server_module
-    import collector.build.server  # noqa: F401  (imported here, outside a server: no effect)
+    import collector.app.build.server  # noqa: F401  (imported here, outside a server: no effect)
 
 
 def test_workers_fork_from_a_server_whose_preloaded_objects_are_frozen() -> None:
@@ -924,7 +924,7 @@ def test_workers_fork_from_a_server_whose_preloaded_objects_are_frozen() -> None
     script = (
         "import gc\n"
         "from concurrent.futures import ProcessPoolExecutor\n"
-        "from collector.build.server import SERVER_SETUP, preload, worker_context\n"
+        "from collector.app.build.server import SERVER_SETUP, preload, worker_context\n"
         "if __name__ == '__main__':\n"
         "    formats, validation = ['ronin'], False\n"
         "    assert preload(formats, validation)[-1] == SERVER_SETUP\n"
@@ -961,7 +961,7 @@ def test_a_build_into_a_new_folder_starts_its_worker_server_before_its_own_impor
             "import sys\n"
             "from multiprocessing import forkserver\n"
             "from pathlib import Path\n"
-            "from collector.build.server import start_for_new_folder\n"
+            "from collector.app.build.server import start_for_new_folder\n"
             f"start_for_new_folder(Path({str(raw)!r}), Path({str(out)!r}), {formats!r}, "
             f"{validation})\n"
             "print(forkserver._forkserver._forkserver_pid is not None, 'numpy' in sys.modules)\n"
@@ -1008,7 +1008,7 @@ def test_list_file_with_comments_types_and_a_missing_name(raw_root, tmp_path) ->
 
 
 def test_read_list_file_matches_ronins_reader(tmp_path: Path) -> None:
-    from collector.build import read_list_file
+    from collector.app.build import read_list_file
 
     path = tmp_path / "l.txt"
     path.write_text("#c\na,x\nb\n\n c , y \n")
@@ -1124,11 +1124,13 @@ def test_bad_options_are_one_line_and_exit_2(raw_root, tmp_path: Path) -> None:
 
 
 def test_build_json_and_dataset_json_schemas_are_exported() -> None:
-    from collector.schemas import packaged, render
+    from collector.app.schemas import packaged, render
 
     for name, model in (("dataset.schema.json", DatasetIndex), ("build_stamp.schema.json",
                                                                   BuildStamp)):  # fmt: skip
-        assert (packaged() / name).read_text() == render(model), "run python -m collector.schemas"
+        assert (packaged() / name).read_text() == render(model), (
+            "run python -m collector.app.schemas"
+        )
     doc = json.loads((packaged() / "dataset.schema.json").read_text())
     assert set(doc["$defs"]["RecordingEntry"]["properties"]["status"]["enum"]) == {
         "ok", "failed", "skipped", "pending",

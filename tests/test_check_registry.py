@@ -10,13 +10,13 @@ from pathlib import Path
 import h5py
 import pytest
 
-from collector.errors import ValidationError
-from collector.pipeline import run_job
-from collector.schemas import packaged, render
-from collector.validate import CHECKS, Report
-from collector.validate import checks as ck
-from collector.validate.api import evaluate, unreadable_report
-from collector.validate.models import REPORT_HTML, REPORT_JSON
+from collector import checks as ck
+from collector.app.pipeline import run_job
+from collector.app.schemas import packaged, render
+from collector.app.validate import evaluate, unreadable_report
+from collector.checks import CHECKS
+from collector.core.errors import ValidationError
+from collector.model.report import REPORT_HTML, REPORT_JSON, Report
 from tests.conftest import SAMPLE
 
 TOY = "toy_grid_rows"
@@ -102,8 +102,8 @@ def test_every_registered_check_is_reported_and_in_the_shipped_schema(tmp_path: 
 def test_an_imu_slower_than_its_recipe_fails_with_the_fix() -> None:
     """A 200 Hz phone read with a 500 Hz recipe fails its rate and says how to declare the device;
     a pose stream (whatever its rate) and a rate within the tolerance do not."""
-    from collector.recipe import CheckSettings
-    from collector.validate.checks.streams import rate_check
+    from collector.checks.streams import rate_check
+    from collector.model.recipe import CheckSettings
 
     cs = CheckSettings()
     slow = rate_check("gyro", 200.0, 500.0, cs)
@@ -118,9 +118,9 @@ def test_an_imu_slower_than_its_recipe_fails_with_the_fix() -> None:
 def test_rows_of_another_width_are_not_all_called_other_streams() -> None:
     """A line cut short in gyro.txt has another width too: the message must not claim that
     every such row is a copy of another stream."""
-    from collector.models import StreamManifest
-    from collector.recipe import CheckSettings
-    from collector.validate.checks.streams import dropped_check
+    from collector.checks.streams import dropped_check
+    from collector.model.manifest import StreamManifest
+    from collector.model.recipe import CheckSettings
 
     # only the fields the check reads
     info = StreamManifest.model_construct(

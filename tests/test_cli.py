@@ -112,9 +112,9 @@ def test_an_unexpected_error_keeps_its_traceback(tmp_path) -> None:
 #: them: plotting only for a report, the optimiser and the quaternion library only for sync.
 NOT_FOR_LISTING = ("matplotlib", "scipy", "quaternion", "h5py")
 NOT_FOR_INGEST = ("matplotlib", "scipy", "quaternion", "h5py")
-NOT_WITHOUT_REPORT = ("matplotlib", "collector.validate.checks", "collector.validate.report")
+NOT_WITHOUT_REPORT = ("matplotlib", "collector.checks", "collector.report.page")
 #: A command refused for a bad option value answers before importing the pipeline.
-NOT_FOR_BAD_OPTION = ("scipy", "quaternion", "h5py", "collector.pipeline", "collector.validate")
+NOT_FOR_BAD_OPTION = ("scipy", "quaternion", "h5py", "collector.app.pipeline", "collector.validate")
 
 
 @pytest.mark.parametrize(

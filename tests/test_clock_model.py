@@ -17,20 +17,20 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
-from collector import quat
-from collector.build import device_biases
-from collector.build.models import RecordingEntry
+from collector.app.build import device_biases
+from collector.app.ingest import read_dump
+from collector.app.options import JobOptions
+from collector.app.pipeline import PipelineResult, run_job, run_pipeline
 from collector.cli import app
-from collector.errors import ClockOffsetError, SyncError
-from collector.ingest import read_dump
-from collector.inputs.base import default_recipe
-from collector.options import JobOptions
-from collector.pipeline import PipelineResult, run_job, run_pipeline
-from collector.recording import Stream
-from collector.simulate import SimulationTruth, load_truth_table, simulate
+from collector.core import quat
+from collector.core.errors import ClockOffsetError, SyncError
+from collector.io.inputs.base import default_recipe
+from collector.model.dataset import RecordingEntry
+from collector.model.diagnostics import SyncDiagnostics
+from collector.model.recording import Stream
 from collector.sync import clock
 from collector.sync.compile import compile_recording
-from collector.sync.models import SyncDiagnostics
+from collector.testing.simulate import SimulationTruth, load_truth_table, simulate
 from tests.conftest import REAL_MS, REAL_NS, real_recording
 from tests.loaders import gravity_angle_deg, imunet_proposed, ronin_glob_speed
 

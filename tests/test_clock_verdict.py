@@ -15,15 +15,15 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from collector.app.ingest import read_dump
 from collector.cli import app
-from collector.ingest import read_dump
-from collector.inputs.base import default_recipe
-from collector.recording import Recording, Stream
-from collector.simulate import SimulationTruth, simulate
-from collector.streams import POSE_STREAMS
+from collector.io.inputs.base import default_recipe
+from collector.model.diagnostics import SyncDiagnostics
+from collector.model.recording import Recording, Stream
+from collector.model.streams import POSE_STREAMS
 from collector.sync import clock
 from collector.sync.compile import clock_diagnostics
-from collector.sync.models import SyncDiagnostics
+from collector.testing.simulate import SimulationTruth, simulate
 from tests.conftest import REAL_MS, REAL_NS, real_recording
 
 #: Twenty shifts of the pose clock across +-400 ms (the search is +-1 s), in whole ms so that
@@ -257,7 +257,7 @@ def test_validate_of_a_raw_folder_fails_the_clock_run_refuses(tmp_path: Path) ->
 def test_a_sync_json_of_an_older_version_is_judged_by_the_default_tolerance() -> None:
     """Files written before the tolerance was recorded still warn of a segment whose chunks sit
     off the clock model (they fell back to no limit at all)."""
-    from collector.sync.models import SegmentSpan
+    from collector.model.diagnostics import SegmentSpan
 
     seg = SegmentSpan(name="w_s1", start_ns=0, end_ns=10**10, rows=2000, chunk_residual_s=4e-3)
     sync = SyncDiagnostics(

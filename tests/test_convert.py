@@ -19,15 +19,15 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
-from collector import quat
-from collector.build import build_dataset
+from collector.app.build import build_dataset
+from collector.app.convert import ConvertIndex
+from collector.app.options import JobOptions
+from collector.app.pipeline import run_pipeline
 from collector.cli import app
-from collector.convert import ConvertIndex
-from collector.options import JobOptions
-from collector.pipeline import run_pipeline
-from collector.simulate import simulate
-from collector.writers.tlio import NPY_NAME
-from collector.writers.tum import TUM_NAME
+from collector.core import quat
+from collector.io.formats.tlio import NPY_NAME
+from collector.io.formats.tum import TUM_NAME
+from collector.testing.simulate import simulate
 from tests.conftest import REAL_DATA, REAL_NS, assert_one_line_error, real_recording, tree_digest
 
 runner = CliRunner()
@@ -354,7 +354,7 @@ def test_two_gyro_streams_of_one_motion_pass_gyro_calibrated(
     """Recorders that log both gyros log two sensor streams: Core Motion's calibrated gyro lags
     its raw one by a sample (the shared iPhone recording), and a still phone's two differ by
     their noise. Good data, not a failed check."""
-    from collector.validate.api import evaluate
+    from collector.app.validate import evaluate
 
     one = _edited(built, tmp_path, {"imu_init_gyro_bias": [0.0, 0.0, 0.0]}, edits)
     [check] = [c for c in evaluate(one, "compiled").checks if c.id == "gyro_calibrated"]
@@ -364,7 +364,7 @@ def test_two_gyro_streams_of_one_motion_pass_gyro_calibrated(
 def test_the_shared_iphone_recordings_two_gyros_pass_gyro_calibrated(tmp_path: Path) -> None:
     """Its Core Motion gyros are two streams a sample apart (7 % of the gyro's RMS): a check
     that compared them row by row failed this real recording."""
-    from collector.validate.api import evaluate
+    from collector.app.validate import evaluate
 
     dump = REAL_DATA / "real" / "ios-coremotion-arkit" / "20190621173834"
     if not dump.is_dir():
@@ -381,7 +381,7 @@ def test_a_gyro_calibrated_online_passes_gyro_calibrated(
 ) -> None:
     """RoNIN's own writer takes the phone's calibrated gyro, whose bias estimate moves slowly
     away from imu_init_gyro_bias: a ramp to 0.02 rad/s is good data, not a failed check."""
-    from collector.validate.api import evaluate
+    from collector.app.validate import evaluate
 
     def ramp(a: np.ndarray) -> np.ndarray:
         return a + np.linspace(0.0, 0.02, len(a))[:, None] * np.array([0.6, -0.8, 0.0])

@@ -14,12 +14,12 @@ from typing import Any
 import h5py
 import pytest
 
-from collector.build import build_dataset
-from collector.build.models import SPLITS, DatasetIndex
-from collector.simulate import simulate
-from collector.validate import validate_path
-from collector.validate.dataset_page import draw_figures, gather_rows
-from collector.validate.models import INDEX_HTML
+from collector.app.build import build_dataset
+from collector.app.validate import validate_path
+from collector.model.dataset import SPLITS, DatasetIndex
+from collector.model.report import INDEX_HTML
+from collector.report.dataset_page import draw_figures, gather_rows
+from collector.testing.simulate import simulate
 from tests.test_validate_browser import CHROMIUM, browser_probe
 
 #: Six walks: four plain, one with a tracking gap (two folders), one with a relocalisation jump.

@@ -1,5 +1,6 @@
-"""collector.forked: a function run in a child gives the result it gives inline, and any failure
-of the child (exception, crash, hang, unpicklable result) falls back to running it inline."""
+"""collector.core.forked: a function run in a child gives the result it gives inline, and any
+failure of the child (exception, crash, hang, unpicklable result) falls back to running it
+inline."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from collector import forked
+from collector.core import forked
 
 pytestmark = [
     pytest.mark.unit,

@@ -22,11 +22,11 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from collector.build import LIST_FILES, list_names
-from collector.build.models import DATASET_JSON, DatasetIndex
+from collector.app.build import LIST_FILES, list_names
 from collector.cli import app
-from collector.fsutil import TMP_PREFIX
-from collector.simulate import simulate
+from collector.core.files import TMP_PREFIX
+from collector.model.dataset import DATASET_JSON, DatasetIndex
+from collector.testing.simulate import simulate
 from tests.conftest import (
     REAL_MS,
     SAMPLE,
@@ -414,7 +414,7 @@ def test_a_tampered_recording_is_one_line(recording: Path, tmp_path: Path, tampe
 def test_a_file_too_big_for_memory_is_refused_up_front(
     walk: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from collector import textparse
+    from collector.io import textparse
 
     magnet = walk / "magnet.txt"
     with magnet.open("a") as fh:  # the largest file, by comments that cost nothing to parse
@@ -430,7 +430,7 @@ def test_a_file_too_big_for_memory_is_refused_up_front(
 def test_a_huge_file_of_nul_bytes_is_judged_by_its_text(walk: Path, tmp_path: Path) -> None:
     """A sparse file (NUL bytes) bigger than memory holds no text: not 'too big', it is not
     read past its first block; the stream is absent with a warning naming the bytes."""
-    from collector.textparse import PARSE_MEMORY_FACTOR, available_memory
+    from collector.io.textparse import PARSE_MEMORY_FACTOR, available_memory
 
     available = available_memory()
     if available is None:
@@ -509,7 +509,7 @@ def test_a_ctrl_c_swallowed_in_a_destructor_is_delivered_again(
 ) -> None:
     """A worker's Ctrl-C that lands in ``__del__`` or a weakref callback must still stop the
     recording (and print no "Exception ignored" traceback)."""
-    from collector.build.worker import _interrupt_again_if_swallowed
+    from collector.app.build.worker import _interrupt_again_if_swallowed
 
     class InterruptedOnCollection:
         def __del__(self) -> None:
@@ -572,7 +572,7 @@ def test_validate_never_overwrites_the_report_of_another_input(
 
 
 def test_temporaries_of_a_killed_run_are_swept_by_the_next(walk: Path, tmp_path: Path) -> None:
-    from collector.fsutil import atomic_dir, sweep_temporaries
+    from collector.io.fsutil import atomic_dir, sweep_temporaries
 
     ds = tmp_path / "ds"
     left = ds / f"{TMP_PREFIX}walk-killed"  # what a SIGKILL inside run --force leaves
@@ -1066,8 +1066,8 @@ def test_binary_bytes_inside_a_stream_are_one_line(walk: Path, tmp_path: Path) -
 
 
 def test_a_bias_spread_of_fewer_than_three_recordings_is_not_shown_as_zero() -> None:
-    from collector.build.index import bias_text, device_biases
-    from collector.build.models import RecordingEntry
+    from collector.app.build.index import bias_text, device_biases
+    from collector.model.dataset import RecordingEntry
 
     def entry(name: str, bias: list[float]) -> RecordingEntry:
         return RecordingEntry(name=name, path=name, source=f"/raw/{name}", status="ok",

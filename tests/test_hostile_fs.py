@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from collector.fsutil import TMP_PREFIX
+from collector.core.files import TMP_PREFIX
 from tests.conftest import mounted_tmpfs
 from tests.test_hostile import DEADLINE_S, assert_refused, cli, unprivileged
 
@@ -72,7 +72,7 @@ def test_ctrl_c_while_loading_is_130_without_a_traceback(
         except subprocess.TimeoutExpired:
             # CPython's own: a KeyboardInterrupt in importlib's module-lock callback, before our
             # handler exists, leaves the lock held and the next import waits (a second Ctrl-C
-            # ends it); from our handler on, collector.build.stop.outside_imports prevents it
+            # ends it); from our handler on, collector.app.build.stop.outside_imports prevents it
             proc.kill()
             _, stderr = proc.communicate()
             assert before_our_code(stderr) and "_get_module_lock" in stderr, (delay, stderr)
@@ -90,7 +90,7 @@ def test_a_signal_inside_the_import_machinery_is_sent_again_after_it() -> None:
     """Raised inside importlib (a module lock's weakref callback), a KeyboardInterrupt is printed
     as ignored and the lock stays held: the process hung on its next import. The handler the
     commands run under sends the signal again a moment later instead, and raises outside."""
-    from collector.build.stop import RESEND_S, outside_imports
+    from collector.app.build.stop import RESEND_S, outside_imports
 
     raised: list[int] = []
     handler = outside_imports(lambda signum, frame: raised.append(signum))
@@ -222,8 +222,8 @@ def test_two_ingests_resamples_converts_and_reports_into_one_output_one_wins(
 def test_placing_never_replaces_what_appeared_meanwhile(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, renameat2: bool
 ) -> None:
-    from collector import fsutil
-    from collector.errors import UsageError
+    from collector.core.errors import UsageError
+    from collector.io import fsutil
 
     if not renameat2:  # a system or file system without renameat2
         monkeypatch.setattr(fsutil, "_RENAMEAT2", None)
@@ -273,8 +273,8 @@ def test_a_swapped_out_folder_is_not_swept_before_placing_ends(
 ) -> None:
     """Another process sweeping temporaries while a later folder fails to be placed: the old
     folder swapped out for the first is still there to be taken back."""
-    from collector import fsutil
-    from collector.errors import UsageError
+    from collector.core.errors import UsageError
+    from collector.io import fsutil
 
     if not renameat2:
         monkeypatch.setattr(fsutil, "_RENAMEAT2", None)

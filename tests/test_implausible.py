@@ -11,11 +11,11 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from collector import checks as ck
+from collector.app.ingest import read_dump
 from collector.cli import app
-from collector.ingest import read_dump
-from collector.recipe import CheckSettings
-from collector.simulate import simulate
-from collector.validate import checks as ck
+from collector.model.recipe import CheckSettings
+from collector.testing.simulate import simulate
 from tests.conftest import tree_digest
 
 runner = CliRunner()

@@ -12,11 +12,11 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
+from collector.app.ingest import ingest, read_dump
 from collector.cli import app
-from collector.errors import IngestError, UsageError
-from collector.ingest import ingest, read_dump
-from collector.inputs.clean import QUATERNION_NORM_TOLERANCE
-from collector.recording import load_recording
+from collector.core.errors import IngestError, UsageError
+from collector.io.inputs.clean import QUATERNION_NORM_TOLERANCE
+from collector.model.recording import load_recording
 from tests.conftest import (
     HEADER,
     REAL_MS,
@@ -536,7 +536,7 @@ def test_the_most_negative_int64_stamp_is_dropped(tmp_path: Path) -> None:
 def test_exact_median_is_numpys_median_to_the_bit():
     """The one-partition median the stamps' statistics use equals np.median exactly: floats,
     ties, huge integers, odd and even lengths."""
-    from collector.timing import exact_median
+    from collector.core.timing import exact_median
 
     rng = np.random.default_rng(11)
     for trial in range(400):
@@ -555,7 +555,7 @@ def test_exact_median_is_numpys_median_to_the_bit():
 
 
 def test_exact_median_in_place_is_the_same_median():
-    from collector.timing import exact_median
+    from collector.core.timing import exact_median
 
     rng = np.random.default_rng(12)
     for n in (1, 2, 3, 1000, 1001):
@@ -566,7 +566,7 @@ def test_exact_median_in_place_is_the_same_median():
 def test_the_clock_tick_from_a_head_and_remainders_is_the_whole_gcd():
     """The common divisor of the steps equals np.gcd.reduce for a fine clock, a microsecond
     clock in ns, epoch milliseconds, and a tick that only the tail's steps break."""
-    from collector.timing import _common_divisor
+    from collector.core.timing import _common_divisor
 
     rng = np.random.default_rng(13)
     base = rng.integers(1_900_000, 2_100_000, 20_000)
@@ -582,7 +582,7 @@ def test_the_clock_tick_from_a_head_and_remainders_is_the_whole_gcd():
 def test_cleaning_in_order_stamps_takes_the_short_way_to_the_same_result():
     """Stamps in order with no repeats: no reordering index, and every figure as the full
     cleaning gives it for the same stamps with one repeat added (and dropped)."""
-    from collector.timing import clean_times, timing_stats
+    from collector.core.timing import clean_times, timing_stats
 
     rng = np.random.default_rng(14)
     for unit in (1, 1000, 1_000_000):
@@ -605,7 +605,7 @@ def test_rows_repeated_at_their_stamp_do_not_make_a_fine_clock_coarse(unit: int,
     """Every stamp twice with other values: the run-aware interval halves, and the clock (1 ns,
     or 1 ms at 30 Hz) was called coarse and the copies spread in time. The tick against the
     step between distinct stamps says fine: the copies are conflicting duplicates."""
-    from collector.timing import clean_times
+    from collector.core.timing import clean_times
 
     rng = np.random.default_rng(3)
     t = (1_092_750_236 + np.arange(600) * period + rng.integers(0, 2, 600)) * unit
@@ -623,7 +623,7 @@ def test_a_unit_change_needs_the_median_and_the_mean_step_to_move_together() -> 
     """Bunched stamps (the median step falls, the mean does not) and long gaps (the mean
     grows, the median does not) are one unit; a stretch in ms among ns is found to the row,
     in file order, also when its rows are interleaved with the others."""
-    from collector.timing import find_unit_change
+    from collector.core.timing import find_unit_change
 
     rng = np.random.default_rng(5)
     t = 10**12 + np.cumsum(rng.normal(2e6, 2e4, 6000))

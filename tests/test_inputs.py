@@ -1,4 +1,4 @@
-"""Input backends: the registry (built-ins and the ``collector.inputs`` entry points), detection
+"""Input backends: the registry (built-ins and the ``collector.io.inputs`` entry points), detection
 by score, a camera-pose-only ARCore dump, the refusal of a pose-bearing recorder's dump without
 its ground truth, and the build fingerprint over every file a backend reads (subfolders too).
 """
@@ -14,12 +14,13 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from collector.build import Source, find_recordings, input_digest
-from collector.build.plan import inspect_source
+from collector.app.build import Source, find_recordings, input_digest
+from collector.app.build.plan import inspect_source
+from collector.app.ingest import read_dump
+from collector.app.options import JobOptions
 from collector.cli import app
-from collector.errors import IngestError, UsageError
-from collector.ingest import read_dump
-from collector.inputs.base import (
+from collector.core.errors import IngestError, UsageError
+from collector.io.inputs.base import (
     BUILTIN,
     ENTRY_POINT_GROUP,
     detect,
@@ -27,9 +28,8 @@ from collector.inputs.base import (
     names,
     registered,
 )
-from collector.models import Manifest
-from collector.options import JobOptions
-from collector.simulate import FILES, LAYOUTS, simulate
+from collector.model.manifest import Manifest
+from collector.testing.simulate import FILES, LAYOUTS, simulate
 from tests.conftest import (
     REAL_NS,
     assert_one_line_error,
@@ -52,8 +52,8 @@ from pathlib import Path
 
 import numpy as np
 
-from collector.inputs.clean import RawStream, clean_recording
-from collector.recipe import Recipe, StreamRates
+from collector.io.inputs.clean import RawStream, clean_recording
+from collector.model.recipe import Recipe, StreamRates
 
 CSV = Path("mav0") / "imu0" / "data.csv"
 

@@ -12,15 +12,15 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from collector import simulate as sim
+from collector.app.options import MAX_UPSAMPLE, JobOptions
 from collector.cli import app
-from collector.errors import UsageError
-from collector.inputs.base import BUILTIN as LAYOUTS
-from collector.inputs.base import default_recipe
-from collector.options import MAX_UPSAMPLE, JobOptions
-from collector.recipe import MAX_HZ
-from collector.writers import DEFAULT_FORMATS
-from collector.writers.base import registered
+from collector.core.errors import UsageError
+from collector.io.formats import DEFAULT_FORMATS
+from collector.io.formats.base import registered
+from collector.io.inputs.base import BUILTIN as LAYOUTS
+from collector.io.inputs.base import default_recipe
+from collector.model.recipe import MAX_HZ
+from collector.testing import simulate as sim
 from tests.conftest import SAMPLE, assert_one_line_error
 
 runner = CliRunner()

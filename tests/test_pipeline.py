@@ -14,24 +14,24 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from collector import quat
-from collector.cli import app
-from collector.errors import ClockOffsetError, SyncError, UsageError
-from collector.ingest import ingest, read_dump
-from collector.inputs.base import default_recipe
-from collector.models import Manifest
-from collector.options import JobOptions
-from collector.pipeline import (
+from collector.app.ingest import ingest, read_dump
+from collector.app.options import JobOptions
+from collector.app.pipeline import (
     PipelineResult,
     resample_recording,
     run_job,
     run_pipeline,
     write_compiled,
 )
-from collector.simulate import simulate
+from collector.app.validate import validate_path
+from collector.cli import app
+from collector.core import quat
+from collector.core.errors import ClockOffsetError, SyncError, UsageError
+from collector.io.inputs.base import default_recipe
+from collector.model.diagnostics import SyncDiagnostics
+from collector.model.manifest import Manifest
 from collector.sync.compile import compile_recording
-from collector.sync.models import SyncDiagnostics
-from collector.validate.api import validate_path
+from collector.testing.simulate import simulate
 from tests.conftest import REAL_NS, assert_one_line_error, real_recording, tree_digest, write_rows
 
 runner = CliRunner()
@@ -336,8 +336,8 @@ def test_files_of_older_versions_that_say_fallback_zero_read_as_not_aligned(
 ) -> None:
     """Older versions wrote a 0 they substituted as ``fallback_zero``: read as ``none`` (no
     offset estimated or applied), and the ground truth of such a folder fails clock_offset."""
-    from collector.inputs.ronin_dataset import RoninDataset
-    from collector.validate.api import validate_path
+    from collector.app.validate import validate_path
+    from collector.io.inputs.ronin_dataset import RoninDataset
 
     result = run_pipeline(crafted(tmp_path / "yaw"), tmp_path / "ds")
     folder = Path(result.outputs[0])

@@ -6,8 +6,8 @@ from __future__ import annotations
 import io
 import re
 
-from collector.build.models import RecordingEntry, SegmentEntry
-from collector.progress import BarProgress, LineProgress, make_progress
+from collector.app.progress import BarProgress, LineProgress, make_progress
+from collector.model.dataset import RecordingEntry, SegmentEntry
 
 
 def _entry(name: str, status: str, validation: str | None = "pass", **kw: object) -> RecordingEntry:

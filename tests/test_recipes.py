@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from collector.errors import UsageError
-from collector.inputs.base import BUILTIN as LAYOUTS
-from collector.inputs.base import default_recipe
-from collector.recipe import load_recipe, packaged_recipes
+from collector.core.errors import UsageError
+from collector.io.inputs.base import BUILTIN as LAYOUTS
+from collector.io.inputs.base import default_recipe
+from collector.model.recipe import load_recipe, packaged_recipes
 
 REPO_PIPELINES = Path(__file__).resolve().parents[1] / "pipelines"
 MINIMAL = 'name = "x"\nlayout = "tango"\n[rates]\nacce = 200.0\ngyro = 200.0\n'

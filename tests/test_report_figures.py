@@ -20,14 +20,14 @@ import pytest
 from matplotlib.figure import Figure
 from PIL import Image
 
-from collector.ingest import ingest
-from collector.pipeline import run_pipeline
-from collector.simulate import simulate
-from collector.validate import Report, plots, validate_path
-from collector.validate import checks as ck
-from collector.validate.api import evaluate, validate_outputs
-from collector.validate.models import REPORT_HTML
-from collector.validate.plots import render_figures, trajectory
+from collector import checks as ck
+from collector.app.ingest import ingest
+from collector.app.pipeline import run_pipeline
+from collector.app.validate import evaluate, validate_outputs, validate_path
+from collector.model.report import REPORT_HTML, Report
+from collector.report import plots
+from collector.report.plots import render_figures, trajectory
+from collector.testing.simulate import simulate
 from tests.conftest import REAL_MS, REAL_NS, real_recording
 
 #: Raw and compiled reports of one real walk judge world gravity within this of each other: the
@@ -160,7 +160,7 @@ def test_speed_scale_ignores_standing_still(work: Path, sim_dump: Path) -> None:
 
 
 def test_run_report_has_interval_histograms(work: Path, sim_dump: Path) -> None:
-    from collector.inputs.base import default_recipe
+    from collector.io.inputs.base import default_recipe
 
     kept: dict[str, ck.IntervalHistogram] = {}
     rows: dict[str, int] = {}
@@ -234,7 +234,7 @@ def _pngs(figures: list[plots.Figure_]) -> list[tuple[str, str]]:
 def compiled_walk(work: Path, sim_dump: Path) -> tuple[ck.Series, Report]:
     """The series and report of a compiled walk with its source's interval histograms: every
     figure has data."""
-    from collector.inputs.base import default_recipe
+    from collector.io.inputs.base import default_recipe
 
     recipe = default_recipe("arcore-android")
     kept: dict[str, ck.IntervalHistogram] = {}

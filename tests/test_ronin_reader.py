@@ -11,22 +11,22 @@ import h5py
 import numpy as np
 import pytest
 
-from collector.compiled import CompiledSegment
-from collector.errors import RecordingError, ValidationError
-from collector.ingest import read_dump
-from collector.inputs.base import default_recipe
-from collector.pipeline import write_compiled
-from collector.simulate import simulate
-from collector.sync.compile import compile_recording
-from collector.validate import dataset_page
-from collector.validate.loading import load_compiled
-from collector.writers.ronin.hdf5 import (
+from collector.app.ingest import read_dump
+from collector.app.pipeline import write_compiled
+from collector.checks.loading import load_compiled
+from collector.core.errors import RecordingError, ValidationError
+from collector.io.formats.ronin.hdf5 import (
     DATASETS,
     matches_file,
     read_arrays,
     read_datasets,
     segment_datasets,
 )
+from collector.io.inputs.base import default_recipe
+from collector.model.compiled import CompiledSegment
+from collector.report import dataset_page
+from collector.sync.compile import compile_recording
+from collector.testing.simulate import simulate
 
 pytestmark = pytest.mark.unit
 

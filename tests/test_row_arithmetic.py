@@ -7,13 +7,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from collector import blocks
-from collector.quat import normalize, row_norm
-from collector.stillness import window_stats
-from collector.streams import PLAUSIBLE_BLOCK_ROWS, PLAUSIBLE_LIMIT, plausible
-from collector.validate.checks.derived import speed_series
-from collector.validate.checks.figures import interval_histogram
-from collector.validate.checks.measure import column_ranges
+from collector.checks.derived import speed_series
+from collector.checks.figures import interval_histogram
+from collector.checks.measure import column_ranges
+from collector.core import blocks
+from collector.core.quat import normalize, row_norm
+from collector.model.streams import PLAUSIBLE_BLOCK_ROWS, PLAUSIBLE_LIMIT, plausible
+from collector.sync.stillness import window_stats
 
 pytestmark = pytest.mark.unit
 
@@ -228,8 +228,8 @@ def test_speed_in_blocks_is_the_whole_arrays_to_the_bit(block_rows: int) -> None
 
 
 def test_unflip_signs_in_blocks_are_unflips_to_the_bit(block_rows: int) -> None:
-    from collector.quat import unflip
-    from collector.validate.checks.sync import unflip_signs
+    from collector.checks.sync import unflip_signs
+    from collector.core.quat import unflip
 
     rng = np.random.default_rng(block_rows)
     q = rng.normal(size=(5003, 4)) * rng.uniform(0.5, 2.0, (5003, 1))
@@ -243,7 +243,7 @@ def test_unflip_signs_in_blocks_are_unflips_to_the_bit(block_rows: int) -> None:
 
 
 def test_sums_before_in_blocks_are_the_whole_cumulative_sum_to_the_bit(block_rows: int) -> None:
-    from collector.validate.checks.sync import sums_before
+    from collector.checks.sync import sums_before
 
     rng = np.random.default_rng(block_rows)
     v = rng.normal(size=(5003, 3)) * [1e3, 1.0, 1e-3] + [9.8, 0.0, -3.0]
@@ -263,9 +263,9 @@ def test_sums_before_in_blocks_are_the_whole_cumulative_sum_to_the_bit(block_row
 def test_ronin_frames_in_blocks_are_the_whole_arrays_to_the_bit(block_rows: int) -> None:
     """The world-frame acce and gyro and the ground-truth orientation, built a block at a time,
     are RoNIN's loader's whole-array products."""
-    from collector.quat import multiply, rotate
-    from collector.validate.checks.subjects import RoninFrames
-    from collector.writers.ronin.loader_view import init_rotor
+    from collector.checks.subjects import RoninFrames
+    from collector.core.quat import multiply, rotate
+    from collector.io.formats.ronin.loader_view import init_rotor
 
     rng = np.random.default_rng(block_rows)
     n = 5003
@@ -296,8 +296,8 @@ def test_world_gravity_reads_the_same_from_any_layout(block_rows: int) -> None:
     """The mean, the running tilt and the window means are those of the rows as numpy sums them
     in a row-major copy, whether the world-frame acce is row-major or a view of a wider array
     (what a quaternion rotation returns), with or without implausible rows."""
-    from collector.recipe import CheckSettings
-    from collector.validate.checks.sync import world_gravity_check
+    from collector.checks.sync import world_gravity_check
+    from collector.model.recipe import CheckSettings
 
     rng = np.random.default_rng(3)
     t = np.arange(20_000) / 200.0

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from collector import schemas
-from collector.errors import UsageError
-from collector.schemas import packaged, registry, render
+from collector.app import schemas
+from collector.app.schemas import packaged, registry, render
+from collector.core.errors import UsageError
 
 REPO_SCHEMAS = Path(__file__).resolve().parents[1] / "schemas"
 
@@ -17,9 +17,9 @@ REPO_SCHEMAS = Path(__file__).resolve().parents[1] / "schemas"
 @pytest.mark.parametrize("name", sorted(registry()))
 def test_schema_file_matches_model(name: str) -> None:
     entry = packaged() / name
-    assert entry.is_file(), f"{name} missing: run python -m collector.schemas"
+    assert entry.is_file(), f"{name} missing: run python -m collector.app.schemas"
     assert entry.read_text() == render(registry()[name]), (
-        f"{name} is out of date: run python -m collector.schemas"
+        f"{name} is out of date: run python -m collector.app.schemas"
     )
 
 
@@ -50,7 +50,7 @@ def test_an_installed_copy_is_never_written_without_an_output_folder(
 
 
 def test_every_file_we_write_is_described_in_the_docs() -> None:
-    from collector.writers.base import registered
+    from collector.io.formats.base import registered
 
     text = (REPO_SCHEMAS.parent / "docs" / "outputs.md").read_text()
     names = {f for w in registered().values() for f in w.files}

@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from collector import quat
-from collector.errors import UsageError
-from collector.simulate import (
+from collector.core import quat
+from collector.core.errors import UsageError
+from collector.model.streams import STANDARD_GRAVITY
+from collector.testing.simulate import (
     FILES,
     JUNK_SOURCES,
     TANGO_POSE_HZ,
@@ -23,7 +24,6 @@ from collector.simulate import (
     load_truth_table,
     simulate,
 )
-from collector.streams import STANDARD_GRAVITY
 
 SEED = 7
 GAP_S = 4.0

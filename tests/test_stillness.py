@@ -1,12 +1,13 @@
-"""The one stillness detector (collector.stillness), on signals whose still stretches are known."""
+"""The one stillness detector (collector.sync.stillness), on signals whose still stretches are
+known."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from collector.stillness import Stillness, find_stillness, runs, window_stats
-from collector.streams import STANDARD_GRAVITY
+from collector.model.streams import STANDARD_GRAVITY
+from collector.sync.stillness import Stillness, find_stillness, runs, window_stats
 
 pytestmark = pytest.mark.unit
 

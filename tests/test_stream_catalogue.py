@@ -1,5 +1,5 @@
-"""One stream catalogue (collector.streams): the parsers, recipes, sync, writers and checks name
-only the streams and columns it defines, with its units."""
+"""One stream catalogue (collector.model.streams): the parsers, recipes, sync, writers and checks
+name only the streams and columns it defines, with its units."""
 
 from __future__ import annotations
 
@@ -11,14 +11,19 @@ import h5py
 import pyarrow.parquet as pq
 import pytest
 
-from collector.compiled import CompiledSegment
-from collector.ingest import read_dump
-from collector.inputs import android
-from collector.inputs.base import default_recipe, registered
-from collector.pipeline import run_job
-from collector.recipe import rate_fields_problem
-from collector.simulate import simulate
-from collector.streams import (
+from collector.app.ingest import read_dump
+from collector.app.pipeline import run_job
+from collector.checks import subjects
+from collector.io.formats import imunet_csv, parquet
+from collector.io.formats.base import get_writer
+from collector.io.formats.ronin import SYNCED_NAME, in_file_order
+from collector.io.formats.ronin.hdf5 import UNITS
+from collector.io.formats.ronin.info import write_info
+from collector.io.inputs import android
+from collector.io.inputs.base import default_recipe, registered
+from collector.model.compiled import CompiledSegment
+from collector.model.recipe import rate_fields_problem
+from collector.model.streams import (
     CATALOGUE,
     GROUND_TRUTH,
     IMU_REQUIRED,
@@ -33,12 +38,7 @@ from collector.streams import (
     short_name,
 )
 from collector.sync.compile import compile_recording
-from collector.validate.checks import subjects
-from collector.writers import imunet_csv, parquet
-from collector.writers.base import get_writer
-from collector.writers.ronin import SYNCED_NAME, in_file_order
-from collector.writers.ronin.hdf5 import UNITS
-from collector.writers.ronin.info import write_info
+from collector.testing.simulate import simulate
 from tests.conftest import SAMPLE
 
 #: Columns that are not a stream's: the grid's time and the CSV's unnamed row index.

@@ -15,11 +15,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from collector import quat
-from collector.options import JobOptions
-from collector.pipeline import PipelineResult, run_pipeline
-from collector.simulate import SimulationTruth, load_truth_table, simulate
-from collector.sync.models import SyncDiagnostics
+from collector.app.options import JobOptions
+from collector.app.pipeline import PipelineResult, run_pipeline
+from collector.core import quat
+from collector.model.diagnostics import SyncDiagnostics
+from collector.testing.simulate import SimulationTruth, load_truth_table, simulate
 from tests.conftest import REAL_MS, REAL_NS, real_recording
 from tests.loaders import gravity_angle_deg, imunet_proposed, ronin_glob_speed
 

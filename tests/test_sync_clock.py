@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from collector import blocks, forked, quat
+from collector.core import blocks, forked, quat
 from collector.sync import calibration, clock, frames, rotations
 
 NS = 1_000_000_000

@@ -7,11 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from collector import quat
-from collector.errors import SyncError
+from collector.core import quat
+from collector.core.errors import SyncError
+from collector.core.timing import find_gaps
 from collector.sync.resample import grid, interp_linear, interp_slerp, period_ns, snap_inward
 from collector.sync.segments import plan_segments
-from collector.timing import find_gaps
 
 #: Interpolation at the source's own sample times reproduces it to rounding.
 REPRODUCE_TOLERANCE = 1e-9
@@ -175,7 +175,7 @@ def test_slerp_in_blocks_gives_the_whole_slerps_figures(
 ) -> None:
     """Blocks of the grid slerped from their own source samples: the same bits as one slerp of
     the whole grid, with grid points on source stamps, between them and at both ends."""
-    from collector import blocks
+    from collector.core import blocks
 
     rng = np.random.default_rng(3)
     t_src = 10**15 + np.cumsum(rng.integers(1, 40_000_000, 300)).astype(np.int64)

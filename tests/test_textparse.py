@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from collector.errors import IngestError
-from collector.textparse import _fast, _keep_width, _parse_blocks, _robust, parse_stream_text
+from collector.core.errors import IngestError
+from collector.io.textparse import _fast, _keep_width, _parse_blocks, _robust, parse_stream_text
 
 values = st.floats(min_value=-1e4, max_value=1e4, allow_nan=False, allow_infinity=False)
 row = st.tuples(st.integers(0, 2**62), st.lists(values, min_size=1, max_size=8))
@@ -364,7 +364,7 @@ def test_the_default_blocks_stop_at_binary_bytes(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A file longer than a default block whose text is a fraction of one: one block is read."""
-    from collector.textparse import PARSE_BLOCK_BYTES
+    from collector.io.textparse import PARSE_BLOCK_BYTES
 
     text, _ = _stream_file(4, **dict.fromkeys(HAZARDS, False))
     path = tmp_path / "magnet.txt"

@@ -10,11 +10,11 @@ import h5py
 import numpy as np
 import pytest
 
-from collector import quat
-from collector.options import JobOptions
-from collector.pipeline import run_pipeline
-from collector.simulate import load_truth_table, simulate
-from collector.writers.tlio import COLUMNS, world_velocity
+from collector.app.options import JobOptions
+from collector.app.pipeline import run_pipeline
+from collector.core import quat
+from collector.io.formats.tlio import COLUMNS, world_velocity
+from collector.testing.simulate import load_truth_table, simulate
 from tests.loaders import TlioSequence, gravity_angle_deg, tlio_memmapped
 from tests.test_sync_accuracy import (
     MEDIAN_ORIENTATION_ERROR_DEG,

@@ -16,17 +16,24 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from collector import checks as ck
+from collector.app.schemas import packaged, render
+from collector.app.validate import default_report_dir, detect_kind, validate_outputs, validate_path
+from collector.checks import CHECKS
 from collector.cli import app
-from collector.errors import ValidationError
-from collector.inputs.base import default_recipe
-from collector.recipe import CheckSettings, load_recipe
-from collector.schemas import packaged, render
-from collector.simulate import DEFAULT_TIME_OFFSET_MS, simulate
-from collector.validate import CHECKS, DatasetReport, Report, detect_kind, validate_path
-from collector.validate import checks as ck
-from collector.validate.api import default_report_dir, validate_outputs
-from collector.validate.models import INDEX_HTML, REPORT_HTML, REPORT_JSON, Check
-from collector.validate.report import render_html, summary_text
+from collector.core.errors import ValidationError
+from collector.io.inputs.base import default_recipe
+from collector.model.recipe import CheckSettings, load_recipe
+from collector.model.report import (
+    INDEX_HTML,
+    REPORT_HTML,
+    REPORT_JSON,
+    Check,
+    DatasetReport,
+    Report,
+)
+from collector.report.page import render_html, summary_text
+from collector.testing.simulate import DEFAULT_TIME_OFFSET_MS, simulate
 from tests.compiled_fixture import make_compiled
 from tests.conftest import REAL_MS, REAL_NS, real_recording, tree_digest
 
@@ -41,7 +48,7 @@ SIM_MINUTES = 1.0
 
 def _have_pipeline() -> bool:
     try:
-        import collector.pipeline  # noqa: F401
+        import collector.app.pipeline  # noqa: F401
     except ImportError:
         return False
     return True
@@ -85,7 +92,7 @@ def bad_dump(work: Path, sim_dump: Path) -> Path:
 def compiled(work: Path, sim_dump: Path) -> Path:
     """A compiled recording of the clean walk: pipeline output when available, else fixture."""
     if _have_pipeline():
-        from collector.pipeline import run_pipeline
+        from collector.app.pipeline import run_pipeline
 
         result = run_pipeline(sim_dump, work / "dataset")
         return Path(result.outputs[0])
@@ -193,7 +200,7 @@ def test_tracking_gap_warns_once_and_is_split_out_by_the_pipeline(work: Path) ->
     assert _by(report, "gaps", "pose_sensor").details["count"] == 1
     if not _have_pipeline():
         return
-    from collector.pipeline import run_pipeline
+    from collector.app.pipeline import run_pipeline
 
     result = run_pipeline(dump, work / "gap_dataset")
     assert len(result.outputs) == 2
@@ -295,7 +302,7 @@ def test_a_damaged_sync_or_manifest_is_refused_not_skipped(
 
 
 def test_gap_bridged_inside_a_compiled_segment_fails(work: Path, sim_dump: Path) -> None:
-    from collector.sync.models import SplitPoint, SyncDiagnostics
+    from collector.model.diagnostics import SplitPoint, SyncDiagnostics
 
     folder = make_compiled(sim_dump, work / "broken" / "bridged")
     sync = SyncDiagnostics.load(folder)
@@ -383,7 +390,7 @@ def test_detect_kind(work: Path, sim_dump: Path, compiled: Path, fixture_dataset
 
 
 def test_ingested_recording_is_validated(work: Path, sim_dump: Path) -> None:
-    from collector.ingest import ingest
+    from collector.app.ingest import ingest
 
     rec = work / "ingested"
     ingest(sim_dump, rec)
@@ -407,7 +414,7 @@ def test_validate_outputs_reports_each_compiled_folder(compiled: Path) -> None:
 def test_report_json_follows_the_exported_schema(bad_report: tuple[Report, Path]) -> None:
     report, out = bad_report
     schema_file = packaged() / "report.schema.json"
-    assert schema_file.read_text() == render(Report), "run python -m collector.schemas"
+    assert schema_file.read_text() == render(Report), "run python -m collector.app.schemas"
     assert (packaged() / "dataset_report.schema.json").read_text() == render(DatasetReport)
     schema = json.loads(schema_file.read_text())
     data = json.loads((out / REPORT_JSON).read_text())
@@ -506,7 +513,7 @@ def test_real_recordings_produce_a_report(name: str, work: Path) -> None:
     assert _by(report, "gt_source").value == "pose_sensor"
     assert not report.failed(), _bad(report)
     if _have_pipeline():
-        from collector.pipeline import run_pipeline
+        from collector.app.pipeline import run_pipeline
 
         result = run_pipeline(dump, work / "real_dataset")
         ds = validate_path(work / "real_dataset")

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from matplotlib import image as mpimg
 
-from collector.simulate import simulate
-from collector.validate import Report, validate_path
-from collector.validate.models import REPORT_HTML
+from collector.app.validate import validate_path
+from collector.model.report import REPORT_HTML, Report
+from collector.testing.simulate import simulate
 
 CHROMIUM = next(
     (p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None

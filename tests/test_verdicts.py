@@ -11,14 +11,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from collector.pipeline import run_pipeline
-from collector.recipe import CheckSettings
-from collector.simulate import simulate
-from collector.streams import POSE_STREAMS
-from collector.validate import Report, validate_path
-from collector.validate import checks as ck
-from collector.validate.api import validate_outputs
-from collector.validate.models import Check
+from collector import checks as ck
+from collector.app.pipeline import run_pipeline
+from collector.app.validate import validate_outputs, validate_path
+from collector.model.recipe import CheckSettings
+from collector.model.report import Check, Report
+from collector.model.streams import POSE_STREAMS
+from collector.testing.simulate import simulate
 from tests.conftest import REAL_MS, REAL_NS, real_recording
 
 #: A relocalisation: every pose after JUMP_AT_S moves JUMP_M metres along world x at once, so

@@ -111,14 +111,14 @@ def test_installed_copy_reads_its_data_and_never_writes_into_site_packages(
     version = _run(installed / "collector", "--version", cwd=tmp_path).stdout
     assert version.startswith("collector ")
     _run(python, "-m", "collector", "--help", cwd=tmp_path)
-    refused = _run(python, "-m", "collector.schemas", cwd=tmp_path, check=False)
+    refused = _run(python, "-m", "collector.app.schemas", cwd=tmp_path, check=False)
     assert refused.returncode == 2 and "OUT_DIR" in refused.stderr
     assert "Traceback" not in refused.stderr
-    _run(python, "-m", "collector.schemas", tmp_path / "schemas", cwd=tmp_path)
+    _run(python, "-m", "collector.app.schemas", tmp_path / "schemas", cwd=tmp_path)
     for path in (tmp_path / "schemas").iterdir():
         assert path.read_text() == (REPO / "schemas" / path.name).read_text()
     code = (
-        "from collector.recipe import packaged_recipes; import json; "
+        "from collector.model.recipe import packaged_recipes; import json; "
         "print(json.dumps(packaged_recipes()))"
     )
     shipped = json.loads(_run(python, "-c", code, cwd=tmp_path).stdout)

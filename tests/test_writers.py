@@ -15,20 +15,20 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from collector import blocks
-from collector.compiled import CompiledSegment
-from collector.errors import UsageError
-from collector.ingest import read_dump
-from collector.inputs.base import default_recipe
-from collector.recording import Recording
-from collector.schemas import registry
-from collector.simulate import simulate
+from collector.app.ingest import read_dump
+from collector.app.schemas import registry
+from collector.core import blocks
+from collector.core.errors import UsageError
+from collector.io.formats.base import OutputError, ReadableWriter, get_writer, registered
+from collector.io.formats.imunet_csv import CSV_NAME, DECIMALS
+from collector.io.formats.parquet import CompiledParquetRow, read_info
+from collector.io.formats.ronin.info import RoninInfo, write_info
+from collector.io.formats.ronin.loader_view import ronin_loader_view
+from collector.io.inputs.base import default_recipe
+from collector.model.compiled import CompiledSegment
+from collector.model.recording import Recording
 from collector.sync.compile import compile_recording
-from collector.writers.base import OutputError, ReadableWriter, get_writer, registered
-from collector.writers.imunet_csv import CSV_NAME, DECIMALS
-from collector.writers.parquet import CompiledParquetRow, read_info
-from collector.writers.ronin.info import RoninInfo, write_info
-from collector.writers.ronin.loader_view import ronin_loader_view
+from collector.testing.simulate import simulate
 from tests.conftest import mounted_tmpfs
 from tests.loaders import ronin_glob_speed
 

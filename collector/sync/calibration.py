@@ -12,13 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from collector import quat
-from collector.blocks import row_blocks
-from collector.stillness import find_stillness, runs
-from collector.streams import STANDARD_GRAVITY
+from collector.core import quat
+from collector.core.blocks import row_blocks
+from collector.core.timing import NS_PER_S
+from collector.model.streams import STANDARD_GRAVITY
 from collector.sync import rotations
 from collector.sync.frames import Z_UP, world_acce_sum
-from collector.timing import NS_PER_S
+from collector.sync.stillness import find_stillness, runs
 
 #: The gyro bias is the mean of a still start, so it asks for steadier windows than the
 #: validation's "phone at rest" (the recipe's static_gyro_std / static_acce_std): a hand-held
@@ -53,7 +53,7 @@ def find_static_stretch(
     acce: np.ndarray,
     min_s: float,
 ) -> StaticStretch | None:
-    """The first still stretch (:func:`collector.stillness.find_stillness`, windows of half
+    """The first still stretch (:func:`collector.sync.stillness.find_stillness`, windows of half
     ``min_s``: a still start spans two at least) within the first :data:`STATIC_SEARCH_S` seconds.
 
     The bias is averaged over the stretch less half a window at each edge: the edge windows may

@@ -42,10 +42,10 @@ fails. Too little rotation or data, constant signals, a peak at the edge of (or 
 search range, fewer than :data:`MIN_CHUNKS` chunk estimates, chunks that no one clock explains,
 or a model that pins nothing (:data:`NO_ESTIMATE_TOLERANCES`) give no estimate at all (method
 ``none``, ``estimate_ns`` None): the sync stage then writes no dataset
-(:class:`~collector.errors.ClockOffsetError`) unless ``--time-offset`` gives the offset.
+(:class:`~collector.core.errors.ClockOffsetError`) unless ``--time-offset`` gives the offset.
 
 Two cores. On a walk of :data:`PARALLEL_MIN_S` or longer a forked child process
-(:mod:`collector.forked`) estimates half the chunks beside the other half here. The figures are
+(:mod:`collector.core.forked`) estimates half the chunks beside the other half here. The figures are
 the same to the bit wherever they are computed; a child that fails is replaced by the same work
 done here.
 
@@ -64,12 +64,12 @@ import numpy as np
 from scipy import fft as sfft
 from scipy.optimize import minimize_scalar
 
-from collector import forked, quat
-from collector.blocks import row_blocks
-from collector.errors import SyncError
+from collector.core import forked, quat
+from collector.core.blocks import row_blocks
+from collector.core.errors import SyncError
+from collector.core.timing import NS_PER_MS, NS_PER_S, exact_median
+from collector.model.diagnostics import ClockMethodName
 from collector.sync import rotations
-from collector.sync.models import ClockMethodName
-from collector.timing import NS_PER_MS, NS_PER_S, exact_median
 
 #: Ground-truth angular velocity is taken over windows of about this length (noise averaging)
 #: for the coarse correlation ...

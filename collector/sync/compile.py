@@ -4,7 +4,7 @@
 returns one :class:`CompiledSegment` per continuous span, ready for the writers. Nothing here
 touches the file system.
 
-The result is format-neutral (:mod:`collector.compiled` states its conventions); the writers
+The result is format-neutral (:mod:`collector.model.compiled` states its conventions); the writers
 derive their files from it.
 """
 
@@ -17,8 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from collector import __version__, quat
-from collector.compiled import (
+from collector import __version__
+from collector.core import quat
+from collector.core.errors import ClockOffsetError, SyncError
+from collector.core.timing import NS_PER_MS, NS_PER_S
+from collector.model.compiled import (
     BiasSource,
     Calibration,
     ClockModel,
@@ -29,19 +32,7 @@ from collector.compiled import (
     Quality,
     SegmentMetadata,
 )
-from collector.errors import ClockOffsetError, SyncError
-from collector.recipe import Recipe
-from collector.recording import Recording, Stream
-from collector.streams import (
-    IMU_REQUIRED,
-    IMU_STREAMS,
-    OPTIONAL_IMU,
-    POSE_STREAMS,
-    QUATERNION_STREAMS,
-    STANDARD_GRAVITY,
-)
-from collector.sync import calibration, clock, frames
-from collector.sync.models import (
+from collector.model.diagnostics import (
     BandPoint,
     ChunkOffset,
     ClockFitRecord,
@@ -50,6 +41,17 @@ from collector.sync.models import (
     SplitPoint,
     SyncDiagnostics,
 )
+from collector.model.recipe import Recipe
+from collector.model.recording import Recording, Stream
+from collector.model.streams import (
+    IMU_REQUIRED,
+    IMU_STREAMS,
+    OPTIONAL_IMU,
+    POSE_STREAMS,
+    QUATERNION_STREAMS,
+    STANDARD_GRAVITY,
+)
+from collector.sync import calibration, clock, frames
 from collector.sync.resample import (
     grid,
     interp_linear,
@@ -59,7 +61,6 @@ from collector.sync.resample import (
     residual_slerp_deg,
 )
 from collector.sync.segments import Plan, plan_segments
-from collector.timing import NS_PER_MS, NS_PER_S
 
 #: An optional stream covering less than this fraction of the span of the required streams is
 #: left out (with a notice) rather than allowed to cut the recording short.

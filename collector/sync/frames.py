@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from collector import quat
-from collector.blocks import row_blocks
-from collector.errors import SyncError
+from collector.core import quat
+from collector.core.blocks import row_blocks
+from collector.core.errors import SyncError
 from collector.sync import rotations
 from collector.sync.clock import RateFit
 
@@ -122,9 +122,9 @@ def world_acce_sum(
     """Sum over samples of the accelerometer rotated into the world of ``q_world_imu``, continuing
     the running sum ``total`` when given (as if the arrays had been stacked after its rows).
 
-    :data:`~collector.blocks.BLOCK_ROWS` rows at a time, each block's sum started from the running
-    one: rows are added one after the other as a stacked array's ``sum(axis=0)`` adds them (the
-    same figure) without a full-length world-frame copy.
+    :data:`~collector.core.blocks.BLOCK_ROWS` rows at a time, each block's sum started from the
+    running one: rows are added one after the other as a stacked array's ``sum(axis=0)`` adds
+    them (the same figure) without a full-length world-frame copy.
     """
     running = np.zeros((0, 3)) if total is None else np.asarray(total, np.float64)[None]
     for rows in row_blocks(len(acce)):

@@ -12,9 +12,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from collector import blocks, quat
-from collector.errors import SyncError
-from collector.timing import NS_PER_S
+from collector.core import blocks, quat
+from collector.core.errors import SyncError
+from collector.core.timing import NS_PER_S
 
 
 def period_ns(hz: float) -> int:
@@ -118,7 +118,7 @@ def interp_slerp(
 ) -> np.ndarray:
     """Slerp of w x y z quaternions onto ``t_dst``; unit norm, sign-continuous along the output.
 
-    A long grid is slerped :data:`~collector.blocks.BLOCK_ROWS` rows at a time from the source
+    A long grid is slerped :data:`~collector.core.blocks.BLOCK_ROWS` rows at a time from the source
     samples that bracket the block, so the slerp's temporaries (a dozen arrays of the grid's
     length) exist for one block only. The figures are the same: each row depends only on its two
     neighbours, and the stamps' differences from any reference are exact in float64 (below

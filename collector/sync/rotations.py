@@ -1,10 +1,11 @@
-"""Rotation helpers the sync stage needs beyond :mod:`collector.quat` (all w x y z, vectorised)."""
+"""Rotation helpers the sync stage needs beyond :mod:`collector.core.quat` (all w x y z,
+vectorised)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from collector import quat
+from collector.core import quat
 
 
 def fit_rotation_bias(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from collector.core.timing import NS_PER_S, find_gaps
 from collector.sync.resample import snap_inward
-from collector.timing import NS_PER_S, find_gaps
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,273 @@
+"""``build_dataset``: the whole build of one dataset folder, and its result."""
+
+from __future__ import annotations
+
+import importlib
+import threading
+from collections import Counter
+from collections.abc import Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from collector import __version__
+from collector.app.build.index import LIST_FILES, now, summarise, summary_text, write_index
+from collector.app.build.lock import DatasetLock
+from collector.app.build.plan import Plan, make_plan
+from collector.app.build.resume import is_complete, remove_leftovers
+from collector.app.build.scheduler import run_tasks, usable_cores
+from collector.app.build.server import start_worker_server
+from collector.app.build.sources import gather_sources
+from collector.app.build.splits import DEFAULT_SPLIT, SPLIT_METHOD, assign_splits, check_split
+from collector.app.options import JobOptions
+from collector.app.progress import Progress
+from collector.core.errors import BuildError, UsageError
+from collector.core.files import check_path, require_utf8
+from collector.io.fsutil import missing_folders, output_error, remove_empty, shown
+from collector.io.inputs.base import looks_like_dump
+from collector.io.inputs.base import names as layout_names
+from collector.model.dataset import (
+    SPLITS,
+    DatasetIndex,
+    RecordingEntry,
+    SplitSettings,
+    Status,
+)
+from collector.model.report import INDEX_HTML
+
+PAGE_MODULE = "collector.report.dataset_page"
+
+
+@dataclass
+class BuildResult:
+    """What :func:`build_dataset` did; ``index`` is what ``dataset.json`` holds."""
+
+    dataset_dir: Path
+    index: DatasetIndex
+    #: The recordings (by source path) that failed for want of space in this build.
+    no_space_paths: frozenset[str] = field(default_factory=frozenset)
+
+    @property
+    def entries(self) -> list[RecordingEntry]:
+        return self.index.recordings
+
+    def with_status(self, *statuses: Status) -> list[RecordingEntry]:
+        return [e for e in self.entries if e.status in statuses]
+
+    @property
+    def failed(self) -> list[RecordingEntry]:
+        return self.with_status("failed")
+
+    @property
+    def compiled(self) -> list[RecordingEntry]:
+        return self.with_status("ok", "skipped")
+
+    @property
+    def validation_failed(self) -> list[RecordingEntry]:
+        return [e for e in self.compiled if e.validation == "fail"]
+
+    @property
+    def no_dataset(self) -> bool:
+        """Whether every recording failed: the folder holds no dataset (no folder is listed, no
+        page is written; ``dataset.json`` records why each failed)."""
+        return not self.compiled
+
+    @property
+    def no_space(self) -> RecordingEntry | None:
+        """The first recording that failed for want of space (the disk is full: the build's
+        answer is then that one line, exit 2, not a recording's failure)."""
+        return next((e for e in self.failed if e.path in self.no_space_paths), None)
+
+    @property
+    def exit_code(self) -> int:
+        """2 when the disk filled up; 1 when a recording failed to build or its outputs failed
+        validation; else 0."""
+        if self.no_space is not None:
+            return 2
+        return 1 if self.failed or self.validation_failed else 0
+
+    def summary(self) -> str:
+        page = self.dataset_dir / INDEX_HTML
+        return summary_text(self.index, self.dataset_dir) + (
+            f"\ndataset page: {page}" if page.is_file() and not self.no_dataset else ""
+        )
+
+
+def build_dataset(
+    raw_root: Path,
+    dataset_dir: Path,
+    options: JobOptions | None = None,
+    *,
+    workers: int | None = None,
+    list_file: Path | None = None,
+    split: Sequence[float] = DEFAULT_SPLIT,
+    seed: int = 0,
+    progress: Progress | None = None,
+) -> BuildResult:
+    """Build (or bring up to date) the dataset ``dataset_dir`` from the dumps under ``raw_root``.
+
+    Every recording runs the job of ``collector run`` with ``options`` (its layout, recipe,
+    overrides, formats, validation). ``workers`` processes compile recordings in parallel
+    (default: the usable cores). Recordings already built with the same input, settings and
+    tool version are skipped unless ``options.force``.
+    Bad recordings are recorded as failed and never stop the others; bad arguments (a missing
+    RAW_ROOT, an unreadable list file, a bad split) raise before any work. Ctrl-C (or a
+    :class:`~collector.app.build.stop.Stopped` signal) stops the build cleanly and re-raises it:
+    ``dataset.json`` says ``complete: false``, or, when the build was stopped before it wrote
+    one, the folders it created are removed again (nothing was written).
+    """
+    progress = progress or Progress()
+    options = options or JobOptions()
+    raw_root, dataset_dir = Path(raw_root), Path(dataset_dir)
+    for path, flag in ((raw_root, "RAW_ROOT"), (dataset_dir, "-o"), (list_file, "--list")):
+        check_path(path, flag)
+    fractions = check_split(split)
+    if workers is not None and workers < 1:
+        raise UsageError(f"--workers {workers}: need at least 1", hint="check --workers")
+    n_workers = workers or usable_cores()
+    if not raw_root.exists():
+        raise BuildError("no such folder", path=raw_root, expected="RAW_ROOT, a folder of dumps")
+    if not raw_root.is_dir():
+        raise BuildError("not a folder", path=raw_root, expected="RAW_ROOT, a folder of dumps")
+    if dataset_dir.exists() and not dataset_dir.is_dir():
+        raise BuildError("not a folder", path=dataset_dir, expected="a dataset folder for -o")
+    if dataset_dir.resolve() == raw_root.resolve():
+        raise BuildError(
+            "the dataset folder is RAW_ROOT itself",
+            path=dataset_dir,
+            hint="choose another -o; inputs are never written to",
+        )
+    require_utf8(dataset_dir.resolve(), "dataset folder")
+    if not is_complete(dataset_dir):  # likely work: the server imports while we hash the inputs
+        start_worker_server(options.formats, options.validation)
+    for folder in [dataset_dir.resolve(), *dataset_dir.resolve().parents]:
+        if looks_like_dump(folder):  # (imports the input backends)
+            raise BuildError(
+                f"the dataset folder is inside the raw dump {shown(folder)}",
+                path=dataset_dir,
+                hint="choose an -o outside every dump; inputs are never written to",
+            )
+    recipes = {name: options.effective_recipe(name) for name in layout_names()}
+    sources, notes = gather_sources(
+        raw_root, dataset_dir, None if list_file is None else Path(list_file)
+    )
+
+    lock = DatasetLock(dataset_dir)
+    created = missing_folders(dataset_dir)  # removed again when nothing is written into them
+    new_lock = not lock.path.exists()
+    indexed = False
+    try:
+        dataset_dir.mkdir(parents=True, exist_ok=True)
+        lock.acquire()
+    except OSError as exc:
+        raise output_error(exc, dataset_dir) from None
+    try:
+        removed = remove_leftovers(dataset_dir)
+        if removed:
+            notes.append(f"removed {removed} temporary item(s) left by an interrupted build")
+        for note in notes:
+            progress.message(note)
+        plan = make_plan(sources, dataset_dir, recipes, options, n_workers, progress)
+        index_args = {
+            "raw_root": str(raw_root.resolve()),
+            "list_file": None if list_file is None else str(Path(list_file).resolve()),
+            "split": SplitSettings(
+                fractions=dict(zip(SPLITS, fractions, strict=True)),
+                seed=seed,
+                method=SPLIT_METHOD,
+                lists=dict(LIST_FILES),
+            ),
+            "overrides": options.overrides(),
+        }
+
+        def save(complete: bool) -> DatasetIndex:
+            nonlocal indexed
+            index = make_index(plan, fractions, seed, complete, index_args)
+            write_index(dataset_dir, index)
+            indexed = True
+            return index
+
+        # The dataset page's modules (~1 s of imports) load now, on the core the worker server
+        # leaves free while it preloads, not after the last recording.
+        page_imports = threading.Thread(
+            target=importlib.import_module, args=(PAGE_MODULE,), daemon=True
+        )
+        page_imports.start()
+        progress.begin(len(plan.entries), len(plan.tasks))
+        for entry in plan.entries.values():
+            if entry.status != "pending":
+                progress.finished(entry)
+        save(False)
+        finished: list[DatasetIndex] = []
+        no_space: set[str] = set()
+
+        def finish(pool: Executor | None, idle_workers: int) -> None:
+            """The complete index, then the page, its figures partly drawn by the pool's idle
+            workers, which have matplotlib loaded when the build validates."""
+            finished.append(save(True))
+            if not any(e.compiled for e in finished[0].recordings):  # no dataset: no page
+                (dataset_dir / INDEX_HTML).unlink(missing_ok=True)  # (nor an earlier build's)
+                return
+            page_imports.join()
+            helpers = pool if options.validation else None
+            _write_page(dataset_dir, finished[0], progress, helpers, idle_workers)
+
+        try:
+            run_tasks(
+                plan.tasks, plan.entries, dataset_dir, n_workers, lock, progress,
+                lambda: save(False), finish, no_space,
+            )  # fmt: skip
+        except KeyboardInterrupt:
+            if not finished:  # (after the recordings, the index stays complete)
+                save(False)
+            progress.end()
+            raise
+        index = finished[0]
+        progress.end()
+    finally:
+        if not indexed and new_lock:  # stopped (or failed) before its first write: no trace
+            lock.path.unlink(missing_ok=True)  # (while locked: no build takes it meanwhile)
+        lock.release()
+        if not indexed:
+            remove_empty(created)
+    return BuildResult(dataset_dir, index, frozenset(no_space))
+
+
+def _write_page(
+    dataset_dir: Path,
+    index: DatasetIndex,
+    progress: Progress,
+    helpers: Executor | None = None,
+    n_helpers: int = 0,
+) -> None:
+    """``index.html`` from dataset.json and the folders' reports (no check is re-run)."""
+    write_dataset_page = importlib.import_module(PAGE_MODULE).write_dataset_page
+
+    try:
+        write_dataset_page(
+            dataset_dir,
+            index,
+            generated_at=index.generated_at,
+            tool_version=index.tool_version,
+            helpers=helpers,
+            n_helpers=n_helpers,
+        )
+    except OSError as exc:  # the dataset itself is complete: say so, keep going
+        progress.message(f"index.html not written: {exc.strerror or exc}")
+
+
+def make_index(
+    plan: Plan, fractions: Sequence[float], seed: int, complete: bool, args: dict
+) -> DatasetIndex:
+    entries = assign_splits(plan.entries.values(), seed, fractions)
+    counts: Counter[str] = Counter(e.status for e in entries)
+    return DatasetIndex(
+        tool_version=__version__,
+        generated_at=now(),
+        complete=complete,
+        recipes={r.name: r for r in plan.recipes.values()},
+        counts={s: counts.get(s, 0) for s in ("ok", "skipped", "failed", "pending")},
+        summary=summarise(entries),
+        recordings=entries,
+        **args,
+    )

@@ -1,0 +1,178 @@
+"""Finding the recordings to build: under RAW_ROOT, or named by a RoNIN-style list file; and
+refusing names that cannot be dataset folders."""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from collector.app.build.index import LIST_FILES, SUMMARY_TXT, TLIO_LIST_FILES
+from collector.core.errors import BuildError
+from collector.io.fsutil import shown
+from collector.io.inputs.base import looks_like_dump, recording_name, registered
+from collector.io.inputs.base import names as layout_names
+from collector.model.dataset import DATASET_JSON
+
+_BAD_NAME = re.compile(r"^$|^[.#]|[,\s]")
+#: Names a recording cannot have: the files of the dataset folder (ours and the dataset report).
+_RESERVED = {
+    DATASET_JSON,
+    SUMMARY_TXT,
+    *LIST_FILES.values(),
+    *TLIO_LIST_FILES.values(),
+    "report.json",
+    "report.html",
+    "index.html",
+}
+
+
+@dataclass(frozen=True)
+class Source:
+    """One recording to build: where it is and how it was named."""
+
+    name: str  # output name: the dump folder's resolved name (what run_pipeline uses)
+    path: str  # as found (relative to the raw root) or as listed
+    dump: Path
+    list_type: str | None = None
+    problem: str | None = None  # set when it cannot be built at all (missing, name clash, ...)
+
+
+def find_recordings(raw_root: Path, *, exclude: Iterable[Path] = ()) -> list[Path]:
+    """Every raw dump of a registered layout under ``raw_root``, sorted: a folder (or tree)
+    that a backend recognises, or a single file one recognises (a ULog).
+
+    A dump's own subfolders are not searched; hidden entries and ``exclude`` are skipped;
+    symbolic links are followed once (a folder reached twice counts once).
+    """
+    backends = list(registered().values())
+    excluded = {Path(p).resolve() for p in exclude}
+    found: list[Path] = []
+    seen: set[Path] = set()
+    stack = [Path(raw_root)]
+    while stack:
+        folder = stack.pop()
+        real = folder.resolve()
+        if real in seen or real in excluded:
+            continue
+        seen.add(real)
+        if looks_like_dump(folder, backends):
+            found.append(folder)
+            continue
+        try:
+            children = [p for p in folder.iterdir() if not p.name.startswith(".")]
+        except OSError:
+            continue
+        files = [p for p in children if p.is_file() and p.resolve() not in excluded]
+        found += [p for p in files if looks_like_dump(p, backends)]
+        stack.extend(sorted((p for p in children if p.is_dir()), reverse=True))
+    return sorted(found)
+
+
+def read_list_file(path: Path) -> list[tuple[str, str | None]]:
+    """``(name, type)`` per line of a RoNIN-style list: ``name[,type]``, ``#`` comments."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")  # a BOM is not part of the first name
+    except FileNotFoundError:
+        raise BuildError("list file not found", path=path, hint="check --list") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BuildError(f"list file cannot be read ({exc})", path=path) from None
+    items: list[tuple[str, str | None]] = []
+    for line in text.splitlines():
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        name, _, kind = line.partition(",")
+        kind = kind.strip()
+        items.append((name.strip(), kind or None))
+    if not items:
+        raise BuildError(
+            "list file names no recordings",
+            path=path,
+            expected="one recording folder per line: name[,type]; '#' starts a comment",
+        )
+    return items
+
+
+def gather_sources(
+    raw_root: Path, dataset_dir: Path, list_file: Path | None
+) -> tuple[list[Source], list[str]]:
+    """The recordings to build (found, or listed) and notes for the user (duplicates)."""
+    notes: list[str] = []
+    sources: list[Source] = []
+    if list_file is None:
+        for dump in find_recordings(raw_root, exclude=[dataset_dir]):
+            rel = dump.relative_to(raw_root).as_posix()
+            sources.append(Source(recording_name(dump), rel or ".", dump))
+        if not sources:
+            raise BuildError(
+                "no recordings found",
+                path=raw_root,
+                expected="raw dumps of one of the layouts " + ", ".join(layout_names()),
+                hint="point RAW_ROOT at the folder of dump folders, or pass --list FILE",
+            )
+        return sources, notes
+    seen: set[str] = set()
+    for entry, kind in read_list_file(list_file):
+        listed = os.path.normpath(entry)  # w1, w1/ and ./w1 are one folder
+        if listed in seen:
+            notes.append(f"{list_file}: {entry} listed twice; built once")
+            continue
+        seen.add(listed)
+        dump = raw_root / listed
+        if os.path.isabs(listed) or listed.split(os.sep)[0] == os.pardir:
+            problem = (
+                f"listed in {list_file} but outside RAW_ROOT: {entry} (entries are folders "
+                "relative to RAW_ROOT); list it relative to RAW_ROOT, or pick another RAW_ROOT"
+            )
+            sources.append(Source(Path(listed).name, listed, dump, kind, problem))
+        elif not dump.is_dir() and not (dump.is_file() and looks_like_dump(dump)):
+            what = "no such folder" if not dump.exists() else "not a folder"
+            problem = f"listed in {list_file} but {what}: {dump}"
+            sources.append(Source(Path(listed).name, listed, dump, kind, problem))
+        else:
+            sources.append(Source(recording_name(dump), listed, dump, kind))
+    return sources, notes
+
+
+def name_problems(sources: list[Source]) -> list[Source]:
+    """Mark recordings whose names cannot be outputs: unlistable, clashing, ambiguous."""
+    by_name: dict[str, list[Source]] = {}
+    for s in sources:
+        if s.problem is None:
+            by_name.setdefault(s.name, []).append(s)
+    out = []
+    for s in sources:
+        problem = s.problem
+        if problem is None and shown(s.dump.resolve()) != str(s.dump.resolve()):
+            problem = (
+                f"the path {shown(s.dump.resolve())} is not valid UTF-8 (it could not be "
+                "recorded in dataset.json or the HDF5 files); rename it"
+            )
+        if problem is None and _BAD_NAME.search(s.name):
+            problem = (
+                f"recording name {s.name!r} cannot be a dataset folder listed in RoNIN's list "
+                "format (no ',' or whitespace, no leading '#' or '.'); rename the dump folder"
+            )
+        if problem is None and s.name in _RESERVED:
+            problem = f"recording name {s.name!r} is a file of the dataset folder; rename the dump"
+        if problem is None and len(by_name[s.name]) > 1:
+            others = ", ".join(o.path for o in by_name[s.name] if o is not s)
+            problem = (
+                f"name clash: {s.path} and {others} are both named {s.name!r}, their outputs "
+                "would overwrite each other; rename one"
+            )
+        if problem is None:
+            m = re.fullmatch(r"(.+)_s\d+", s.name)
+            if m and m.group(1) in by_name:
+                problem = (
+                    f"name {s.name!r} is a segment folder name of recording {m.group(1)!r}; "
+                    "rename the dump folder"
+                )
+        if problem != s.problem:  # names as printable text: the entry is written to JSON
+            s = Source(shown(s.name), shown(s.path), s.dump, s.list_type, problem)
+        out.append(s)
+    return out

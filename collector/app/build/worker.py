@@ -1,0 +1,288 @@
+"""One recording in a worker process: compiled in a staging folder, moved into place,
+validated, stamped (:func:`build_recording`); and the worker's set-up (:func:`init_worker`)."""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import sys
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from collector.app.build.fingerprint import InputDigest, changed_input
+from collector.app.build.index import now
+from collector.app.build.lock import alive
+from collector.app.build.resume import listing, owner, remove_stale
+from collector.app.build.sources import Source
+from collector.app.build.stop import INTERRUPT_SIGNALS, outside_imports
+from collector.app.options import JobOptions
+from collector.core import forked
+from collector.core.errors import BuildError, CollectorError, NoSpaceError, SyncError
+from collector.core.files import TMP_PREFIX
+from collector.io.fsutil import output_error, place_dirs, placement_lock, temporary_folder
+from collector.io.inputs.base import get_backend, looks_like_dump
+from collector.model.dataset import BuildStamp, RecordingEntry, SegmentEntry
+
+
+@dataclass(frozen=True)
+class Task:
+    source: Source
+    dataset_dir: str
+    options: JobOptions  # the build's, with the recording's layout and effective recipe
+    base: RecordingEntry  # the pending entry: name, paths, input digest, fingerprint, settings
+    inputs: InputDigest  # what the fingerprint was computed from, file by file
+
+
+@dataclass(frozen=True)
+class Outcome:
+    entry: RecordingEntry
+    traceback: str | None = None
+    #: Whether it failed for want of space (a full disk: the build's answer, not the recording's)
+    no_space: bool = False
+
+
+#: In a worker: whether it is building a recording (Ctrl-C then interrupts the build of it).
+_worker_busy = False
+
+
+def init_worker(lock: object, threads: int, build_pid: int) -> None:
+    """Size the thread pools, exit with the build process, and make Ctrl-C (or SIGTERM, SIGHUP)
+    between recordings a quiet exit (outside the import machinery, as in the build process:
+    :func:`~collector.app.build.stop.outside_imports`). ``lock`` is the build's locked descriptor
+    (:class:`~collector.app.build.lock.SharedLock`): it stays open, so the dataset folder stays
+    locked, until this worker ends."""
+    for signum in INTERRUPT_SIGNALS:  # the build's process group gets them all
+        signal.signal(signum, outside_imports(_on_worker_interrupt))
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, INTERRUPT_SIGNALS)  # (the server may block them)
+    sys.unraisablehook = _interrupt_again_if_swallowed
+    sys.path[:] = without_working_folder(sys.path)
+    _exit_with(build_pid)
+    # a worker given one core of a full pool gains nothing from a child process beside it
+    forked.ENABLED = forked.ENABLED and threads > 1
+    try:
+        import pyarrow
+
+        pyarrow.set_cpu_count(threads)
+    except ImportError:  # pragma: no cover - pyarrow is a dependency
+        pass
+
+
+def without_working_folder(path: list[str]) -> list[str]:
+    """``sys.path`` without the caller's working folder (``''``, or it by name: ``python -m``
+    puts it first), where a stray ``collector/`` or ``numpy/`` would shadow the installed one.
+    The worker's cwd is the build's, and the package itself is imported already (by the
+    server, from the folder it runs from)."""
+    cwd = os.getcwd()
+    return [p for p in path if p and os.path.abspath(p) != cwd]
+
+
+def _on_worker_interrupt(signum: int, frame: FrameType | None) -> None:
+    if _worker_busy:
+        raise KeyboardInterrupt  # build_recording cleans its staging folder up
+    os._exit(128 + signum)  # idle or starting up: nothing to clean, no traceback to print
+
+
+def _interrupt_again_if_swallowed(unraisable: Any) -> None:
+    """A Ctrl-C that lands in a weakref callback or ``__del__`` is swallowed there, and Python
+    prints it as "Exception ignored" with a traceback. Deliver it again instead, from another
+    thread a moment later (raised here, it would be swallowed again), so that the handler runs
+    in ordinary code and the KeyboardInterrupt reaches build_recording."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt):
+        threading.Timer(0.01, os.kill, (os.getpid(), signal.SIGINT)).start()
+        return
+    sys.__unraisablehook__(unraisable)
+
+
+def _exit_with(build_pid: int) -> None:
+    """End this worker as soon as the build process is gone (killed, out of memory).
+
+    Otherwise it would block forever on the pool's pipes, which it holds open itself, keeping
+    the dataset lock. multiprocessing's parent sentinel and PR_SET_PDEATHSIG both watch the
+    forkserver, which outlives the build, so the worker watches the build's pid: through a
+    pidfd (the kernel's notice of its exit, immune to pid reuse) where there is one, else by
+    polling.
+    """
+    try:
+        pidfd: int | None = os.pidfd_open(build_pid)
+    except ProcessLookupError:
+        os._exit(1)
+    except (AttributeError, OSError):  # pragma: no cover - not Linux >= 5.3
+        pidfd = None
+
+    def watch() -> None:
+        if pidfd is not None:
+            select.select([pidfd], [], [])
+        else:  # pragma: no cover
+            while alive(build_pid):
+                time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="collector-watch-build", daemon=True).start()
+
+
+def build_recording(task: Task) -> Outcome:
+    """Compile one recording into place (runs in a worker process; never raises for bad data)."""
+    global _worker_busy
+    _worker_busy = True
+    t0 = time.perf_counter()
+    dataset_dir = Path(task.dataset_dir)
+    checked: list[bool] = []  # once the inputs are found as hashed, a failure is not theirs
+
+    def changed() -> InputChanged | None:
+        return None if checked else _changed(task)
+
+    try:
+        with temporary_folder(dataset_dir, f"{TMP_PREFIX}build-{task.source.name}-") as staging:
+            entry = _compile_into_place(task, staging, checked)
+        return Outcome(entry.model_copy(update={"seconds": round(time.perf_counter() - t0, 3)}))
+    except InputChanged as exc:
+        return Outcome(failed(task.base, exc.one_line()))
+    except CollectorError as exc:  # bad data, or data that changed while it was read
+        return _failed(task, changed() or exc)
+    except OSError as exc:  # the dataset folder cannot be written (disk full, permissions)
+        # (or an input went away while it was read)
+        return _failed(task, changed() or output_error(exc, dataset_dir))
+    except Exception as exc:  # a bug: keep the traceback for stderr, go on with the others
+        reason = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+        return Outcome(
+            failed(task.base, reason, error_type=type(exc).__name__),
+            traceback=f"collector build: unexpected error in {task.source.name}:\n"
+            + traceback.format_exc(),
+        )
+    finally:
+        _worker_busy = False
+
+
+def _compile_into_place(task: Task, staging: Path, checked: list[bool]) -> RecordingEntry:
+    """Compile into ``staging`` and place; ``checked`` gets ``True`` once the inputs are found
+    to be as they were hashed (they are not hashed again when a later step fails)."""
+    from collector.app.pipeline import PipelineResult, run_job
+    from collector.io.formats.ronin.info import RoninInfo
+
+    name = task.source.name
+    dataset_dir = Path(task.dataset_dir)
+    infos: list[RoninInfo] = []
+    files: dict[str, dict[str, int]] = {}
+
+    def place(result: PipelineResult) -> list[Path]:
+        """Move the staged folders into the dataset (validation then runs on them there)."""
+        changed = _changed(task)  # the inputs are read: the stamp must describe those bytes
+        if changed is not None:
+            raise changed
+        checked.append(True)
+        if result.alignment_unconfirmed and not result.time_offset_reliable:
+            why = next((w for w in result.warnings if w.startswith("clock offset not")), "")
+            raise SyncError(
+                why or "clock offset not estimated reliably",
+                path=task.source.dump,
+                hint=None
+                if "--time-offset" in why
+                else "pass --time-offset S when the clocks are known",
+            )
+        if result.alignment_unconfirmed:  # the output world's vertical is the accelerometer's
+            assert result.up_axis_unsnapped_deg is not None
+            raise SyncError(
+                f"the accelerometer's up is {result.up_axis_unsnapped_deg:.1f} deg from every "
+                "axis of the ground truth's world, whose vertical is an axis",
+                path=task.source.dump,
+                hint="check that acce.txt's axes match the gyroscope's and that the pose files "
+                "belong to this IMU",
+            )
+        with placement_lock(dataset_dir):  # checked and placed as one step
+            for n in result.names:
+                target = dataset_dir / n
+                if not target.exists():
+                    continue
+                if looks_like_dump(target):
+                    raise BuildError(
+                        "output folder would replace a raw dump",
+                        path=target,
+                        hint="choose another -o; inputs are never overwritten",
+                    )
+                if owner(target) != name:  # --force replaces only our own outputs
+                    raise BuildError(
+                        f"output folder exists and is not a compiled recording of {name}",
+                        path=target,
+                        hint="move it away, or choose another -o",
+                    )
+            infos.extend(RoninInfo.load(staging / n) for n in result.names)
+            files.update({n: listing(staging / n) for n in result.names})
+            pairs = [(staging / n, dataset_dir / n) for n in result.names]
+            place_dirs(
+                pairs, force=True, ours=lambda p: owner(p) == name and not looks_like_dump(p)
+            )
+        return [dataset_dir / n for n in result.names]
+
+    job = run_job(task.source.dump, staging, task.options, place=place)
+    result = job.pipeline
+    names = list(result.names)
+    failed_checks = [
+        f"{folder.name}: {c.label}" for folder, report in job.validated() for c in report.failed()
+    ]
+    entry = task.base.model_copy(
+        update={
+            "status": "ok",
+            "device": infos[0].device if infos else None,
+            "hours": result.hours,
+            "rows": result.rows,
+            "segments": [
+                SegmentEntry(name=n, hours=i.length / 3600.0, rows=i.rows)
+                for n, i in zip(names, infos, strict=True)
+            ],
+            "dropped_segments": result.dropped_segments,
+            "ground_truth_source": result.ground_truth_source,
+            "time_offset_s": result.time_offset_s if result.ground_truth_source else None,
+            "time_offset_reliable": (
+                result.time_offset_reliable if result.ground_truth_source else None
+            ),
+            "time_offset_stderr_s": infos[0].imu_time_offset_stderr if infos else None,
+            "time_drift": infos[0].imu_time_drift if infos else None,
+            "acce_bias": (
+                infos[0].imu_acce_bias if infos and infos[0].imu_acce_bias_stderr else None
+            ),
+            "acce_bias_stderr": infos[0].imu_acce_bias_stderr if infos else None,
+            "validation": job.verdict,
+            "validation_failed": failed_checks,
+            "warnings": list(result.warnings),
+            "built_at": now(),
+        }
+    )
+    fp = task.base.fingerprint
+    assert fp is not None
+    for n in names:  # the stamps go last: a stamped folder is complete
+        stamp = BuildStamp(
+            recording=name, folder=n, fingerprint=fp, segments=names, files=files[n], entry=entry
+        )
+        stamp.save(dataset_dir / n)
+    remove_stale(dataset_dir, name, names)
+    return entry
+
+
+class InputChanged(BuildError):
+    """An input file that changed between its hash (the fingerprint) and the end of the read."""
+
+
+def _changed(task: Task) -> InputChanged | None:
+    """Why the recording's compiled outputs would not be those of its fingerprint: an input
+    file not as it was hashed (its reader saw other bytes, or may have)."""
+    backend = get_backend(task.options.layout, task.source.dump)
+    path = changed_input(task.source.dump, backend, task.inputs)
+    if path is None:
+        return None
+    return InputChanged(
+        "changed while it was compiled", path=path, hint="run again once the dump is complete"
+    )
+
+
+def _failed(task: Task, error: CollectorError) -> Outcome:
+    return Outcome(failed(task.base, error.one_line()), no_space=isinstance(error, NoSpaceError))
+
+
+def failed(base: RecordingEntry, reason: str, *, error_type: str | None = None) -> RecordingEntry:
+    return base.model_copy(update={"status": "failed", "reason": reason, "error_type": error_type})

@@ -1,0 +1,1 @@
+"""Rendering what the checks found: the HTML report page, its figures, the dataset page."""

@@ -701,6 +701,7 @@ def main() -> None:
     import warnings
 
     warnings.simplefilter("ignore", RuntimeWarning)
+    warnings.showwarning = _plugin_warnings_as_lines(warnings.showwarning)
     try:
         _interrupt_as_keyboard_interrupt()
         app()
@@ -715,6 +716,20 @@ def main() -> None:
         traceback.print_exc()
         code = EXIT_CHECK_FAILED
     _leave(code)
+
+
+def _plugin_warnings_as_lines(default: Callable[..., None]) -> Callable[..., None]:
+    """``warnings.showwarning`` showing a skipped plug-in as one line on stderr, like every
+    problem the commands report (other warnings as ``default`` shows them)."""
+    from collector.io.registry import PluginWarning
+
+    def show(message: Warning | str, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+        if issubclass(category, PluginWarning):
+            print(f"collector: warning: {message}", file=sys.stderr)
+        else:
+            default(message, category, *args, **kwargs)
+
+    return show
 
 
 def _interrupt_as_keyboard_interrupt() -> None:

@@ -21,6 +21,7 @@ from collector.cli import app
 from collector.core.errors import UsageError
 from collector.io.formats.base import BUILTIN, ENTRY_POINT_GROUP, get_writer, registered
 from collector.io.inputs.base import default_recipe
+from collector.io.registry import PluginWarning
 from collector.sync.compile import compile_recording
 from collector.testing.simulate import simulate
 
@@ -258,10 +259,13 @@ def toy_plugin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 def test_a_writer_from_an_entry_point_is_registered_and_writes(
     toy_plugin: Path, tmp_path: Path
 ) -> None:
+    with pytest.warns(PluginWarning, match=r"skipped: writer 'broken'.*is not a writer"):
+        assert "toy" in registered() and "broken" not in registered()
     with pytest.raises(UsageError, match=r"'broken'.*is not a writer"):
-        registered()
-    listed = runner.invoke(app, ["formats"])
-    assert listed.exit_code == 2 and "is not a writer" in listed.stderr
+        get_writer("broken")
+    with pytest.warns(PluginWarning):
+        listed = runner.invoke(app, ["formats"])
+    assert listed.exit_code == 0 and "toy" in listed.stdout
     (toy_plugin / "collector_toy-0.1.dist-info" / "entry_points.txt").write_text(
         f"[{ENTRY_POINT_GROUP}]\ntoy = collector_toy:ToyWriter\n"
     )

@@ -28,6 +28,7 @@ from collector.io.inputs.base import (
     names,
     registered,
 )
+from collector.io.registry import PluginWarning
 from collector.model.manifest import Manifest
 from collector.testing.simulate import FILES, LAYOUTS, simulate
 from tests.conftest import (
@@ -165,8 +166,10 @@ def test_a_backend_from_an_entry_point_is_detected_and_compiled_by_run(
     entry_points = toy_plugin / "collector_toy_inputs-0.1.dist-info" / "entry_points.txt"
     good = entry_points.read_text()
     entry_points.write_text(good + "broken = collector_toy_inputs:NotABackend\n")
+    with pytest.warns(PluginWarning, match=r"skipped: input backend 'broken'.*is not an input"):
+        assert list(registered()) == [*BUILTIN, "toy-euroc", "toy-log"]  # the others serve
     with pytest.raises(UsageError, match=r"'broken'.*is not an input backend"):
-        registered()
+        get_backend("broken")
     entry_points.write_text(good)
     assert names() == [*BUILTIN, "toy-euroc", "toy-log"]  # built-ins first
     assert JobOptions(layout="toy-euroc").layout == "toy-euroc"

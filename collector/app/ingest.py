@@ -9,10 +9,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from collector.core.errors import IngestError
+from collector.core.errors import CollectorError, IngestError
 from collector.core.files import check_path, require_utf8
 from collector.io.fsutil import atomic_dir, check_not_input, check_output
-from collector.io.inputs.base import detect, get_backend, looks_like_dump
+from collector.io.inputs.base import BUILTIN, detect, get_backend, looks_like_dump
 from collector.model.manifest import MANIFEST_NAME
 from collector.model.recording import Recording, write_stream
 
@@ -56,7 +56,19 @@ def read_dump(dump: Path, layout: str = "auto") -> Recording:
                 expected="a raw dump folder",
                 hint="pass the dump's folder, or another --layout",
             )
-    rec = backend.open(dump)
+    try:
+        rec = backend.open(dump)
+    except CollectorError:
+        raise
+    except Exception as exc:  # a plug-in's failure on its input: one line; ours is a bug
+        if backend.name in BUILTIN:
+            raise
+        raise IngestError(
+            f"the {backend.name} input backend (a plug-in) cannot read it: "
+            f"{type(exc).__name__}: {exc}".replace("\n", " "),
+            path=dump,
+            hint="check the recording's files, or report it to the plug-in's author",
+        ) from None
     rec.manifest.layout_detected = layout == "auto"
     return rec
 

@@ -13,16 +13,15 @@ of the installed distributions, so a third-party package adds a format with one 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from importlib import import_module
-from importlib.metadata import entry_points
 from pathlib import Path
-from typing import ClassVar, Protocol, cast
+from typing import ClassVar, Protocol
 
 import numpy as np
 
 from collector.core.errors import RecordingError, UsageError
 from collector.core.quat import row_norm
 from collector.io.formats import BUILTIN, DEFAULT_FORMATS
+from collector.io.registry import Registry
 from collector.model.compiled import CompiledSegment
 from collector.model.recipe import CheckSettings
 
@@ -31,6 +30,7 @@ from collector.model.recipe import CheckSettings
 Arrays = dict[str, np.ndarray]
 
 ENTRY_POINT_GROUP = "collector.writers"
+_DEFAULT_ORDER = {name: i for i, name in enumerate(DEFAULT_FORMATS)}
 #: How far off unit norm a quaternion a consumer reads may be (read by ``collector convert``,
 #: written by every format): the level at which ``collector validate`` fails ``quaternion_norm``.
 UNIT_NORM_TOLERANCE: float = CheckSettings.model_fields["quaternion_norm_tolerance"].default
@@ -54,40 +54,28 @@ class ReadableWriter(Writer, Protocol):
     def read(self, folder: Path) -> Arrays: ...
 
 
+#: The output formats: the default ones first, in their order, then the other built-ins, then
+#: the plug-ins (each by name).
+FORMATS = Registry[type[Writer]](
+    ENTRY_POINT_GROUP, BUILTIN, "writer", ("name", "description", "files", "write"), lambda c: c,
+    order=lambda n: (_DEFAULT_ORDER.get(n, len(_DEFAULT_ORDER)), n not in BUILTIN, n),
+)  # fmt: skip
+
+
 def registered() -> dict[str, type[Writer]]:
-    """Name -> writer class: the default formats first, in their order, then the other
-    built-ins, then the plugins (each by name)."""
-    specs = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
-    specs.update(BUILTIN)  # a plugin does not replace a built-in format
-    order = {name: i for i, name in enumerate(DEFAULT_FORMATS)}
-    names = sorted(specs, key=lambda n: (order.get(n, len(order)), n not in BUILTIN, n))
-    return {name: _load(name, specs[name]) for name in names}
+    """Name -> writer class, in :data:`FORMATS` order (a broken plug-in warns and is left out)."""
+    return FORMATS.all()
 
 
 def get_writer(name: str) -> Writer:
-    writers = registered()
-    try:
-        return writers[name]()
-    except KeyError:
+    cls = FORMATS.find(name)
+    if cls is None:
         raise UsageError(
             f"unknown output format {name!r}",
-            expected="one of " + ", ".join(writers),
+            expected="one of " + ", ".join(FORMATS.names()),
             hint="choose a registered output format",
-        ) from None
-
-
-def _load(name: str, spec: str) -> type[Writer]:
-    module, _, attr = spec.partition(":")
-    cls = getattr(import_module(module), attr)
-    members = ("name", "description", "files")
-    is_writer = all(hasattr(cls, m) for m in members) and callable(getattr(cls, "write", None))
-    if not isinstance(cls, type) or not is_writer or getattr(cls, "name", None) != name:
-        raise UsageError(
-            f"output format {name!r} ({spec}) is not a writer",
-            expected="a class with name, description, files and write(segment, folder)",
-            hint=f"fix or uninstall the package that declares it in {ENTRY_POINT_GROUP}",
         )
-    return cast(type[Writer], cls)
+    return cls()
 
 
 def vector_columns(prefix: str, width: int) -> list[str]:

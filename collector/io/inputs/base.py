@@ -23,12 +23,11 @@ the earlier one (built-ins first).
 from __future__ import annotations
 
 from collections.abc import Iterable
-from importlib import import_module
-from importlib.metadata import entry_points
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar, Protocol, cast
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
-from collector.core.errors import IngestError, UsageError
+from collector.core.errors import IngestError
+from collector.io.registry import Registry
 
 if TYPE_CHECKING:
     from collector.io.inputs.ronin_dataset import ReadBack
@@ -96,33 +95,35 @@ class CompiledInput(Protocol):
         ...
 
 
-def _specs(group: str = ENTRY_POINT_GROUP, builtin: dict[str, str] = BUILTIN) -> dict[str, str]:
-    specs = {ep.name: ep.value for ep in entry_points(group=group)}
-    specs.update(builtin)  # a plugin does not replace a built-in layout
-    return {name: specs[name] for name in sorted(specs, key=lambda n: n not in builtin)}
+#: The raw input backends (``--layout``) and the compiled inputs (``collector convert``).
+RAW = Registry[InputBackend](
+    ENTRY_POINT_GROUP, BUILTIN, "input backend",
+    ("name", "description", "can_open", "inputs", "open", "recipe"), lambda cls: cls(),
+)  # fmt: skip
+COMPILED = Registry[CompiledInput](
+    COMPILED_ENTRY_POINT_GROUP, COMPILED_BUILTIN, "compiled input",
+    ("name", "description", "can_open", "inputs", "read"), lambda cls: cls(),
+)  # fmt: skip
 
 
 def compiled_inputs() -> dict[str, CompiledInput]:
     """Name -> compiled-input backend (``collector convert``), built-ins first."""
-    specs = _specs(COMPILED_ENTRY_POINT_GROUP, COMPILED_BUILTIN)
-    members = ("can_open", "inputs", "read")
-    return {n: cast(CompiledInput, _load(n, s, members)) for n, s in specs.items()}
+    return COMPILED.all()
 
 
 def names() -> list[str]:
     """The registered layout names, built-ins first (nothing is imported)."""
-    return list(_specs())
+    return RAW.names()
 
 
 def registered() -> dict[str, InputBackend]:
     """Name -> backend: the built-ins first, in their order, then the plugins."""
-    return {name: _load(name, spec) for name, spec in _specs().items()}
+    return RAW.all()
 
 
 def find_backend(name: str) -> InputBackend | None:
     """The backend registered as ``name``, or ``None`` (only that one is imported)."""
-    spec = _specs().get(name)
-    return None if spec is None else _load(name, spec)
+    return RAW.find(name)
 
 
 def get_backend(name: str, path: Path | None = None) -> InputBackend:
@@ -186,21 +187,6 @@ def detect(path: Path) -> InputBackend:
 def looks_like_dump(path: Path, backends: Iterable[InputBackend] | None = None) -> bool:
     """Whether ``path`` is a raw recording of any registered layout (never written to)."""
     return recognise(path, backends) is not None
-
-
-def _load(
-    name: str, spec: str, members: tuple[str, ...] = ("can_open", "inputs", "open", "recipe")
-) -> InputBackend:
-    module, _, attr = spec.partition(":")
-    cls: object = getattr(import_module(module), attr, None)
-    is_backend = isinstance(cls, type) and all(callable(getattr(cls, m, None)) for m in members)
-    if not isinstance(cls, type) or not is_backend or getattr(cls, "name", None) != name:
-        raise UsageError(
-            f"input layout {name!r} ({spec}) is not an input backend",
-            expected="a class with name, description and " + ", ".join(members),
-            hint=f"fix or uninstall the package that declares it in {ENTRY_POINT_GROUP}",
-        )
-    return cast(InputBackend, cls())
 
 
 def default_recipe(layout: str) -> Recipe:

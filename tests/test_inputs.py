@@ -167,11 +167,14 @@ def test_a_backend_from_an_entry_point_is_detected_and_compiled_by_run(
     good = entry_points.read_text()
     entry_points.write_text(good + "broken = collector_toy_inputs:NotABackend\n")
     with pytest.warns(PluginWarning, match=r"skipped: input backend 'broken'.*is not an input"):
-        assert list(registered()) == [*BUILTIN, "toy-euroc", "toy-log"]  # the others serve
+        served = list(registered())  # the others serve (and any plug-in installed beside)
+    assert served[: len(BUILTIN)] == list(BUILTIN) and {"toy-euroc", "toy-log"} <= set(served)
     with pytest.raises(UsageError, match=r"'broken'.*is not an input backend"):
         get_backend("broken")
     entry_points.write_text(good)
-    assert names() == [*BUILTIN, "toy-euroc", "toy-log"]  # built-ins first
+    listed = names()
+    assert listed[: len(BUILTIN)] == list(BUILTIN)  # built-ins first
+    assert min(listed.index("toy-euroc"), listed.index("toy-log")) >= len(BUILTIN)
     assert JobOptions(layout="toy-euroc").layout == "toy-euroc"
 
     tree = tmp_path / "raw" / "euroc_walk"

@@ -52,9 +52,9 @@ def test_an_installed_copy_is_never_written_without_an_output_folder(
 def test_every_file_we_write_is_described_in_the_docs() -> None:
     from collector.io.formats.base import registered
 
-    text = (REPO_SCHEMAS.parent / "docs" / "outputs.md").read_text()
+    text = (REPO_SCHEMAS.parent / "docs" / "reference" / "outputs.md").read_text()
     names = {f for w in registered().values() for f in w.files}
     names |= {m.FILE_NAME for m in registry().values() if hasattr(m, "FILE_NAME")}
     names |= set(registered())  # the --formats names
     missing = sorted(n for n in names if f"`{n}`" not in text)
-    assert not missing, f"docs/outputs.md does not describe {missing}"
+    assert not missing, f"docs/reference/outputs.md does not describe {missing}"

@@ -5,11 +5,13 @@ in the installed distributions; a plug-in does not replace a built-in of the sam
 what is asked for is imported. A plug-in that cannot be loaded (it fails to import, or is not
 what the group holds) is skipped with a :class:`PluginWarning` when the registry is listed, so
 one broken package never stops the others; asked for by name, it is a one-line
-:class:`~collector.core.errors.UsageError` naming the package to fix.
+:class:`~collector.core.errors.UsageError` naming the package to fix. With
+``COLLECTOR_NO_PLUGINS`` set, only the built-ins are registered.
 """
 
 from __future__ import annotations
 
+import os
 import warnings
 from collections.abc import Callable
 from importlib import import_module
@@ -19,6 +21,9 @@ from typing import Any, Generic, TypeVar
 from collector.core.errors import UsageError
 
 T = TypeVar("T")
+#: Set (to anything) in the environment: the built-ins only, no plug-in is looked for (to rule
+#: one out, or to describe collector itself).
+NO_PLUGINS = "COLLECTOR_NO_PLUGINS"
 
 
 class PluginWarning(UserWarning):
@@ -45,7 +50,11 @@ class Registry(Generic[T]):
     def specs(self) -> dict[str, str]:
         """Name -> ``module:attr``: the built-ins first (in ``order`` when given), nothing
         imported."""
-        specs = {ep.name: ep.value for ep in entry_points(group=self.group)}
+        specs = (
+            {}
+            if os.environ.get(NO_PLUGINS)
+            else {ep.name: ep.value for ep in entry_points(group=self.group)}
+        )
         specs.update(self.builtin)
         key = self.order or (lambda n: n not in self.builtin)
         return {name: specs[name] for name in sorted(specs, key=key)}

@@ -50,7 +50,7 @@ class CsvRecorder:
     def open(self, path: Path):
         streams = {}
         for file in self.inputs(path):
-            stream, header, unit = FILES[file.name]
+            stream, _, unit = FILES[file.name]
             rows = np.loadtxt(file, delimiter=",", skiprows=1, ndmin=2)
             streams[stream] = RawStream(
                 file, rows[:, 0], rows[:, 1:], time_unit="s", unit=unit, input_rows=len(rows)

@@ -1,4 +1,4 @@
-"""IMUNet / RIDI processed CSV: ``processed/data.csv`` (docs/outputs.md).
+"""IMUNet / RIDI processed CSV: ``processed/data.csv`` (docs/reference/outputs.md).
 
 Read by IMUNet's loader with ``pandas.read_csv`` (the first, unnamed column is the row index):
 ``time`` in nanoseconds (IMU clock), ``gyro_*`` the calibrated gyro and ``acce_*`` the

@@ -1,4 +1,4 @@
-"""RoNIN compiled recording: ``data.hdf5`` (docs/outputs.md); ``info.json`` sits beside it.
+"""RoNIN compiled recording: ``data.hdf5`` (docs/reference/outputs.md); ``info.json`` sits beside it.
 
 Datasets are written whole and contiguous (no chunking, no compression), like RoNIN's own files.
 ``synced/gravity`` is a hard link to ``synced/grav`` (one dataset, both names RoNIN's writers
@@ -230,7 +230,7 @@ def read_datasets(
                     "data.hdf5 has no synced/time",
                     path=path,
                     expected="a RoNIN compiled recording (synced/time, synced/acce, ...; see "
-                    "docs/outputs.md)",
+                    "docs/reference/outputs.md)",
                 )
             n = time.shape[0]
             rows = slice(None, None, max(1, n // thin_to) if thin_to else 1)

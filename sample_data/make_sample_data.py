@@ -1,6 +1,6 @@
 """Regenerate ``sample_data/``: a one-minute simulated ARCore walk (IMU at 500 Hz) with its truth.
 
-Run: python scripts/make_sample_data.py
+Run: python sample_data/make_sample_data.py
 The files are deterministic for the seed, so regenerating changes nothing unless the simulator did.
 """
 

@@ -287,8 +287,8 @@ def test_a_writer_from_an_entry_point_is_registered_and_writes(
 
 @pytest.mark.unit
 def test_the_build_package_is_documented_module_by_module() -> None:
-    """docs/explanation/architecture.md's tree of ``build/`` names exactly the package's modules (its file
-    models included: they are ``build/models.py``, not a module beside the package)."""
+    """docs/explanation/architecture.md's tree of ``build/`` names exactly the package's modules
+    (the dataset's file models are ``model/dataset.py``, outside the package)."""
     doc = (PACKAGE.parent / "docs" / "explanation" / "architecture.md").read_text()
     tree = doc.split("  build/\n", 1)[1].split("  ```", 1)[0]
     documented = {line.split()[0] for line in tree.splitlines() if line.strip()}

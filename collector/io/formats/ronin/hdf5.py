@@ -1,4 +1,5 @@
-"""RoNIN compiled recording: ``data.hdf5`` (docs/reference/outputs.md); ``info.json`` sits beside it.
+"""RoNIN compiled recording: ``data.hdf5`` (docs/reference/outputs.md); ``info.json`` sits beside
+it.
 
 Datasets are written whole and contiguous (no chunking, no compression), like RoNIN's own files.
 ``synced/gravity`` is a hard link to ``synced/grav`` (one dataset, both names RoNIN's writers

@@ -1,4 +1,5 @@
-"""What RoNIN's ``GlobSpeedSequence`` computes from a compiled recording (docs/reference/outputs.md).
+"""What RoNIN's ``GlobSpeedSequence`` computes from a compiled recording
+(docs/reference/outputs.md).
 
 Used by the Parquet writer to store the world-frame IMU directly, and by the validation report
 on the files it reads. The tests deliberately do not use this module: they re-read the written

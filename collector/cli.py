@@ -181,18 +181,22 @@ def simulate(
         str,
         typer.Option(
             metavar="LAYOUT",
-            help="Recorder to imitate: arcore-android or tango (the simulated ones).",
+            help="Recorder to imitate: arcore-android, tango, ios-coremotion or ios-logger "
+            "(the simulated ones).",
         ),
     ] = "arcore-android",
     seed: Annotated[
         int, typer.Option(metavar="S", help="Random seed; the same seed gives the same bytes.")
     ] = 0,
     pose_hz: Annotated[
-        float,
+        float | None,
         typer.Option(
-            "--pose-hz", metavar="HZ", help="ARCore pose rate (30 or 60); Tango uses ~200."
+            "--pose-hz",
+            metavar="HZ",
+            help="ARCore or ARKit pose rate (default: the layout recipe's, 30 for ARCore, 60 "
+            "for ARKit); Tango uses ~200.",
         ),
-    ] = 30.0,
+    ] = None,
     time_offset_ms: Annotated[
         float | None,
         typer.Option(
@@ -240,6 +244,13 @@ def simulate(
             "drawn from the seed).",
         ),
     ] = None,
+    attitude: Annotated[
+        bool,
+        typer.Option(
+            "--attitude/--no-attitude",
+            help="iPhone layouts: write the attitude file (game_rv.txt, Motion.txt) or not.",
+        ),
+    ] = True,
     force: Force = False,
 ) -> None:
     """Write a realistic raw dump with known truth (in OUT/truth/) for tests and benchmarks.
@@ -257,19 +268,21 @@ def simulate(
         if out.exists():
             shutil.rmtree(out)
         offset = sim.DEFAULT_TIME_OFFSET_MS if time_offset_ms is None else time_offset_ms
-        rate = default_recipe(layout).rates.acce if imu_hz is None else imu_hz
+        rates = default_recipe(layout).rates
+        rate = rates.acce if imu_hz is None else imu_hz
         return sim.simulate(
             out,
             minutes=minutes,
             layout=layout,
             seed=seed,
-            pose_hz=pose_hz,
+            pose_hz=(rates.pose or 30.0) if pose_hz is None else pose_hz,
             time_offset_ms=offset,
             gap_s=gap_s,
             imu_hz=rate,
             motion=motion,
             clock_drift_ms_per_min=clock_drift_ms_per_min,
             acce_bias=acce_bias,
+            attitude=attitude,
         )
 
     truth = _guard(run)

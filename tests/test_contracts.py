@@ -16,7 +16,7 @@ from collector.io.inputs.base import BUILTIN, default_recipe, get_backend
 from collector.model.compiled import CompiledSegment
 from collector.sync.compile import compile_recording
 from collector.testing.contract import check_format, check_input_backend
-from collector.testing.simulate import simulate
+from collector.testing.simulate import IPHONE_LAYOUTS, LAYOUTS, simulate
 
 #: Files an ARCore dump holds that only a pose-bearing recorder writes.
 ARCORE_POSE_FILES = ("pose.txt", "android_sensor_pose.txt", "display_oriented_pose.txt")
@@ -27,8 +27,9 @@ def recordings(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """A simulated recording of each built-in layout."""
     root = tmp_path_factory.mktemp("layouts")
     out = {}
-    for layout in ("arcore-android", "tango"):
-        simulate(root / layout, minutes=0.25, layout=layout, seed=3)
+    for layout in LAYOUTS:
+        rates = {"imu_hz": 100.0, "pose_hz": 60.0} if layout in IPHONE_LAYOUTS else {}
+        simulate(root / layout, minutes=0.25, layout=layout, seed=3, **rates)
         out[layout] = root / layout
     imu_only = root / "ronin-android"
     shutil.copytree(out["arcore-android"], imu_only)

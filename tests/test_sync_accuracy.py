@@ -85,10 +85,16 @@ def cases(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Case]:
             drop=("android_sensor_pose.txt", "display_oriented_pose.txt"),
         ),
         "tango": _case(root, "tango", layout="tango", minutes=1.5, seed=24, time_offset_ms=12.0),
-    }
+        "ios_coremotion": _case(root, "ios_coremotion", layout="ios-coremotion", minutes=1.5,
+                                seed=25, imu_hz=100.0, pose_hz=60.0, time_offset_ms=9.0),
+        "ios_logger_no_attitude": _case(root, "ios_logger_no_attitude", layout="ios-logger",
+                                        minutes=1.5, seed=26, imu_hz=100.0, pose_hz=60.0,
+                                        time_offset_ms=-15.0, attitude=False),
+    }  # fmt: skip
 
 
-SIM_CASES = ["arcore30", "arcore60gap", "camera_only", "tango"]
+SIM_CASES = ["arcore30", "arcore60gap", "camera_only", "tango", "ios_coremotion",
+             "ios_logger_no_attitude"]  # fmt: skip
 
 
 def outputs(case: Case) -> list[Path]:
@@ -209,7 +215,7 @@ def test_tracking_gap_yields_two_segments(cases: dict[str, Case]) -> None:
 
 
 def test_camera_pose_rotation_is_estimated_and_recorded(cases: dict[str, Case]) -> None:
-    for name in ("camera_only", "tango"):
+    for name in ("camera_only", "tango", "ios_coremotion", "ios_logger_no_attitude"):
         case = cases[name]
         folder = outputs(case)[0]
         data = ronin_glob_speed(folder)

@@ -51,7 +51,7 @@ from collector.model.streams import (
     QUATERNION_STREAMS,
     STANDARD_GRAVITY,
 )
-from collector.sync import calibration, clock, frames
+from collector.sync import attitude, calibration, clock, frames
 from collector.sync.resample import (
     grid,
     interp_linear,
@@ -85,6 +85,7 @@ class _Piece:
     q_ws: np.ndarray | None = None  # IMU orientation, pose world
     q_out: np.ndarray | None = None  # IMU orientation, Z-up output world
     gravity_derived: bool = False
+    attitude_derived: bool = False
 
 
 @dataclass
@@ -105,13 +106,21 @@ def ground_truth_source(rec: Recording) -> str | None:
     return None
 
 
+def clock_gyro(rec: Recording) -> str:
+    """The gyro the ground truth is aligned with: the raw sensor's where the recorder logged it
+    (RoNIN's loader reads ``gyro_uncalib``; a fused, calibrated gyro may be delivered later: on
+    the shared iPhone recording Core Motion's by about 6 ms), else the one gyro."""
+    raw = rec.get("gyro_uncalib")
+    return "gyro_uncalib" if raw is not None and len(raw) >= 2 else "gyro"
+
+
 def clock_diagnostics(rec: Recording, recipe: Recipe) -> SyncDiagnostics | None:
     """What the sync stage finds of the clocks of ``rec``, without compiling it: the verdict
     ``collector run`` gives (``validate`` of a raw folder judges the same walk the same way);
     None without a gyro or a ground truth. Where ``run`` refuses the clocks (a ground truth that
     never overlaps the IMU, stamps that cannot define rates), no offset is estimated and the
     note is ``run``'s line."""
-    gyro, source = rec.get("gyro"), ground_truth_source(rec)
+    gyro, source = rec.get(clock_gyro(rec)), ground_truth_source(rec)
     if gyro is None or len(gyro) < 2 or source is None:
         return None
     diag = _new_diagnostics(rec, source, period_ns(recipe.resample.hz))
@@ -157,7 +166,7 @@ def compile_recording(
     for name in IMU_REQUIRED:
         if rec.get(name) is None or len(rec.streams[name]) < 2:
             raise SyncError(f"stream {name} is missing or empty", path=rec.path)
-    gyro = rec.streams["gyro"]
+    gyro = rec.streams[clock_gyro(rec)]
     source = ground_truth_source(rec)
     diag = _new_diagnostics(rec, source, step)
     notices: list[str] = []
@@ -213,6 +222,9 @@ def compile_recording(
         _record_acce(diag, cal)
         del spans  # they hold the pieces' arrays, which _finish hands over column-major
     bias, bias_source = _gyro_bias(static, used, gt, diag, notices)
+    fitted = diag.gyro_bias_ground_truth
+    _derive_attitude(pieces, used, bias, None if fitted is None else np.array(fitted), diag,
+                     notices)  # fmt: skip
     _derive_gravity(pieces, used, notices)
 
     names = [rec.name] if len(pieces) == 1 else [f"{rec.name}_s{k}" for k in range(len(pieces))]
@@ -518,11 +530,6 @@ def _plan(
         times[name] = s.t_ns
         gaps[name] = imu_gap
         used.append(name)
-    if "game_rv" not in used:
-        notices.append(
-            "no game rotation vector: synced/game_rv is not written, and RoNIN's and IMUNet's "
-            "loaders need it for the device orientation"
-        )
     plan = plan_segments(
         times,
         gaps,
@@ -685,6 +692,40 @@ def _record_acce(diag: SyncDiagnostics, cal: calibration.AcceCalibration) -> Non
     diag.world_gravity_after_deg = _finite_or_none(round(cal.gravity_after_deg, 4))
 
 
+def _derive_attitude(
+    pieces: list[_Piece],
+    used: list[str],
+    bias: np.ndarray | None,
+    gt_bias: np.ndarray | None,
+    diag: SyncDiagnostics,
+    notices: list[str],
+) -> None:
+    """A game rotation vector computed from the calibrated gyro and the accelerometer where the
+    recorder logged none (see :mod:`collector.sync.attitude`)."""
+    if "game_rv" in used or not pieces:
+        return
+    hz = diag.grid_hz
+    acce_bias = None if diag.acce_bias is None else np.asarray(diag.acce_bias)
+    acce_scale = np.asarray(diag.acce_scale or [1.0, 1.0, 1.0])
+    for p in pieces:
+        # the best bias known: the ground truth's fit over the whole walk (of the gyro aligned
+        # with it, the raw one where there are two), else the one the segments apply
+        if gt_bias is not None:
+            gyro = p.values["gyro_uncalib" if "gyro_uncalib" in used else "gyro"] - gt_bias
+        else:
+            gyro = p.values["gyro"] - (bias if bias is not None else 0.0)
+        acce = p.values["acce"]
+        if acce_bias is not None:  # the accelerometer's tilt as RoNIN's loader calibrates it
+            acce = acce_scale * (acce - acce_bias)
+        p.values["game_rv"] = attitude.estimate_attitude(gyro, acce, hz)
+        p.attitude_derived = True
+    used.append("game_rv")
+    notices.append(
+        f"no game rotation vector in the recording: synced/game_rv computed by {attitude.SOURCE}, "
+        "not logged; its error against the ground truth is grv_ori_error"
+    )
+
+
 def _derive_gravity(pieces: list[_Piece], used: list[str], notices: list[str]) -> None:
     if "gravity" in used or not pieces:
         return
@@ -719,7 +760,8 @@ def _finish(
         gyro = {"gyro_uncalib": v["gyro"], "gyro": v["gyro"] - bias}
     sources = v | gyro
     imu = {name: sources[name] for name in IMU_STREAMS if name in sources}
-    derived = ["gravity"] if p.gravity_derived else []
+    derived = [name for name, made in (("game_rv", p.attitude_derived),
+                                       ("gravity", p.gravity_derived)) if made]  # fmt: skip
     if bias is not None:
         derived.append("gyro")
 

@@ -51,16 +51,19 @@ from collector.core.timing import NS_PER_MS, NS_PER_S
 from collector.model.streams import STANDARD_GRAVITY
 from collector.sync.resample import grid
 
-Layout = Literal["arcore-android", "tango"]
+Layout = Literal["arcore-android", "tango", "ios-coremotion", "ios-logger"]
 #: The registered layouts (collector.io.inputs) the simulator imitates; FILES are their files.
-LAYOUTS: tuple[str, ...] = ("arcore-android", "tango")
+#: The iPhone layouts: the same walk, written as Core Motion and ARKit give it (see
+#: :func:`_as_iphone`).
+IPHONE_LAYOUTS: tuple[str, ...] = ("ios-coremotion", "ios-logger")
+LAYOUTS: tuple[str, ...] = ("arcore-android", "tango", *IPHONE_LAYOUTS)
 Motion = Literal["walk", "slow", "still"]
 MOTIONS: tuple[str, ...] = ("walk", "slow", "still")
 #: The clock every stream file is stamped with: the phone's uptime in ns (Android's
 #: SensorEvent.timestamp), or the wall clock in whole milliseconds (apps that stamp with
 #: System.currentTimeMillis): 1 ms resolution, values about 1.7e12.
-Clock = Literal["uptime-ns", "epoch-ms"]
-CLOCKS: tuple[str, ...] = ("uptime-ns", "epoch-ms")
+Clock = Literal["uptime-ns", "epoch-ms", "epoch-us"]
+CLOCKS: tuple[str, ...] = ("uptime-ns", "epoch-ms", "epoch-us")
 FILES: dict[str, tuple[str, ...]] = {
     "arcore-android": (
         "acce.txt", "gyro.txt", "gravity.txt", "linacce.txt", "magnet.txt", "orientation.txt",
@@ -70,7 +73,14 @@ FILES: dict[str, tuple[str, ...]] = {
         "acce.txt", "gyro.txt", "gravity.txt", "linacce.txt", "magnet.txt", "game_rv.txt",
         "rv.txt", "pose.txt",
     ),
+    "ios-coremotion": (
+        "acce.txt", "gyro.txt", "gravity.txt", "linacce.txt", "magnet.txt", "game_rv.txt",
+        "ARKit_pose.txt",
+    ),
+    "ios-logger": ("Accel.txt", "Gyro.txt", "Magnet.txt", "Motion.txt", "ARposes.txt"),
 }  # fmt: skip
+#: The attitude file of each iPhone layout (``attitude=False``: not written).
+ATTITUDE_FILE = {"ios-coremotion": "game_rv.txt", "ios-logger": "Motion.txt"}
 TRUTH_DIR = "truth"
 
 DEFAULT_TIME_OFFSET_MS = 23.0
@@ -238,8 +248,14 @@ def simulate(
     clock_drift_ms_per_min: float = 0.0,
     acce_bias: float | None = None,
     clock: str = "uptime-ns",
+    attitude: bool = True,
 ) -> SimulationTruth:
     """Write a simulated raw dump into ``out_dir`` (which must not exist or be empty).
+
+    The iPhone layouts write the same walk as Core Motion and ARKit give it: the accelerometer
+    and gravity reading gravity's direction, ``ios-logger``'s in g and stamped in epoch seconds
+    with microseconds, ARKit's camera pose as a 3x4 matrix (``ios-coremotion``) or a w-first
+    quaternion (``ios-logger``); ``attitude=False`` leaves out their attitude file.
 
     ``pose_hz`` is the ARCore pose rate; tango always writes ~TANGO_POSE_HZ poses, like its VIO.
     ``junk_rows`` interleaves copies of other streams into the ARCore pose files. ``gap_s`` removes
@@ -274,11 +290,17 @@ def simulate(
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial", dir=out_dir.parent))
     try:
         os.chmod(tmp, 0o755)
+        iphone = layout in IPHONE_LAYOUTS
         truth = _simulate_into(
-            tmp, minutes, layout, seed, pose_hz, time_offset_ms, gap_s, imu_hz, junk_rows,
-            cast(Motion, motion), clock_drift_ms_per_min * 1e-3 / 60.0, acce_bias,
-            cast(Clock, clock),
+            tmp, minutes, "arcore-android" if iphone else layout, seed, pose_hz, time_offset_ms,
+            gap_s, imu_hz, junk_rows and not iphone, cast(Motion, motion),
+            clock_drift_ms_per_min * 1e-3 / 60.0, acce_bias,
+            cast(Clock, "epoch-us" if layout == "ios-logger" else clock),
+            imu_hz if iphone else FUSED_HZ,  # Core Motion: every stream at the IMU's rate
         )  # fmt: skip
+        if iphone:
+            truth = _as_iphone(tmp, truth, layout, attitude)
+            (tmp / TRUTH_DIR / "truth.json").write_text(truth.model_dump_json(indent=2) + "\n")
         if out_dir.exists():
             out_dir.rmdir()
         tmp.rename(out_dir)
@@ -350,6 +372,7 @@ def _simulate_into(
     clock_drift: float,
     acce_bias_m_s2: float | None,
     clock: Clock,
+    fused_hz: float = FUSED_HZ,
 ) -> SimulationTruth:
     rng = np.random.default_rng(seed)
     r_walk, r_setup, r_imu, r_fused, r_mag, r_pose = rng.spawn(6)
@@ -360,9 +383,9 @@ def _simulate_into(
     t_end = t0 + round(duration_s * NS_PER_S)
     created_at_ms = CREATED_AT_MS + int(r_setup.integers(0, 365 * 86_400_000))
     unit_ns = 1
-    if clock == "epoch-ms":  # the walk starts at the header's instant, stamped in whole ms
-        unit_ns = round(NS_PER_MS)
-        t0 = created_at_ms * unit_ns + t0 % unit_ns
+    if clock in ("epoch-ms", "epoch-us"):  # the walk starts at the header's instant
+        unit_ns = round(NS_PER_MS) if clock == "epoch-ms" else 1000
+        t0 = created_at_ms * round(NS_PER_MS) + t0 % unit_ns
         t_end = t0 + round(duration_s * NS_PER_S)
     gyro_bias = _random_signed(r_setup, GYRO_BIAS_RANGE)
     acce_bias = _random_signed(r_setup, ACCE_BIAS_RANGE)
@@ -411,7 +434,7 @@ def _simulate_into(
     del t_imu
 
     # fused virtual sensors: gravity, linacce, rotation vectors on one 200 Hz series
-    t_fused = _sample_times(r_fused, t0, t_end, FUSED_HZ, SENSOR_JITTER_NS)
+    t_fused = _sample_times(r_fused, t0, t_end, fused_hz, SENSOR_JITTER_NS)
     k = walk.evaluate(tau_of(t_fused), position=False)
     n = len(t_fused)
     q_sw = quat.conjugate(k["q"])
@@ -820,8 +843,8 @@ def _write_lines(path: Path, header: bytes, lines: pa.Array) -> None:
 
 
 def _append(fh: BinaryIO, lines: pa.Array) -> None:
-    if len(lines):
-        options = pacsv.WriteOptions(include_header=False, quoting_style="none")
+    if len(lines):  # one column: a tab delimits nothing, and commas inside a line are text
+        options = pacsv.WriteOptions(include_header=False, quoting_style="none", delimiter="\t")
         pacsv.write_csv(pa.table({"line": lines}), fh, options)
 
 
@@ -832,3 +855,78 @@ def _write_stream(
         fh.write(header)
         for lo in range(0, len(t_ns), BLOCK):
             _append(fh, _lines(t_ns[lo : lo + BLOCK], values[lo : lo + BLOCK], unit_ns))
+
+
+#: Android's file -> the iPhone layout's (``None``: not written), and each file's sign: -1 where
+#: Core Motion reads gravity's direction.
+_IPHONE_FILES = {
+    "ios-coremotion": {
+        "acce.txt": ("acce.txt", -1.0), "gyro.txt": ("gyro.txt", 1.0),
+        "gravity.txt": ("gravity.txt", -1.0), "linacce.txt": ("linacce.txt", -1.0),
+        "magnet.txt": ("magnet.txt", 1.0), "orientation.txt": ("game_rv.txt", 1.0),
+        "pose.txt": ("ARKit_pose.txt", 1.0),
+    },
+    "ios-logger": {
+        "acce.txt": ("Accel.txt", -1.0 / STANDARD_GRAVITY), "gyro.txt": ("Gyro.txt", 1.0),
+        "magnet.txt": ("Magnet.txt", 1.0), "orientation.txt": ("Motion.txt", 1.0),
+        "pose.txt": ("ARposes.txt", 1.0),
+    },
+}  # fmt: skip
+#: A few rows of the files an iPhone logger stamps on the epoch beside uptime sensors.
+_OTHER_CLOCK_ROWS = 20
+
+
+def _as_iphone(out: Path, truth: SimulationTruth, layout: str, attitude: bool) -> SimulationTruth:
+    """Rewrite the simulated ARCore dump in ``out`` as the iPhone ``layout`` writes it.
+
+    The samples (and their defects: drops, repeats, swaps) stay the very ones written; only the
+    files' conventions change, so the truth holds unchanged but for the layout and file names."""
+    import pyarrow.csv as pacsv
+
+    files = _IPHONE_FILES[layout]
+    rows: dict[str, FileRows] = {}
+    for name in FILES["arcore-android"]:
+        path = out / name
+        target = files.get(name)
+        if target is None or (not attitude and target[0] == ATTITUDE_FILE[layout]):
+            path.unlink()
+            continue
+        table = pacsv.read_csv(
+            path,
+            read_options=pacsv.ReadOptions(skip_rows=1, autogenerate_column_names=True),
+            parse_options=pacsv.ParseOptions(delimiter=" "),
+            convert_options=pacsv.ConvertOptions(column_types={"f0": pa.int64()}),
+        )
+        t = table.column(0).to_numpy()
+        v = np.column_stack([table.column(i).to_numpy() for i in range(1, table.num_columns)])
+        path.unlink()
+        new_name, sign = target
+        if name in ("orientation.txt", "pose.txt"):
+            q = v[:, -4:][:, [3, 0, 1, 2]]  # x y z w -> w x y z
+            if name == "pose.txt" and layout == "ios-coremotion":
+                r = quat.to_matrix(q)
+                v = np.concatenate([r, v[:, :3, None]], axis=2).reshape(len(v), 12)
+            elif layout == "ios-logger":
+                v = np.hstack([v[:, :-4], q])
+        else:
+            v = v * sign
+        if layout == "ios-logger":  # no header, commas, epoch seconds with their microseconds
+            _write_lines(out / new_name, b"", _seconds_csv_lines(t, v))
+        else:
+            _write_stream(out / new_name, f"# Created at {truth.created_at_ms}\n".encode(), t, v)
+        rows[new_name] = truth.file_rows[name]
+    if layout == "ios-coremotion":  # GPS and battery on the epoch, beside the uptime sensors
+        epoch = (truth.created_at_ms + np.arange(_OTHER_CLOCK_ROWS) * 1000) * 1_000_000
+        header = f"# Created at {truth.created_at_ms}\n".encode()
+        _write_stream(out / "gps.txt", header, epoch, np.tile([37.5, 127.0, 40.0], (len(epoch), 1)))
+        _write_stream(out / "battery.txt", header, epoch, np.full((len(epoch), 1), 0.8))
+    return truth.model_copy(update={"layout": layout, "file_rows": rows})
+
+
+def _seconds_csv_lines(t_us: np.ndarray, values: np.ndarray) -> pa.Array:
+    """``seconds.micros,v1,v2,...`` lines from whole-microsecond stamps, the stamp exact."""
+    whole = pc.cast(pa.array(t_us // 1_000_000), pa.string())
+    micros = pc.utf8_lpad(pc.cast(pa.array(t_us % 1_000_000), pa.string()), 6, "0")
+    columns = [pc.binary_join_element_wise(whole, micros, ".")]
+    columns += [_format_fixed6(values[:, i]) for i in range(values.shape[1])]
+    return pc.binary_join_element_wise(*columns, ",")

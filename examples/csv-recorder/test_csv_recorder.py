@@ -105,7 +105,7 @@ def test_shuffled_rows_are_sorted_and_counted(walk: tuple[Path, float], tmp_path
     assert rec.manifest.streams["gyro"].reordered == 1
 
 
-def test_without_an_attitude_the_ronin_files_are_refused_with_the_reason(
+def test_without_an_attitude_one_is_computed_and_said_so(
     walk: tuple[Path, float], tmp_path: Path
 ) -> None:
     bare = tmp_path / "walk"
@@ -113,10 +113,11 @@ def test_without_an_attitude_the_ronin_files_are_refused_with_the_reason(
     for f in walk[0].iterdir():
         if f.name != "attitude.csv":
             (bare / f.name).write_bytes(f.read_bytes())
-    parquet = collector("run", bare, "-o", tmp_path / "p", "--formats", "parquet")
-    assert parquet.returncode == 0, parquet.stderr
-    ronin = collector("run", bare, "-o", tmp_path / "r", "--formats", "ronin")
-    assert ronin.returncode == 1 and "synced/game_rv missing" in ronin.stdout
+    done = collector("run", bare, "-o", tmp_path / "ds")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "synced/game_rv computed by Madgwick's filter" in done.stdout  # its warnings
+    info = json.loads((tmp_path / "ds" / "walk" / "info.json").read_text())
+    assert "computed" in info["derived_streams"]["game_rv"]  # never passed off as logged
 
 
 def test_a_row_it_cannot_parse_is_one_line(walk: tuple[Path, float], tmp_path: Path) -> None:

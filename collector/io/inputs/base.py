@@ -37,6 +37,8 @@ if TYPE_CHECKING:
 ENTRY_POINT_GROUP = "collector.inputs"
 #: The built-in backends, as ``module:class`` like an entry point's value.
 BUILTIN: dict[str, str] = {
+    "ios-coremotion": "collector.io.inputs.ios:IosCoreMotion",
+    "ios-logger": "collector.io.inputs.ios:IosLogger",
     "arcore-android": "collector.io.inputs.android:ArcoreAndroid",
     "tango": "collector.io.inputs.android:Tango",
     "ronin-android": "collector.io.inputs.android:RoninAndroid",

@@ -71,6 +71,9 @@ UNIT_FACTORS: dict[str, tuple[str, float]] = {
     "1": ("1", 1.0),
     "m, 1": ("m, 1", 1.0),
 }
+#: The streams whose sign ``accel_sign`` turns: the accelerometer and its gravity and
+#: gravity-free parts.
+SPECIFIC_FORCE = ("acce", "gravity", "linacce")
 TimeUnitSpec = Literal["detect", "ns", "us", "ms", "s"]
 QuaternionOrder = Literal["wxyz", "xyzw"]
 
@@ -138,7 +141,7 @@ def clean_stream(name: str, raw: RawStream, root: Path) -> tuple[Stream, StreamM
             f"({' '.join(kind.columns)})",
             hint="the input backend hands over one row of values per stamp",
         )
-    values = _to_catalogue_units(name, kind, values, raw)
+    values = to_catalogue_units(name, kind, values, raw.unit, raw.accel_sign, raw.file)
     t_int, t_frac = _split_stamps(t)
     t_int, t_frac, values, dropped = usable_rows(name, kind, raw.quaternion_order)(
         t_int, t_frac, values
@@ -335,27 +338,28 @@ def _kind(name: str, file: Path) -> StreamKind:
     return kind
 
 
-def _to_catalogue_units(
-    name: str, kind: StreamKind, values: np.ndarray, raw: RawStream
-) -> np.ndarray:
-    """``values`` in the catalogue's unit of ``kind`` and Android's accelerometer sign."""
-    if raw.unit is not None:
-        target, factor = UNIT_FACTORS.get(raw.unit, (None, 0.0))
+def to_catalogue_units(
+    name: str, kind: StreamKind, values: np.ndarray, unit: str | None, accel_sign: float,
+    file: Path,
+) -> np.ndarray:  # fmt: skip
+    """``values`` (the caller's own array, changed in place) in the catalogue's unit of ``kind``
+    and Android's accelerometer sign (see :class:`RawStream`)."""
+    if unit is not None:
+        target, factor = UNIT_FACTORS.get(unit, (None, 0.0))
         if target != kind.unit:
             known = [u for u, (t, _) in UNIT_FACTORS.items() if t == kind.unit]
             raise IngestError(
-                f"stream {name}: values declared in {raw.unit!r}",
-                path=raw.file,
+                f"stream {name}: values declared in {unit!r}",
+                path=file,
                 expected="one of " + ", ".join(known),
                 hint="the input backend declares a unit collector converts from",
             )
         if factor != 1.0:
             values *= factor
-    if raw.accel_sign not in (1.0, -1.0):
-        raise IngestError(
-            f"stream {name}: accel_sign {raw.accel_sign!r}", path=raw.file, expected="1 or -1"
-        )
-    if raw.accel_sign == -1.0 and name in ("acce", "gravity", "linacce"):
+    if accel_sign not in (1.0, -1.0):
+        raise IngestError(f"stream {name}: accel_sign {accel_sign!r}", path=file,
+                          expected="1 or -1")  # fmt: skip
+    if accel_sign == -1.0 and name in SPECIFIC_FORCE:
         values *= -1.0
     return values
 

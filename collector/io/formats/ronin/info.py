@@ -146,6 +146,8 @@ class RoninInfo(JsonFile):
 DERIVED_TEXT = {
     "grav": "gravity rotated from the game rotation vector: conj(game_rv) * (0, 0, g)",
     "gyro": "gyro_uncalib - imu_init_gyro_bias (the recorder wrote one gyro only)",
+    "game_rv": "computed from gyro and acce by an attitude filter (the notices name it): the "
+    "recorder logged no orientation; grv_ori_error is its error against the ground truth",
 }
 
 

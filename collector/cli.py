@@ -63,7 +63,8 @@ class OneLineErrors(TyperGroup):
 app = typer.Typer(
     cls=OneLineErrors,
     name="collector",
-    help="Turn phone IMU + ARCore/Tango recordings into clean, synchronised training datasets.",
+    help="Turn phone IMU + ARCore/ARKit/Tango recordings into clean, synchronised training "
+    "datasets.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -113,7 +114,7 @@ def _main(
         ),
     ] = False,
 ) -> None:
-    """Turn phone IMU + ARCore/Tango recordings into clean, synchronised training datasets."""
+    """Turn phone IMU + ARCore/ARKit/Tango recordings into clean, synchronised datasets."""
 
 
 def _guard(fn: Callable[[], T]) -> T:

@@ -83,7 +83,7 @@ def test_formats_come_from_the_writer_registry() -> None:
 def test_layouts_come_from_the_layout_registry(tmp_path: Path) -> None:
     for name in ("auto", *LAYOUTS):
         assert JobOptions(layout=name).layout == name
-    with pytest.raises(UsageError, match="one of auto, arcore-android"):
+    with pytest.raises(UsageError, match="one of auto, ios-coremotion, ios-logger, arcore-android"):
         JobOptions(layout="arkit")
 
 

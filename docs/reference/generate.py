@@ -11,24 +11,25 @@ import os
 import sys
 from pathlib import Path
 
+from collector.io.registry import NO_PLUGINS
+
 HERE = Path(__file__).resolve().parent
 
 
 def cli_page() -> str:
-    os.environ["COLLECTOR_NO_PLUGINS"] = "1"
-    from typer.testing import CliRunner
+    """Each command's ``--help``, as a fresh ``collector`` process prints it (the option lists
+    are built from the registries when the CLI is imported, so never in a process that has
+    imported it with plug-ins)."""
+    import subprocess
 
-    from collector.cli import app
-
-    env = {"COLUMNS": "100", "TERM": "dumb", "NO_COLOR": "1", "COLLECTOR_NO_PLUGINS": "1"}
-    runner = CliRunner()
+    env = os.environ | {"COLUMNS": "100", "TERM": "dumb", "NO_COLOR": "1", NO_PLUGINS: "1"}
 
     def help_of(*command: str) -> str:
-        done = runner.invoke(app, [*command, "--help"], env=env, prog_name="collector")
-        assert done.exit_code == 0, done.output
-        return done.output.rstrip() + "\n"
+        done = subprocess.run([sys.executable, "-m", "collector", *command, "--help"], env=env,
+                              capture_output=True, text=True, check=True)  # fmt: skip
+        return done.stdout.rstrip() + "\n"
 
-    commands = [c.name or c.callback.__name__ for c in app.registered_commands if not c.hidden]
+    commands = ("ingest", "resample", "run", "validate", "build", "convert", "formats", "simulate")
     parts = [
         "# Command-line reference\n",
         "Generated from the program's own `--help` by `docs/reference/generate.py`; the exit\n"

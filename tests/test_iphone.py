@@ -11,6 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
+from collector.app.ingest import read_dump
 from collector.app.options import JobOptions
 from collector.app.pipeline import run_job
 from collector.core import quat
@@ -178,3 +179,68 @@ def test_a_camera_pose_at_a_quarter_turn_is_found(
          for out in (tmp_path / "p" / simulated["ios-logger", False].name,
                      tmp_path / "ds" / "landscape")]  # fmt: skip
     assert abs(float(quat.angle_deg(q[0][None], q[1][None])[0]) - 90.0) < 1.0
+
+
+# --- the real recording and the simulated ones varied --------------------------------------
+
+
+def _copy_without(src: Path, dst: Path, *names: str) -> Path:
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns(*names))
+    return dst
+
+
+def test_a_dump_without_its_arkit_poses_is_refused_naming_them(
+    real_iphone: Path, tmp_path: Path
+) -> None:
+    from tests.test_hostile import assert_refused, cli
+
+    dump = _copy_without(real_iphone, tmp_path / "walk", "ARKit_pose.txt")
+    line = assert_refused(cli("run", dump, "-o", tmp_path / "ds"), "ARKit_pose.txt missing")
+    assert "iPhone Core Motion logger" in line and "--layout ronin-android" in line
+
+
+def test_a_shifted_pose_clock_moves_the_offset_by_the_shift_alone(
+    real_iphone: Path, real_compiled: Path, tmp_path: Path
+) -> None:
+    shift_ns = 100_000_000
+    dump = _copy_without(real_iphone, tmp_path / IPHONE_REAL.name)
+    path = dump / "ARKit_pose.txt"
+    header, *rows = path.read_text().splitlines()
+    shifted = [f"{int(r.split(' ', 1)[0]) + shift_ns} {r.split(' ', 1)[1]}" for r in rows]
+    path.write_text("\n".join([header, *shifted]) + "\n")
+    result = run_job(dump, tmp_path / "ds", JobOptions(formats="ronin"))
+    before = json.loads((real_compiled / IPHONE_REAL.name / "info.json").read_text())
+    after = json.loads((tmp_path / "ds" / IPHONE_REAL.name / "info.json").read_text())
+    assert result.reports[0].status in ("pass", "warn")
+    moved_ms = (after["imu_time_offset"] - before["imu_time_offset"]) * 1e3
+    assert abs(moved_ms - shift_ns / 1e6) < 0.05
+
+
+def test_corrupt_arkit_rows_are_dropped_and_counted(
+    simulated: dict[tuple[str, bool], Path], tmp_path: Path
+) -> None:
+    dump = _copy_without(simulated["ios-coremotion", True], tmp_path / "walk")
+    path = dump / "ARKit_pose.txt"
+    header, *rows = path.read_text().splitlines()
+    rows[10] = rows[10].rsplit(" ", 5)[0]  # a row cut short
+    parts = rows[20].split()
+    rows[20] = " ".join([parts[0], *["0"] * 9, *parts[10:]])  # no rotation: R all zeros
+    parts = rows[30].split()
+    rows[30] = " ".join([parts[0], "nan", *parts[2:]])
+    path.write_text("\n".join([header, *rows]) + "\n")
+    pose = read_dump(dump).manifest.streams["pose"]
+    assert pose.dropped == {"wrong_column_count": 1, "bad_norm": 1, "non_finite": 1}
+    assert pose.rows == len(rows) - 3
+    assert run_job(dump, tmp_path / "ds", JobOptions(formats="ronin")).reports[0].status == "pass"
+
+
+def test_comma_and_space_separated_csv_reads_the_same(
+    simulated: dict[tuple[str, bool], Path], tmp_path: Path
+) -> None:
+    dump = _copy_without(simulated["ios-logger", True], tmp_path / "walk")
+    for name in ("Accel.txt", "Gyro.txt", "ARposes.txt"):
+        (dump / name).write_text((dump / name).read_text().replace(",", ", "))
+    spaced, plain = read_dump(dump), read_dump(simulated["ios-logger", True])
+    for name, stream in plain.streams.items():
+        assert np.array_equal(spaced.streams[name].t_ns, stream.t_ns)
+        assert np.array_equal(spaced.streams[name].values, stream.values)

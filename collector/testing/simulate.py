@@ -915,7 +915,9 @@ def _as_iphone(out: Path, truth: SimulationTruth, layout: str, attitude: bool) -
         else:
             _write_stream(out / new_name, f"# Created at {truth.created_at_ms}\n".encode(), t, v)
         rows[new_name] = truth.file_rows[name]
-    if layout == "ios-coremotion":  # GPS and battery on the epoch, beside the uptime sensors
+    if layout == "ios-coremotion":  # the app's other files: the magnetometer uncalibrated too
+        shutil.copyfile(out / "magnet.txt", out / "magnet_uncalib.txt")
+        # GPS and battery on the epoch, beside the uptime sensors
         epoch = (truth.created_at_ms + np.arange(_OTHER_CLOCK_ROWS) * 1000) * 1_000_000
         header = f"# Created at {truth.created_at_ms}\n".encode()
         _write_stream(out / "gps.txt", header, epoch, np.tile([37.5, 127.0, 40.0], (len(epoch), 1)))

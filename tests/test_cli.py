@@ -114,8 +114,10 @@ NOT_FOR_LISTING = ("matplotlib", "scipy", "quaternion", "h5py")
 NOT_FOR_INGEST = ("matplotlib", "scipy", "quaternion", "h5py")
 NOT_WITHOUT_REPORT = ("matplotlib", "collector.checks", "collector.report.page")
 #: A command refused for a bad option value answers before importing the pipeline.
-NOT_FOR_BAD_OPTION = ("scipy", "quaternion", "h5py", "collector.app.pipeline", "collector.app.validate",
-                      "collector.checks")  # fmt: skip
+NOT_FOR_BAD_OPTION = (
+    "scipy", "quaternion", "h5py", "collector.app.pipeline", "collector.app.validate",
+    "collector.checks",
+)  # fmt: skip
 
 
 @pytest.mark.parametrize(

@@ -748,14 +748,16 @@ def _plugin_warnings_as_lines(default: Callable[..., None]) -> Callable[..., Non
 
 def _interrupt_as_keyboard_interrupt() -> None:
     """SIGINT from here on is Python's ``KeyboardInterrupt`` (which the commands catch to clean
-    up), outside the import machinery (:func:`~collector.app.build.stop.outside_imports`), instead
-    of the entry point's early handler; a SIGINT that is ignored stays ignored."""
+    up), outside the import machinery (:func:`~collector.app.build.stop.outside_imports`), and
+    sent again where it landed in a finalizer (:func:`~collector.app.build.stop.interrupts_kept`),
+    instead of the entry point's early handler; a SIGINT that is ignored stays ignored."""
     import signal
 
-    from collector.app.build.stop import outside_imports
+    from collector.app.build.stop import interrupts_kept, outside_imports
 
     if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
         signal.signal(signal.SIGINT, outside_imports(signal.default_int_handler))
+        sys.unraisablehook = interrupts_kept(sys.unraisablehook)
 
 
 def _exit_status(code: object) -> int:

@@ -437,3 +437,27 @@ def test_a_report_is_placed_whole_or_not_at_all(made: dict[str, Path], tiny_disk
     result = cli("validate", made["ds"] / "walk", "-o", out)
     assert_refused(result, f"no space left on device writing {out}")
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_an_interrupt_landing_in_a_finalizer_is_sent_again_not_lost() -> None:
+    """Raised in a finalizer, a KeyboardInterrupt is "Exception ignored" and the command ran
+    on: under the hook the commands install, the signal comes again, and nothing is printed."""
+    script = """
+import signal, sys, time
+from collector.app.build.stop import interrupts_kept
+got = []
+signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+sys.unraisablehook = interrupts_kept(sys.unraisablehook)
+class Finalized:
+    def __del__(self):
+        raise KeyboardInterrupt
+Finalized()  # its __del__ raises where no exception can go
+deadline = time.monotonic() + 5
+while not got and time.monotonic() < deadline:
+    time.sleep(0.01)
+print(got)
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=DEADLINE_S)  # fmt: skip
+    assert done.stdout.strip() == f"[{int(signal.SIGINT)}]", done.stdout + done.stderr
+    assert "Exception ignored" not in done.stderr and "Traceback" not in done.stderr

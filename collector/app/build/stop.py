@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from types import FrameType
+from typing import Any
 
 #: Signals that stop a build like Ctrl-C does (the worker processes take them too).
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
@@ -72,6 +73,25 @@ def outside_imports(handler: SignalHandler) -> SignalHandler:
         handler(signum, frame)
 
     return wrapped
+
+
+def interrupts_kept(hook: Callable[[Any], None]) -> Callable[[Any], None]:
+    """A ``sys.unraisablehook`` under which an interrupt Python could not raise is not lost.
+
+    A ``KeyboardInterrupt`` (or :class:`Stopped`) that lands in a finalizer or a callback is
+    printed as "Exception ignored in ..." with a traceback, and the command runs on as if no
+    signal had come (seen with a ``Path`` finalizer at a Ctrl-C 0.2 s into ``collector run``).
+    Here the signal is sent again :data:`RESEND_S` later instead, to be raised where it can be;
+    every other unraisable exception goes to ``hook``."""
+
+    def unraisable(info: Any) -> None:
+        if info.exc_type is not None and issubclass(info.exc_type, KeyboardInterrupt):
+            signum = getattr(info.exc_value, "signum", signal.SIGINT)
+            _thread.start_new_thread(_send_again, (signum,))
+            return
+        hook(info)
+
+    return unraisable
 
 
 def _importing(frame: FrameType | None) -> bool:

@@ -222,9 +222,7 @@ def compile_recording(
         _record_acce(diag, cal)
         del spans  # they hold the pieces' arrays, which _finish hands over column-major
     bias, bias_source = _gyro_bias(static, used, gt, diag, notices)
-    fitted = diag.gyro_bias_ground_truth
-    _derive_attitude(pieces, used, bias, None if fitted is None else np.array(fitted), diag,
-                     notices)  # fmt: skip
+    _derive_attitude(pieces, used, bias, diag, notices)
     _derive_gravity(pieces, used, notices)
 
     names = [rec.name] if len(pieces) == 1 else [f"{rec.name}_s{k}" for k in range(len(pieces))]
@@ -696,7 +694,6 @@ def _derive_attitude(
     pieces: list[_Piece],
     used: list[str],
     bias: np.ndarray | None,
-    gt_bias: np.ndarray | None,
     diag: SyncDiagnostics,
     notices: list[str],
 ) -> None:
@@ -705,6 +702,8 @@ def _derive_attitude(
     if "game_rv" in used or not pieces:
         return
     hz = diag.grid_hz
+    fitted = diag.gyro_bias_ground_truth
+    gt_bias = None if fitted is None else np.asarray(fitted)
     acce_bias = None if diag.acce_bias is None else np.asarray(diag.acce_bias)
     acce_scale = np.asarray(diag.acce_scale or [1.0, 1.0, 1.0])
     for p in pieces:

@@ -29,7 +29,9 @@ def cli_page() -> str:
                               capture_output=True, text=True, check=True)  # fmt: skip
         return done.stdout.rstrip() + "\n"
 
-    commands = ("ingest", "resample", "run", "validate", "build", "convert", "formats", "simulate")
+    from collector.cli import app  # the names only: the help comes from a fresh process
+
+    commands = [c.name or c.callback.__name__ for c in app.registered_commands if not c.hidden]
     parts = [
         "# Command-line reference\n",
         "Generated from the program's own `--help` by `docs/reference/generate.py`; the exit\n"

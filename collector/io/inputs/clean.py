@@ -45,6 +45,7 @@ from collector.core.timing import (
     timing_stats,
     to_ns,
 )
+from collector.io.inputs.base import recording_name
 from collector.io.textparse import RowFilter
 from collector.model.manifest import Manifest, StreamManifest
 from collector.model.recording import Recording, Stream
@@ -265,7 +266,7 @@ def assemble(
     warnings += _clock_warnings(infos)
     manifest = Manifest(
         tool_version=__version__,
-        name=Path(path).resolve().stem if Path(path).is_file() else Path(path).resolve().name,
+        name=recording_name(path),
         source=str(Path(path).resolve()),
         layout=layout,
         layout_detected=False,

@@ -225,12 +225,12 @@ def matrix_to_pose(values: np.ndarray) -> np.ndarray:
     out = np.full((len(m), 7), np.nan)
     out[:, :3] = t
     finite = np.isfinite(m).all(axis=(1, 2))
-    err = np.abs(r[finite] @ np.transpose(r[finite], (0, 2, 1)) - np.eye(3)).max(axis=(1, 2))
-    det = np.linalg.det(r[finite])
-    rotation = (err <= ROTATION_TOLERANCE) & (np.abs(det - 1.0) <= ROTATION_TOLERANCE)
-    q = np.zeros((int(finite.sum()), 4))
+    rf = r[finite]
+    err = np.abs(rf @ np.transpose(rf, (0, 2, 1)) - np.eye(3)).max(axis=(1, 2))
+    rotation = (err <= ROTATION_TOLERANCE) & (np.abs(np.linalg.det(rf) - 1.0) <= ROTATION_TOLERANCE)
+    q = np.zeros((len(rf), 4))
     if rotation.any():
-        xyzw = Rotation.from_matrix(r[finite][rotation]).as_quat()
+        xyzw = Rotation.from_matrix(rf[rotation]).as_quat()
         q[rotation] = xyzw[:, [3, 0, 1, 2]]
     out[finite, 3:] = q
     return out

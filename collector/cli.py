@@ -599,6 +599,17 @@ def build(
             "--workers", metavar="N", min=1, help="Worker processes (default: the usable cores)."
         ),
     ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            metavar="ADDRESS",
+            help="Run the recordings on a Dask cluster: 'local' starts a LocalCluster of "
+            "--workers processes, tcp://HOST:8786 uses a running scheduler (default: "
+            "$DASK_SCHEDULER_ADDRESS when set, else local worker processes). Needs "
+            "pip install 'collector[dask]'.",
+        ),
+    ] = None,
     list_file: Annotated[
         Path | None,
         typer.Option(
@@ -658,7 +669,9 @@ def build(
     def run() -> Any:
         from collector.app.build.server import start_for_new_folder
 
-        start_for_new_folder(raw_root, out, formats, validation=not no_validate)  # first
+        engine = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+        if engine is None:
+            start_for_new_folder(raw_root, out, formats, validation=not no_validate)  # first
         from collector.app.build import build_dataset, parse_split
         from collector.app.progress import make_progress
 
@@ -670,7 +683,7 @@ def build(
         return build_dataset(
             raw_root, out, options, workers=workers, list_file=list_file,
             split=parse_split(split), seed=seed,
-            progress=make_progress(sys.stderr, quiet=quiet),
+            progress=make_progress(sys.stderr, quiet=quiet), scheduler=engine,
         )  # fmt: skip
 
     try:

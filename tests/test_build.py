@@ -322,23 +322,26 @@ def test_build_from_a_folder_holding_a_collector_folder_runs_the_installed_code(
     assert not (cwd / "collector" / "imported").exists(), "the stray package was imported"
 
 
-def test_python_m_collector_under_a_shadowing_folder_is_one_line(tmp_path: Path) -> None:
+def test_python_m_collector_under_a_shadowing_folder_runs_the_installed_package(
+    tmp_path: Path,
+) -> None:
     """``python -m`` puts the working folder first: a folder named collector/ there without an
-    __init__.py (a clone's parent) becomes the package; that is said in one line, exit 2."""
+    __init__.py (a clone's parent) would become the package; the installed one runs instead,
+    for --version and for a whole run."""
     _namespace_folder(tmp_path)
     done = subprocess.run(
         [sys.executable, "-m", "collector", "--version"], cwd=tmp_path, capture_output=True,
         text=True,
     )  # fmt: skip
-    assert done.returncode == 2 and done.stdout == "", done
-    (line,) = done.stderr.splitlines()
-    assert line.startswith("collector: error: ") and str(tmp_path / "collector") in line
-    (tmp_path / "elsewhere").mkdir()
-    elsewhere = subprocess.run(
-        [sys.executable, "-m", "collector", "--version"], cwd=tmp_path / "elsewhere",
-        capture_output=True, text=True,
+    assert done.returncode == 0 and done.stdout.strip() == f"collector {__version__}", done
+    assert done.stderr == ""
+    simulate(tmp_path / "walk", minutes=0.3, seed=62)
+    run = subprocess.run(
+        [sys.executable, "-m", "collector", "run", "walk", "-o", "out", "--formats", "ronin"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=DEADLINE_S,
     )  # fmt: skip
-    assert elsewhere.returncode == 0 and elsewhere.stdout.strip() == f"collector {__version__}"
+    assert run.returncode == 0, run.stderr
+    assert (tmp_path / "out" / "walk" / "data.hdf5").is_file()
 
 
 # --- crash safety ------------------------------------------------------------------------------

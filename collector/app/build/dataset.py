@@ -103,6 +103,7 @@ def build_dataset(
     split: Sequence[float] = DEFAULT_SPLIT,
     seed: int = 0,
     progress: Progress | None = None,
+    scheduler: str | None = None,
 ) -> BuildResult:
     """Build (or bring up to date) the dataset ``dataset_dir`` from the dumps under ``raw_root``.
 
@@ -115,6 +116,10 @@ def build_dataset(
     :class:`~collector.app.build.stop.Stopped` signal) stops the build cleanly and re-raises it:
     ``dataset.json`` says ``complete: false``, or, when the build was stopped before it wrote
     one, the folders it created are removed again (nothing was written).
+
+    ``scheduler`` runs the recordings on a Dask cluster instead of local worker processes:
+    ``"local"`` for a LocalCluster of ``workers`` processes, or a scheduler's address
+    (:mod:`~collector.app.build.cluster`).
     """
     progress = progress or Progress()
     options = options or JobOptions()
@@ -138,7 +143,7 @@ def build_dataset(
             hint="choose another -o; inputs are never written to",
         )
     require_utf8(dataset_dir.resolve(), "dataset folder")
-    if not is_complete(dataset_dir):  # likely work: the server imports while we hash the inputs
+    if scheduler is None and not is_complete(dataset_dir):  # likely work: the server imports while we hash the inputs
         start_worker_server(options.formats, options.validation)
     for folder in [dataset_dir.resolve(), *dataset_dir.resolve().parents]:
         if looks_like_dump(folder):  # (imports the input backends)
@@ -213,10 +218,20 @@ def build_dataset(
             _write_page(dataset_dir, finished[0], progress, helpers, idle_workers)
 
         try:
-            run_tasks(
-                plan.tasks, plan.entries, dataset_dir, n_workers, lock, progress,
-                lambda: save(False), finish, no_space,
-            )  # fmt: skip
+            if scheduler is None:
+                run_tasks(
+                    plan.tasks, plan.entries, dataset_dir, n_workers, lock, progress,
+                    lambda: save(False), finish, no_space,
+                )  # fmt: skip
+            else:
+                from collector.app.build.cluster import run_tasks_on_cluster
+
+                run_tasks_on_cluster(
+                    plan.tasks, plan.entries, scheduler, n_workers, progress,
+                    lambda: save(False), no_space,
+                )  # fmt: skip
+                remove_leftovers(dataset_dir)  # the staging folders of workers the cluster lost
+                finish(None, 0)
         except KeyboardInterrupt:
             if not finished:  # (after the recordings, the index stays complete)
                 save(False)

@@ -126,6 +126,13 @@ def _exit_with(build_pid: int) -> None:
     threading.Thread(target=watch, name="collector-watch-build", daemon=True).start()
 
 
+def build_on_cluster(task: Task) -> Outcome:
+    """:func:`build_recording` as a Dask task. A Dask worker runs its tasks on threads beside
+    its own, so nothing here forks a child (the report's figures are drawn in this process)."""
+    forked.ENABLED = False
+    return build_recording(task)
+
+
 def build_recording(task: Task) -> Outcome:
     """Compile one recording into place (runs in a worker process; never raises for bad data)."""
     global _worker_busy

@@ -41,5 +41,5 @@ if __name__ == "__main__":
         _cwd = os.getcwd()
         sys.path[:] = [p for p in sys.path if p and os.path.abspath(p) != _cwd]
         del sys.modules["collector"]
-        import collector  # noqa: F811 - the installed package, this module's own
+        import collector
     main()

@@ -576,21 +576,22 @@ def validate(
 @app.command()
 def build(
     raw_root: Annotated[
-        Path,
+        str,
         typer.Argument(
             metavar="RAW_ROOT",
             help="Folder searched (at any depth) for raw dumps; with --list, the folder the "
-            "listed names are relative to.",
+            "listed names are relative to. A path, or an fsspec URL (s3://bucket/raw).",
         ),
     ],
     out: Annotated[
-        Path,
+        str,
         typer.Option(
             "-o",
             "--out",
             metavar="DATASET",
             help="Dataset folder: <name>/ or <name>_s<k>/ per recording, dataset.json, "
-            "list_train.txt, list_val.txt, list_test.txt, dataset_summary.txt.",
+            "list_train.txt, list_val.txt, list_test.txt, dataset_summary.txt. A path, or an "
+            "fsspec URL (s3://bucket/dataset).",
         ),
     ],
     workers: Annotated[
@@ -670,8 +671,8 @@ def build(
         from collector.app.build.server import start_for_new_folder
 
         engine = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-        if engine is None:
-            start_for_new_folder(raw_root, out, formats, validation=not no_validate)  # first
+        if engine is None and "://" not in raw_root + out:  # first
+            start_for_new_folder(Path(raw_root), Path(out), formats, validation=not no_validate)
         from collector.app.build import build_dataset, parse_split
         from collector.app.progress import make_progress
 
@@ -691,8 +692,10 @@ def build(
             result = _guard(run)
     except KeyboardInterrupt as exc:
         what = f"stopped by {exc.signal_name}" if isinstance(exc, Stopped) else "interrupted"
-        index = out / "dataset.json"  # (its name: the build's modules may not be imported yet)
-        if index.is_file():  # this build's, or an earlier one's that it had not replaced yet
+        index = Path(out) / "dataset.json"  # (its name: the build's modules may not be loaded)
+        if "://" in out:
+            told = "dataset.json records what finished, the same command resumes"
+        elif index.is_file():  # this build's, or an earlier one's that it had not replaced yet
             told = f"{index} records what finished, the same command resumes"
         else:
             told = f"nothing was written to {out}"
@@ -705,7 +708,8 @@ def build(
     elif result.no_dataset:
         typer.echo(
             f"collector: error: none of the {len(result.entries)} recording(s) compiled, so "
-            f"{out} holds no dataset; {out / 'dataset.json'} records why each failed",
+            f"{result.dataset_dir} holds no dataset; {result.dataset_dir}/dataset.json records "
+            "why each failed",
             err=True,
         )
     if result.exit_code:

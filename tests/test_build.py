@@ -617,12 +617,13 @@ def _plan(raw: Path, ds: Path):  # type: ignore[no-untyped-def]
     from collector.app.build.sources import gather_sources
     from collector.app.progress import Progress
     from collector.io.inputs.base import names as layouts
+    from collector.io.store import LocalStore
 
     options = JobOptions(formats=("ronin",), validation=False)
-    sources, _ = gather_sources(raw, ds, None)
+    sources, _ = gather_sources(LocalStore(raw), LocalStore(ds), None)
     ds.mkdir(exist_ok=True)
     recipes = {n: options.effective_recipe(n) for n in layouts()}
-    return make_plan(sources, ds, recipes, options, 1, Progress())
+    return make_plan(sources, LocalStore(ds), recipes, options, 1, Progress())
 
 
 def _truncate_acce(dump: Path) -> str:

@@ -54,6 +54,10 @@ class JobOptions(BaseModel):
     formats: tuple[str, ...] = DEFAULT_FORMATS
     validation: bool = True  # run the checks of 'collector validate' on each folder
     force: bool = False
+    #: Where the dump is, as its manifest records it, when it is read from a local copy of it
+    #: (a build's dump on object storage: its URL, without secrets). Not a setting: no output
+    #: array depends on it.
+    source_shown: str | None = None
 
     @field_validator("recipe", mode="before")
     @classmethod

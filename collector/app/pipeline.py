@@ -419,6 +419,8 @@ def _compile_and_write(
     writers = _writers(options.formats)
     _map_large_allocations()
     rec = load()
+    if options.source_shown is not None:
+        rec.manifest = rec.manifest.model_copy(update={"source": options.source_shown})
     if inspect is not None:
         inspect(rec)
     _release_freed_memory()  # the parser's buffers, before the next peak

@@ -42,13 +42,15 @@ class CollectorError(Exception):
         super().__init__(message)
         self.message = message
         self.path = Path(path) if path is not None else None
+        #: What the line shows: a URL as given (a Path would fold its ``//``).
+        self.shown_path = str(path) if path is not None else None
         self.expected = expected
         self.hint = hint
 
     def one_line(self) -> str:
         parts = []
-        if self.path is not None:
-            parts.append(f"{self.path}: ")
+        if self.shown_path is not None:
+            parts.append(f"{self.shown_path}: ")
         parts.append(self.message)
         if self.expected:
             parts.append(f" (expected {self.expected})")

@@ -111,7 +111,7 @@ def write_errno(exc: BaseException) -> int | None:
     return None
 
 
-def output_error(exc: OSError, out: Path) -> UsageError:
+def output_error(exc: OSError, out: Path | str) -> UsageError:
     """One line for an output that cannot be written (disk full, read-only folder, ...).
 
     A full disk (or quota, a file-size limit, an I/O error, a read-only file system) names the
@@ -121,7 +121,9 @@ def output_error(exc: OSError, out: Path) -> UsageError:
     code = write_errno(exc) or 0
     if code in _WRITE_PROBLEMS:
         problem, fix = _WRITE_PROBLEMS[code]
-        final = Path(*(part for part in Path(out).parts if not part.startswith(TMP_PREFIX)))
+        final: Path | str = out  # (a URL's parts would lose its //)
+        if isinstance(out, Path):
+            final = Path(*(part for part in out.parts if not part.startswith(TMP_PREFIX)))
         error = NoSpaceError if code in (errno.ENOSPC, errno.EDQUOT) else UsageError
         return error(f"{problem} writing {shown(final)}", hint=fix)
     hint = {

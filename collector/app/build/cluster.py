@@ -40,54 +40,52 @@ CONNECT_TIMEOUT_S = 20
 def run_tasks_on_cluster(
     tasks: list[Task],
     entries: dict[str, RecordingEntry],
-    scheduler: str,
-    n_workers: int,
+    client: Client,
     progress: Progress,
     checkpoint: Callable[[], object],
     no_space: set[str],
 ) -> None:
-    """Run every task on the cluster at ``scheduler`` (``local``: a LocalCluster of
-    ``n_workers`` processes); each outcome goes into ``entries``, then ``checkpoint`` runs."""
+    """Run every task on the cluster of ``client``; each outcome goes into ``entries``, then
+    ``checkpoint`` runs."""
     if not tasks:
         return
-    with _client(scheduler, n_workers) as client:
-        futures = {
-            client.submit(build_on_cluster, task, key=_key(task), pure=False): task
-            for task in sorted(tasks, key=lambda t: (-(t.base.input_bytes), t.source.path))
-        }
-        by_key = {f.key: t for f, t in futures.items()}
-        started: dict[str, float] = {}
-        pending = set(futures)
-        from distributed import wait
+    futures = {
+        client.submit(build_on_cluster, task, key=_key(task), pure=False): task
+        for task in sorted(tasks, key=lambda t: (-(t.base.input_bytes), t.source.path))
+    }
+    by_key = {f.key: t for f, t in futures.items()}
+    started: dict[str, float] = {}
+    pending = set(futures)
+    from distributed import wait
 
-        try:
-            while pending:
-                try:
-                    wait(pending, timeout=REDRAW_S, return_when="FIRST_COMPLETED")
-                except TimeoutError:  # (Dask's wait raises where concurrent.futures' returns)
-                    pass
-                done = {f for f in pending if f.done()}
-                pending -= done
-                for fut in done:
-                    task = futures[fut]
-                    outcome = _outcome(fut, task)
-                    started.pop(task.source.name, None)
-                    if outcome.traceback:
-                        progress.message(outcome.traceback)
-                    if outcome.no_space:
-                        no_space.add(outcome.entry.path)
-                    entries[outcome.entry.path] = outcome.entry
-                    progress.finished(outcome.entry)
-                    checkpoint()
-                for key in _processing(client):
-                    task = by_key.get(key)
-                    if task is not None and task.source.name not in started:
-                        started[task.source.name] = time.monotonic()
-                        progress.started(task.source.name)
-                progress.tick(started)
-        except KeyboardInterrupt:
-            client.cancel(list(pending))  # a task already running on a worker runs to its end
-            raise
+    try:
+        while pending:
+            try:
+                wait(pending, timeout=REDRAW_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # (Dask's wait raises where concurrent.futures' returns)
+                pass
+            done = {f for f in pending if f.done()}
+            pending -= done
+            for fut in done:
+                task = futures[fut]
+                outcome = _outcome(fut, task)
+                started.pop(task.source.name, None)
+                if outcome.traceback:
+                    progress.message(outcome.traceback)
+                if outcome.no_space:
+                    no_space.add(outcome.entry.path)
+                entries[outcome.entry.path] = outcome.entry
+                progress.finished(outcome.entry)
+                checkpoint()
+            for key in _processing(client):
+                running = by_key.get(key)
+                if running is not None and running.source.name not in started:
+                    started[running.source.name] = time.monotonic()
+                    progress.started(running.source.name)
+            progress.tick(started)
+    except KeyboardInterrupt:
+        client.cancel(list(pending))  # a task already running on a worker runs to its end
+        raise
 
 
 def _key(task: Task) -> str:
@@ -124,7 +122,9 @@ def _processing(client: Client) -> set[str]:
 
 
 @contextmanager
-def _client(scheduler: str, n_workers: int) -> Iterator[Client]:
+def connect(scheduler: str, n_workers: int) -> Iterator[Client]:
+    """A client of the cluster at ``scheduler`` (``local``: a LocalCluster of ``n_workers``
+    processes, closed afterwards); no scheduler there is a one-line :class:`UsageError`."""
     try:
         from distributed import Client, LocalCluster
     except ImportError:
@@ -154,8 +154,7 @@ def _client(scheduler: str, n_workers: int) -> Iterator[Client]:
         raise UsageError(
             f"no Dask scheduler answers at {redact(scheduler)} ({type(exc).__name__}: "
             f"{redact(str(exc))})",
-            hint="start one ('dask scheduler'), or check --scheduler and "
-            f"{ADDRESS_VARIABLE}",
+            hint=f"start one ('dask scheduler'), or check --scheduler and {ADDRESS_VARIABLE}",
         ) from None
     try:
         yield client

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from collector.core.errors import BuildError
 from collector.io.fsutil import write_files_together
+from collector.io.store import LocalStore, Store
 from collector.model.dataset import (
     BIAS_SPREAD_MIN_RECORDINGS,
     DATASET_JSON,
@@ -107,10 +108,11 @@ def list_names(entries: Iterable[RecordingEntry], split: SplitName) -> list[str]
     )
 
 
-def write_index(dataset_dir: Path, index: DatasetIndex) -> None:
+def write_index(store: Store, index: DatasetIndex) -> None:
     """Write the lists, the summary and ``dataset.json`` together: all of them to temporary
     files first, renamed into place only once every one is written, so a full disk or a write
-    error leaves the previous index whole (lists and ``dataset.json`` always agree)."""
+    error leaves the previous index whole (lists and ``dataset.json`` always agree). On a file
+    system without rename each file is written whole, ``dataset.json`` last."""
     lists = list(LIST_FILES.items())
     if any(e.settings and "tlio" in e.settings.formats for e in index.recordings):
         lists += TLIO_LIST_FILES.items()  # the same lists under TLIO's names
@@ -118,15 +120,19 @@ def write_index(dataset_dir: Path, index: DatasetIndex) -> None:
         filename: "".join(n + "\n" for n in list_names(index.recordings, split))
         for split, filename in lists
     }
-    texts[SUMMARY_TXT] = summary_text(index, dataset_dir) + "\n"
+    texts[SUMMARY_TXT] = summary_text(index, store.shown) + "\n"
     texts[DATASET_JSON] = index.text()  # renamed last
     try:
-        write_files_together([(dataset_dir / filename, text) for filename, text in texts.items()])
+        if isinstance(store, LocalStore):
+            write_files_together([(store.root / name, text) for name, text in texts.items()])
+        else:
+            for name, text in texts.items():
+                store.write_text(name, text)
     except OSError as exc:
         raise BuildError(
             f"cannot write the dataset index ({exc.strerror or exc}); the previous "
             f"{DATASET_JSON} and lists are left as they were",
-            path=dataset_dir,
+            path=store.shown,
             hint="free some space or fix the folder's permissions, then run the same command",
         ) from None
 
@@ -153,7 +159,7 @@ def bias_text(device: str, db: DeviceBias) -> str:
     )
 
 
-def summary_text(index: DatasetIndex, dataset_dir: Path | None = None) -> str:
+def summary_text(index: DatasetIndex, dataset_dir: Path | str | None = None) -> str:
     c = index.counts
     where = f" {dataset_dir}" if dataset_dir is not None else ""
     s = index.summary

@@ -5,18 +5,17 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from collector import __version__
 from collector.app.build.fingerprint import InputDigest, fingerprint, input_digest
 from collector.app.build.resume import is_foreign, remove_stale, up_to_date
-from collector.app.build.sources import Source, name_problems
+from collector.app.build.sources import Source, local_copy, name_problems
 from collector.app.build.worker import Task, failed
 from collector.app.options import JobOptions
 from collector.app.progress import Progress
 from collector.core.errors import CollectorError
-from collector.io.fsutil import shown
 from collector.io.inputs.base import detect, get_backend
+from collector.io.store import Store, redact
 from collector.model.dataset import PipelineSettings, RecordingEntry
 from collector.model.recipe import Recipe
 
@@ -30,7 +29,7 @@ class Plan:
 
 def make_plan(
     sources: list[Source],
-    dataset_dir: Path,
+    dataset: Store,
     recipes: dict[str, Recipe],
     options: JobOptions,
     n_workers: int,
@@ -46,12 +45,12 @@ def make_plan(
         found = pool.map(lambda s: inspect_source(s, options.layout), buildable)
         inspected = dict(zip([s.path for s in buildable], found, strict=True))
     first_with: dict[str, Source] = {}
-    folders = [p.name for p in dataset_dir.iterdir() if p.is_dir()]
+    folders = dataset.dirs()
     for s in sources:
         base = RecordingEntry(
             name=s.name,
             path=s.path,
-            source=shown(s.dump.resolve()),
+            source=s.shown,
             status="pending",
             list_type=s.list_type,
             tool_version=__version__,
@@ -90,9 +89,9 @@ def make_plan(
         )
         fp = fingerprint(s.name, digest.sha256, settings, __version__)
         base = base.model_copy(update={"layout": layout, "settings": settings, "fingerprint": fp})
-        stamp = None if options.force else up_to_date(dataset_dir, s.name, fp, folders)
+        stamp = None if options.force else up_to_date(dataset, s.name, fp, folders)
         if stamp is not None:
-            remove_stale(dataset_dir, s.name, stamp.segments)  # repairs a killed cleanup
+            remove_stale(dataset, s.name, stamp.segments)  # repairs a killed cleanup
             plan.entries[s.path] = stamp.entry.model_copy(
                 update={
                     "status": "skipped",
@@ -103,16 +102,16 @@ def make_plan(
                 }
             )
             continue
-        if is_foreign(dataset_dir / s.name, s.name):  # even with --force
+        if is_foreign(dataset, s.name, s.name):  # even with --force
             plan.entries[s.path] = failed(
                 base,
-                f"{dataset_dir / s.name} exists and is not a compiled recording of {s.name} "
+                f"{redact(dataset.url(s.name))} exists and is not a compiled recording of {s.name} "
                 "(--force replaces only collector's own outputs); move it away",
             )
             continue
         plan.entries[s.path] = base
         task_options = options.model_copy(update={"layout": layout, "recipe": recipe})
-        plan.tasks.append(Task(s, str(dataset_dir), task_options, base, digest))
+        plan.tasks.append(Task(s, dataset.url(), task_options, base, digest))
     return plan
 
 
@@ -124,11 +123,13 @@ def inspect_source(
     ``layout`` other than ``auto`` is taken as given (``--layout``).
     """
     try:
-        backend = detect(source.dump) if layout == "auto" else get_backend(layout, source.dump)
-        digest = input_digest(source.dump, backend)
+        with local_copy(source) as dump:
+            backend = detect(dump) if layout == "auto" else get_backend(layout, dump)
+            digest = input_digest(dump, backend)
         layout = backend.name
     except CollectorError as exc:
         return None, None, exc.one_line()
     except OSError as exc:
-        return None, None, f"{exc.filename or source.dump}: cannot be read ({exc.strerror or exc})"
+        where = source.shown if source.url is not None else exc.filename or source.dump
+        return None, None, f"{where}: cannot be read ({exc.strerror or exc})"
     return digest, layout, None

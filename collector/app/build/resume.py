@@ -4,23 +4,25 @@ and the repair of what a killed build left (stale segments, temporary folders)."
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 from collector.core.files import TMP_PREFIX
 from collector.io.inputs.base import looks_like_dump
+from collector.io.store import LocalStore, Store
 from collector.model.dataset import DATASET_JSON, STAMP_NAME, BuildStamp
 
 
-def owner(folder: Path) -> str | None:
+def owner(store: Store, folder: str) -> str | None:
     """The recording a compiled folder belongs to (from its stamp, else its info.json)."""
     from collector.io.formats.ronin.info import RoninInfo
 
-    for load in (BuildStamp.load, RoninInfo.load):
+    for model in (BuildStamp, RoninInfo):
         try:
-            return load(folder).recording
+            return model.model_validate_json(
+                store.read_text(f"{folder}/{model.FILE_NAME}")
+            ).recording
         except (OSError, ValueError):
             continue
     return None
@@ -34,63 +36,56 @@ def _candidates(folders: Iterable[str], name: str) -> list[str]:
     )
 
 
-def owned_outputs(dataset_dir: Path, name: str, folders: Iterable[str] | None = None) -> list[Path]:
-    """Folders of ``dataset_dir`` that are outputs of recording ``name`` (any state)."""
+def owned_outputs(store: Store, name: str, folders: Iterable[str] | None = None) -> list[str]:
+    """Folders of the dataset that are outputs of recording ``name`` (any state)."""
     if folders is None:
-        folders = [p.name for p in dataset_dir.iterdir() if p.is_dir()]
-    return [dataset_dir / f for f in _candidates(folders, name) if owner(dataset_dir / f) == name]
+        folders = store.dirs()
+    return [f for f in _candidates(folders, name) if owner(store, f) == name]
 
 
 def listing(folder: Path) -> dict[str, int]:
     """Size of every file of a compiled folder but its stamp (what the stamp records)."""
-    return {
-        p.relative_to(folder).as_posix(): p.stat().st_size
-        for p in sorted(folder.rglob("*"))
-        if p.is_file() and p.name != STAMP_NAME
-    }
+    sizes = LocalStore(folder).sizes("")
+    sizes.pop(STAMP_NAME, None)
+    return sizes
 
 
-def _intact(folder: Path, name: str, fp: str, segments: list[str]) -> bool:
+def _intact(store: Store, folder: str, name: str, fp: str, segments: list[str]) -> bool:
     try:
-        stamp = BuildStamp.load(folder)
+        stamp = BuildStamp.model_validate_json(store.read_text(f"{folder}/{STAMP_NAME}"))
+        sizes = store.sizes(folder)
     except (OSError, ValueError):
         return False
     if (stamp.recording, stamp.folder, stamp.fingerprint, stamp.segments) != (
         name,
-        folder.name,
+        folder,
         fp,
         segments,
     ):
         return False
-    for rel, size in stamp.files.items():
-        try:
-            if (folder / rel).stat().st_size != size:
-                return False
-        except OSError:
-            return False
-    return True
+    return all(sizes.get(rel) == size for rel, size in stamp.files.items())
 
 
-def up_to_date(dataset_dir: Path, name: str, fp: str, folders: Iterable[str]) -> BuildStamp | None:
+def up_to_date(store: Store, name: str, fp: str, folders: Iterable[str]) -> BuildStamp | None:
     """The stamp of ``name``'s outputs when they are complete and built with fingerprint ``fp``."""
     for folder in _candidates(folders, name):
         try:
-            stamp = BuildStamp.load(dataset_dir / folder)
+            stamp = BuildStamp.model_validate_json(store.read_text(f"{folder}/{STAMP_NAME}"))
         except (OSError, ValueError):
             continue
         if stamp.recording != name or stamp.fingerprint != fp:
             continue
-        if all(_intact(dataset_dir / s, name, fp, stamp.segments) for s in stamp.segments):
+        if all(_intact(store, s, name, fp, stamp.segments) for s in stamp.segments):
             return stamp
         return None
     return None
 
 
-def remove_stale(dataset_dir: Path, name: str, keep: Sequence[str]) -> None:
+def remove_stale(store: Store, name: str, keep: Sequence[str]) -> None:
     """Remove the folders of recording ``name`` other than ``keep`` (segments it no longer has)."""
-    for old in owned_outputs(dataset_dir, name):
-        if old.name not in keep:
-            shutil.rmtree(old, ignore_errors=True)
+    for old in owned_outputs(store, name):
+        if old not in keep:
+            store.remove(old)
 
 
 def remove_leftovers(dataset_dir: Path) -> int:
@@ -106,14 +101,19 @@ def remove_leftovers(dataset_dir: Path) -> int:
     return removed
 
 
-def is_complete(dataset_dir: Path) -> bool:
-    """Whether ``dataset_dir`` holds the ``dataset.json`` of a build that ran to its end."""
+def is_complete(store: Store) -> bool:
+    """Whether the dataset holds the ``dataset.json`` of a build that ran to its end."""
     try:
-        return bool(json.loads((dataset_dir / DATASET_JSON).read_text()).get("complete"))
+        return bool(json.loads(store.read_text(DATASET_JSON)).get("complete"))
     except (OSError, ValueError, AttributeError):
         return False
 
 
-def is_foreign(folder: Path, name: str) -> bool:
-    """Whether ``folder`` exists and is not an output of recording ``name``."""
-    return os.path.lexists(folder) and (looks_like_dump(folder) or owner(folder) != name)
+def is_foreign(store: Store, folder: str, name: str) -> bool:
+    """Whether ``folder`` exists and is not an output of recording ``name`` (a raw dump there
+    is never ours)."""
+    if not store.exists(folder):
+        return False
+    if isinstance(store, LocalStore) and looks_like_dump(store.root / folder):
+        return True
+    return owner(store, folder) != name

@@ -35,9 +35,9 @@ INTERRUPT_GRACE_S = 2.0
 def run_tasks(
     tasks: list[Task],
     entries: dict[str, RecordingEntry],
-    dataset_dir: Path,
+    dataset_dir: Path | None,
     n_workers: int,
-    lock: DatasetLock,
+    lock: DatasetLock | None,
     progress: Progress,
     checkpoint: Callable[[], object],
     then: Callable[[Executor | None, int], object],
@@ -83,7 +83,8 @@ def run_tasks(
                 assert pool is not None
                 pool.shutdown(wait=True)
                 pool, broken = None, False
-                remove_leftovers(dataset_dir)  # staging folders of the workers that died
+                if dataset_dir is not None:  # staging folders of the workers that died
+                    remove_leftovers(dataset_dir)
             if pool is None:
                 pool = _new_pool(n_workers, lock, threads, tasks[0].options)
             if not broken and suspects:
@@ -142,7 +143,7 @@ def run_tasks(
 
 
 def _new_pool(
-    n_workers: int, lock: DatasetLock, threads: int, options: JobOptions
+    n_workers: int, lock: DatasetLock | None, threads: int, options: JobOptions
 ) -> ProcessPoolExecutor:
     start_worker_server(options.formats, options.validation)  # when not started early
     ctx = worker_context(options.formats, options.validation)
@@ -150,7 +151,7 @@ def _new_pool(
         max_workers=n_workers,
         mp_context=ctx,
         initializer=init_worker,
-        initargs=(lock.for_workers(), threads, os.getpid()),
+        initargs=(None if lock is None else lock.for_workers(), threads, os.getpid()),
     )
 
 

@@ -4,16 +4,19 @@ refusing names that cannot be dataset folders."""
 from __future__ import annotations
 
 import os
+import posixpath
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 from collector.app.build.index import LIST_FILES, SUMMARY_TXT, TLIO_LIST_FILES
 from collector.core.errors import BuildError
 from collector.io.fsutil import shown
 from collector.io.inputs.base import looks_like_dump, recording_name, registered
 from collector.io.inputs.base import names as layout_names
+from collector.io.store import FsspecStore, LocalStore, Store, contains, open_store, redact
 from collector.model.dataset import DATASET_JSON
 
 _BAD_NAME = re.compile(r"^$|^[.#]|[,\s]")
@@ -38,6 +41,14 @@ class Source:
     dump: Path
     list_type: str | None = None
     problem: str | None = None  # set when it cannot be built at all (missing, name clash, ...)
+    #: On a remote file system: the dump's URL. ``dump`` is then only its name: the plan and
+    #: the worker each copy it to local scratch (:func:`local_copy`) to read it.
+    url: str | None = None
+
+    @property
+    def shown(self) -> str:
+        """Where the dump is, as dataset.json records it (a URL without its secrets)."""
+        return redact(self.url) if self.url is not None else shown(self.dump.resolve())
 
 
 def find_recordings(raw_root: Path, *, exclude: Iterable[Path] = ()) -> list[Path]:
@@ -71,6 +82,71 @@ def find_recordings(raw_root: Path, *, exclude: Iterable[Path] = ()) -> list[Pat
     return sorted(found)
 
 
+def find_remote_recordings(raw: Store, *, exclude: Store | None = None) -> list[str]:
+    """Every raw dump under the remote folder ``raw``, as paths relative to it, sorted.
+
+    A folder is recognised from a local copy of the files directly inside it (the dump's own
+    subfolders are not searched, as on the local file system); a single file is recognised by
+    itself. Hidden entries and ``exclude`` (the dataset, when it lies under ``raw``) are skipped.
+    """
+    import tempfile
+
+    backends = list(registered().values())
+    skip = None
+    if exclude is not None and contains(raw, exclude) and isinstance(exclude, FsspecStore):
+        assert isinstance(raw, FsspecStore)
+        skip = exclude.root[len(raw.root) :].strip("/")
+    by_folder: dict[str, list[str]] = {}
+    for rel in raw.sizes(""):
+        parts = rel.split("/")
+        if any(p.startswith(".") for p in parts):
+            continue
+        folder = "/".join(parts[:-1])
+        if skip is not None and (folder == skip or folder.startswith(skip + "/")):
+            continue
+        by_folder.setdefault(folder, []).append(parts[-1])
+    found: list[str] = []
+    for folder in sorted(by_folder, key=lambda f: (f.count("/") if f else -1, f)):
+        if any(folder == d or folder.startswith(d + "/") for d in found if d):
+            continue
+        with tempfile.TemporaryDirectory(prefix="collector-probe-") as tmp:
+            probe = Path(tmp) / (PurePosixPath(folder).name or "raw")
+            probe.mkdir()
+            for name in by_folder[folder]:
+                raw.get(f"{folder}/{name}" if folder else name, probe / name)
+            if looks_like_dump(probe, backends):
+                found.append(folder)
+                continue
+            found += [
+                f"{folder}/{n}" if folder else n
+                for n in by_folder[folder]
+                if looks_like_dump(probe / n, backends)
+            ]
+    return sorted(found)
+
+
+@contextmanager
+def local_copy(source: Source) -> Iterator[Path]:
+    """The dump of ``source`` as a local path: itself, or for a remote dump a copy in a
+    temporary folder (removed afterwards) under the dump's own name."""
+    if source.url is None:
+        yield source.dump
+        return
+    import tempfile
+
+    store, rel = split_url(source.url)
+    with tempfile.TemporaryDirectory(prefix="collector-dump-") as tmp:
+        local = Path(tmp) / PurePosixPath(rel).name
+        store.get(rel, local)
+        yield local
+
+
+def split_url(url: str) -> tuple[Store, str]:
+    """The store of a dump URL's parent folder, and the dump's name in it."""
+    parent, _, name = url.rstrip("/").rpartition("/")
+    return open_store(parent, flag="RAW_ROOT"), name
+
+
 def read_list_file(path: Path) -> list[tuple[str, str | None]]:
     """``(name, type)`` per line of a RoNIN-style list: ``name[,type]``, ``#`` comments."""
     path = Path(path)
@@ -98,9 +174,13 @@ def read_list_file(path: Path) -> list[tuple[str, str | None]]:
 
 
 def gather_sources(
-    raw_root: Path, dataset_dir: Path, list_file: Path | None
+    raw: Store, dataset: Store, list_file: Path | None
 ) -> tuple[list[Source], list[str]]:
     """The recordings to build (found, or listed) and notes for the user (duplicates)."""
+    if isinstance(raw, FsspecStore):
+        return _gather_remote(raw, dataset, list_file)
+    assert isinstance(raw, LocalStore) and isinstance(dataset, LocalStore)
+    raw_root, dataset_dir = raw.root, dataset.root
     notes: list[str] = []
     sources: list[Source] = []
     if list_file is None:
@@ -138,6 +218,41 @@ def gather_sources(
     return sources, notes
 
 
+def _gather_remote(
+    raw: FsspecStore, dataset: Store, list_file: Path | None
+) -> tuple[list[Source], list[str]]:
+    notes: list[str] = []
+    if list_file is None:
+        found = find_remote_recordings(raw, exclude=dataset)
+        if not found:
+            raise BuildError(
+                f"no recordings found under {raw.shown}",
+                expected="raw dumps of one of the layouts " + ", ".join(layout_names()),
+                hint="point RAW_ROOT at the folder of dump folders, or pass --list FILE",
+            )
+        listed: list[tuple[str, str | None]] = [(rel, None) for rel in found]
+    else:
+        listed = read_list_file(list_file)
+    sources: list[Source] = []
+    seen: set[str] = set()
+    for entry, kind in listed:
+        rel = posixpath.normpath(entry).strip("/")
+        if rel in seen:
+            notes.append(f"{list_file}: {entry} listed twice; built once")
+            continue
+        seen.add(rel)
+        name = PurePosixPath(rel).name
+        if "." in name and not raw.fs.isdir(f"{raw.root}/{rel}"):
+            name = PurePosixPath(rel).stem  # a single-file dump is named by its stem
+        problem = None
+        if rel.split("/")[0] == ".." or posixpath.isabs(entry):
+            problem = f"listed in {list_file} but outside RAW_ROOT: {entry}"
+        elif list_file is not None and not raw.exists(rel):
+            problem = f"listed in {list_file} but not found: {redact(raw.url(rel))}"
+        sources.append(Source(name, rel, Path(name), kind, problem, url=raw.url(rel)))
+    return sources, notes
+
+
 def name_problems(sources: list[Source]) -> list[Source]:
     """Mark recordings whose names cannot be outputs: unlistable, clashing, ambiguous."""
     by_name: dict[str, list[Source]] = {}
@@ -147,7 +262,7 @@ def name_problems(sources: list[Source]) -> list[Source]:
     out = []
     for s in sources:
         problem = s.problem
-        if problem is None and shown(s.dump.resolve()) != str(s.dump.resolve()):
+        if problem is None and s.url is None and shown(s.dump.resolve()) != str(s.dump.resolve()):
             problem = (
                 f"the path {shown(s.dump.resolve())} is not valid UTF-8 (it could not be "
                 "recorded in dataset.json or the HDF5 files); rename it"
@@ -173,6 +288,6 @@ def name_problems(sources: list[Source]) -> list[Source]:
                     "rename the dump folder"
                 )
         if problem != s.problem:  # names as printable text: the entry is written to JSON
-            s = Source(shown(s.name), shown(s.path), s.dump, s.list_type, problem)
+            s = Source(shown(s.name), shown(s.path), s.dump, s.list_type, problem, s.url)
         out.append(s)
     return out

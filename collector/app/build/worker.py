@@ -7,19 +7,20 @@ import os
 import select
 import signal
 import sys
+import tempfile
 import threading
 import time
 import traceback
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from collector.app.build.fingerprint import InputDigest, changed_input
+from collector.app.build.fingerprint import InputDigest, changed_input, input_digest
 from collector.app.build.index import now
 from collector.app.build.lock import alive
 from collector.app.build.resume import listing, owner, remove_stale
-from collector.app.build.sources import Source
+from collector.app.build.sources import Source, local_copy
 from collector.app.build.stop import INTERRUPT_SIGNALS, outside_imports
 from collector.app.options import JobOptions
 from collector.core import forked
@@ -27,7 +28,8 @@ from collector.core.errors import BuildError, CollectorError, NoSpaceError, Sync
 from collector.core.files import TMP_PREFIX
 from collector.io.fsutil import output_error, place_dirs, placement_lock, temporary_folder
 from collector.io.inputs.base import get_backend, looks_like_dump
-from collector.model.dataset import BuildStamp, RecordingEntry, SegmentEntry
+from collector.io.store import LocalStore, Store, open_store, redact
+from collector.model.dataset import STAMP_NAME, BuildStamp, RecordingEntry, SegmentEntry
 
 
 @dataclass(frozen=True)
@@ -138,15 +140,23 @@ def build_recording(task: Task) -> Outcome:
     global _worker_busy
     _worker_busy = True
     t0 = time.perf_counter()
-    dataset_dir = Path(task.dataset_dir)
+    store = open_store(task.dataset_dir, flag="-o")
+    dataset_dir = store.root if isinstance(store, LocalStore) else store.shown  # (for errors)
     checked: list[bool] = []  # once the inputs are found as hashed, a failure is not theirs
 
     def changed() -> InputChanged | None:
         return None if checked else _changed(task)
 
     try:
-        with temporary_folder(dataset_dir, f"{TMP_PREFIX}build-{task.source.name}-") as staging:
-            entry = _compile_into_place(task, staging, checked)
+        with local_copy(task.source) as dump:
+            task = _reading(task, dump)
+            prefix = f"{TMP_PREFIX}build-{task.source.name}-"
+            if isinstance(store, LocalStore):
+                with temporary_folder(store.root, prefix) as staging:
+                    entry = _compile_into_place(task, store, staging, checked)
+            else:  # staged here, then uploaded folder by folder with the stamp last
+                with tempfile.TemporaryDirectory(prefix=prefix) as staging_name:
+                    entry = _compile_into_place(task, store, Path(staging_name), checked)
         return Outcome(entry.model_copy(update={"seconds": round(time.perf_counter() - t0, 3)}))
     except InputChanged as exc:
         return Outcome(failed(task.base, exc.one_line()))
@@ -166,14 +176,34 @@ def build_recording(task: Task) -> Outcome:
         _worker_busy = False
 
 
-def _compile_into_place(task: Task, staging: Path, checked: list[bool]) -> RecordingEntry:
-    """Compile into ``staging`` and place; ``checked`` gets ``True`` once the inputs are found
-    to be as they were hashed (they are not hashed again when a later step fails)."""
+def _reading(task: Task, dump: Path) -> Task:
+    """The task of a remote dump, made to read its local copy ``dump``, once the copy is found
+    to hold the bytes the plan hashed."""
+    if task.source.url is None:
+        return task
+    digest = input_digest(dump, get_backend(task.options.layout, dump))
+    if digest.sha256 != task.base.input_sha256:
+        raise InputChanged(
+            "changed since the build hashed it",
+            path=task.source.shown,
+            hint="run again once the dump is complete",
+        )
+    options = task.options.model_copy(update={"source_shown": task.source.shown})
+    return replace(task, source=replace(task.source, dump=dump), inputs=digest, options=options)
+
+
+def _compile_into_place(
+    task: Task, store: Store, staging: Path, checked: list[bool]
+) -> RecordingEntry:
+    """Compile into ``staging`` and place into ``store``; ``checked`` gets ``True`` once the
+    inputs are found to be as they were hashed (they are not hashed again when a later step
+    fails). On the local file system the staged folders are renamed into place and validated
+    there; elsewhere they are validated and stamped where they are, then uploaded."""
     from collector.app.pipeline import PipelineResult, run_job
-    from collector.io.formats.ronin.info import RoninInfo
+    from collector.io.formats.ronin.info import INFO_NAME, RoninInfo
 
     name = task.source.name
-    dataset_dir = Path(task.dataset_dir)
+    local = store.root if isinstance(store, LocalStore) else None
     infos: list[RoninInfo] = []
     files: dict[str, dict[str, int]] = {}
 
@@ -201,9 +231,20 @@ def _compile_into_place(task: Task, staging: Path, checked: list[bool]) -> Recor
                 hint="check that acce.txt's axes match the gyroscope's and that the pose files "
                 "belong to this IMU",
             )
-        with placement_lock(dataset_dir):  # checked and placed as one step
+        if local is None:
             for n in result.names:
-                target = dataset_dir / n
+                if store.exists(n) and owner(store, n) != name:
+                    raise BuildError(
+                        f"output folder exists and is not a compiled recording of {name}",
+                        path=redact(store.url(n)),
+                        hint="move it away, or choose another -o",
+                    )
+            infos.extend(RoninInfo.load(staging / n) for n in result.names)
+            files.update({n: listing(staging / n) for n in result.names})
+            return [staging / n for n in result.names]
+        with placement_lock(local):  # checked and placed as one step
+            for n in result.names:
+                target = local / n
                 if not target.exists():
                     continue
                 if looks_like_dump(target):
@@ -212,7 +253,7 @@ def _compile_into_place(task: Task, staging: Path, checked: list[bool]) -> Recor
                         path=target,
                         hint="choose another -o; inputs are never overwritten",
                     )
-                if owner(target) != name:  # --force replaces only our own outputs
+                if owner(store, n) != name:  # --force replaces only our own outputs
                     raise BuildError(
                         f"output folder exists and is not a compiled recording of {name}",
                         path=target,
@@ -220,11 +261,15 @@ def _compile_into_place(task: Task, staging: Path, checked: list[bool]) -> Recor
                     )
             infos.extend(RoninInfo.load(staging / n) for n in result.names)
             files.update({n: listing(staging / n) for n in result.names})
-            pairs = [(staging / n, dataset_dir / n) for n in result.names]
+            pairs = [(staging / n, local / n) for n in result.names]
             place_dirs(
-                pairs, force=True, ours=lambda p: owner(p) == name and not looks_like_dump(p)
+                pairs,
+                force=True,
+                ours=lambda p: (
+                    owner(LocalStore(p.parent), p.name) == name and not looks_like_dump(p)
+                ),
             )
-        return [dataset_dir / n for n in result.names]
+        return [local / n for n in result.names]
 
     job = run_job(task.source.dump, staging, task.options, place=place)
     result = job.pipeline
@@ -266,8 +311,13 @@ def _compile_into_place(task: Task, staging: Path, checked: list[bool]) -> Recor
         stamp = BuildStamp(
             recording=name, folder=n, fingerprint=fp, segments=names, files=files[n], entry=entry
         )
-        stamp.save(dataset_dir / n)
-    remove_stale(dataset_dir, name, names)
+        stamp.save((local or staging) / n)
+    if local is None:  # over what was there: the old stamp first, the new one last
+        for n in names:
+            store.remove(f"{n}/{STAMP_NAME}")
+            store.remove(n)
+            store.put_folder(staging / n, n, first=[INFO_NAME], last=STAMP_NAME)
+    remove_stale(store, name, names)
     return entry
 
 

@@ -843,11 +843,16 @@ def _recording_date(rec: Recording) -> str | None:
     info = rec.manifest.streams.get("acce")
     if info is None:
         return None
-    path = Path(rec.manifest.source) / info.file
-    try:
-        with path.open("rb") as fh:
-            first = fh.readline(200).decode("ascii", "replace").strip()
-    except OSError:
+    # A raw recording's own folder (which may be a local copy of the dump the manifest names),
+    # else the dump an ingested recording came from.
+    for folder in (rec.path, Path(rec.manifest.source)):
+        try:
+            with (folder / info.file).open("rb") as fh:
+                first = fh.readline(200).decode("ascii", "replace").strip()
+            break
+        except OSError:
+            continue
+    else:
         return None
     prefix = "# Created at "
     if not first.startswith(prefix):

@@ -29,6 +29,10 @@ SIGTERM and SIGHUP (:mod:`~collector.app.build.stop`) stop it cleanly: the worke
 ``dataset.json`` records what finished; stopped before its first ``dataset.json``, the build
 removes the folders it created, so that nothing was written.
 
+On object storage (RAW_ROOT or DATASET_DIR an fsspec URL, :mod:`collector.io.store`) a worker
+compiles a local copy of its dump in local scratch, and uploads each folder with its stamp last
+(no rename there): a folder without its stamp is incomplete to resume and to the lists.
+
 Failure isolation: a recording that fails is recorded with its reason and the rest go on; a
 worker process that dies (out of memory, a crash in native code) is replaced, and the recordings
 it may have taken down are retried one at a time, so only the culprit is marked failed.
@@ -36,7 +40,8 @@ it may have taken down are retried one at a time, so only the culprit is marked 
 The package, by concern: ``sources`` (finding recordings, their names), ``fingerprint`` (input
 digest and fingerprint), ``resume`` (what the folder holds, up to date or to repair),
 ``splits``, ``plan`` (inspecting the sources into entries and tasks), ``worker`` (one
-recording), ``scheduler`` (the process pool and its supervision), ``stop`` (the signals that
+recording), ``scheduler`` (the process pool and its supervision), ``cluster`` (the same tasks
+on a Dask cluster, ``--scheduler``), ``stop`` (the signals that
 stop a build), ``lock``, ``index``
 (``dataset.json``, lists, summary) and ``dataset`` (:func:`build_dataset`).
 """

@@ -573,22 +573,31 @@ def validate(
         raise typer.Exit(EXIT_CHECK_FAILED)
 
 
+
+class PathOrUrl(str):
+    """A path or an fsspec URL, kept as text (a Path would fold a URL's ``//``)."""
+
+
+PathOrUrl.__name__ = "path|URL"  # what --help shows as its type
+
 @app.command()
 def build(
     raw_root: Annotated[
-        str,
+        PathOrUrl,
         typer.Argument(
             metavar="RAW_ROOT",
+            parser=PathOrUrl,
             help="Folder searched (at any depth) for raw dumps; with --list, the folder the "
             "listed names are relative to. A path, or an fsspec URL (s3://bucket/raw).",
         ),
     ],
     out: Annotated[
-        str,
+        PathOrUrl,
         typer.Option(
             "-o",
             "--out",
             metavar="DATASET",
+            parser=PathOrUrl,
             help="Dataset folder: <name>/ or <name>_s<k>/ per recording, dataset.json, "
             "list_train.txt, list_val.txt, list_test.txt, dataset_summary.txt. A path, or an "
             "fsspec URL (s3://bucket/dataset).",
@@ -668,7 +677,7 @@ def build(
     from collector.app.build.stop import Stopped, stopping_on_signals
 
     def run() -> Any:
-        from collector.app.build.server import start_for_new_folder
+        from collector.app.build.runtime import start_for_new_folder
 
         engine = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
         if engine is None and "://" not in raw_root + out:  # first

@@ -696,7 +696,7 @@ def build_dataset_quietly(raw: Path, ds: Path):  # type: ignore[no-untyped-def]
 
 @pytest.mark.unit
 def test_workers_drop_the_working_folder_from_sys_path(tmp_path: Path, monkeypatch) -> None:
-    from collector.app.build.worker import without_working_folder
+    from collector.app.build.runtime import without_working_folder
 
     monkeypatch.chdir(tmp_path)
     path = ["", str(tmp_path), f"{tmp_path}/.", "/usr/lib/python3", str(tmp_path / "sub")]
@@ -872,7 +872,7 @@ def test_the_workers_hold_the_lock_of_their_build(tmp_path: Path) -> None:
     from concurrent.futures import ProcessPoolExecutor
 
     from collector.app.build.lock import DatasetLock
-    from collector.app.build.worker import init_worker
+    from collector.app.build.runtime import init_worker
     from collector.core.errors import BuildError
 
     build = DatasetLock(tmp_path)
@@ -904,7 +904,7 @@ def test_the_worker_server_exits_without_the_teardown(tmp_path: Path, with_serve
     (tmp_path / "exit_marker.py").write_text(
         f"import atexit, pathlib\natexit.register(pathlib.Path({str(marker)!r}).write_text, 'x')\n"
     )
-    preload = ["exit_marker"] + (["collector.app.build.server"] if with_server_module else [])
+    preload = ["exit_marker"] + (["collector.app.build.runtime"] if with_server_module else [])
     script = (
         "import multiprocessing\n"
         "from multiprocessing import forkserver\n"
@@ -918,7 +918,7 @@ def test_the_worker_server_exits_without_the_teardown(tmp_path: Path, with_serve
     )
     assert done.returncode == 0, done.stderr
     assert marker.exists() != with_server_module
-    import collector.app.build.server  # noqa: F401  (imported here, outside a server: no effect)
+    import collector.app.build.runtime  # noqa: F401  (imported here, outside a server: no effect)
 
 
 def test_workers_fork_from_a_server_whose_preloaded_objects_are_frozen() -> None:
@@ -928,7 +928,7 @@ def test_workers_fork_from_a_server_whose_preloaded_objects_are_frozen() -> None
     script = (
         "import gc\n"
         "from concurrent.futures import ProcessPoolExecutor\n"
-        "from collector.app.build.server import SERVER_SETUP, preload, worker_context\n"
+        "from collector.app.build.runtime import SERVER_SETUP, preload, worker_context\n"
         "if __name__ == '__main__':\n"
         "    formats, validation = ['ronin'], False\n"
         "    assert preload(formats, validation)[-1] == SERVER_SETUP\n"
@@ -965,7 +965,7 @@ def test_a_build_into_a_new_folder_starts_its_worker_server_before_its_own_impor
             "import sys\n"
             "from multiprocessing import forkserver\n"
             "from pathlib import Path\n"
-            "from collector.app.build.server import start_for_new_folder\n"
+            "from collector.app.build.runtime import start_for_new_folder\n"
             f"start_for_new_folder(Path({str(raw)!r}), Path({str(out)!r}), {formats!r}, "
             f"{validation})\n"
             "print(forkserver._forkserver._forkserver_pid is not None, 'numpy' in sys.modules)\n"

@@ -200,6 +200,11 @@ def test_a_local_dask_cluster_builds_the_same_dataset(
     assert done.returncode == 0, done.stderr
     assert_same_dataset(ds, local_build)
     assert not [p for p in ds.iterdir() if p.name.startswith(".collector-tmp")]
+    # the progress follows the cluster: a recording is shown running once a worker runs it
+    started = [line.split()[-1] for line in done.stderr.splitlines() if " start " in line]
+    assert len(started) >= N_WALKS // 2, done.stderr
+    for name in started:
+        assert done.stderr.index(f"start   {name}") < done.stderr.index(f" {name}: "), name
 
 
 @pytest.fixture
@@ -263,6 +268,29 @@ def test_dask_cli_cluster_survives_a_worker_killed_mid_build(
     assert [e.status for e in index.recordings] == ["ok"] * N_WALKS
     assert_same_dataset(ds, local_build)
     assert not [p for p in ds.iterdir() if p.name.startswith(".collector-tmp")]
+
+
+def test_a_dask_build_whose_client_is_killed_resumes_to_the_same_dataset(
+    walks: Path, local_build: Path, tmp_path: Path, dask_cluster
+) -> None:
+    address, _ = dask_cluster
+    ds = tmp_path / "ds"
+    cmd = collector_cmd("build", walks, "-o", ds, "--scheduler", address, "-q")
+    build = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True)  # fmt: skip
+    deadline = time.monotonic() + DEADLINE_S
+    while not list(ds.glob(f"*/{STAMP_NAME}")) and time.monotonic() < deadline:
+        assert build.poll() is None, build.communicate()
+        time.sleep(0.05)
+    os.killpg(build.pid, signal.SIGKILL)
+    build.wait()
+    rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=DEADLINE_S)
+    assert rerun.returncode == 0, rerun.stderr
+    index = DatasetIndex.load(ds)
+    assert sorted({e.status for e in index.recordings}) <= ["ok", "skipped"]
+    assert "skipped" in {e.status for e in index.recordings}, "nothing was resumed"
+    time.sleep(2.0)  # tasks the killed client had started may still be placing their folders
+    assert_same_dataset(ds, local_build)
 
 
 def test_the_scheduler_address_comes_from_dasks_configuration(

@@ -40,7 +40,8 @@ it may have taken down are retried one at a time, so only the culprit is marked 
 The package, by concern: ``sources`` (finding recordings, their names), ``fingerprint`` (input
 digest and fingerprint), ``resume`` (what the folder holds, up to date or to repair),
 ``splits``, ``plan`` (inspecting the sources into entries and tasks), ``worker`` (one
-recording), ``scheduler`` (the process pool and its supervision), ``cluster`` (the same tasks
+recording), ``scheduler`` (the process pool and its supervision), ``runtime`` (the worker
+processes' plumbing: the preloading forkserver, each worker's set-up), ``cluster`` (the same tasks
 on a Dask cluster, ``--scheduler``), ``stop`` (the signals that
 stop a build), ``lock``, ``index``
 (``dataset.json``, lists, summary) and ``dataset`` (:func:`build_dataset`).
@@ -78,7 +79,7 @@ if TYPE_CHECKING:
     from collector.app.build.worker import Outcome, Task, build_recording
 
 #: Where each name lives: the package imports a module on first use of one of its names, so
-#: that importing a light one (``collector.app.build.server``) does not import them all. (The
+#: that importing a light one (``collector.app.build.runtime``) does not import them all. (The
 #: fingerprint function is ``collector.app.build.fingerprint.fingerprint``: the package's attribute
 #: of that name is its module.)
 _EXPORTS = {

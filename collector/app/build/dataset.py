@@ -18,8 +18,8 @@ from collector.app.build.index import LIST_FILES, now, summarise, summary_text, 
 from collector.app.build.lock import DatasetLock
 from collector.app.build.plan import Plan, make_plan
 from collector.app.build.resume import is_complete, remove_leftovers
+from collector.app.build.runtime import start_worker_server
 from collector.app.build.scheduler import run_tasks, usable_cores
-from collector.app.build.server import start_worker_server
 from collector.app.build.sources import Source, gather_sources
 from collector.app.build.splits import DEFAULT_SPLIT, SPLIT_METHOD, assign_splits, check_split
 from collector.app.options import JobOptions

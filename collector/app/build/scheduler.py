@@ -3,7 +3,7 @@
 Supervision is :class:`concurrent.futures.ProcessPoolExecutor`'s: a worker that dies breaks
 the pool (:class:`BrokenProcessPool`); the scheduler then starts a new pool and retries the
 recordings that were in flight one at a time, so only the culprit is marked failed. Workers
-fork from a forkserver that imported the pipeline once (:mod:`collector.app.build.server`).
+fork from a forkserver that imported the pipeline once (:mod:`collector.app.build.runtime`).
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ from pathlib import Path
 
 from collector.app.build.lock import DatasetLock
 from collector.app.build.resume import remove_leftovers
-from collector.app.build.server import start_worker_server, worker_context
+from collector.app.build.runtime import init_worker, start_worker_server, worker_context
 from collector.app.build.stop import deferred
-from collector.app.build.worker import Outcome, Task, build_recording, failed, init_worker
+from collector.app.build.worker import Outcome, Task, build_recording, failed
 from collector.app.options import JobOptions
 from collector.app.progress import REDRAW_S, Progress
 from collector.core.forked import usable_cores

@@ -1,27 +1,20 @@
 """One recording in a worker process: compiled in a staging folder, moved into place,
-validated, stamped (:func:`build_recording`); and the worker's set-up (:func:`init_worker`)."""
+validated, stamped (:func:`build_recording`; :func:`build_on_cluster` as a Dask task). The
+worker process's own set-up is :mod:`~collector.app.build.runtime`'s."""
 
 from __future__ import annotations
 
-import os
-import select
-import signal
-import sys
 import tempfile
-import threading
 import time
 import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
-from types import FrameType
-from typing import Any
 
+from collector.app.build import runtime
 from collector.app.build.fingerprint import InputDigest, changed_input, input_digest
 from collector.app.build.index import now
-from collector.app.build.lock import alive
 from collector.app.build.resume import listing, owner, remove_stale
 from collector.app.build.sources import Source, local_copy
-from collector.app.build.stop import INTERRUPT_SIGNALS, outside_imports
 from collector.app.options import JobOptions
 from collector.core import forked
 from collector.core.errors import BuildError, CollectorError, NoSpaceError, SyncError
@@ -49,85 +42,6 @@ class Outcome:
     no_space: bool = False
 
 
-#: In a worker: whether it is building a recording (Ctrl-C then interrupts the build of it).
-_worker_busy = False
-
-
-def init_worker(lock: object, threads: int, build_pid: int) -> None:
-    """Size the thread pools, exit with the build process, and make Ctrl-C (or SIGTERM, SIGHUP)
-    between recordings a quiet exit (outside the import machinery, as in the build process:
-    :func:`~collector.app.build.stop.outside_imports`). ``lock`` is the build's locked descriptor
-    (:class:`~collector.app.build.lock.SharedLock`): it stays open, so the dataset folder stays
-    locked, until this worker ends."""
-    for signum in INTERRUPT_SIGNALS:  # the build's process group gets them all
-        signal.signal(signum, outside_imports(_on_worker_interrupt))
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, INTERRUPT_SIGNALS)  # (the server may block them)
-    sys.unraisablehook = _interrupt_again_if_swallowed
-    sys.path[:] = without_working_folder(sys.path)
-    _exit_with(build_pid)
-    # a worker given one core of a full pool gains nothing from a child process beside it
-    forked.ENABLED = forked.ENABLED and threads > 1
-    try:
-        import pyarrow
-
-        pyarrow.set_cpu_count(threads)
-    except ImportError:  # pragma: no cover - pyarrow is a dependency
-        pass
-
-
-def without_working_folder(path: list[str]) -> list[str]:
-    """``sys.path`` without the caller's working folder (``''``, or it by name: ``python -m``
-    puts it first), where a stray ``collector/`` or ``numpy/`` would shadow the installed one.
-    The worker's cwd is the build's, and the package itself is imported already (by the
-    server, from the folder it runs from)."""
-    cwd = os.getcwd()
-    return [p for p in path if p and os.path.abspath(p) != cwd]
-
-
-def _on_worker_interrupt(signum: int, frame: FrameType | None) -> None:
-    if _worker_busy:
-        raise KeyboardInterrupt  # build_recording cleans its staging folder up
-    os._exit(128 + signum)  # idle or starting up: nothing to clean, no traceback to print
-
-
-def _interrupt_again_if_swallowed(unraisable: Any) -> None:
-    """A Ctrl-C that lands in a weakref callback or ``__del__`` is swallowed there, and Python
-    prints it as "Exception ignored" with a traceback. Deliver it again instead, from another
-    thread a moment later (raised here, it would be swallowed again), so that the handler runs
-    in ordinary code and the KeyboardInterrupt reaches build_recording."""
-    if isinstance(unraisable.exc_value, KeyboardInterrupt):
-        threading.Timer(0.01, os.kill, (os.getpid(), signal.SIGINT)).start()
-        return
-    sys.__unraisablehook__(unraisable)
-
-
-def _exit_with(build_pid: int) -> None:
-    """End this worker as soon as the build process is gone (killed, out of memory).
-
-    Otherwise it would block forever on the pool's pipes, which it holds open itself, keeping
-    the dataset lock. multiprocessing's parent sentinel and PR_SET_PDEATHSIG both watch the
-    forkserver, which outlives the build, so the worker watches the build's pid: through a
-    pidfd (the kernel's notice of its exit, immune to pid reuse) where there is one, else by
-    polling.
-    """
-    try:
-        pidfd: int | None = os.pidfd_open(build_pid)
-    except ProcessLookupError:
-        os._exit(1)
-    except (AttributeError, OSError):  # pragma: no cover - not Linux >= 5.3
-        pidfd = None
-
-    def watch() -> None:
-        if pidfd is not None:
-            select.select([pidfd], [], [])
-        else:  # pragma: no cover
-            while alive(build_pid):
-                time.sleep(1.0)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="collector-watch-build", daemon=True).start()
-
-
 def build_on_cluster(task: Task) -> Outcome:
     """:func:`build_recording` as a Dask task. A Dask worker runs its tasks on threads beside
     its own, so nothing here forks a child (the report's figures are drawn in this process)."""
@@ -137,8 +51,7 @@ def build_on_cluster(task: Task) -> Outcome:
 
 def build_recording(task: Task) -> Outcome:
     """Compile one recording into place (runs in a worker process; never raises for bad data)."""
-    global _worker_busy
-    _worker_busy = True
+    runtime.worker_busy = True
     t0 = time.perf_counter()
     store = open_store(task.dataset_dir, flag="-o")
     dataset_dir = store.root if isinstance(store, LocalStore) else store.shown  # (for errors)
@@ -173,7 +86,7 @@ def build_recording(task: Task) -> Outcome:
             + traceback.format_exc(),
         )
     finally:
-        _worker_busy = False
+        runtime.worker_busy = False
 
 
 def _reading(task: Task, dump: Path) -> Task:

@@ -1,5 +1,9 @@
-"""The build's worker server: a forkserver that imports the pipeline once (:func:`preload`),
-so that no worker pays for it, started as soon as a build is known to need workers.
+"""The local build's worker processes, all the process plumbing in one module: the worker
+server, a forkserver that imports the pipeline once (:func:`preload`), so that no worker pays
+for it, started as soon as a build is known to need workers; and each worker's own set-up
+(:func:`init_worker`). The pool itself is :class:`concurrent.futures.ProcessPoolExecutor`
+(:mod:`~collector.app.build.scheduler`); what is here is what it does not do, each with its
+measured reason below. A Dask build (:mod:`~collector.app.build.cluster`) uses none of it.
 
 This module imports little (no numpy, no pydantic), so that ``collector build`` can start the
 server for a new dataset folder before its own imports (:func:`start_for_new_folder`, about
@@ -35,18 +39,22 @@ import atexit
 import gc
 import multiprocessing
 import os
+import select
 import signal
 import site
 import sys
 import threading
+import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from multiprocessing import forkserver
 from multiprocessing.context import BaseContext
 from pathlib import Path
 from types import FrameType
+from typing import Any
 
-from collector.app.build.stop import INTERRUPT_SIGNALS
+from collector.app.build.stop import INTERRUPT_SIGNALS, outside_imports
+from collector.core import forked
 from collector.io.formats import BUILTIN, format_names
 
 #: Modules the server imports once, so that no worker pays for them (the library imports them
@@ -181,6 +189,90 @@ def start_for_new_folder(
     except OSError:
         return
     start_worker_server(formats, validation)
+
+
+# --- in each worker process ---------------------------------------------------------------
+
+
+#: In a worker: whether it is building a recording (Ctrl-C then interrupts the build of it).
+worker_busy = False
+
+
+def init_worker(lock: object, threads: int, build_pid: int) -> None:
+    """Size the thread pools, exit with the build process, and make Ctrl-C (or SIGTERM, SIGHUP)
+    between recordings a quiet exit (outside the import machinery, as in the build process:
+    :func:`~collector.app.build.stop.outside_imports`). ``lock`` is the build's locked descriptor
+    (:class:`~collector.app.build.lock.SharedLock`): it stays open, so the dataset folder stays
+    locked, until this worker ends."""
+    for signum in INTERRUPT_SIGNALS:  # the build's process group gets them all
+        signal.signal(signum, outside_imports(_on_worker_interrupt))
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, INTERRUPT_SIGNALS)  # (the server may block them)
+    sys.unraisablehook = _interrupt_again_if_swallowed
+    sys.path[:] = without_working_folder(sys.path)
+    _exit_with(build_pid)
+    # a worker given one core of a full pool gains nothing from a child process beside it
+    forked.ENABLED = forked.ENABLED and threads > 1
+    try:
+        import pyarrow
+
+        pyarrow.set_cpu_count(threads)
+    except ImportError:  # pragma: no cover - pyarrow is a dependency
+        pass
+
+
+def without_working_folder(path: list[str]) -> list[str]:
+    """``sys.path`` without the caller's working folder (``''``, or it by name: ``python -m``
+    puts it first), where a stray ``collector/`` or ``numpy/`` would shadow the installed one.
+    The worker's cwd is the build's, and the package itself is imported already (by the
+    server, from the folder it runs from)."""
+    cwd = os.getcwd()
+    return [p for p in path if p and os.path.abspath(p) != cwd]
+
+
+def _on_worker_interrupt(signum: int, frame: FrameType | None) -> None:
+    if worker_busy:
+        raise KeyboardInterrupt  # build_recording cleans its staging folder up
+    os._exit(128 + signum)  # idle or starting up: nothing to clean, no traceback to print
+
+
+def _interrupt_again_if_swallowed(unraisable: Any) -> None:
+    """A Ctrl-C that lands in a weakref callback or ``__del__`` is swallowed there, and Python
+    prints it as "Exception ignored" with a traceback. Deliver it again instead, from another
+    thread a moment later (raised here, it would be swallowed again), so that the handler runs
+    in ordinary code and the KeyboardInterrupt reaches build_recording."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt):
+        threading.Timer(0.01, os.kill, (os.getpid(), signal.SIGINT)).start()
+        return
+    sys.__unraisablehook__(unraisable)
+
+
+def _exit_with(build_pid: int) -> None:
+    """End this worker as soon as the build process is gone (killed, out of memory).
+
+    Otherwise it would block forever on the pool's pipes, which it holds open itself, keeping
+    the dataset lock. multiprocessing's parent sentinel and PR_SET_PDEATHSIG both watch the
+    forkserver, which outlives the build, so the worker watches the build's pid: through a
+    pidfd (the kernel's notice of its exit, immune to pid reuse) where there is one, else by
+    polling.
+    """
+    try:
+        pidfd: int | None = os.pidfd_open(build_pid)
+    except ProcessLookupError:
+        os._exit(1)
+    except (AttributeError, OSError):  # pragma: no cover - not Linux >= 5.3
+        pidfd = None
+
+    def watch() -> None:
+        if pidfd is not None:
+            select.select([pidfd], [], [])
+        else:  # pragma: no cover
+            from collector.app.build.lock import alive
+
+            while alive(build_pid):
+                time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="collector-watch-build", daemon=True).start()
 
 
 def _imported_by_worker_server() -> bool:

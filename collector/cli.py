@@ -573,12 +573,12 @@ def validate(
         raise typer.Exit(EXIT_CHECK_FAILED)
 
 
-
 class PathOrUrl(str):
     """A path or an fsspec URL, kept as text (a Path would fold a URL's ``//``)."""
 
 
 PathOrUrl.__name__ = "path|URL"  # what --help shows as its type
+
 
 @app.command()
 def build(

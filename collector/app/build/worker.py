@@ -10,7 +10,7 @@ import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from collector.app.build import runtime
+import collector.app.build.runtime as runtime
 from collector.app.build.fingerprint import InputDigest, changed_input, input_digest
 from collector.app.build.index import now
 from collector.app.build.resume import listing, owner, remove_stale

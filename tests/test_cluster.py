@@ -455,3 +455,38 @@ def test_s3_refusals_keep_their_meaning(walks: Path, s3_env: dict[str, str]) -> 
     assert fs.cat_file(f"{bucket}/ds/walk_0/notes.txt") == b"someone else's folder\n"
     missing = build(f"s3://{bucket}/nothing?X-Amz-Signature=sekrit", "-o", f"s3://{bucket}/ds2")
     assert missing.returncode == 2 and "sekrit" not in missing.stderr, missing.stderr
+
+
+def test_s3_with_a_list_file_and_either_side_local(
+    walks: Path, local_build: Path, tmp_path: Path, s3_env: dict[str, str]
+) -> None:
+    """--list names recordings relative to a remote RAW_ROOT too; a local RAW_ROOT builds into
+    s3://, and an s3:// RAW_ROOT into a local folder, with the same bytes."""
+    fs = s3(s3_env)
+    bucket = f"collector-{random.randrange(1 << 30)}"
+    fs.mkdir(bucket)
+    fs.put(str(walks / "walk_2"), f"{bucket}/raw/walk_2", recursive=True)
+    listed = tmp_path / "list.txt"
+    listed.write_text("# one walk\nwalk_2\nwalk_9\n")
+    runs = {
+        "s3 to local": (f"s3://{bucket}/raw", str(tmp_path / "local-ds")),
+        "local to s3": (str(walks), f"s3://{bucket}/ds"),
+    }
+    for what, (raw, out) in runs.items():
+        done = subprocess.run(
+            collector_cmd("build", raw, "-o", out, "--list", listed, "--workers", 1, "-q"),
+            env=s3_env, capture_output=True, text=True, timeout=DEADLINE_S,
+        )  # fmt: skip
+        assert done.returncode == 1, (what, done.stderr)  # walk_9 is not there
+    fs.invalidate_cache()
+    fs.get(f"{bucket}/ds", str(tmp_path / "from-s3"), recursive=True)
+    for ds in (tmp_path / "local-ds", tmp_path / "from-s3"):
+        index = DatasetIndex.load(ds)
+        status = {e.name: (e.status, e.reason) for e in index.recordings}
+        assert status["walk_2"][0] == "ok" and status["walk_9"][0] == "failed", status
+        assert "not found" in (status["walk_9"][1] or "") or "no such" in (
+            status["walk_9"][1] or ""
+        )
+        assert folder_bytes(ds) == {
+            k: v for k, v in folder_bytes(local_build).items() if k.startswith("walk_2/")
+        }

@@ -509,7 +509,7 @@ def test_a_ctrl_c_swallowed_in_a_destructor_is_delivered_again(
 ) -> None:
     """A worker's Ctrl-C that lands in ``__del__`` or a weakref callback must still stop the
     recording (and print no "Exception ignored" traceback)."""
-    from collector.app.build.worker import _interrupt_again_if_swallowed
+    from collector.app.build.runtime import _interrupt_again_if_swallowed
 
     class InterruptedOnCollection:
         def __del__(self) -> None:

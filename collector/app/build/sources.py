@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import posixpath
 import re
+import tempfile
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -89,8 +90,6 @@ def find_remote_recordings(raw: Store, *, exclude: Store | None = None) -> list[
     subfolders are not searched, as on the local file system); a single file is recognised by
     itself. Hidden entries and ``exclude`` (the dataset, when it lies under ``raw``) are skipped.
     """
-    import tempfile
-
     backends = list(registered().values())
     skip = None
     if exclude is not None and contains(raw, exclude) and isinstance(exclude, FsspecStore):
@@ -132,8 +131,6 @@ def local_copy(source: Source) -> Iterator[Path]:
     if source.url is None:
         yield source.dump
         return
-    import tempfile
-
     store, rel = split_url(source.url)
     with tempfile.TemporaryDirectory(prefix="collector-dump-") as tmp:
         local = Path(tmp) / PurePosixPath(rel).name
@@ -179,12 +176,13 @@ def gather_sources(
     """The recordings to build (found, or listed) and notes for the user (duplicates)."""
     if isinstance(raw, FsspecStore):
         return _gather_remote(raw, dataset, list_file)
-    assert isinstance(raw, LocalStore) and isinstance(dataset, LocalStore)
-    raw_root, dataset_dir = raw.root, dataset.root
+    assert isinstance(raw, LocalStore)
+    raw_root = raw.root
+    excluded = [dataset.root] if isinstance(dataset, LocalStore) else []
     notes: list[str] = []
     sources: list[Source] = []
     if list_file is None:
-        for dump in find_recordings(raw_root, exclude=[dataset_dir]):
+        for dump in find_recordings(raw_root, exclude=excluded):
             rel = dump.relative_to(raw_root).as_posix()
             sources.append(Source(recording_name(dump), rel or ".", dump))
         if not sources:

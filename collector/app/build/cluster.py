@@ -107,7 +107,8 @@ def _outcome(future: Any, task: Task) -> Outcome:
             )
         )
     except Exception as exc:  # the task could not run there (unpicklable, a missing module)
-        reason = f"the cluster could not run it: {type(exc).__name__}: {exc}".replace("\n", " ")
+        reason = redact(f"the cluster could not run it: {type(exc).__name__}: {exc}")
+        reason = reason.replace("\n", " ")
         return Outcome(failed(task.base, reason, error_type=type(exc).__name__))
     assert isinstance(outcome, Outcome)
     return outcome

@@ -79,11 +79,11 @@ def build_recording(task: Task) -> Outcome:
         # (or an input went away while it was read)
         return _failed(task, changed() or output_error(exc, dataset_dir))
     except Exception as exc:  # a bug: keep the traceback for stderr, go on with the others
-        reason = f"{type(exc).__name__}: {exc}".replace("\n", " ")
+        reason = redact(f"{type(exc).__name__}: {exc}".replace("\n", " "))
         return Outcome(
             failed(task.base, reason, error_type=type(exc).__name__),
             traceback=f"collector build: unexpected error in {task.source.name}:\n"
-            + traceback.format_exc(),
+            + redact(traceback.format_exc()),
         )
     finally:
         runtime.worker_busy = False

@@ -178,8 +178,6 @@ class FsspecStore(Store):
     def read_text(self, rel: str) -> str:
         try:
             return bytes(self.fs.cat_file(self._at(rel))).decode()
-        except FileNotFoundError:
-            raise
         except (UnicodeDecodeError, ValueError) as exc:
             raise OSError(f"{self.url(rel)}: {exc}") from None
 
@@ -207,23 +205,26 @@ class FsspecStore(Store):
         self.fs.pipe_file(self._at(rel), text.encode())  # one PUT: whole or absent
 
     def put_folder(self, local: Path, rel: str, *, first: Sequence[str], last: str) -> None:
-        files = sorted(p for p in local.rglob("*") if p.is_file())
-        names = [p.relative_to(local).as_posix() for p in files]
-        order = sorted(names, key=lambda n: (n == last, n not in first, n))
-        for name in order:
-            self.fs.put_file(str(local / name), self._at(f"{rel}/{name}"))
+        names = sorted(p.relative_to(local).as_posix() for p in local.rglob("*") if p.is_file())
+        rest = [n for n in names if n not in first and n != last]
+        # in three steps, each a batch that the file system may transfer in parallel
+        for batch in ([n for n in first if n in names], rest, [last] if last in names else []):
+            if batch:
+                self.fs.put(
+                    [str(local / n) for n in batch], [self._at(f"{rel}/{n}") for n in batch]
+                )
         self.fs.invalidate_cache(self._at(rel))
 
     def get(self, rel: str, local: Path) -> None:
         src = self._at(rel)
-        if self.fs.isdir(src):
-            local.mkdir(parents=True, exist_ok=True)
-            for name in self.sizes(rel):
-                target = local / name
-                target.parent.mkdir(parents=True, exist_ok=True)
-                self.fs.get_file(f"{src}/{name}", str(target))
-        else:
+        if not self.fs.isdir(src):
             self.fs.get_file(src, str(local))
+            return
+        names = list(self.sizes(rel))
+        for parent in {(local / n).parent for n in names} | {local}:
+            parent.mkdir(parents=True, exist_ok=True)
+        # one batch, which the file system may transfer in parallel
+        self.fs.get([f"{src}/{n}" for n in names], [str(local / n) for n in names])
 
     def url(self, rel: str = "") -> str:
         return f"{self._url}/{rel}" if rel else self._url

@@ -47,6 +47,8 @@ def run_tasks_on_cluster(
 ) -> None:
     """Run every task on the cluster of ``client``; each outcome goes into ``entries``, then
     ``checkpoint`` runs."""
+    from distributed import wait
+
     if not tasks:
         return
     futures = {
@@ -56,8 +58,6 @@ def run_tasks_on_cluster(
     by_key = {f.key: t for f, t in futures.items()}
     started: dict[str, float] = {}
     pending = set(futures)
-    from distributed import wait
-
     try:
         while pending:
             try:

@@ -4,7 +4,6 @@ and the repair of what a killed build left (stale segments, temporary folders)."
 from __future__ import annotations
 
 import json
-import shutil
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -90,15 +89,11 @@ def remove_stale(store: Store, name: str, keep: Sequence[str]) -> None:
 
 def remove_leftovers(dataset_dir: Path) -> int:
     """Remove the temporary items of interrupted builds and runs; how many there were."""
-    removed = 0
-    for p in dataset_dir.iterdir():
-        if p.name.startswith(TMP_PREFIX):
-            if p.is_dir() and not p.is_symlink():
-                shutil.rmtree(p, ignore_errors=True)
-            else:
-                p.unlink(missing_ok=True)
-            removed += 1
-    return removed
+    store = LocalStore(dataset_dir)
+    leftovers = [p.name for p in dataset_dir.iterdir() if p.name.startswith(TMP_PREFIX)]
+    for name in leftovers:
+        store.remove(name)
+    return len(leftovers)
 
 
 def is_complete(store: Store) -> bool:

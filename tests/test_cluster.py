@@ -490,3 +490,24 @@ def test_s3_with_a_list_file_and_either_side_local(
         assert folder_bytes(ds) == {
             k: v for k, v in folder_bytes(local_build).items() if k.startswith("walk_2/")
         }
+
+
+def test_an_unreachable_object_store_is_one_line(walks: Path, tmp_path: Path) -> None:
+    """No S3 service at the endpoint: one line naming the URL, exit 2, for either side."""
+    pytest.importorskip("s3fs", reason="the cloud extra is not installed")
+    env = {
+        **os.environ,
+        "FSSPEC_S3_ENDPOINT_URL": f"http://127.0.0.1:{free_port()}",
+        "AWS_ACCESS_KEY_ID": "k",
+        "AWS_SECRET_ACCESS_KEY": "s",
+        "AWS_MAX_ATTEMPTS": "1",
+    }
+    for raw, out in (("s3://b/raw", tmp_path / "ds"), (walks, "s3://b/ds")):
+        done = subprocess.run(
+            collector_cmd("build", raw, "-o", out, "-q"), env=env, capture_output=True,
+            text=True, timeout=DEADLINE_S,
+        )  # fmt: skip
+        assert done.returncode == 2, done.stderr
+        (line,) = done.stderr.strip().splitlines()[-1:]
+        assert line.startswith("collector: error: s3://b/") and "cannot be reached" in line
+        assert "Traceback" not in done.stderr, done.stderr

@@ -13,14 +13,19 @@ treat it as incomplete. Credentials and endpoints are the file system's own conf
 
 from __future__ import annotations
 
+import errno
+import functools
 import os
 import re
 import shutil
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path, PurePosixPath
-from typing import Any
+from typing import Any, ParamSpec, TypeVar
 
 from collector.core.errors import UsageError
+
+P = ParamSpec("P")
+R = TypeVar("R")
 
 #: ``scheme://user:secret@host``: the user information of a URL.
 _USERINFO = re.compile(r"\b([a-zA-Z][\w+.-]*://)[^/@\s]+@")
@@ -157,6 +162,27 @@ class LocalStore(Store):
         return str(self._at(rel))
 
 
+def _as_os_errors(method: Callable[P, R]) -> Callable[P, R]:
+    """A file system's own exceptions (botocore's connection errors, a gcsfs HTTP error) as the
+    :class:`OSError` every caller handles, naming the store and without secrets."""
+
+    @functools.wraps(method)
+    def translated(*args: P.args, **kwargs: P.kwargs) -> R:
+        try:
+            return method(*args, **kwargs)
+        except OSError:
+            raise
+        except Exception as exc:
+            store = args[0]
+            assert isinstance(store, FsspecStore)
+            problem = redact(f"{type(exc).__name__}: {exc}".replace("\n", " "))
+            raise OSError(
+                errno.EIO, f"{store.shown} cannot be reached or read ({problem})"
+            ) from None
+
+    return translated
+
+
 class FsspecStore(Store):
     def __init__(self, fs: Any, root: str, url: str) -> None:
         self.fs = fs
@@ -167,6 +193,7 @@ class FsspecStore(Store):
     def _at(self, rel: str) -> str:
         return f"{self.root}/{rel}" if rel else self.root
 
+    @_as_os_errors
     def dirs(self) -> list[str]:
         self.fs.invalidate_cache(self.root)
         try:
@@ -175,12 +202,14 @@ class FsspecStore(Store):
             return []
         return sorted(PurePosixPath(i["name"]).name for i in listed if i.get("type") == "directory")
 
+    @_as_os_errors
     def read_text(self, rel: str) -> str:
         try:
             return bytes(self.fs.cat_file(self._at(rel))).decode()
         except (UnicodeDecodeError, ValueError) as exc:
             raise OSError(f"{self.url(rel)}: {exc}") from None
 
+    @_as_os_errors
     def sizes(self, rel: str) -> dict[str, int]:
         folder = self._at(rel)
         self.fs.invalidate_cache(folder)
@@ -191,19 +220,23 @@ class FsspecStore(Store):
             if info.get("type") != "directory"
         }
 
+    @_as_os_errors
     def exists(self, rel: str) -> bool:
         path = self._at(rel)
         self.fs.invalidate_cache(path)
         return bool(self.fs.exists(path))
 
+    @_as_os_errors
     def remove(self, rel: str) -> None:
         if self.exists(rel):
             self.fs.rm(self._at(rel), recursive=True)
             self.fs.invalidate_cache(self._at(rel))
 
+    @_as_os_errors
     def write_text(self, rel: str, text: str) -> None:
         self.fs.pipe_file(self._at(rel), text.encode())  # one PUT: whole or absent
 
+    @_as_os_errors
     def put_folder(self, local: Path, rel: str, *, first: Sequence[str], last: str) -> None:
         names = sorted(p.relative_to(local).as_posix() for p in local.rglob("*") if p.is_file())
         rest = [n for n in names if n not in first and n != last]
@@ -215,6 +248,7 @@ class FsspecStore(Store):
                 )
         self.fs.invalidate_cache(self._at(rel))
 
+    @_as_os_errors
     def get(self, rel: str, local: Path) -> None:
         src = self._at(rel)
         if not self.fs.isdir(src):

@@ -301,7 +301,14 @@ def _check_stores(raw: Store, dataset: Store) -> None:
             "build's workers are other processes",
             hint="use a local folder or a shared file system (s3://, gs://, ...)",
         )
-    if not raw.exists(""):
+    try:
+        found = raw.exists("")
+    except OSError as exc:
+        raise BuildError(
+            exc.strerror or str(exc),
+            hint="check the URL, the endpoint (FSSPEC_S3_ENDPOINT_URL for S3) and the credentials",
+        ) from None
+    if not found:
         raise BuildError("no such folder", path=raw.shown, expected="RAW_ROOT, a folder of dumps")
     if contains(raw, dataset) and contains(dataset, raw):
         raise BuildError(

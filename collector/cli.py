@@ -121,10 +121,14 @@ def _guard(fn: Callable[[], T]) -> T:
     """Run ``fn``; a known error becomes one line on stderr and its exit code (2, bad input).
 
     So does an operating-system error that escaped the library's own handling (a file or folder
-    that cannot be read or written is the environment's fault, not a bug).
+    that cannot be read or written is the environment's fault, not a bug). pyarrow builds its
+    arrays without importing pandas, which no command needs
+    (:func:`~collector.core.imports.arrow_without_pandas`).
     """
     from collector.core.errors import CollectorError, printable
+    from collector.core.imports import arrow_without_pandas
 
+    arrow_without_pandas()
     try:
         return fn()
     except CollectorError as exc:

@@ -108,11 +108,14 @@ def test_an_unexpected_error_keeps_its_traceback(tmp_path) -> None:
     assert "ZeroDivisionError" in done.stderr and "Traceback" in done.stderr
 
 
-#: Heavy modules (0.1-0.4 s each to import) that a command must leave alone when it does not use
-#: them: plotting only for a report, the optimiser and the quaternion library only for sync.
-NOT_FOR_LISTING = ("matplotlib", "scipy", "quaternion", "h5py")
-NOT_FOR_INGEST = ("matplotlib", "scipy", "quaternion", "h5py")
-NOT_WITHOUT_REPORT = ("matplotlib", "collector.checks", "collector.report.page")
+#: Heavy modules (0.1-0.7 s each to import) that a command must leave alone when it does not use
+#: them: plotting only for a report, the optimiser and the quaternion library only for sync;
+#: pandas (which pyarrow imports on its first array unless told otherwise) and scipy.interpolate
+#: (which numpy-quaternion tries) never.
+NEVER = ("pandas", "scipy.interpolate")
+NOT_FOR_LISTING = ("matplotlib", "scipy", "quaternion", "h5py", *NEVER)
+NOT_FOR_INGEST = ("matplotlib", "scipy", "quaternion", "h5py", *NEVER)
+NOT_WITHOUT_REPORT = ("matplotlib", "collector.checks", "collector.report.page", *NEVER)
 #: A command refused for a bad option value answers before importing the pipeline.
 NOT_FOR_BAD_OPTION = (
     "scipy", "quaternion", "h5py", "collector.app.pipeline", "collector.app.validate",
@@ -127,10 +130,14 @@ NOT_FOR_BAD_OPTION = (
         (["formats"], NOT_FOR_LISTING, 0),
         (["ingest", str(SAMPLE), "-o", "{tmp}/rec"], NOT_FOR_INGEST, 0),
         (["run", str(SAMPLE), "-o", "{tmp}/ds", "--no-validate"], NOT_WITHOUT_REPORT, 0),
+        (["run", str(SAMPLE), "-o", "{tmp}/ds"], NEVER, 0),
         (["run", str(SAMPLE), "-o", "{tmp}/ds", "--hz", "0"], NOT_FOR_BAD_OPTION, 2),
         (["resample", str(SAMPLE), "-o", "{tmp}/ds", "--skip-end", "-1"], NOT_FOR_BAD_OPTION, 2),
     ],
-    ids=["help", "formats", "ingest", "run-no-validate", "run-bad-option", "resample-bad-option"],
+    ids=[
+        "help", "formats", "ingest", "run-no-validate", "run", "run-bad-option",
+        "resample-bad-option",
+    ],  # fmt: skip
 )
 def test_a_command_imports_only_what_it_uses(
     args: list[str], forbidden: tuple[str, ...], code: int, tmp_path: Path

@@ -42,8 +42,6 @@ from collector.model.manifest import Manifest
 from collector.model.recipe import Recipe
 from collector.model.recording import Recording
 from collector.model.streams import IMU_REQUIRED
-from collector.sync.compile import compile_recording
-from collector.sync.frames import unsnapped_up_deg
 
 #: ``(staged folder, final folder, effective recipe, segment written)``: see
 #: :func:`write_compiled`.
@@ -427,6 +425,8 @@ def _compile_and_write(
     manifest = rec.manifest
     recipe = options.effective_recipe(manifest.layout)
     _check_grid(manifest, recipe, overridden="hz" in options.overrides())
+    from collector.sync.compile import compile_recording  # after the parse: see the docstring
+
     try:
         # the raw streams are released as they are resampled (a clock-offset refusal comes
         # before, with the recording whole)
@@ -455,6 +455,8 @@ def _compile_and_write(
         release=True,
     )
     sync = compiled.sync
+    from collector.sync.frames import unsnapped_up_deg
+
     return PipelineResult(
         recording=manifest.name,
         source=manifest.source,

@@ -10,8 +10,8 @@ extrapolation and keeps the signs (unflip, positive w). Chosen by measurement at
 numpy closed forms and slerp as fast, scipy's ``Rotation`` / ``Slerp`` are 3-100x slower than
 either (they normalise and convert on every call); its distance ``2 |log(a conj(b))|`` is exact
 at small angles, where ``2 arccos |a . b|`` loses 3e-8 rad. Only its ``unflip_rotors`` (a norm of
-differences) is 2.3x slower than a sign scan, so the scan stays. It is imported on first use: it
-pulls scipy.interpolate (0.3-0.4 s), which ingest never needs.
+differences) is 2.3x slower than a sign scan, so the scan stays. It is imported on first use,
+without the scipy.interpolate it would pull (:func:`~collector.core.imports.without`).
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from typing import Literal
 
 import numpy as np
 
+from collector.core import imports
 from collector.core.errors import CollectorError
 
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
@@ -29,7 +30,10 @@ IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 @functools.cache
 def _npq() -> ModuleType:
-    import quaternion
+    # numpy-quaternion's spline calculus (which collector never calls) tries scipy.interpolate
+    # at import and does without it when it is missing: 0.3-0.7 s of every compile's start-up
+    with imports.without("scipy.interpolate"):
+        import quaternion
 
     return quaternion
 
@@ -139,10 +143,25 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def align_vectors(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     """The rotation ``q`` minimising ``sum |dst_i - q src_i conj(q)|^2`` (Wahba's problem, the
-    quaternion form of Kabsch), by numpy-quaternion's Davenport q-method."""
-    src = np.asarray(src, dtype=np.float64)
-    dst = np.asarray(dst, dtype=np.float64)
-    return _as_f(_npq().optimal_alignment_in_Euclidean_metric(dst, src))
+    quaternion form of Kabsch), by Davenport's q-method: the dominant eigenvector of the 4x4
+    matrix of ``S = sum dst_i src_i^T`` (Markley and Crassidis, eq. 5.17).
+
+    numpy-quaternion's ``optimal_alignment_in_Euclidean_metric`` is the same method, but
+    imports scipy.interpolate on every call (for its time-weighted form), 0.3-0.7 s of every
+    compile's start-up; the method is these few lines.
+    """
+    src = np.asarray(src, dtype=np.float64).reshape(-1, 3)
+    dst = np.asarray(dst, dtype=np.float64).reshape(-1, 3)
+    s = dst.T @ src
+    trace = s[0, 0] + s[1, 1] + s[2, 2]
+    z = np.array([s[2, 1] - s[1, 2], s[0, 2] - s[2, 0], s[1, 0] - s[0, 1]])
+    k = np.empty((4, 4))
+    k[0, 0] = trace
+    k[0, 1:] = k[1:, 0] = z
+    k[1:, 1:] = s + s.T - trace * np.eye(3)
+    _, vectors = np.linalg.eigh(k)
+    q = vectors[:, -1]
+    return q if q[0] >= 0 else -q
 
 
 def slerp(t_src: np.ndarray, q_src: np.ndarray, t_dst: np.ndarray) -> np.ndarray:

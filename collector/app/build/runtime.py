@@ -54,7 +54,7 @@ from types import FrameType
 from typing import Any
 
 from collector.app.build.stop import INTERRUPT_SIGNALS, outside_imports
-from collector.core import forked
+from collector.core import forked, imports
 from collector.io.formats import BUILTIN, format_names
 
 #: Modules the server imports once, so that no worker pays for them (the library imports them
@@ -67,7 +67,6 @@ WORKER_PRELOAD = [
     "collector.io.inputs.android",
     "quaternion",
     "scipy.ndimage",  # the start calibration's filters
-    "pandas",  # pyarrow's to_numpy imports it, in every parse
 ]
 VALIDATE_PRELOAD = [
     "collector.app.validate",
@@ -286,5 +285,6 @@ def _imported_by_worker_server() -> bool:
 
 
 if _imported_by_worker_server():
+    imports.arrow_without_pandas()  # no worker imports pandas (see the function)
     atexit.register(os._exit, 0)
     gc.freeze()

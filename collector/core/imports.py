@@ -1,0 +1,87 @@
+"""Keeping optional imports of third-party packages out of a process that never uses them.
+
+Two packages import a heavy optional dependency on their first use and carry on without it when
+it cannot be imported: numpy-quaternion tries ``scipy.interpolate`` for its spline calculus, and
+pyarrow's pandas shim imports pandas the first time any array is built (to recognise a pandas
+object). Neither is used by collector's jobs; on the 2-core machine they cost 0.3-0.7 s each of a
+one-minute job's start-up. :func:`without` makes a module unimportable for the span of such a
+first use, and then importable again for whoever really needs it.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from types import ModuleType
+from typing import Any
+
+class _Refuse:
+    """A meta-path finder that refuses the names it holds (and their submodules)."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.names = names
+
+    def find_spec(self, fullname: str, path: object = None, target: object = None) -> None:
+        if any(fullname == n or fullname.startswith(n + ".") for n in self.names):
+            raise ImportError(f"{fullname} is not imported here", name=fullname)
+
+
+@contextmanager
+def without(*modules: str) -> Iterator[None]:
+    """``import`` of each of ``modules`` not imported yet raises ImportError inside the block.
+
+    A finder first on ``sys.meta_path`` rather than a ``None`` in ``sys.modules``: Cython's
+    import (pyarrow's) takes a ``None`` found there for the module itself.
+    """
+    refuse = _Refuse(tuple(m for m in modules if m not in sys.modules))
+    sys.meta_path.insert(0, refuse)
+    try:
+        yield
+    finally:
+        sys.meta_path.remove(refuse)
+
+
+def arrow_without_pandas() -> None:
+    """Let pyarrow's pandas shim find no pandas on its first look (building any array), and
+    look again as soon as pandas is imported.
+
+    Until then arrays are built without pandas, which collector's readers and writers never
+    pass. Once something imports pandas, the shim is asked for it (a private attribute of
+    pyarrow, ``pyarrow.lib._pandas_api``, whose ``pd`` imports pandas' side of the shim), so
+    pandas objects given to pyarrow are recognised again. Nothing happens when pandas is
+    imported already, or when pyarrow has no such shim.
+    """
+    import pyarrow as pa
+
+    shim = getattr(pa.lib, "_pandas_api", None)
+    if "pandas" in sys.modules or shim is None:
+        return
+    with without("pandas"):
+        pa.array([0])
+    sys.meta_path.insert(0, _After("pandas", lambda: shim.pd))
+
+
+class _After:
+    """A meta-path finder that runs ``then`` once ``name`` has been imported (once)."""
+
+    def __init__(self, name: str, then: Callable[[], object]) -> None:
+        self.name, self.then = name, then
+
+    def find_spec(self, fullname: str, path: object = None, target: object = None) -> Any:
+        if fullname != self.name:
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(fullname)
+        if spec is None or spec.loader is None:
+            return spec
+        exec_module = spec.loader.exec_module
+        then = self.then
+
+        def exec_then(module: ModuleType) -> None:
+            exec_module(module)
+            then()
+
+        spec.loader.exec_module = exec_then  # type: ignore[method-assign]
+        return spec

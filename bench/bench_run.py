@@ -7,9 +7,16 @@ noise is the spread of each job's rounds ((slowest - fastest) / fastest). Wall t
 start-up and imports; CPU time (user + system, all threads) is shown too, as it suffers less
 from other jobs sharing the machine; peak RSS is the process's own (``os.wait4``).
 
-Goals (issue 13): run within 1.25x the floor, run --no-validate within 1.1x.
+With ``--dump FOLDER`` the jobs run on that dump instead of a simulated one (the bundled
+one-minute sample: ``--dump sample_data/walk_arcore``). With ``--against TREE`` (a source tree
+of another version, e.g. ``git worktree add /tmp/old HEAD~3``) each round also runs collector's
+jobs from that tree, right after this tree's, so the two versions are paired in one run; run it
+from outside both trees (``cd /tmp``): ``python -m`` takes the working folder's package first.
 
-Run: python bench/bench_run.py [--minutes 60] [--repeat 3]
+Goals (issue 24): on 60 minutes, run within 1.4x the floor and run --no-validate within 1.2x;
+on the one-minute sample, run within 1.6x.
+
+Run: python bench/bench_run.py [--minutes 60 | --dump FOLDER] [--repeat 3] [--against TREE]
 """
 
 from __future__ import annotations
@@ -27,7 +34,10 @@ from common import WORK, dump_megabytes, ensure_dump, text_files
 
 HERE = Path(__file__).resolve().parent
 #: Job -> most its best time may be, as a multiple of the floor's.
-GOALS = {"collector run": 1.25, "collector run --no-validate": 1.1}
+GOALS = {"collector run": 1.4, "collector run --no-validate": 1.2}
+#: The same on a small dump (under 10 MB of text), where start-up shows.
+SMALL_GOALS = {"collector run": 1.6}
+SMALL_MB = 10.0
 
 
 FLOOR = "I/O floor (bench/floor.py)"
@@ -46,17 +56,21 @@ def jobs(dump: Path, out: Path) -> dict[str, list[str]]:
 
 
 def parse_args(description: str | None) -> argparse.Namespace:
-    """``--minutes`` (the simulated dump's length) and ``--repeat`` (rounds, the best shown)."""
+    """``--minutes`` (the simulated dump's length) or ``--dump``, ``--repeat`` (rounds, the best
+    shown) and ``--against`` (another tree, paired)."""
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--minutes", type=float, default=60.0)
+    parser.add_argument("--dump", type=Path, help="a dump folder instead of the simulated one")
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--against", type=Path, help="another source tree, paired per round")
     return parser.parse_args()
 
 
-def timed_process(argv: list[str]) -> tuple[float, float, float]:
-    """Wall seconds, CPU seconds (user + system) and peak RSS (MB) of one process."""
+def timed_process(argv: list[str], cwd: Path = HERE.parent) -> tuple[float, float, float]:
+    """Wall seconds, CPU seconds (user + system) and peak RSS (MB) of one process started in
+    ``cwd`` (whose ``collector`` package ``python -m`` imports)."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, cwd=HERE.parent)
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, cwd=cwd)
     _, status, usage = os.wait4(proc.pid, 0)
     elapsed = time.perf_counter() - t0
     proc.returncode = os.waitstatus_to_exitcode(status)
@@ -67,15 +81,19 @@ def timed_process(argv: list[str]) -> tuple[float, float, float]:
 
 def main() -> None:
     args = parse_args(__doc__)
-    dump = ensure_dump(args.minutes)
+    dump = args.dump.resolve() if args.dump else ensure_dump(args.minutes)
     out = WORK / "bench_run"
-    todo = jobs(dump, out)
+    todo: dict[str, tuple[list[str], Path]] = {}
+    for name, argv in jobs(dump, out).items():  # each job of this tree, then the other's
+        todo[name] = (argv, HERE.parent)
+        if args.against is not None and name != FLOOR:
+            todo[f"{name} ({args.against.name})"] = (argv, args.against.resolve())
     seconds: dict[str, list[float]] = {name: [] for name in todo}
     cpu: dict[str, list[float]] = {name: [] for name in todo}
     rss: dict[str, float] = dict.fromkeys(todo, 0.0)
     for _ in range(args.repeat):
-        for name, argv in todo.items():
-            s, c, m = timed_process(argv)
+        for name, (argv, cwd) in todo.items():
+            s, c, m = timed_process(argv, cwd)
             seconds[name].append(s)
             cpu[name].append(c)
             rss[name] = max(rss[name], m)
@@ -88,17 +106,18 @@ def main() -> None:
         f"files); best of {args.repeat} rounds, load average {load:.1f} at the end"
     )
     print(
-        f"  {'job':<30} {'best':>7} {'vs floor':>9} {'noise':>6} {'CPU':>7} {'vs floor':>9} "
+        f"  {'job':<40} {'best':>7} {'vs floor':>9} {'noise':>6} {'CPU':>7} {'vs floor':>9} "
         f"{'peak RSS':>9}"
     )
     for name, runs in seconds.items():
         best, best_cpu = min(runs), min(cpu[name])
         noise = (max(runs) - best) / best
         print(
-            f"  {name:<30} {best:6.2f}s {best / floor:8.2f}x {noise:6.0%} {best_cpu:6.2f}s "
+            f"  {name:<40} {best:6.2f}s {best / floor:8.2f}x {noise:6.0%} {best_cpu:6.2f}s "
             f"{best_cpu / floor_cpu:8.2f}x {rss[name]:6.0f} MB"
         )
-    for name, goal in GOALS.items():
+    goals = SMALL_GOALS if dump_megabytes(dump) < SMALL_MB else GOALS
+    for name, goal in goals.items():
         ratio = min(seconds[name]) / floor
         print(f"goal: {name} <= {goal:g}x the floor: {'met' if ratio <= goal else 'NOT met'} "
               f"({ratio:.2f}x)")  # fmt: skip

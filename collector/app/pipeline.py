@@ -425,7 +425,9 @@ def _compile_and_write(
     manifest = rec.manifest
     recipe = options.effective_recipe(manifest.layout)
     _check_grid(manifest, recipe, overridden="hz" in options.overrides())
-    from collector.sync.compile import compile_recording  # after the parse: see the docstring
+    # imported once parsed: a bad dump is answered, and the parse starts, without waiting for
+    # scipy and the clock model (most of the start-up of run)
+    from collector.sync.compile import compile_recording
 
     try:
         # the raw streams are released as they are resampled (a clock-offset refusal comes

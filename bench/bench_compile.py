@@ -31,15 +31,15 @@ from collector.app.ingest import read_dump
 rec = read_dump(Path(DUMP), "auto")
 """
 
-COLLECTOR = PARSE + """
+COLLECTOR_SETUP = """
 from collector.app.options import JobOptions
 from collector.sync.compile import compile_recording
 recipe = JobOptions().effective_recipe(rec.manifest.layout)
-""" + timed("compiled = compile_recording(rec, recipe, release_streams=True)") + """
-offset_ms = compiled.sync.time_offset_s * 1e3
 """
+COLLECTOR_WORK = "compiled = compile_recording(rec, recipe, release_streams=True)"
+COLLECTOR_OFFSET = "offset_ms = compiled.sync.time_offset_s * 1e3"
 
-FLOOR = PARSE + """
+FLOOR_SETUP = """
 import compile_floor
 def kind(name, stream):
     if name in compile_floor.POSE_STREAMS:
@@ -47,9 +47,12 @@ def kind(name, stream):
     return "quaternion" if stream.values.shape[1] == 4 else "vector"
 streams = {n: (s.t_ns, s.values, kind(n, s)) for n, s in rec.streams.items()}
 del rec
-""" + timed("offset_s = compile_floor.run(streams)") + """
-offset_ms = offset_s * 1e3
 """
+FLOOR_WORK = "offset_s = compile_floor.run(streams)"
+FLOOR_OFFSET = "offset_ms = offset_s * 1e3"
+
+COLLECTOR = "\n".join([PARSE, COLLECTOR_SETUP, timed(COLLECTOR_WORK), COLLECTOR_OFFSET])
+FLOOR = "\n".join([PARSE, FLOOR_SETUP, timed(FLOOR_WORK), FLOOR_OFFSET])
 
 
 def run(code: str) -> dict[str, float]:

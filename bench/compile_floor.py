@@ -104,7 +104,7 @@ def clock_offset(gyro_t: np.ndarray, gyro_w: np.ndarray, pose_t: np.ndarray, pos
     grid = np.arange(max(tg[0], pose_mid[0]), min(tg[-1], pose_mid[-1]), h)
     x = _speed_on_grid(pose_mid, pose_speed, grid)
     y = _speed_on_grid(tg, np.linalg.norm(gyro_w, axis=1), grid)
-    nlag = int(round(SEARCH_S * GRID_HZ))
+    nlag = round(SEARCH_S * GRID_HZ)
     n = fft.next_fast_len(len(grid) + nlag, real=True)
     c = fft.irfft(fft.rfft(x, n) * np.conj(fft.rfft(y, n)), n)
     c = np.concatenate([c[-nlag:], c[: nlag + 1]]) / (np.linalg.norm(x) * np.linalg.norm(y))

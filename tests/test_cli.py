@@ -135,9 +135,14 @@ NOT_FOR_BAD_OPTION = (
         (["resample", str(SAMPLE), "-o", "{tmp}/ds", "--skip-end", "-1"], NOT_FOR_BAD_OPTION, 2),
     ],
     ids=[
-        "help", "formats", "ingest", "run-no-validate", "run", "run-bad-option",
+        "help",
+        "formats",
+        "ingest",
+        "run-no-validate",
+        "run",
+        "run-bad-option",
         "resample-bad-option",
-    ],  # fmt: skip
+    ],
 )
 def test_a_command_imports_only_what_it_uses(
     args: list[str], forbidden: tuple[str, ...], code: int, tmp_path: Path

@@ -17,6 +17,7 @@ from contextlib import contextmanager
 from types import ModuleType
 from typing import Any
 
+
 class _Refuse:
     """A meta-path finder that refuses the names it holds (and their submodules)."""
 

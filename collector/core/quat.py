@@ -3,9 +3,10 @@
 Every quaternion inside the project is w x y z. A quaternion ``q`` describing an orientation maps
 vectors from the body frame to the world frame: ``v_world = q * v_body * conj(q)``.
 
-All quaternion arithmetic (products, rotations, slerp, distances, Wahba's alignment, conversions)
-is numpy-quaternion's; this module fixes the array convention, finds the slerp brackets, refuses
-extrapolation and keeps the signs (unflip, positive w). Chosen by measurement at 60-minute sizes
+All quaternion arithmetic (products, rotations, slerp, distances, conversions) is
+numpy-quaternion's, Wahba's alignment aside (:func:`align_vectors`); this module fixes the array
+convention, finds the slerp brackets, refuses extrapolation and keeps the signs (unflip,
+positive w). Chosen by measurement at 60-minute sizes
 (``bench/bench_quat.py``, 720 000 samples): its C ufuncs multiply 10x and rotate 2.7x faster than
 numpy closed forms and slerp as fast, scipy's ``Rotation`` / ``Slerp`` are 3-100x slower than
 either (they normalise and convert on every call); its distance ``2 |log(a conj(b))|`` is exact

@@ -15,7 +15,11 @@ kept busy (the machine's busy CPU time over the build's wall time, from /proc/st
 other processes included): one worker already runs threads and forked children of its own, so
 the ratio of 2 to 1 workers is bounded by 2 cores over what one worker keeps busy.
 
-Goal (issue 13): 2 workers at least 1.6x faster than 1 on a 2-core machine.
+The floor of the same jobs: ``bench/floor.py`` (the I/O floor of ``bench_run.py``) on each
+walk into a fresh folder, two processes at a time, timed as a whole each round.
+
+Goals: 2 workers at least 1.6x faster than 1 on a 2-core machine (issue 13); ``--workers 2``
+within 1.4x the floor of the same jobs run two at a time (issue 24).
 
 With ``--against TREE`` (a source tree of another version, e.g. ``git worktree add /tmp/old
 HEAD~3``, run through PYTHONPATH) every build of a round is also run with that tree, right after
@@ -45,6 +49,9 @@ from collector.core.forked import usable_cores
 from collector.model.dataset import STAMP_NAME
 
 GOAL = 1.6
+#: ``--workers 2`` against the floor of the same jobs, two at a time.
+FLOOR_GOAL = 1.4
+HERE = Path(__file__).resolve().parent
 
 
 def ensure_walks(n: int, minutes: float) -> Path:
@@ -149,6 +156,25 @@ def timed_build(
     return Timeline(first, max(stamps, default=first), elapsed, busy)
 
 
+def floor_two_at_a_time(raw: Path, out: Path) -> float:
+    """Wall seconds of ``bench/floor.py`` on every walk of ``raw``, two processes at a time."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    walks = sorted(p for p in raw.iterdir() if p.is_dir())
+    shutil.rmtree(out, ignore_errors=True)
+
+    def one(dump: Path) -> None:
+        argv = [sys.executable, str(HERE / "floor.py"), str(dump), str(out / dump.name)]
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
+
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        list(pool.map(one, walks))
+    elapsed = time.perf_counter() - t0
+    shutil.rmtree(out, ignore_errors=True)
+    return elapsed
+
+
 def spread(runs: list[float]) -> float:
     return (max(runs) - min(runs)) / min(runs)
 
@@ -167,7 +193,9 @@ def main() -> None:
     out = WORK / "build_out"
     trees: list[Path | None] = [None] if args.against is None else [None, args.against]
     timelines: dict[tuple[Path | None, int], list[Timeline]] = {}
+    floors: list[float] = []
     for k in range(args.repeat):
+        floors.append(floor_two_at_a_time(raw, out / "floor"))
         for workers in (1, 2) if k % 2 == 0 else (2, 1):
             for tree in trees if k % 4 < 2 else trees[::-1]:
                 timelines.setdefault((tree, workers), []).append(
@@ -203,6 +231,13 @@ def main() -> None:
               f"{min(pairs):.2f}-{max(pairs):.2f}x (median {median:.2f}x)")  # fmt: skip
         if tree is None:
             print(f"goal: >= {GOAL:g}x: {'met' if ratio >= GOAL else 'NOT met'}")
+        floor = min(floors)
+        vs_floor = best[2] / floor
+        print(f"  --workers 2 against the floor of the same jobs two at a time ({floor:.2f} s, "
+              f"noise {spread(floors):.0%}): {vs_floor:.2f}x")  # fmt: skip
+        if tree is None:
+            print(f"goal: <= {FLOOR_GOAL:g}x the floor: "
+                  f"{'met' if vs_floor <= FLOOR_GOAL else 'NOT met'}")  # fmt: skip
     print(f"rerun, everything up to date: {min(rerun):.2f} s (noise {spread(rerun):.0%})")
 
 

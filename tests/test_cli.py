@@ -162,19 +162,18 @@ def test_a_command_imports_only_what_it_uses(
 
 
 def test_run_reads_its_dump_before_importing_the_compile_stage(tmp_path: Path) -> None:
-    """A bad dump is answered, and a good one parsed, without waiting for the compile stage's
-    imports (scipy, the clock model: most of ``run``'s start-up)."""
+    """A bad dump is answered, and a good one parsed, without waiting for the imports of the
+    compile stage and the checks (scipy, the clock model: most of ``run``'s start-up)."""
     script = (
         "import runpy, sys\n"
         "import collector.app.ingest as ingest\n"
         "read = ingest.read_dump\n"
         "def spy(*a, **k):\n"
-        "    print('LOADED', *[m for m in ('scipy', 'collector.sync.compile') "
+        "    print('LOADED', *[m for m in ('scipy', 'collector.sync.compile', 'collector.checks') "
         "if m in sys.modules], flush=True)\n"
         "    return read(*a, **k)\n"
         "ingest.read_dump = spy\n"
-        f"sys.argv = ['collector', 'run', {str(SAMPLE)!r}, '-o', {str(tmp_path / 'ds')!r}, "
-        "'--no-validate']\n"
+        f"sys.argv = ['collector', 'run', {str(SAMPLE)!r}, '-o', {str(tmp_path / 'ds')!r}]\n"
         "runpy.run_module('collector', run_name='__main__')\n"
     )
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)

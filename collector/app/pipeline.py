@@ -259,8 +259,7 @@ def run_job(
     if not options.validation:
         result = compile_(source, dataset_dir, options)
         return JobResult(result, tuple(place(result) if place else map(Path, result.outputs)))
-    from collector.app.validate import validate_output
-
+    # (the checks and the report are imported once the dump is parsed: see _compile_and_write)
     if place is not None:
         # Validated once placed. Without RoNIN's data.hdf5 to read back, the checks take each
         # segment as it was written (held until then).
@@ -273,6 +272,8 @@ def run_job(
         result = compile_(source, dataset_dir, options, inspect=keep_histograms,
                           while_writing=hold)  # fmt: skip
         outputs = tuple(place(result))
+        from collector.app.validate import validate_output
+
         reports = [
             validate_output(out, result.recipe, histograms, written=kept.pop(out.name, None))
             for out in outputs
@@ -287,6 +288,8 @@ def run_job(
     def validate_staged(folder: Path, final: Path, recipe: Recipe, seg: CompiledSegment) -> None:
         if failed:
             return
+        from collector.app.validate import validate_output
+
         try:
             staged[final.resolve()] = validate_output(
                 folder, recipe, histograms, final=final, written=seg

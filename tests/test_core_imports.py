@@ -74,7 +74,7 @@ def test_arrow_builds_arrays_without_pandas_and_still_converts_pandas_objects() 
 
 
 @pytest.mark.parametrize("n", [3, 40, 5000])
-def test_align_vectors_matches_numpy_quaternions_davenport(n: int) -> None:
+def test_align_vectors_is_numpy_quaternions_davenport_to_the_bit(n: int) -> None:
     import quaternion
 
     rng = np.random.default_rng(n)
@@ -84,8 +84,7 @@ def test_align_vectors_matches_numpy_quaternions_davenport(n: int) -> None:
         dst = quat.rotate(q, src) + 0.05 * rng.normal(size=(n, 3))
         ours = quat.align_vectors(src, dst)
         ref = quaternion.as_float_array(quaternion.optimal_alignment_in_Euclidean_metric(dst, src))
-        assert ours[0] >= 0
-        np.testing.assert_allclose(quat.to_matrix(ours), quat.to_matrix(ref), atol=1e-12)
+        assert np.array_equal(ours, ref)  # the outputs that depend on it stay the same
 
 
 def test_align_vectors_recovers_a_rotation_exactly_from_clean_vectors() -> None:
@@ -93,4 +92,4 @@ def test_align_vectors_recovers_a_rotation_exactly_from_clean_vectors() -> None:
     q = quat.normalize(np.array([0.3, -0.5, 0.2, 0.8]))
     src = rng.normal(size=(100, 3))
     found = quat.align_vectors(src, quat.rotate(q, src))
-    np.testing.assert_allclose(found, q if q[0] >= 0 else -q, atol=1e-12)
+    np.testing.assert_allclose(quat.to_matrix(found), quat.to_matrix(q), atol=1e-12)

@@ -147,22 +147,25 @@ def align_vectors(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     quaternion form of Kabsch), by Davenport's q-method: the dominant eigenvector of the 4x4
     matrix of ``S = sum dst_i src_i^T`` (Markley and Crassidis, eq. 5.17).
 
-    numpy-quaternion's ``optimal_alignment_in_Euclidean_metric`` is the same method, but
-    imports scipy.interpolate on every call (for its time-weighted form), 0.3-0.7 s of every
-    compile's start-up; the method is these few lines.
+    numpy-quaternion's ``optimal_alignment_in_Euclidean_metric``, computed the same way to the
+    bit (its sums, its matrix, scipy's ``eigh``), without its import of scipy.interpolate on
+    every call (for its time-weighted form): 0.3-0.7 s of every compile's start-up.
     """
-    src = np.asarray(src, dtype=np.float64).reshape(-1, 3)
-    dst = np.asarray(dst, dtype=np.float64).reshape(-1, 3)
-    s = dst.T @ src
-    trace = s[0, 0] + s[1, 1] + s[2, 2]
-    z = np.array([s[2, 1] - s[1, 2], s[0, 2] - s[2, 0], s[1, 0] - s[0, 1]])
-    k = np.empty((4, 4))
-    k[0, 0] = trace
-    k[0, 1:] = k[1:, 0] = z
-    k[1:, 1:] = s + s.T - trace * np.eye(3)
-    _, vectors = np.linalg.eigh(k)
-    q = vectors[:, -1]
-    return q if q[0] >= 0 else -q
+    from scipy.linalg import eigh
+
+    src = np.asarray(src, dtype=np.float64)
+    dst = np.asarray(dst, dtype=np.float64)
+    s = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            s[i, j] = np.sum(dst[..., i] * src[..., j])
+    m = [
+        [s[0, 0] + s[1, 1] + s[2, 2], s[2, 1] - s[1, 2], s[0, 2] - s[2, 0], s[1, 0] - s[0, 1]],
+        [s[2, 1] - s[1, 2], s[0, 0] - s[1, 1] - s[2, 2], s[0, 1] + s[1, 0], s[0, 2] + s[2, 0]],
+        [s[0, 2] - s[2, 0], s[0, 1] + s[1, 0], -s[0, 0] + s[1, 1] - s[2, 2], s[1, 2] + s[2, 1]],
+        [s[1, 0] - s[0, 1], s[0, 2] + s[2, 0], s[1, 2] + s[2, 1], -s[0, 0] - s[1, 1] + s[2, 2]],
+    ]
+    return eigh(m, subset_by_index=(3, 3))[1][:, 0]
 
 
 def slerp(t_src: np.ndarray, q_src: np.ndarray, t_dst: np.ndarray) -> np.ndarray:

@@ -33,7 +33,10 @@ rec = read_dump(Path(DUMP), "auto")
 
 COLLECTOR_SETUP = """
 from collector.app.options import JobOptions
+from collector.core import quat
 from collector.sync.compile import compile_recording
+import scipy.ndimage  # the calibration imports it on first use; the floor before its timer
+quat.multiply(quat.IDENTITY, quat.IDENTITY)  # numpy-quaternion, imported on first use
 recipe = JobOptions().effective_recipe(rec.manifest.layout)
 """
 COLLECTOR_WORK = "compiled = compile_recording(rec, recipe, release_streams=True)"

@@ -12,7 +12,7 @@ Given the same parsed streams as ``compile_recording`` (time stamps in ns, value
 3. **the calibration fits**: the pose frame seen from the IMU and the gyro's bias against the
    ground truth's body rate on the grid (Kabsch), and the accelerometer's 3x3 matrix and bias
    (``lstsq``) against the specific force the ground truth implies (its position
-   differentiated twice through a Gaussian, plus gravity, in the IMU frame).
+   smoothed by a Gaussian and differenced twice, plus gravity, in the IMU frame).
 
 No gaps, segments, frames, checks, diagnostics or output columns: each of them is work the floor
 does not count. ``run(streams)`` returns the offset (s) so the work cannot be skipped.
@@ -150,7 +150,10 @@ def calibration(grid: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np
     # 30 Hz positions, interpolated: their second difference needs a low-pass, and the
     # accelerometer the same one
     sigma = SMOOTH_S * GRID_HZ
-    accel_world = gaussian_filter1d(grid["pose_p"], sigma, axis=0, order=2) / h**2
+    # (gaussian_filter1d's order=2 kernel does not sum to zero once truncated: tens of metres of
+    # position would leak into the acceleration, so the smoothed positions are differenced)
+    smooth = gaussian_filter1d(grid["pose_p"], sigma, axis=0)
+    accel_world = np.gradient(np.gradient(smooth, h, axis=0), h, axis=0)
     accel_world[:, 1] += GRAVITY  # the pose world is Y-up
     force_imu = _rotate_inverse(q, accel_world) @ rotation  # R^T f, row by row
     design = np.column_stack([force_imu, np.ones(len(force_imu))])

@@ -283,7 +283,8 @@ def open_store(location: str | Path, *, flag: str) -> Store:
     except ImportError as exc:
         raise UsageError(
             f"{flag} {redact(text)}: the {protocol}:// file system is not installed ({exc})",
-            hint="pip install 'collector[cloud]' (s3fs, gcsfs)",
+            hint="pip install 'collector[cloud]' for s3://; other protocols need their own "
+            "fsspec package (gcsfs for gs://)",
         ) from None
     except (ValueError, OSError) as exc:
         raise UsageError(

@@ -10,7 +10,8 @@ server for a new dataset folder before its own imports (:func:`start_for_new_fol
 0.3 s of a core sooner); otherwise the build starts it once it has seen that the folder holds
 no complete build (:func:`start_worker_server`).
 
-Inside the server, this module is the preload's last import, and sets the server up:
+Inside the server, this module is the preload's last import (no preloaded module imports it
+with itself: the worker imports it on first use), and sets the server up:
 
 * When the build ends, the server sees its pipe from the build close and exits. An ordinary
   exit tears down every module it preloaded (about 0.3 s of a core, seconds on a busy machine),
@@ -28,7 +29,7 @@ forkserver does not apply the caller's ``sys.path`` before it preloads), so a ``
 folder there (a clone's parent, an older checkout) would shadow the package. It starts with
 ``PYTHONSAFEPATH`` set, and with the folder holding the running package on ``PYTHONPATH``
 (:func:`_server_environment`); its workers drop the caller's folder from ``sys.path`` too
-(:func:`~collector.app.build.worker.init_worker`).
+(:func:`init_worker`).
 
 Imported anywhere else, the module sets nothing up.
 """
@@ -108,7 +109,7 @@ def start_worker_server(formats: Sequence[str], validation: bool) -> None:
     them (they end when the build closes their pipes), and so neither dies while the build,
     told by the same signal to its process group, still stops its workers and releases its
     semaphores. The workers take their own handlers in
-    :func:`~collector.app.build.worker.init_worker`, so a signal while they start prints no
+    :func:`init_worker`, so a signal while they start prints no
     traceback. (The signals are blocked meanwhile, so one sent to the build then is delivered
     to it afterwards, not lost.)
     """

@@ -10,7 +10,6 @@ import traceback
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import collector.app.build.runtime as runtime
 from collector.app.build.fingerprint import InputDigest, changed_input, input_digest
 from collector.app.build.index import now
 from collector.app.build.resume import listing, owner, remove_stale
@@ -51,6 +50,10 @@ def build_on_cluster(task: Task) -> Outcome:
 
 def build_recording(task: Task) -> Outcome:
     """Compile one recording into place (runs in a worker process; never raises for bad data)."""
+    # imported here, not with this module: the worker server preloads this module first and
+    # the runtime module last, whose import freezes what the server holds by then
+    import collector.app.build.runtime as runtime
+
     runtime.worker_busy = True
     t0 = time.perf_counter()
     store = open_store(task.dataset_dir, flag="-o")

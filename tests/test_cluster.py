@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import shutil
 import signal
 import socket
 import subprocess
@@ -490,6 +491,28 @@ def test_s3_with_a_list_file_and_either_side_local(
         assert folder_bytes(ds) == {
             k: v for k, v in folder_bytes(local_build).items() if k.startswith("walk_2/")
         }
+
+
+def test_a_remote_dump_with_bad_data_fails_with_its_own_reason(
+    walks: Path, tmp_path: Path, s3_env: dict[str, str]
+) -> None:
+    """A worker compiles a private copy of a remote dump: when the data are bad, the reason is
+    theirs, not "changed while it was compiled" (the copy is gone by the time it is told)."""
+    fs = s3(s3_env)
+    bucket = f"collector-{random.randrange(1 << 30)}"
+    bad = tmp_path / "raw" / "walk_bad"
+    shutil.copytree(walks / "walk_2", bad)
+    (bad / "acce.txt").write_text("")
+    fs.mkdir(bucket)
+    fs.put(str(bad), f"{bucket}/raw/walk_bad", recursive=True)
+    done = subprocess.run(
+        collector_cmd("build", f"s3://{bucket}/raw", "-o", tmp_path / "ds", "--workers", 1, "-q"),
+        env=s3_env, capture_output=True, text=True, timeout=DEADLINE_S,
+    )  # fmt: skip
+    assert done.returncode == 1, done.stderr
+    (entry,) = DatasetIndex.load(tmp_path / "ds").recordings
+    assert entry.status == "failed" and "acce" in (entry.reason or ""), entry.reason
+    assert "changed while" not in (entry.reason or ""), entry.reason
 
 
 def test_an_unreachable_object_store_is_one_line(walks: Path, tmp_path: Path) -> None:

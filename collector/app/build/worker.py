@@ -66,6 +66,8 @@ def build_recording(task: Task) -> Outcome:
     try:
         with local_copy(task.source) as dump:
             task = _reading(task, dump)
+            if task.source.url is not None:  # a private copy, found as hashed: none can change it
+                checked.append(True)
             prefix = f"{TMP_PREFIX}build-{task.source.name}-"
             if isinstance(store, LocalStore):
                 with temporary_folder(store.root, prefix) as staging:
@@ -125,10 +127,11 @@ def _compile_into_place(
 
     def place(result: PipelineResult) -> list[Path]:
         """Move the staged folders into the dataset (validation then runs on them there)."""
-        changed = _changed(task)  # the inputs are read: the stamp must describe those bytes
-        if changed is not None:
-            raise changed
-        checked.append(True)
+        if not checked:  # the inputs are read: the stamp must describe those bytes
+            changed = _changed(task)
+            if changed is not None:
+                raise changed
+            checked.append(True)
         if result.alignment_unconfirmed and not result.time_offset_reliable:
             why = next((w for w in result.warnings if w.startswith("clock offset not")), "")
             raise SyncError(

@@ -176,9 +176,8 @@ def _as_os_errors(method: Callable[P, R]) -> Callable[P, R]:
             store = args[0]
             assert isinstance(store, FsspecStore)
             problem = redact(f"{type(exc).__name__}: {exc}".replace("\n", " "))
-            raise OSError(
-                errno.EIO, f"{store.shown} cannot be reached or read ({problem})"
-            ) from None
+            # (no errno: an EIO would be taken for the local disk's input/output error)
+            raise OSError(f"{store.shown} cannot be reached or read ({problem})") from None
 
     return translated
 

@@ -13,7 +13,6 @@ treat it as incomplete. Credentials and endpoints are the file system's own conf
 
 from __future__ import annotations
 
-import errno
 import functools
 import os
 import re

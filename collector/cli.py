@@ -122,7 +122,7 @@ def _guard(fn: Callable[[], T]) -> T:
 
     So does an operating-system error that escaped the library's own handling (a file or folder
     that cannot be read or written is the environment's fault, not a bug). pyarrow builds its
-    arrays without importing pandas, which no command needs
+    arrays without importing pandas, which no job needs
     (:func:`~collector.core.imports.arrow_without_pandas`).
     """
     from collector.core.errors import CollectorError, printable

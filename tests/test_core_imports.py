@@ -73,6 +73,27 @@ def test_arrow_builds_arrays_without_pandas_and_still_converts_pandas_objects() 
     assert lines[2] == "[0.0, 1.0, 2.0]"
 
 
+def test_before_pyarrow_is_imported_the_shim_is_told_once_it_is() -> None:
+    """Called before pyarrow's import (a command refused for its options never imports it),
+    the function waits for it; called again, it adds nothing."""
+    out = _python(
+        """
+        import sys
+        from collector.core.imports import arrow_without_pandas
+        before = len(sys.meta_path)
+        arrow_without_pandas()
+        arrow_without_pandas()
+        print("pyarrow" in sys.modules, len(sys.meta_path) - before)
+        import numpy as np, pyarrow as pa
+        pa.array(np.arange(3.0))
+        arrow_without_pandas()
+        print("pandas" in sys.modules)
+        """
+    )
+    waiting, after = out.splitlines()
+    assert waiting == "False 1" and after == "False"
+
+
 @pytest.mark.parametrize("n", [3, 40, 5000])
 def test_align_vectors_is_numpy_quaternions_davenport_to_the_bit(n: int) -> None:
     import quaternion

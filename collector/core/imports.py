@@ -44,6 +44,10 @@ def without(*modules: str) -> Iterator[None]:
         sys.meta_path.remove(refuse)
 
 
+#: Whether :func:`arrow_without_pandas` has had pyarrow's shim look (once per process).
+_arrow_done = False
+
+
 def arrow_without_pandas() -> None:
     """Let pyarrow's pandas shim find no pandas on its first look (building any array), and
     look again as soon as pandas is imported.
@@ -51,9 +55,18 @@ def arrow_without_pandas() -> None:
     Until then arrays are built without pandas, which collector's readers and writers never
     pass. Once something imports pandas, the shim is asked for it (a private attribute of
     pyarrow, ``pyarrow.lib._pandas_api``, whose ``pd`` imports pandas' side of the shim), so
-    pandas objects given to pyarrow are recognised again. Nothing happens when pandas is
-    imported already, or when pyarrow has no such shim.
+    pandas objects given to pyarrow are recognised again. Before pyarrow is imported this only
+    arranges to run when it is (a command refused for its options never imports it). Once per
+    process; nothing happens when pandas is imported already, or when pyarrow has no such shim.
     """
+    global _arrow_done
+    if _arrow_done:
+        return
+    if "pyarrow" not in sys.modules:
+        if not any(isinstance(f, _After) and f.name == "pyarrow" for f in sys.meta_path):
+            sys.meta_path.insert(0, _After("pyarrow", arrow_without_pandas))
+        return
+    _arrow_done = True
     import pyarrow as pa
 
     shim = getattr(pa.lib, "_pandas_api", None)
@@ -61,7 +74,14 @@ def arrow_without_pandas() -> None:
         return
     with without("pandas"):
         pa.array([0])
-    sys.meta_path.insert(0, _After("pandas", lambda: shim.pd))
+
+    def look_again() -> None:
+        try:
+            _ = shim.pd  # the property imports pandas' side of the shim
+        except ImportError:  # a pandas pyarrow does not support: pyarrow works without it
+            pass
+
+    sys.meta_path.insert(0, _After("pandas", look_again))
 
 
 class _After:

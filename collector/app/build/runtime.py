@@ -55,7 +55,7 @@ from types import FrameType
 from typing import Any
 
 from collector.app.build.stop import INTERRUPT_SIGNALS, outside_imports
-from collector.core import forked, imports
+from collector.core import forked
 from collector.io.formats import BUILTIN, format_names
 
 #: Modules the server imports once, so that no worker pays for them (the library imports them
@@ -66,7 +66,7 @@ WORKER_PRELOAD = [
     "collector.app.pipeline",
     "collector.app.ingest",
     "collector.io.inputs.android",
-    "quaternion",
+    "collector.sync.compile",  # (the pipeline imports it once a dump is parsed)
     "scipy.ndimage",  # the start calibration's filters
 ]
 VALIDATE_PRELOAD = [
@@ -286,6 +286,5 @@ def _imported_by_worker_server() -> bool:
 
 
 if _imported_by_worker_server():
-    imports.arrow_without_pandas()  # no worker imports pandas (see the function)
     atexit.register(os._exit, 0)
     gc.freeze()

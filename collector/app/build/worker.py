@@ -15,7 +15,7 @@ from collector.app.build.index import now
 from collector.app.build.resume import listing, owner, remove_stale
 from collector.app.build.sources import Source, local_copy
 from collector.app.options import JobOptions
-from collector.core import forked
+from collector.core import forked, imports
 from collector.core.errors import BuildError, CollectorError, NoSpaceError, SyncError
 from collector.core.files import TMP_PREFIX
 from collector.io.fsutil import output_error, place_dirs, placement_lock, temporary_folder
@@ -54,6 +54,7 @@ def build_recording(task: Task) -> Outcome:
     # the runtime module last, whose import freezes what the server holds by then
     import collector.app.build.runtime as runtime
 
+    imports.arrow_without_pandas()  # (once per worker process or Dask worker)
     runtime.worker_busy = True
     t0 = time.perf_counter()
     store = open_store(task.dataset_dir, flag="-o")

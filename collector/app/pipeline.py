@@ -259,7 +259,8 @@ def run_job(
     if not options.validation:
         result = compile_(source, dataset_dir, options)
         return JobResult(result, tuple(place(result) if place else map(Path, result.outputs)))
-    # (the checks and the report are imported once the dump is parsed: see _compile_and_write)
+    # the checks and the report are imported once the dump is parsed (keep_histograms, and
+    # validate_output where it is called), like the compile stage in _compile_and_write
     if place is not None:
         # Validated once placed. Without RoNIN's data.hdf5 to read back, the checks take each
         # segment as it was written (held until then).
@@ -431,6 +432,7 @@ def _compile_and_write(
     # imported once parsed: a bad dump is answered, and the parse starts, without waiting for
     # scipy and the clock model (most of the start-up of run)
     from collector.sync.compile import compile_recording
+    from collector.sync.frames import unsnapped_up_deg
 
     try:
         # the raw streams are released as they are resampled (a clock-offset refusal comes
@@ -460,8 +462,6 @@ def _compile_and_write(
         release=True,
     )
     sync = compiled.sync
-    from collector.sync.frames import unsnapped_up_deg
-
     return PipelineResult(
         recording=manifest.name,
         source=manifest.source,

@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from collector.core.errors import CollectorError, IngestError
+from collector.core.errors import CollectorError, IngestError, described
 from collector.core.files import check_path, require_utf8
 from collector.io.fsutil import atomic_dir, check_not_input, check_output
 from collector.io.inputs.base import BUILTIN, detect, get_backend, looks_like_dump
@@ -64,8 +64,7 @@ def read_dump(dump: Path, layout: str = "auto") -> Recording:
         if backend.name in BUILTIN:
             raise
         raise IngestError(
-            f"the {backend.name} input backend (a plug-in) cannot read it: "
-            f"{type(exc).__name__}: {exc}".replace("\n", " "),
+            f"the {backend.name} input backend (a plug-in) cannot read it: {described(exc)}",
             path=dump,
             hint="check the recording's files, or report it to the plug-in's author",
         ) from None

@@ -22,6 +22,12 @@ def printable(text: str) -> str:
     return raw.decode("utf-8", "backslashreplace")
 
 
+def described(exc: BaseException) -> str:
+    """``Type: message`` of an exception not our own, on one line (a plug-in's, a file
+    system's, a bug's), for the one-line answers."""
+    return f"{type(exc).__name__}: {exc}".replace("\n", " ")
+
+
 class CollectorError(Exception):
     """A problem with the user's input or request, explained in one line.
 

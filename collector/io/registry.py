@@ -18,7 +18,7 @@ from importlib import import_module
 from importlib.metadata import entry_points
 from typing import Any, Generic, TypeVar
 
-from collector.core.errors import UsageError
+from collector.core.errors import UsageError, described
 
 T = TypeVar("T")
 #: Set (to anything) in the environment: the built-ins only, no plug-in is looked for (to rule
@@ -88,8 +88,7 @@ class Registry(Generic[T]):
             if name in self.builtin:
                 raise
             raise UsageError(
-                f"{self.what} {name!r} ({spec}) cannot be imported: "
-                f"{type(exc).__name__}: {exc}".replace("\n", " "),
+                f"{self.what} {name!r} ({spec}) cannot be imported: {described(exc)}",
                 hint=hint,
             ) from None
         usable = isinstance(cls, type) and all(hasattr(cls, m) for m in self.members)

@@ -21,7 +21,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path, PurePosixPath
 from typing import Any, ParamSpec, TypeVar
 
-from collector.core.errors import UsageError
+from collector.core.errors import UsageError, described
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -174,7 +174,7 @@ def _as_os_errors(method: Callable[P, R]) -> Callable[P, R]:
         except Exception as exc:
             store = args[0]
             assert isinstance(store, FsspecStore)
-            problem = redact(f"{type(exc).__name__}: {exc}".replace("\n", " "))
+            problem = redact(described(exc))
             # (no errno: an EIO would be taken for the local disk's input/output error)
             raise OSError(f"{store.shown} cannot be reached or read ({problem})") from None
 

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 from collector.app.build.worker import Outcome, Task, build_on_cluster, failed
 from collector.app.progress import REDRAW_S, Progress
-from collector.core.errors import UsageError
+from collector.core.errors import UsageError, described
 from collector.io.store import redact
 
 if TYPE_CHECKING:
@@ -107,7 +107,7 @@ def _outcome(future: Any, task: Task) -> Outcome:
             )
         )
     except Exception as exc:  # the task could not run there (unpicklable, a missing module)
-        reason = redact(f"the cluster could not run it: {type(exc).__name__}: {exc}")
+        reason = redact(f"the cluster could not run it: {described(exc)}")
         reason = reason.replace("\n", " ")
         return Outcome(failed(task.base, reason, error_type=type(exc).__name__))
     assert isinstance(outcome, Outcome)

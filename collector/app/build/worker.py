@@ -16,7 +16,7 @@ from collector.app.build.resume import listing, owner, remove_stale
 from collector.app.build.sources import Source, local_copy
 from collector.app.options import JobOptions
 from collector.core import forked, imports
-from collector.core.errors import BuildError, CollectorError, NoSpaceError, SyncError
+from collector.core.errors import BuildError, CollectorError, NoSpaceError, SyncError, described
 from collector.core.files import TMP_PREFIX
 from collector.io.fsutil import output_error, place_dirs, placement_lock, temporary_folder
 from collector.io.inputs.base import get_backend, looks_like_dump
@@ -85,7 +85,7 @@ def build_recording(task: Task) -> Outcome:
         # (or an input went away while it was read)
         return _failed(task, changed() or output_error(exc, dataset_dir))
     except Exception as exc:  # a bug: keep the traceback for stderr, go on with the others
-        reason = redact(f"{type(exc).__name__}: {exc}".replace("\n", " "))
+        reason = redact(described(exc))
         return Outcome(
             failed(task.base, reason, error_type=type(exc).__name__),
             traceback=f"collector build: unexpected error in {task.source.name}:\n"

@@ -679,14 +679,16 @@ def build(
     collector build raw/ -o dataset --list lists/all.txt --split 0.7,0.15,0.15 --seed 1
     """
     from collector.app.build.stop import Stopped, stopping_on_signals
-    from collector.io.store import is_remote
+    from collector.io.store import is_remote, local_path
 
     def run() -> Any:
         from collector.app.build.runtime import start_for_new_folder
 
         engine = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
         if engine is None and not (is_remote(raw_root) or is_remote(out)):  # first
-            start_for_new_folder(Path(raw_root), Path(out), formats, validation=not no_validate)
+            start_for_new_folder(
+                local_path(raw_root), local_path(out), formats, validation=not no_validate
+            )
         from collector.app.build import build_dataset, parse_split
         from collector.app.progress import make_progress
 
@@ -706,7 +708,7 @@ def build(
             result = _guard(run)
     except KeyboardInterrupt as exc:
         what = f"stopped by {exc.signal_name}" if isinstance(exc, Stopped) else "interrupted"
-        index = Path(out) / "dataset.json"  # (its name: the build's modules may not be loaded)
+        index = local_path(out) / "dataset.json"  # (by name: the build's modules may be unloaded)
         if is_remote(out):
             told = "dataset.json records what finished, the same command resumes"
         elif index.is_file():  # this build's, or an earlier one's that it had not replaced yet

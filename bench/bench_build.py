@@ -22,8 +22,9 @@ Goals: 2 workers at least 1.6x faster than 1 on a 2-core machine (issue 13); ``-
 within 1.4x the floor of the same jobs run two at a time (issue 24).
 
 With ``--against TREE`` (a source tree of another version, e.g. ``git worktree add /tmp/old
-HEAD~3``, run through PYTHONPATH) every build of a round is also run with that tree, right after
-this one, and both are reported: paired figures for a change's before and after.
+HEAD~3``, run from that tree's folder, whose package ``python -m`` takes first) every build of a
+round is also run with that tree, right after this one, and both are reported: paired figures
+for a change's before and after.
 
 Run: python bench/bench_build.py [--walks 8] [--minutes 5] [--repeat 5] [--no-validate]
      [--against TREE]
@@ -42,7 +43,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import WORK
+from common import WORK, spread
 
 from collector.core.files import TMP_PREFIX
 from collector.core.forked import usable_cores
@@ -129,10 +130,8 @@ def busy_cpu_s() -> float | None:
 def timed_build(
     raw: Path, out: Path, workers: int, extra: list[str], *, fresh: bool, tree: Path | None = None
 ) -> Timeline:
-    """One build, a fresh process; ``tree``: the source tree to run instead of this one."""
-    env = dict(os.environ)
-    if tree is not None:
-        env["PYTHONPATH"] = os.pathsep.join([str(tree), env.get("PYTHONPATH", "")])
+    """One build, a fresh process started in ``tree`` (default: this source tree), whose
+    ``collector`` package ``python -m`` imports."""
     if fresh and out.exists():
         shutil.rmtree(out)
     seen: dict[str, float] = {}
@@ -141,9 +140,8 @@ def timed_build(
     busy0 = busy_cpu_s()
     watcher = threading.Thread(target=watch, args=(out, t0, stop, seen), daemon=True)
     watcher.start()
-    done = subprocess.run(
-        build_args(raw, out, workers, extra), capture_output=True, text=True, env=env
-    )
+    argv = build_args(raw, out, workers, extra)
+    done = subprocess.run(argv, capture_output=True, text=True, cwd=tree or HERE.parent)
     elapsed = time.perf_counter() - t0
     busy1 = busy_cpu_s()
     busy = None if busy0 is None or busy1 is None else (busy1 - busy0) / elapsed
@@ -173,10 +171,6 @@ def floor_two_at_a_time(raw: Path, out: Path) -> float:
     elapsed = time.perf_counter() - t0
     shutil.rmtree(out, ignore_errors=True)
     return elapsed
-
-
-def spread(runs: list[float]) -> float:
-    return (max(runs) - min(runs)) / min(runs)
 
 
 def main() -> None:

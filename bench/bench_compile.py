@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import measure, timed
+from common import ensure_dump, measure, spread, timed
 
 GOAL = 2.0
 
@@ -58,39 +58,37 @@ COLLECTOR = "\n".join([PARSE, COLLECTOR_SETUP, timed(COLLECTOR_WORK), COLLECTOR_
 FLOOR = "\n".join([PARSE, FLOOR_SETUP, timed(FLOOR_WORK), FLOOR_OFFSET])
 
 
-def run(code: str) -> dict[str, float]:
-    """``measure`` with the offset found (ms) reported beside the seconds."""
-    return measure(code + "\nelapsed = (elapsed, offset_ms)\n")
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--minutes", type=float, default=60.0)
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
-    from common import ensure_dump
-
     dump = ensure_dump(args.minutes)
     truth = json.loads((dump / "truth" / "truth.json").read_text())
-    sides = {"compile floor (bench/compile_floor.py)": FLOOR, "collector compile": COLLECTOR}
-    rounds: dict[str, list[tuple[float, float, float]]] = {name: [] for name in sides}
+    floor_name = "compile floor (bench/compile_floor.py)"
+    sides = {floor_name: FLOOR, "collector compile": COLLECTOR}
+    seconds: dict[str, list[float]] = {name: [] for name in sides}
+    offset_ms: dict[str, float] = {}
     for _ in range(args.repeat):
         for name, code in sides.items():
-            r = run(f"DUMP = {str(dump)!r}\n" + code)
-            seconds, offset_ms = r["seconds"]
-            rounds[name].append((seconds, offset_ms, r["peak_rss_mb"]))
-    floor = min(s for s, _, _ in rounds["compile floor (bench/compile_floor.py)"])
+            # the offset found comes back beside the seconds, so the work cannot be skipped
+            r = measure(f"DUMP = {str(dump)!r}\n{code}\nelapsed = (elapsed, offset_ms)\n")
+            took, offset_ms[name] = r["seconds"]
+            seconds[name].append(took)
+    floor = min(seconds[floor_name])
     print(
         f"dump: {dump.name}; best of {args.repeat} rounds; load average "
         f"{os.getloadavg()[0]:.1f} at the end; injected offset "
         f"{truth['time_offset_ns'] / 1e6:+.3f} ms"
     )
     print(f"  {'job':<40} {'best':>7} {'vs floor':>9} {'noise':>6} {'offset found':>14}")
-    for name, rs in rounds.items():
-        best = min(s for s, _, _ in rs)
-        noise = (max(s for s, _, _ in rs) - best) / best
-        print(f"  {name:<40} {best:6.2f}s {best / floor:8.2f}x {noise:6.0%} {rs[0][1]:+12.3f} ms")
-    ratio = min(s for s, _, _ in rounds["collector compile"]) / floor
+    for name, runs in seconds.items():
+        best = min(runs)
+        print(
+            f"  {name:<40} {best:6.2f}s {best / floor:8.2f}x {spread(runs):6.0%} "
+            f"{offset_ms[name]:+12.3f} ms"
+        )
+    ratio = min(seconds["collector compile"]) / floor
     verdict = "met" if ratio <= GOAL else "NOT met"
     print(f"goal: the compile <= {GOAL:g}x its floor: {verdict} ({ratio:.2f}x)")
 

@@ -10,8 +10,8 @@ from other jobs sharing the machine; peak RSS is the process's own (``os.wait4``
 With ``--dump FOLDER`` the jobs run on that dump instead of a simulated one (the bundled
 one-minute sample: ``--dump sample_data/walk_arcore``). With ``--against TREE`` (a source tree
 of another version, e.g. ``git worktree add /tmp/old HEAD~3``) each round also runs collector's
-jobs from that tree, right after this tree's, so the two versions are paired in one run; run it
-from outside both trees (``cd /tmp``): ``python -m`` takes the working folder's package first.
+jobs from that tree's folder (``python -m`` takes the working folder's package first), right
+after this tree's, so the two versions are paired in one run.
 
 Goals (issue 24): on 60 minutes, run within 1.4x the floor and run --no-validate within 1.2x;
 on the one-minute sample, run within 1.6x.
@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import WORK, dump_megabytes, ensure_dump, text_files
+from common import WORK, dump_megabytes, ensure_dump, spread, text_files
 
 HERE = Path(__file__).resolve().parent
 #: Job -> most its best time may be, as a multiple of the floor's.
@@ -111,7 +111,7 @@ def main() -> None:
     )
     for name, runs in seconds.items():
         best, best_cpu = min(runs), min(cpu[name])
-        noise = (max(runs) - best) / best
+        noise = spread(runs)
         print(
             f"  {name:<40} {best:6.2f}s {best / floor:8.2f}x {noise:6.0%} {best_cpu:6.2f}s "
             f"{best_cpu / floor_cpu:8.2f}x {rss[name]:6.0f} MB"

@@ -46,8 +46,13 @@ def dump_megabytes(dump: Path) -> float:
     return sum(p.stat().st_size for p in text_files(dump)) / 1e6
 
 
+def spread(runs: list[float]) -> float:
+    """The noise of a set of rounds: (slowest - fastest) / fastest."""
+    return (max(runs) - min(runs)) / min(runs)
+
+
 def measure(code: str) -> dict[str, float]:
-    """Run ``code`` (which sets ``result``) in a fresh interpreter: seconds of the timed part
+    """Run ``code`` (which sets ``elapsed``) in a fresh interpreter: seconds of the timed part
     (imports excluded, they are done before ``t0``) and the process's peak RSS in MB."""
     program = (
         "import json, resource, time\n"

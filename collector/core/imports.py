@@ -5,7 +5,8 @@ it cannot be imported: numpy-quaternion tries ``scipy.interpolate`` for its spli
 pyarrow's pandas shim imports pandas the first time any array is built (to recognise a pandas
 object). Neither is used by collector's jobs; on the 2-core machine they cost 0.3-0.7 s each of a
 one-minute job's start-up. :func:`without` makes a module unimportable for the span of such a
-first use, and then importable again for whoever really needs it.
+first use, and importable again after it: the package that looked goes on without it
+(numpy-quaternion's spline functions stay missing in that process), anyone else can import it.
 """
 
 from __future__ import annotations

@@ -148,8 +148,8 @@ def align_vectors(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     matrix of ``S = sum dst_i src_i^T`` (Markley and Crassidis, eq. 5.17).
 
     numpy-quaternion's ``optimal_alignment_in_Euclidean_metric``, computed the same way to the
-    bit (its sums, its matrix, scipy's ``eigh``), without its import of scipy.interpolate on
-    every call (for its time-weighted form): 0.3-0.7 s of every compile's start-up.
+    bit (its sums, its matrix, scipy's ``eigh``), without the import of scipy.interpolate it
+    makes on every call for its time-weighted form (the same cost as in :func:`_npq`).
     """
     from scipy.linalg import eigh
 

@@ -247,6 +247,10 @@ class FsspecStore(Store):
         self.fs.invalidate_cache(self._at(rel))
 
     @_as_os_errors
+    def is_folder(self, rel: str) -> bool:
+        return bool(self.fs.isdir(self._at(rel)))
+
+    @_as_os_errors
     def get(self, rel: str, local: Path) -> None:
         src = self._at(rel)
         if not self.fs.isdir(src):
@@ -255,8 +259,14 @@ class FsspecStore(Store):
         names = list(self.sizes(rel))
         for parent in {(local / n).parent for n in names} | {local}:
             parent.mkdir(parents=True, exist_ok=True)
-        # one batch, which the file system may transfer in parallel
-        self.fs.get([f"{src}/{n}" for n in names], [str(local / n) for n in names])
+        self.get_files([f"{rel}/{n}" for n in names], [local / n for n in names])
+
+    @_as_os_errors
+    def get_files(self, rels: Sequence[str], local: Sequence[Path]) -> None:
+        """Copy the files ``rels`` to the local paths ``local`` (their folders exist), in one
+        batch, which the file system may transfer in parallel."""
+        if rels:
+            self.fs.get([self._at(r) for r in rels], [str(p) for p in local])
 
     def url(self, rel: str = "") -> str:
         return f"{self._url}/{rel}" if rel else self._url

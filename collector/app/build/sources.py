@@ -83,7 +83,7 @@ def find_recordings(raw_root: Path, *, exclude: Iterable[Path] = ()) -> list[Pat
     return sorted(found)
 
 
-def find_remote_recordings(raw: Store, *, exclude: Store | None = None) -> list[str]:
+def find_remote_recordings(raw: FsspecStore, *, exclude: Store | None = None) -> list[str]:
     """Every raw dump under the remote folder ``raw``, as paths relative to it, sorted.
 
     A folder is recognised from a local copy of the files directly inside it (the dump's own
@@ -93,7 +93,6 @@ def find_remote_recordings(raw: Store, *, exclude: Store | None = None) -> list[
     backends = list(registered().values())
     skip = None
     if exclude is not None and contains(raw, exclude) and isinstance(exclude, FsspecStore):
-        assert isinstance(raw, FsspecStore)
         skip = exclude.root[len(raw.root) :].strip("/")
     by_folder: dict[str, list[str]] = {}
     for rel in raw.sizes(""):
@@ -111,8 +110,9 @@ def find_remote_recordings(raw: Store, *, exclude: Store | None = None) -> list[
         with tempfile.TemporaryDirectory(prefix="collector-probe-") as tmp:
             probe = Path(tmp) / (PurePosixPath(folder).name or "raw")
             probe.mkdir()
-            for name in by_folder[folder]:
-                raw.get(f"{folder}/{name}" if folder else name, probe / name)
+            names = by_folder[folder]
+            raw.get_files([f"{folder}/{n}" if folder else n for n in names],
+                          [probe / n for n in names])  # fmt: skip
             if looks_like_dump(probe, backends):
                 found.append(folder)
                 continue
@@ -240,7 +240,7 @@ def _gather_remote(
             continue
         seen.add(rel)
         name = PurePosixPath(rel).name
-        if "." in name and not raw.fs.isdir(f"{raw.root}/{rel}"):
+        if "." in name and not raw.is_folder(rel):
             name = PurePosixPath(rel).stem  # a single-file dump is named by its stem
         problem = None
         if rel.split("/")[0] == ".." or posixpath.isabs(entry):
